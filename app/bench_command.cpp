@@ -179,7 +179,8 @@ int run(const BenchArgs& a) {
       last.reset();  // free the previous run's solution before the next one
       const auto t1 = clock::now();
       auto sol = p == 1 ? solver::solve_standard(scene, {.tolerance = a.tolerance, .max_shots = a.max_shots,
-                                                         .cache_mb = a.blocked.cache_mb})
+                                                         .cache_mb = a.blocked.cache_mb,
+                                                         .reuse_rays = !a.blocked.no_ray_reuse})
                         : solver::solve_blocked(scene, blocked_options(a.blocked, a.tolerance, a.max_shots));
       const double s = since(t1);
       if (!sol) return fail(sol.error());

@@ -44,6 +44,7 @@ struct BlockedArgs {
   int mask_res = 8;
   bool mask_no_refine = false;
   double cache_mb = -1;
+  bool no_ray_reuse = false;
   /// "portal masks 8x8", "exact visibility", ...: for summaries.
   [[nodiscard]] std::string describe() const;
 };

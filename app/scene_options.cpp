@@ -35,6 +35,8 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");
   sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of physical memory)")
       ->check(CLI::NonNegativeNumber);
+  sub.add_flag("--no-ray-reuse", a.no_ray_reuse,
+               "cast a ray for both directions of every pair (default: the reverse pair re-uses it)");
 }
 
 solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, std::int64_t max_shots) {
@@ -44,7 +46,8 @@ solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, s
           .visibility = a.visibility == "exact" ? solver::CellVisibility::Exact : solver::CellVisibility::Masks,
           .mask_kind = a.mask_kind == "octahedral" ? solver::MaskKind::Octahedral : solver::MaskKind::Portal,
           .mask_refine = !a.mask_no_refine,
-          .cache_mb = a.cache_mb};
+          .cache_mb = a.cache_mb,
+          .reuse_rays = !a.no_ray_reuse};
 }
 
 std::string BlockedArgs::describe() const {

@@ -104,7 +104,8 @@ int run(const SolveArgs& a) {
   const std::string method = !a.solver.empty() ? a.solver : (scene.cells.size() > 1 ? "blocked" : "standard");
   auto sol = method == "standard"
                  ? solver::solve_standard(scene, {.tolerance = a.tolerance, .max_shots = a.max_shots,
-                                                  .cache_mb = a.blocked.cache_mb})
+                                                  .cache_mb = a.blocked.cache_mb,
+                                                  .reuse_rays = !a.blocked.no_ray_reuse})
                  : solver::solve_blocked(scene, blocked_options(a.blocked, a.tolerance, a.max_shots));
   if (!sol) return fail(sol.error());
   const double solve_s = lap();
@@ -156,7 +157,7 @@ int run(const SolveArgs& a) {
                    {"escaped", sol->energy.escaped}, {"unshot", sol->energy.unshot},
                    {"in_flight", sol->energy.in_flight}, {"imbalance", sol->energy.imbalance()}};
   j["solver_stats"] = {{"interaction_lists", ss.interaction_lists}, {"pairs_tested", ss.pairs_tested},
-                       {"rays", ss.rays}, {"interactions", ss.interactions},
+                       {"rays", ss.rays}, {"rays_reused", ss.rays_reused}, {"interactions", ss.interactions},
                        {"receiver_updates", ss.receiver_updates}};
   j["row_cache"] = {{"budget_MiB", a.blocked.cache_mb < 0 ? solver::default_cache_mb() : a.blocked.cache_mb},
                     {"hits", ss.cache_hits}, {"misses", ss.cache_misses}, {"bytes", ss.cache_bytes},

@@ -7,9 +7,13 @@ add_library(cellrad_solver
   src/blocked.cpp
   src/residual.cpp
   src/shoot.cpp
-  src/form_factor_avx2.cpp)
+  src/form_factor_avx2.cpp
+  src/facing.cpp
+  src/facing_avx2.cpp)
 # The AVX2 kernel is compiled for AVX2 + FMA and only called after a runtime CPU check.
 set_source_files_properties(src/form_factor_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+# The receiver classification: AVX2 without FMA, so it rounds exactly like the portable build.
+set_source_files_properties(src/facing_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 find_library(SLEEF_LIBRARY sleef REQUIRED)
 find_path(SLEEF_INCLUDE_DIR sleef.h PATH_SUFFIXES x86_64-linux-gnu REQUIRED)
 target_include_directories(cellrad_solver PRIVATE ${SLEEF_INCLUDE_DIR})

@@ -118,6 +118,7 @@ struct Copy {
 struct CopyList {
   std::vector<std::uint32_t> receiver;
   std::vector<double> fv;
+  detail::RowSums sums;
   Mask closed;                                          // texels this cell blocks
   std::vector<std::pair<std::uint32_t, Mask>> forward;  // next cell -> texels entering it
   PortalSend portal_forward;
@@ -175,7 +176,7 @@ class Blocked {
     Solution sol;
     sol.bands = bands;
     for (int b = 0; b < bands; ++b) {
-      sol.radiosity[b] = s_.emission[b];
+      sol.radiosity[b].assign(n, 0.0);  // shot so far (see ShotState)
       sol.unshot[b] = s_.emission[b];
     }
     double emitted_total = 0;
@@ -204,7 +205,7 @@ class Blocked {
       power_[i] = dB * s_.area[i];
     }
     state_ = std::make_unique<detail::ShotState>(detail::ShotState{s_, sol.unshot, sol.radiosity, power_, bands});
-    builder_ = std::make_unique<detail::RowBuilder>(s_, o_.cache_mb);
+    builder_ = std::make_unique<detail::RowBuilder>(s_, o_.cache_mb, o_.reuse_rays);
     for (std::size_t l = 0; l < s_.cells.size(); ++l)
       for (std::size_t i = s_.cells[l].begin; i < s_.cells[l].end; ++i)
         for (int b = 0; b < bands; ++b) cells_[l].unshot += sol.unshot[b][i] * s_.area[i];
@@ -222,12 +223,7 @@ class Blocked {
         }
         // LOOP1 within the cell: its patch with the largest unshot power.
         const auto& range = s_.cells[l];
-        std::size_t best = range.end;
-        double best_power = 0, sum = 0;
-        for (std::size_t i = range.begin; i < range.end; ++i) {
-          sum += power_[i];
-          if (power_[i] > best_power) { best_power = power_[i]; best = i; }
-        }
+        const auto [best, best_power, sum] = detail::select_shooter(power_, range.begin, range.end);
         cell.unshot = sum;
         double total = in_flight_;
         for (const auto& c : cells_) total += c.unshot;
@@ -258,9 +254,9 @@ class Blocked {
  private:
   /// Adds dB·fv to the listed receivers; returns the power they received, per band.
   std::array<double, 3> apply(const std::array<double, 3>& dB, const std::vector<std::uint32_t>& recv,
-                              const std::vector<double>& fv) {
+                              const std::vector<double>& fv, const detail::RowSums& sums) {
     sol_->stats.receiver_updates += recv.size();
-    return detail::shoot_row(*state_, dB, recv.data(), fv.data(), recv.size(), absorbed_);
+    return detail::shoot_row(*state_, dB, recv.data(), fv.data(), recv.size(), sums, absorbed_);
   }
 
   /// Receivers of a shooter in cell l: parallel over the cell's patches, deterministic.
@@ -480,14 +476,10 @@ class Blocked {
       ++sol_->stats.cache_hits;
     }
     // LOOP3: shoot into the cell's own patches.
-    std::array<double, 3> dB{}, power{};
-    for (int b = 0; b < s_.bands; ++b) {
-      dB[b] = sol_->unshot[b][i];
-      power[b] = dB[b] * s_.area[i];
-    }
-    const auto got = apply(dB, row.receiver, row.fv);
-    for (int b = 0; b < s_.bands; ++b) sol_->unshot[b][i] = 0;
-    power_[i] = 0;
+    const auto dB = detail::take_unshot(*state_, i);
+    std::array<double, 3> power{};
+    for (int b = 0; b < s_.bands; ++b) power[b] = dB[b] * s_.area[i];
+    const auto got = apply(dB, row.receiver, row.fv, row.sums);
     if (!row.stored) row.clear();
     // What the cell's receivers reflect stays unshot in this cell: re-sum the cell exactly.
     double sum = 0;
@@ -587,6 +579,7 @@ class Blocked {
       const double t0 = std::max(0.0, h.tin - off_ / length(d));
       return cells_[l].rays->unoccluded(to, d, t0, 1.0) ? F : 0.0;
     }, e.receiver, e.fv);
+    e.sums = detail::row_sums(s_, e.receiver.data(), e.fv.data(), e.receiver.size());
     ++sol_->stats.cache_misses;
     if (known) {
       build_s_ += since(t0);
@@ -608,7 +601,7 @@ class Blocked {
     ++sol_->stats.copies_processed;
     CopyList& e = copy_list(l, shots_[c.shot]);
     Shot& shot = shots_[c.shot];
-    const auto got = apply(shot.dB, e.receiver, e.fv);
+    const auto got = apply(shot.dB, e.receiver, e.fv, e.sums);
     if (!e.stored) {  // over the budget: free the receivers, keep the (small) masks
       e.receiver = {};
       e.fv = {};

@@ -7,6 +7,8 @@
 #include <cellrad/solver/progressive.h>
 
 #include <algorithm>
+#include <map>
+#include <memory>
 
 namespace cellrad::solver::detail {
 
@@ -65,6 +67,16 @@ struct CompensatedSum {
 
 namespace cellrad::solver::detail {
 
+/// What a row's receivers take from a shot of unit radiosity, summed once when the row is built
+/// (Neumaier) so that a shot costs no reduction: received = Σ_k F·V_k A_k (m²),
+/// absorbed[b] = Σ_k (1 − ρ_b) F·V_k A_k. A shot of ΔB then delivers ΔB·received watts.
+struct RowSums {
+  double received = 0;
+  std::array<double, 3> absorbed{};
+};
+[[nodiscard]] RowSums row_sums(const partition::FrozenScene& s, const std::uint32_t* recv, const double* fv,
+                               std::size_t count);
+
 /// A shooter's interaction list: receivers and F_{j→i}·V_ij (the row cache; 12 bytes per
 /// entry: F·V stays double, as float would put 1e-7 of closure error into every closed scene).
 /// `stored` is false when the memory budget was exhausted: the list is then rebuilt at every shot
@@ -73,30 +85,47 @@ struct Row {
   bool built = false, stored = false;
   std::vector<std::uint32_t> receiver;
   std::vector<double> fv;
+  RowSums sums;
   void clear() {
     receiver = {};
     fv = {};
   }
 };
 
-/// Receivers per block of the parallel receiver update. Fixed, so the partial sums and their
-/// combination order, hence the results, do not depend on the thread count.
-inline constexpr std::size_t kUpdateBlock = 2048;
+/// Rows with at least this many receivers are updated in parallel. Each receiver's update is
+/// independent of the others (no reduction), so the results do not depend on threads; the
+/// threshold only keeps TBB's hand-off (microseconds) off the short rows, which take about
+/// as long to update serially.
+inline constexpr std::size_t kParallelUpdateMin = 32768;
 
-/// Mutable solver state that every shot updates.
+/// Mutable solver state that every shot updates. During the solve `shot` holds the radiosity
+/// each patch has already shot (B = shot + unshot; finish_solution forms B), so a receiver's
+/// update touches only its unshot radiosity and its power.
 struct ShotState {
   const partition::FrozenScene& s;
   std::array<std::vector<double>, 3>& unshot;
-  std::array<std::vector<double>, 3>& radiosity;
+  std::array<std::vector<double>, 3>& shot;
   std::vector<double>& power;  // Σ_b ΔB_b · A per patch: what the shooter selection scans
   int bands;
 };
 
-/// ΔB_j += ρ_j dB F V (and B_j likewise) for every receiver of the row; returns the power they
-/// received per band (W) and adds what they absorbed to `absorbed`. Parallel over fixed blocks,
-/// each summed with Neumaier's method and combined in block order: deterministic.
+/// Takes patch i's unshot radiosity for a shot: returns ΔB_i per band, moves it into `shot`,
+/// and zeroes its unshot radiosity and power.
+std::array<double, 3> take_unshot(ShotState& st, std::size_t i);
+
+/// ΔB_j += ρ_j dB F V for every receiver of the row; returns the power they received per band
+/// (W, from the row's sums) and adds what they absorbed to `absorbed`.
 std::array<double, 3> shoot_row(ShotState& st, const std::array<double, 3>& dB, const std::uint32_t* recv,
-                                const double* fv, std::size_t count, std::array<CompensatedSum, 3>& absorbed);
+                                const double* fv, std::size_t count, const RowSums& sums,
+                                std::array<CompensatedSum, 3>& absorbed);
+
+/// The shooter selection (LOOP1) over power[begin, end): the first index of the largest value
+/// (end if none is > 0) and the sum (four interleaved partial sums added in a fixed order).
+struct Selection {
+  std::size_t best;
+  double best_power, sum;
+};
+[[nodiscard]] Selection select_shooter(const std::vector<double>& power, std::size_t begin, std::size_t end);
 
 }  // namespace cellrad::solver::detail
 
@@ -106,27 +135,67 @@ class RayCaster;
 
 namespace cellrad::solver::detail {
 
+/// Visibility answers for ordered pairs of patches in one range [begin, begin + m), two bits
+/// each (known, open) in rows of whole 64-bit words (32 pairs a word): entry (i, j) is the ray of shooter i to
+/// receiver j. The ray of a pair whose receiver sees the shooter's centroid in front of its plane
+/// is the segment between the two offset centroids, and the reverse pair casts the same segment
+/// the other way: one ray answers both, so the row build of i stores (i, j) and (j, i).
+/// Threads: a row build of i writes row i at the words of its 256-receiver blocks (aligned) and
+/// column i of the receivers' own rows, so no two threads write the same word.
+class PairVisibility {
+ public:
+  PairVisibility(std::uint32_t begin, std::uint32_t m)
+      : begin_(begin), words_((m + 31) / 32), bits_(std::size_t{m} * words_, 0) {}
+  [[nodiscard]] static std::uint64_t bytes_for(std::uint32_t m) {
+    return std::uint64_t{m} * ((m + 31) / 32) * sizeof(std::uint64_t);
+  }
+  /// -1: not known, 0: occluded, 1: open.
+  [[nodiscard]] int get(std::uint32_t i, std::uint32_t j) const {
+    const std::uint64_t v = bits_[index(i, j)] >> shift(j);
+    return (v & 1) ? static_cast<int>((v >> 1) & 1) : -1;
+  }
+  void set(std::uint32_t i, std::uint32_t j, bool open) {
+    bits_[index(i, j)] |= (open ? std::uint64_t{3} : std::uint64_t{1}) << shift(j);
+  }
+
+ private:
+  // Two adjacent bits per pair (known, open), 32 pairs per word: one cache line per access.
+  [[nodiscard]] std::size_t index(std::uint32_t i, std::uint32_t j) const {
+    return std::size_t{i - begin_} * words_ + (j - begin_) / 32;
+  }
+  [[nodiscard]] unsigned shift(std::uint32_t j) const { return 2 * ((j - begin_) % 32); }
+  std::uint32_t begin_;
+  std::size_t words_;
+  std::vector<std::uint64_t> bits_;
+};
+
 /// Builds rows (LOOP2) for shooters against the receivers [begin, end) and keeps the row cache
-/// within its budget.
+/// within its budget. With `reuse_rays`, a PairVisibility per range (charged to the same budget,
+/// skipped when it does not fit) lets the reverse pair of every symmetric ray skip its ray.
 class RowBuilder {
  public:
-  RowBuilder(const partition::FrozenScene& s, double cache_mb);
+  RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true);
   void build(std::size_t shooter, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
              SolveStats& stats);
   /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
   bool reserve(std::uint64_t bytes, SolveStats& stats);
 
  private:
+  PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
+
   const partition::FrozenScene& s_;
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0;
+  bool reuse_rays_;
+  std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
 };
 
 }  // namespace cellrad::solver::detail
 
 namespace cellrad::solver::detail {
 
-/// The end of every solve: grey solutions get three identical bands, the ledger is assembled
+/// The end of every solve: B = shot + unshot is formed in `sol.radiosity` (which held the shot
+/// radiosity during the solve), grey solutions get three identical bands, the ledger is assembled
 /// (averaged over the solved bands; `in_flight` per band may be empty), and a radiosity that is
 /// not finite and >= 0 is a solver failure.
 Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std::array<CompensatedSum, 3>& emitted,

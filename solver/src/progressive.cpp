@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "coupling.h"
+#include "facing.h"
 
 namespace cellrad::solver {
 namespace {
@@ -27,9 +28,21 @@ double default_cache_mb() {
 
 namespace detail {
 
-RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb)
+RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
-      budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)) {}
+      budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
+      reuse_rays_(reuse_rays) {}
+
+PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
+  if (!reuse_rays_) return nullptr;
+  auto it = pairs_.find(begin);
+  if (it == pairs_.end()) {
+    const bool fits = reserve(PairVisibility::bytes_for(end - begin), stats);
+    it = pairs_.emplace(begin, fits ? std::make_unique<PairVisibility>(begin, end - begin) : nullptr).first;
+    if (!fits) --stats.cache_rows_unstored;  // not a row
+  }
+  return it->second.get();
+}
 
 void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
                        SolveStats& stats) {
@@ -37,45 +50,85 @@ void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, co
   const auto poly = polygon_of(s_, i);
   std::vector<double> fv(end - begin, 0.0);
   const std::size_t blocks = (end - begin + 255) / 256;
-  std::vector<std::uint64_t> rays_per_block(blocks, 0);
+  std::vector<std::uint64_t> rays_per_block(blocks, 0), reused_per_block(blocks, 0);
+  PairVisibility* pv = pairs_for(begin, end, stats);
+  const auto si = static_cast<std::uint32_t>(i);
   // Each receiver's value is computed independently, so the row does not depend on threads.
   tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t blk) {
     std::uint64_t cast = 0;
     const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
     const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
-    // Facing receivers of this block, gathered so the kernel runs over them in SIMD lanes.
+    // Which receivers of this block face the shooter (vectorised), then the ones that see the
+    // whole polygon in front gathered for the SIMD kernel, and the ones that need clipping after.
+    std::uint8_t cls[256];
+    classify_receivers({s_.cx.data() + b0, s_.cy.data() + b0, s_.cz.data() + b0, s_.nx.data() + b0,
+                        s_.ny.data() + b0, s_.nz.data() + b0, b1 - b0},
+                       ci, ni, poly, plane_eps_, cls);
+    if (si >= b0 && si < b1) cls[si - b0] = 0;
     std::uint32_t idx[256];
-    double px[256], py[256], pz[256], qx[256], qy[256], qz[256], F[256];
+    alignas(32) double px[256], py[256], pz[256], qx[256], qy[256], qz[256], F[256];
     std::size_t m = 0;
     for (std::uint32_t j = b0; j < b1; ++j) {
-      if (j == i || !facing(s_.centroid(j), s_.normal(j), ci, ni, poly, plane_eps_)) continue;
+      if ((cls[j - b0] & kFacingMask) != kFacingWhole) continue;
       idx[m] = j;
       px[m] = s_.cx[j]; py[m] = s_.cy[j]; pz[m] = s_.cz[j];
       qx[m] = s_.nx[j]; qy[m] = s_.ny[j]; qz[m] = s_.nz[j];
       ++m;
     }
-    point_to_polygon_batch(poly, {px, py, pz, qx, qy, qz, m}, F);
-    Vec3 from[256], to[256];
+    point_to_polygon_unclipped(poly, {px, py, pz, qx, qy, qz, m}, F);
+    for (std::uint32_t j = b0; j < b1; ++j) {
+      if ((cls[j - b0] & kFacingMask) != kFacingClipped) continue;
+      idx[m] = j;
+      F[m] = point_to_polygon(s_.centroid(j), s_.normal(j), poly);
+      ++m;
+    }
+    // Per-thread scratch: Vec3's initialisers would otherwise zero 12 KB per block.
+    struct Rays {
+      Vec3 from[256], to[256];
+    };
+    static thread_local Rays scratch;
+    Vec3* from = scratch.from;
+    Vec3* to = scratch.to;
     std::uint32_t hit_idx[256];
     double hit_F[256];
+    bool symmetric[256];
+    std::uint64_t reused = 0;
     for (std::size_t k = 0; k < m; ++k) {
       if (!(F[k] > 0)) continue;
       const std::uint32_t j = idx[k];
-      if (!ray_endpoints(s_.centroid(j), s_.normal(j), ci, ni, poly, plane_eps_, ray_offset_, from[cast], to[cast]))
-        continue;
+      const Vec3 cj = s_.centroid(j), nj = s_.normal(j);
+      // The segment between the offset centroids (the receiver sees the shooter's centroid):
+      // the reverse pair's ray is the same segment (facing() put cj in front of the shooter).
+      const bool sym = (cls[j - b0] & kSeesCentroid) != 0;
+      if (sym && pv) {
+        if (const int known = pv->get(si, j); known >= 0) {
+          if (known) fv[j - begin] = F[k];
+          ++reused;
+          continue;
+        }
+      }
+      if (!ray_endpoints(cj, nj, ci, ni, poly, plane_eps_, ray_offset_, from[cast], to[cast])) continue;
       hit_idx[cast] = j;
       hit_F[cast] = F[k];
+      symmetric[cast] = sym;
       ++cast;
     }
     bool open[256];
     rays.unoccluded_many(from, to, cast, open);
-    for (std::size_t k = 0; k < cast; ++k)
+    for (std::size_t k = 0; k < cast; ++k) {
       if (open[k]) fv[hit_idx[k] - begin] = hit_F[k];
+      if (symmetric[k] && pv) {
+        pv->set(si, hit_idx[k], open[k]);  // a rebuild of this row (row cache full)
+        pv->set(hit_idx[k], si, open[k]);  // the reverse pair
+      }
+    }
     rays_per_block[blk] = cast;
+    reused_per_block[blk] = reused;
   });
-  for (auto c : rays_per_block) {
-    stats.rays += c;
-    stats.pairs_tested += c;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    stats.rays += rays_per_block[b];
+    stats.rays_reused += reused_per_block[b];
+    stats.pairs_tested += rays_per_block[b] + reused_per_block[b];
   }
   row.clear();
   for (std::uint32_t k = 0; k < fv.size(); ++k)
@@ -88,6 +141,7 @@ void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, co
     ++stats.interaction_lists;
     stats.interactions += row.receiver.size();
   }
+  row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
   row.built = true;
   row.stored = reserve(row.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
 }
@@ -115,7 +169,7 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   Solution sol;
   sol.bands = bands;
   for (int b = 0; b < bands; ++b) {
-    sol.radiosity[b] = s.emission[b];
+    sol.radiosity[b].assign(n, 0.0);  // shot so far (see ShotState)
     sol.unshot[b] = s.emission[b];
   }
   std::array<CompensatedSum, 3> emitted, absorbed, escaped;
@@ -131,19 +185,14 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     power[i] = dB * s.area[i];
   }
   detail::ShotState state{s, sol.unshot, sol.radiosity, power, bands};
-  detail::RowBuilder builder(s, opt.cache_mb);
+  detail::RowBuilder builder(s, opt.cache_mb, opt.reuse_rays);
   std::vector<detail::Row> rows(n);
   const auto t_start = std::chrono::steady_clock::now();
   double build_s = 0;
 
   while (true) {
     // LOOP1: the patch with the largest unshot power; the same pass sums the unshot power.
-    std::size_t best = n;
-    double best_power = 0, unshot_total = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      unshot_total += power[i];
-      if (power[i] > best_power) { best_power = power[i]; best = i; }
-    }
+    const auto [best, best_power, unshot_total] = detail::select_shooter(power, 0, n);
     sol.unshot_fraction = emitted_total > 0 ? unshot_total / emitted_total : 0.0;
     if (best == n || sol.unshot_fraction < opt.tolerance) { sol.converged = true; break; }
     if (sol.shots >= opt.max_shots) break;
@@ -159,14 +208,10 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
       ++sol.stats.cache_hits;
     }
     // LOOP3: shoot.
-    std::array<double, 3> dB{};
-    for (int b = 0; b < bands; ++b) dB[b] = sol.unshot[b][best];
-    const auto got = detail::shoot_row(state, dB, row.receiver.data(), row.fv.data(), row.receiver.size(), absorbed);
-    for (int b = 0; b < bands; ++b) {
-      escaped[b].add(dB[b] * s.area[best] - got[b]);
-      sol.unshot[b][best] = 0;
-    }
-    power[best] = 0;
+    const auto dB = detail::take_unshot(state, best);
+    const auto got =
+        detail::shoot_row(state, dB, row.receiver.data(), row.fv.data(), row.receiver.size(), row.sums, absorbed);
+    for (int b = 0; b < bands; ++b) escaped[b].add(dB[b] * s.area[best] - got[b]);
     if (!row.stored) row.clear();
     sol.stats.receiver_updates += row.receiver.size();
     ++sol.shots;

@@ -1,52 +1,109 @@
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+
+#include <algorithm>
 
 #include "coupling.h"
 
 namespace cellrad::solver::detail {
 
+RowSums row_sums(const partition::FrozenScene& s, const std::uint32_t* recv, const double* fv, std::size_t count) {
+  CompensatedSum received;
+  std::array<CompensatedSum, 3> absorbed;
+  for (std::size_t k = 0; k < count; ++k) {
+    const double w = fv[k] * s.area[recv[k]];
+    received.add(w);
+    for (int b = 0; b < s.bands; ++b) absorbed[b].add((1.0 - s.reflectance[b][recv[k]]) * w);
+  }
+  RowSums r;
+  r.received = received.value();
+  for (int b = 0; b < s.bands; ++b) r.absorbed[b] = absorbed[b].value();
+  return r;
+}
+
+std::array<double, 3> take_unshot(ShotState& st, std::size_t i) {
+  std::array<double, 3> dB{};
+  for (int b = 0; b < st.bands; ++b) {
+    dB[b] = st.unshot[b][i];
+    st.shot[b][i] += dB[b];
+    st.unshot[b][i] = 0;
+  }
+  st.power[i] = 0;
+  return dB;
+}
+
+namespace {
+
+template <int Bands>
+void update_range(ShotState& st, const std::array<double, 3>& dB, const std::uint32_t* recv, const double* fv,
+                  std::size_t k0, std::size_t k1) {
+  const double* area = st.s.area.data();
+  const double* rho[3] = {st.s.reflectance[0].data(), st.s.reflectance[Bands > 1 ? 1 : 0].data(),
+                          st.s.reflectance[Bands > 2 ? 2 : 0].data()};
+  double* u[3] = {st.unshot[0].data(), st.unshot[Bands > 1 ? 1 : 0].data(), st.unshot[Bands > 2 ? 2 : 0].data()};
+  double* power = st.power.data();
+  for (std::size_t k = k0; k < k1; ++k) {
+    const std::uint32_t j = recv[k];
+    double sum = 0;
+    for (int b = 0; b < Bands; ++b) {
+      const double v = u[b][j] + rho[b][j] * (dB[b] * fv[k]);
+      u[b][j] = v;
+      sum += v;
+    }
+    power[j] = sum * area[j];
+  }
+}
+
+template <int Bands>
+void update(ShotState& st, const std::array<double, 3>& dB, const std::uint32_t* recv, const double* fv,
+            std::size_t count) {
+  if (count < kParallelUpdateMin) {
+    update_range<Bands>(st, dB, recv, fv, 0, count);
+    return;
+  }
+  // Receivers are distinct within a row, so the blocks write disjoint entries.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, kParallelUpdateMin / 4),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      update_range<Bands>(st, dB, recv, fv, r.begin(), r.end());
+                    });
+}
+
+}  // namespace
+
 std::array<double, 3> shoot_row(ShotState& st, const std::array<double, 3>& dB, const std::uint32_t* recv,
-                                const double* fv, std::size_t count, std::array<CompensatedSum, 3>& absorbed) {
-  const int bands = st.bands;
-  const std::size_t blocks = (count + kUpdateBlock - 1) / kUpdateBlock;
-  struct Partial {
-    std::array<CompensatedSum, 3> received, absorbed;
-  };
-  std::vector<Partial> part(blocks);
-  auto block = [&](std::size_t blk) {
-    Partial& p = part[blk];
-    const std::size_t end = std::min(count, (blk + 1) * kUpdateBlock);
-    for (std::size_t k = blk * kUpdateBlock; k < end; ++k) {
-      const std::uint32_t j = recv[k];
-      const double a = st.s.area[j];
-      double dBj = 0;
-      for (int b = 0; b < bands; ++b) {
-        const double incident = dB[b] * fv[k];  // irradiance, W/m²
-        const double rho = st.s.reflectance[b][j];
-        const double add = rho * incident;
-        st.unshot[b][j] += add;
-        st.radiosity[b][j] += add;
-        dBj += st.unshot[b][j];
-        p.received[b].add(incident * a);
-        p.absorbed[b].add((1.0 - rho) * incident * a);
-      }
-      st.power[j] = dBj * a;
-    }
-  };
-  if (blocks > 1)
-    tbb::parallel_for(std::size_t{0}, blocks, block);
-  else if (blocks == 1)
-    block(0);
+                                const double* fv, std::size_t count, const RowSums& sums,
+                                std::array<CompensatedSum, 3>& absorbed) {
+  switch (st.bands) {
+    case 1: update<1>(st, dB, recv, fv, count); break;
+    case 2: update<2>(st, dB, recv, fv, count); break;
+    default: update<3>(st, dB, recv, fv, count); break;
+  }
   std::array<double, 3> got{};
-  for (int b = 0; b < bands; ++b) {
-    CompensatedSum r, ab;
-    for (const auto& p : part) {
-      r.add(p.received[b].value());
-      ab.add(p.absorbed[b].value());
-    }
-    got[b] = r.value();
-    absorbed[b].add(ab.value());
+  for (int b = 0; b < st.bands; ++b) {
+    got[b] = dB[b] * sums.received;
+    absorbed[b].add(dB[b] * sums.absorbed[b]);
   }
   return got;
+}
+
+Selection select_shooter(const std::vector<double>& power, std::size_t begin, std::size_t end) {
+  const double* p = power.data();
+  double m[4] = {0, 0, 0, 0}, s[4] = {0, 0, 0, 0};
+  std::size_t i = begin;
+  for (; i + 4 <= end; i += 4)
+    for (int l = 0; l < 4; ++l) {
+      m[l] = p[i + l] > m[l] ? p[i + l] : m[l];
+      s[l] += p[i + l];
+    }
+  for (; i < end; ++i) {
+    m[0] = p[i] > m[0] ? p[i] : m[0];
+    s[0] += p[i];
+  }
+  Selection sel{end, std::max(std::max(m[0], m[1]), std::max(m[2], m[3])), (s[0] + s[1]) + (s[2] + s[3])};
+  if (sel.best_power > 0)
+    for (std::size_t k = begin; k < end; ++k)
+      if (p[k] == sel.best_power) { sel.best = k; break; }
+  return sel;
 }
 
 Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std::array<CompensatedSum, 3>& emitted,
@@ -54,6 +111,8 @@ Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std
                        const std::array<double, 3>& in_flight) {
   const int bands = sol.bands;
   const std::size_t n = s.size();
+  for (int b = 0; b < bands; ++b)  // during the solve `radiosity` held what was already shot
+    for (std::size_t i = 0; i < n; ++i) sol.radiosity[b][i] += sol.unshot[b][i];
   for (int b = bands; b < 3; ++b) {  // grey: copy band 0 so consumers always see RGB
     sol.radiosity[b] = sol.radiosity[0];
     sol.unshot[b] = sol.unshot[0];

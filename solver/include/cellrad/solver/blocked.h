@@ -25,6 +25,7 @@ struct BlockedOptions {
   MaskKind mask_kind = MaskKind::Portal;
   bool mask_refine = true;              // portal masks: refine texels on a mask edge into 8×8
   double cache_mb = -1;                 // row cache budget in MiB; < 0: a quarter of physical RAM
+  bool reuse_rays = true;               // in-cell rows: one ray for both directions of a pair
 };
 
 /// Each iteration visits the cells in order. In cell l: first the queued copies from other

@@ -38,6 +38,12 @@ struct PointsView {
 /// position in the batch, so results do not depend on thread count.
 void point_to_polygon_batch(const PolygonView& poly, const PointsView& receivers, double* out);
 
+/// point_to_polygon for receivers already known to see every corner of the polygon on or in
+/// front of their tangent plane and at least one strictly in front (no clipping): four at a time
+/// through the AVX2 kernel when the CPU has it, the scalar path otherwise. Same values as
+/// point_to_polygon_batch gives these receivers.
+void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& receivers, double* out);
+
 /// Area-weighted centroid of the part of the polygon in front of the plane through `p` with
 /// normal `n` (the aim point of a visibility ray when the polygon straddles that plane).
 /// Returns false if nothing is in front.

@@ -13,6 +13,7 @@ struct ShootingOptions {
   double tolerance = 1e-3;             // stop when unshot power / emitted power < this
   std::int64_t max_shots = 10'000'000; // hard stop; the result then says converged = false
   double cache_mb = -1;                // row cache budget in MiB; < 0: a quarter of physical RAM
+  bool reuse_rays = true;              // one ray for both directions of a symmetric pair
 };
 
 /// The default row-cache budget: a quarter of the machine's physical memory, MiB.
@@ -32,6 +33,7 @@ struct SolveStats {
   std::uint64_t interaction_lists = 0;  // distinct shooters whose list was built
   std::uint64_t pairs_tested = 0;       // facing pairs whose form factor was computed
   std::uint64_t rays = 0;               // occlusion rays cast
+  std::uint64_t rays_reused = 0;        // pairs answered by the reverse pair's ray (no ray cast)
   std::uint64_t interactions = 0;       // stored (receiver, F·V) entries
   std::uint64_t receiver_updates = 0;   // receiver updates summed over all shots
   std::uint64_t cache_hits = 0;         // shots served from a stored row
