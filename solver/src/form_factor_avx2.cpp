@@ -38,7 +38,7 @@ void point_to_polygon_x4_avx2(const double* px, const double* py, const double* 
     // Point on the edge's line: the term's direction is undefined and its weight vanishes.
     const __m256d valid = _mm256_cmp_pd(cl, _mm256_mul_pd(_mm256_mul_pd(eps, la), lb), _CMP_GT_OQ);
     const __m256d safe = _mm256_blendv_pd(one, cl, valid);
-    const __m256d gamma = Sleef_atan2d4_u10avx2(cl, ab);
+    const __m256d gamma = Sleef_atan2d4_u35avx2(cl, ab);
     const __m256d term = _mm256_div_pd(_mm256_mul_pd(gamma, nc), safe);
     sum = _mm256_add_pd(sum, _mm256_and_pd(term, valid));
     ax = bx;

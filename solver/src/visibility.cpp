@@ -9,6 +9,11 @@ namespace cellrad::solver {
 struct RayCaster::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
+  // Embree sees coordinates divided by the scene's diagonal (and recentred by the freeze): the
+  // floats it traverses are then the same for a scene and its scaled copies, so visibility is
+  // scale-invariant by construction, whatever Embree's traversal mode does with magnitudes
+  // with magnitudes.
+  double inv_scale = 1.0;
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
@@ -27,6 +32,8 @@ Expected<RayCaster> RayCaster::build(const partition::FrozenScene& s, std::uint3
   RayCaster rc;
   rc.impl_ = std::make_unique<Impl>();
   auto& im = *rc.impl_;
+  im.inv_scale = s.diagonal > 0 ? 1.0 / s.diagonal : 1.0;
+  const double k = im.inv_scale;
   im.device = rtcNewDevice(nullptr);
   if (!im.device) return Error{ErrorKind::SolverFailure, "Embree: cannot create a device", "", 0};
   im.scene = rtcNewScene(im.device);
@@ -51,9 +58,9 @@ Expected<RayCaster> RayCaster::build(const partition::FrozenScene& s, std::uint3
     return Error{ErrorKind::SolverFailure, "Embree: cannot allocate geometry buffers", "", 0};
   }
   for (std::size_t c = c0; c < c1; ++c) {
-    v[3 * (c - c0)] = static_cast<float>(s.vx[c]);
-    v[3 * (c - c0) + 1] = static_cast<float>(s.vy[c]);
-    v[3 * (c - c0) + 2] = static_cast<float>(s.vz[c]);
+    v[3 * (c - c0)] = static_cast<float>(s.vx[c] * k);
+    v[3 * (c - c0) + 1] = static_cast<float>(s.vy[c] * k);
+    v[3 * (c - c0) + 2] = static_cast<float>(s.vz[c] * k);
   }
   std::size_t t = 0;
   for (std::size_t i = begin; i < end; ++i) {
@@ -82,12 +89,13 @@ bool RayCaster::unoccluded(const Vec3& org, const Vec3& dir, double tnear, doubl
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRay ray{};
-  ray.org_x = static_cast<float>(org.x);
-  ray.org_y = static_cast<float>(org.y);
-  ray.org_z = static_cast<float>(org.z);
-  ray.dir_x = static_cast<float>(dir.x);
-  ray.dir_y = static_cast<float>(dir.y);
-  ray.dir_z = static_cast<float>(dir.z);
+  const double k = impl_->inv_scale;
+  ray.org_x = static_cast<float>(org.x * k);
+  ray.org_y = static_cast<float>(org.y * k);
+  ray.org_z = static_cast<float>(org.z * k);
+  ray.dir_x = static_cast<float>(dir.x * k);
+  ray.dir_y = static_cast<float>(dir.y * k);
+  ray.dir_z = static_cast<float>(dir.z * k);
   ray.tnear = static_cast<float>(tnear);
   ray.tfar = static_cast<float>(tfar);
   ray.mask = ~0u;
@@ -102,19 +110,25 @@ bool RayCaster::unoccluded(const Vec3& org, const Vec3& dir, double tnear, doubl
 namespace cellrad::solver {
 
 void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t count, bool* out) const {
-  for (std::size_t base = 0; base < count; base += 8) {
-    const std::size_t m = std::min<std::size_t>(8, count - base);
-    alignas(32) int valid[8];
-    alignas(32) RTCRay8 r;
-    for (std::size_t k = 0; k < 8; ++k) {
+  // Packets of kPacket rays in Embree's incoherent mode. Embree's stream interface
+  // (rtcOccluded1M) was measured 1.5x faster on shooter rows but decided grazing rays
+  // differently from single rays: per-face radiosity moved by 2e-5 when the scene was only
+  // translated (hard-case suite), so it is not used.
+  constexpr std::size_t kPacket = 16;
+  const double sc = impl_->inv_scale;
+  for (std::size_t base = 0; base < count; base += kPacket) {
+    const std::size_t m = std::min(kPacket, count - base);
+    alignas(64) int valid[kPacket];
+    alignas(64) RTCRay16 r;
+    for (std::size_t k = 0; k < kPacket; ++k) {
       const std::size_t q = base + (k < m ? k : 0);
       valid[k] = k < m ? -1 : 0;
-      r.org_x[k] = static_cast<float>(from[q].x);
-      r.org_y[k] = static_cast<float>(from[q].y);
-      r.org_z[k] = static_cast<float>(from[q].z);
-      r.dir_x[k] = static_cast<float>(to[q].x - from[q].x);
-      r.dir_y[k] = static_cast<float>(to[q].y - from[q].y);
-      r.dir_z[k] = static_cast<float>(to[q].z - from[q].z);
+      r.org_x[k] = static_cast<float>(from[q].x * sc);
+      r.org_y[k] = static_cast<float>(from[q].y * sc);
+      r.org_z[k] = static_cast<float>(from[q].z * sc);
+      r.dir_x[k] = static_cast<float>((to[q].x - from[q].x) * sc);
+      r.dir_y[k] = static_cast<float>((to[q].y - from[q].y) * sc);
+      r.dir_z[k] = static_cast<float>((to[q].z - from[q].z) * sc);
       r.tnear[k] = 0.0f;
       r.tfar[k] = 1.0f;
       r.time[k] = 0.0f;
@@ -126,9 +140,9 @@ void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t co
     rtcInitIntersectContext(&ctx);
     // Not RTC_INTERSECT_CONTEXT_FLAG_COHERENT: its packet traversal decided some grazing rays
     // differently when the scene was scaled by 1e-6 or 1e6 (per-face radiosity off by 6e-3);
-    // the incoherent mode keeps the single-ray answers, hence scale invariance (tested).
+    // the incoherent mode keeps the single-ray answers (tested by the hard-case suite).
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-    rtcOccluded8(valid, impl_->scene, &ctx, &r);
+    rtcOccluded16(valid, impl_->scene, &ctx, &r);
     for (std::size_t k = 0; k < m; ++k) out[base + k] = r.tfar[k] >= 0.0f;
   }
 }

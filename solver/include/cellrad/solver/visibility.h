@@ -22,8 +22,8 @@ class RayCaster {
   /// True if the open segment (from, to) hits no patch. Thread-safe. Callers count their rays
   /// (a shared counter here would be a contended cache line on every ray).
   [[nodiscard]] bool unoccluded(const Vec3& from, const Vec3& to) const;
-  /// unoccluded(from[k], to[k]) for k < count, eight rays at a time through Embree's packet
-  /// interface (the rays of one shooter converge on it: coherent). Thread-safe.
+  /// unoccluded(from[k], to[k]) for k < count, sixteen rays at a time through Embree's packet
+  /// interface in incoherent mode (the same answers as one call per ray). Thread-safe.
   void unoccluded_many(const Vec3* from, const Vec3* to, std::size_t count, bool* out) const;
   /// True if the ray org + t·dir, t in (tnear, tfar), hits no patch. Thread-safe.
   [[nodiscard]] bool unoccluded(const Vec3& org, const Vec3& dir, double tnear, double tfar) const;
