@@ -3,7 +3,7 @@
 //   BM_FormFactor/scalar   point_to_polygon, one receiver at a time (the portable path)
 //   BM_FormFactor/simd     point_to_polygon_unclipped (AVX2 + FMA, four receivers per call)
 //   BM_Rays/single         RayCaster::unoccluded, one Embree call per ray
-//   BM_Rays/stream         RayCaster::unoccluded_many (rtcOccluded1M streams, what rows use)
+//   BM_Rays/packet16       RayCaster::unoccluded_many (16-ray incoherent packets, what rows use)
 // each on 1 and 2 threads (every thread runs the whole set; items_per_second is the sum over
 // threads). The items are the facing (receiver, shooter) pairs of 64 shooters spread over the
 // scene, so the mix of distances, angles and occlusion is the solver's own.
@@ -104,8 +104,6 @@ void BM_FormFactor(benchmark::State& state, bool simd) {
     benchmark::DoNotOptimize(checksum);
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * w.pairs));
-  state.counters["ns_per_factor"] = benchmark::Counter(
-      static_cast<double>(state.iterations() * w.pairs), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 void BM_Rays(benchmark::State& state, bool stream) {
@@ -129,7 +127,8 @@ void BM_Rays(benchmark::State& state, bool stream) {
     benchmark::DoNotOptimize(n_open);
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * w.from.size()));
-  state.counters["open_fraction"] = static_cast<double>(n_open) / static_cast<double>(w.from.size());
+  state.counters["open_fraction"] = benchmark::Counter(
+      static_cast<double>(n_open) / static_cast<double>(w.from.size()), benchmark::Counter::kAvgThreads);
 }
 
 }  // namespace
@@ -137,6 +136,6 @@ void BM_Rays(benchmark::State& state, bool stream) {
 BENCHMARK_CAPTURE(BM_FormFactor, scalar, false)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_FormFactor, simd, true)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Rays, single, false)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Rays, stream, true)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Rays, packet16, true)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

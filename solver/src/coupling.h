@@ -135,13 +135,14 @@ class RayCaster;
 
 namespace cellrad::solver::detail {
 
-/// Visibility answers for ordered pairs of patches in one range [begin, begin + m), two bits
-/// each (known, open) in rows of whole 64-bit words (32 pairs a word): entry (i, j) is the ray of shooter i to
-/// receiver j. The ray of a pair whose receiver sees the shooter's centroid in front of its plane
-/// is the segment between the two offset centroids, and the reverse pair casts the same segment
-/// the other way: one ray answers both, so the row build of i stores (i, j) and (j, i).
-/// Threads: a row build of i writes row i at the words of its 256-receiver blocks (aligned) and
-/// column i of the receivers' own rows, so no two threads write the same word.
+/// The visibility answers the row builds found, for their reverse pairs: patches of one range
+/// [begin, begin + m), two bits per ordered pair (known, open), 32 pairs a 64-bit word. The ray of
+/// a pair whose receiver sees the shooter's centroid in front of its plane is the segment between
+/// the two offset centroids, and the reverse pair would cast the same segment the other way: the
+/// build of row i records what its ray to j found at (i, j); the build of row j reads it back.
+/// Threads: a build writes only its own row (its 256-receiver blocks are whole words, one task
+/// each), and a build never reads the rows of shooters in its own batch, so nothing is read while
+/// it is written and what a build reads never depends on the order the batch ran in.
 class PairVisibility {
  public:
   PairVisibility(std::uint32_t begin, std::uint32_t m)
@@ -149,17 +150,16 @@ class PairVisibility {
   [[nodiscard]] static std::uint64_t bytes_for(std::uint32_t m) {
     return std::uint64_t{m} * ((m + 31) / 32) * sizeof(std::uint64_t);
   }
-  /// -1: not known, 0: occluded, 1: open.
-  [[nodiscard]] int get(std::uint32_t i, std::uint32_t j) const {
-    const std::uint64_t v = bits_[index(i, j)] >> shift(j);
+  /// What the build of row `shooter` found for its ray to `receiver`: -1 not known, 0 occluded, 1 open.
+  [[nodiscard]] int found(std::uint32_t shooter, std::uint32_t receiver) const {
+    const std::uint64_t v = bits_[index(shooter, receiver)] >> shift(receiver);
     return (v & 1) ? static_cast<int>((v >> 1) & 1) : -1;
   }
-  void set(std::uint32_t i, std::uint32_t j, bool open) {
-    bits_[index(i, j)] |= (open ? std::uint64_t{3} : std::uint64_t{1}) << shift(j);
+  void record(std::uint32_t shooter, std::uint32_t receiver, bool open) {
+    bits_[index(shooter, receiver)] |= (open ? std::uint64_t{3} : std::uint64_t{1}) << shift(receiver);
   }
 
  private:
-  // Two adjacent bits per pair (known, open), 32 pairs per word: one cache line per access.
   [[nodiscard]] std::size_t index(std::uint32_t i, std::uint32_t j) const {
     return std::size_t{i - begin_} * words_ + (j - begin_) / 32;
   }
@@ -177,6 +177,11 @@ class RowBuilder {
   RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true);
   void build(std::size_t shooter, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
              SolveStats& stats);
+  /// The rows of `count` shooters at once, in parallel over (row, receiver block): one parallel
+  /// region for the batch instead of one per row. Row r's values do not depend on the batch
+  /// (only which rays it re-uses does: pairs learned in earlier batches).
+  void build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
+                  std::uint32_t end, const RayCaster& rays, SolveStats& stats);
   /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
   bool reserve(std::uint64_t bytes, SolveStats& stats);
 
@@ -188,6 +193,7 @@ class RowBuilder {
   std::uint64_t budget_bytes_, used_bytes_ = 0;
   bool reuse_rays_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
+  std::vector<double> fv_;  // a batch's rows, dense, before compaction
 };
 
 }  // namespace cellrad::solver::detail

@@ -46,15 +46,29 @@ PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, So
 
 void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
                        SolveStats& stats) {
-  const Vec3 ci = s_.centroid(i), ni = s_.normal(i);
-  const auto poly = polygon_of(s_, i);
-  std::vector<double> fv(end - begin, 0.0);
+  Row* r = &row;
+  build_many(&i, &r, 1, begin, end, rays, stats);
+}
+
+void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
+                            std::uint32_t end, const RayCaster& rays, SolveStats& stats) {
   const std::size_t blocks = (end - begin + 255) / 256;
-  std::vector<std::uint64_t> rays_per_block(blocks, 0), reused_per_block(blocks, 0);
+  const std::size_t width = end - begin;
+  fv_.assign(count * width, 0.0);  // kept between builds: no page faults for a fresh buffer each time
+  std::vector<std::uint64_t> rays_per_task(count * blocks, 0), reused_per_task(count * blocks, 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
-  const auto si = static_cast<std::uint32_t>(i);
-  // Each receiver's value is computed independently, so the row does not depend on threads.
-  tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t blk) {
+  // Shooters of this batch: their answers for the others are being written now, so they are
+  // not read (see PairVisibility).
+  std::vector<std::uint32_t> in_batch(shooters, shooters + count);
+  std::sort(in_batch.begin(), in_batch.end());
+  // Each receiver's value is computed independently, so the rows do not depend on threads.
+  tbb::parallel_for(std::size_t{0}, count * blocks, [&](std::size_t task) {
+    const std::size_t r = task / blocks, blk = task % blocks;
+    const std::size_t i = shooters[r];
+    const auto si = static_cast<std::uint32_t>(i);
+    const Vec3 ci = s_.centroid(i), ni = s_.normal(i);
+    const auto poly = polygon_of(s_, i);
+    double* row_fv = fv_.data() + r * width;
     std::uint64_t cast = 0;
     const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
     const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
@@ -100,9 +114,9 @@ void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, co
       // The segment between the offset centroids (the receiver sees the shooter's centroid):
       // the reverse pair's ray is the same segment (facing() put cj in front of the shooter).
       const bool sym = (cls[j - b0] & kSeesCentroid) != 0;
-      if (sym && pv) {
-        if (const int known = pv->get(si, j); known >= 0) {
-          if (known) fv[j - begin] = F[k];
+      if (sym && pv && !std::binary_search(in_batch.begin(), in_batch.end(), j)) {
+        if (const int known = pv->found(j, si); known >= 0) {  // j's row cast this segment
+          if (known) row_fv[j - begin] = F[k];
           ++reused;
           continue;
         }
@@ -116,34 +130,39 @@ void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, co
     bool open[256];
     rays.unoccluded_many(from, to, cast, open);
     for (std::size_t k = 0; k < cast; ++k) {
-      if (open[k]) fv[hit_idx[k] - begin] = hit_F[k];
-      if (symmetric[k] && pv) {
-        pv->set(si, hit_idx[k], open[k]);  // a rebuild of this row (row cache full)
-        pv->set(hit_idx[k], si, open[k]);  // the reverse pair
-      }
+      if (open[k]) row_fv[hit_idx[k] - begin] = hit_F[k];
+      if (symmetric[k] && pv) pv->record(si, hit_idx[k], open[k]);  // for the reverse pair
     }
-    rays_per_block[blk] = cast;
-    reused_per_block[blk] = reused;
+    rays_per_task[task] = cast;
+    reused_per_task[task] = reused;
   });
-  for (std::size_t b = 0; b < blocks; ++b) {
-    stats.rays += rays_per_block[b];
-    stats.rays_reused += reused_per_block[b];
-    stats.pairs_tested += rays_per_block[b] + reused_per_block[b];
+  for (std::size_t task = 0; task < count * blocks; ++task) {
+    stats.rays += rays_per_task[task];
+    stats.rays_reused += reused_per_task[task];
+    stats.pairs_tested += rays_per_task[task] + reused_per_task[task];
   }
-  row.clear();
-  for (std::uint32_t k = 0; k < fv.size(); ++k)
-    if (fv[k] > 0) {
-      row.receiver.push_back(begin + k);
-      row.fv.push_back(fv[k]);
+  for (std::size_t r = 0; r < count; ++r) {
+    Row& row = *rows[r];
+    row.clear();
+    const double* row_fv = fv_.data() + r * width;
+    std::size_t nonzero = 0;
+    for (std::size_t k = 0; k < width; ++k) nonzero += row_fv[k] > 0;
+    row.receiver.reserve(nonzero);
+    row.fv.reserve(nonzero);
+    for (std::uint32_t k = 0; k < width; ++k)
+      if (row_fv[k] > 0) {
+        row.receiver.push_back(begin + k);
+        row.fv.push_back(row_fv[k]);
+      }
+    ++stats.cache_misses;
+    if (!row.built) {
+      ++stats.interaction_lists;
+      stats.interactions += row.receiver.size();
     }
-  ++stats.cache_misses;
-  if (!row.built) {
-    ++stats.interaction_lists;
-    stats.interactions += row.receiver.size();
+    row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
+    row.built = true;
+    row.stored = reserve(row.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
   }
-  row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
-  row.built = true;
-  row.stored = reserve(row.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
 }
 
 bool RowBuilder::reserve(std::uint64_t bytes, SolveStats& stats) {
@@ -202,7 +221,28 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     auto& row = rows[best];
     if (!row.stored) {
       const auto t0 = std::chrono::steady_clock::now();
-      builder.build(best, 0, static_cast<std::uint32_t>(n), *rays, row, sol.stats);
+      // With the shooter's first row, those of the next-strongest patches without one: they are
+      // the likely next shooters, and one parallel region for several rows costs less than one
+      // each. Ties by id, and the batch never depends on the thread count.
+      std::vector<std::size_t> batch{best};
+      if (!row.built) {
+        for (std::size_t i = 0; i < n; ++i) {
+          if (i == best || rows[i].built || !(power[i] > 0)) continue;
+          if (batch.size() < static_cast<std::size_t>(std::max(1, opt.row_batch))) {
+            batch.push_back(i);
+          } else if (power[i] > power[batch.back()]) {
+            batch.back() = i;
+          } else {
+            continue;
+          }
+          for (std::size_t k = batch.size() - 1; k > 1 && power[batch[k]] > power[batch[k - 1]]; --k)
+            std::swap(batch[k], batch[k - 1]);
+        }
+      }
+      std::vector<detail::Row*> targets;
+      for (const auto i : batch) targets.push_back(&rows[i]);
+      builder.build_many(batch.data(), targets.data(), batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
+                         sol.stats);
       build_s += seconds_since(t0);
     } else {
       ++sol.stats.cache_hits;

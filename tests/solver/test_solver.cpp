@@ -133,6 +133,41 @@ BOOST_AUTO_TEST_CASE(stable_as_the_point_approaches_an_edge_line) {
   BOOST_TEST((F0 >= 0 && F0 <= 0.5));
 }
 
+BOOST_AUTO_TEST_CASE(simd_kernel_agrees_with_the_scalar_path) {
+  // Receivers that see the whole polygon in front, at distances from 1e-3 to 1e3 of its size:
+  // the AVX2 kernel (SLEEF atan2, 3.5 ulp) against the scalar path (libm atan2, Neumaier sum).
+  const Poly quad{{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.6, 0.5, 0}, {-0.4, 0.45, 0}};
+  const Poly pent{{0, -1, 0}, {0.95, -0.31, 0}, {0.59, 0.81, 0}, {-0.59, 0.81, 0}, {-0.95, -0.31, 0}};
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (const Poly* poly : {&quad, &pent}) {
+    std::vector<double> x, y, z, nx, ny, nz;
+    while (x.size() < 2003) {  // not a multiple of 4: the padded tail runs too
+      const double r = std::pow(10.0, 3 * u(rng));
+      const Vec3 p{u(rng) * r, u(rng) * r, std::fabs(u(rng)) * r + 1e-3};
+      Vec3 n{u(rng), u(rng), -std::fabs(u(rng)) - 0.05};  // facing the polygon's front (+z)
+      n = n / length(n);
+      bool whole = true;
+      for (std::size_t k = 0; k < poly->x.size(); ++k)
+        whole = whole && dot(n, Vec3{poly->x[k], poly->y[k], poly->z[k]} - p) > 0;
+      if (!whole) continue;
+      x.push_back(p.x); y.push_back(p.y); z.push_back(p.z);
+      nx.push_back(n.x); ny.push_back(n.y); nz.push_back(n.z);
+    }
+    std::vector<double> simd(x.size());
+    point_to_polygon_unclipped(poly->view(), {x.data(), y.data(), z.data(), nx.data(), ny.data(), nz.data(), x.size()},
+                               simd.data());
+    double worst = 0;
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      const double ref = point_to_polygon({x[k], y[k], z[k]}, {nx[k], ny[k], nz[k]}, poly->view());
+      BOOST_TEST(simd[k] >= 0);
+      worst = std::max(worst, std::fabs(simd[k] - ref) / std::max(ref, 1e-300));
+    }
+    BOOST_TEST_MESSAGE("simd vs scalar, worst relative difference " << worst);
+    BOOST_TEST(worst <= 1e-9);
+  }
+}
+
 BOOST_AUTO_TEST_SUITE_END()
 
 BOOST_AUTO_TEST_SUITE(progressive)
@@ -425,6 +460,44 @@ BOOST_AUTO_TEST_CASE(a_tiny_budget_changes_time_not_results) {
   BOOST_TEST(b_tiny.stats.cache_rows_unstored > 0u);
   for (int b = 0; b < 3; ++b) BOOST_TEST(b_tiny.radiosity[b] == b_full.radiosity[b]);
   BOOST_TEST(b_tiny.stats.cache_hits < b_full.stats.cache_hits);
+}
+
+BOOST_AUTO_TEST_CASE(ray_reuse_and_row_batches_change_time_not_results) {
+  const auto s = frozen(data("cornell_box.obj"), 0.05);
+  const auto cast_all = solve_standard(s, {.tolerance = 1e-4, .reuse_rays = false, .row_batch = 1});
+  const auto reuse = solve_standard(s, {.tolerance = 1e-4, .reuse_rays = true, .row_batch = 1});
+  const auto batched = solve_standard(s, {.tolerance = 1e-4, .reuse_rays = true, .row_batch = 8});
+  BOOST_REQUIRE((cast_all.ok() && reuse.ok() && batched.ok()));
+  BOOST_TEST(cast_all->stats.rays_reused == 0u);
+  // Every pair is still decided, a third or more of them by the reverse pair's ray.
+  BOOST_TEST(reuse->stats.rays + reuse->stats.rays_reused == cast_all->stats.rays);
+  BOOST_TEST(reuse->stats.rays_reused * 3 > cast_all->stats.rays);
+  BOOST_TEST(reuse->stats.interactions == cast_all->stats.interactions);
+  // Batches build the likely next shooters' rows ahead: at least as many rows, far fewer batches.
+  BOOST_TEST(batched->stats.interaction_lists >= reuse->stats.interaction_lists);
+  BOOST_TEST(batched->stats.cache_hits > reuse->stats.cache_hits);
+  // A segment cast the other way may decide a grazing pair differently, nothing more.
+  const double d1 = face_difference(s, *cast_all, s, *reuse), d8 = face_difference(s, *cast_all, s, *batched);
+  BOOST_TEST_MESSAGE("reuse vs cast-all " << d1 << ", batched vs cast-all " << d8);
+  BOOST_TEST(d1 <= 1e-6);
+  BOOST_TEST(d8 <= 1e-6);
+  check_ledger(*reuse);
+  check_ledger(*batched);
+}
+
+BOOST_AUTO_TEST_CASE(batched_rows_do_not_depend_on_thread_count) {
+  const auto s = frozen(data("cornell_box.obj"), 0.05);
+  Solution one, two;
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+    one = solve_standard(s, {.tolerance = 1e-4, .row_batch = 16}).value();
+  }
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+    two = solve_standard(s, {.tolerance = 1e-4, .row_batch = 16}).value();
+  }
+  BOOST_TEST(one.stats.rays == two.stats.rays);
+  for (int b = 0; b < 3; ++b) BOOST_TEST(one.radiosity[b] == two.radiosity[b]);  // bitwise
 }
 
 BOOST_AUTO_TEST_SUITE_END()

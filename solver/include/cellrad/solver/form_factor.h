@@ -33,7 +33,7 @@ struct PointsView {
 
 /// point_to_polygon for many receivers against one polygon: out[k] = F from receiver k. Receivers
 /// that see the whole polygon in front (no clipping) go four at a time through an AVX2 kernel
-/// (SLEEF atan2, ≤ 1 ulp) when the CPU has AVX2; the others, and every receiver on other CPUs,
+/// (SLEEF atan2, ≤ 3.5 ulp) when the CPU has AVX2; the others, and every receiver on other CPUs,
 /// take the scalar path. Which path a receiver takes depends only on the geometry and on its
 /// position in the batch, so results do not depend on thread count.
 void point_to_polygon_batch(const PolygonView& poly, const PointsView& receivers, double* out);

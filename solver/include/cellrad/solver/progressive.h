@@ -14,6 +14,8 @@ struct ShootingOptions {
   std::int64_t max_shots = 10'000'000; // hard stop; the result then says converged = false
   double cache_mb = -1;                // row cache budget in MiB; < 0: a quarter of physical RAM
   bool reuse_rays = true;              // one ray for both directions of a symmetric pair
+  int row_batch = 8;                   // rows built together at a shooter's first shot (it and the
+                                       // next-strongest patches without a row); 1: only its own
 };
 
 /// The default row-cache budget: a quarter of the machine's physical memory, MiB.
