@@ -145,8 +145,7 @@ namespace cellrad::solver::detail {
 /// it is written and what a build reads never depends on the order the batch ran in.
 class PairVisibility {
  public:
-  PairVisibility(std::uint32_t begin, std::uint32_t m)
-      : begin_(begin), words_((m + 31) / 32), bits_(std::size_t{m} * words_, 0) {}
+  PairVisibility(std::uint32_t begin, std::uint32_t m);
   [[nodiscard]] static std::uint64_t bytes_for(std::uint32_t m) {
     return std::uint64_t{m} * ((m + 31) / 32) * sizeof(std::uint64_t);
   }
@@ -164,9 +163,14 @@ class PairVisibility {
     return std::size_t{i - begin_} * words_ + (j - begin_) / 32;
   }
   [[nodiscard]] unsigned shift(std::uint32_t j) const { return 2 * ((j - begin_) % 32); }
+  struct Free {
+    void operator()(std::uint64_t* p) const;
+  };
   std::uint32_t begin_;
   std::size_t words_;
-  std::vector<std::uint64_t> bits_;
+  // The reads of a row build stride across rows (one per receiver): on 2 MiB pages where the
+  // kernel offers them (madvise), so that they do not miss the TLB as well as the cache.
+  std::unique_ptr<std::uint64_t[], Free> bits_;
 };
 
 /// Builds rows (LOOP2) for shooters against the receivers [begin, end) and keeps the row cache

@@ -5,6 +5,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include "coupling.h"
@@ -27,6 +31,20 @@ double default_cache_mb() {
 }
 
 namespace detail {
+
+PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m) : begin_(begin), words_((m + 31) / 32) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  const std::size_t bytes = (std::size_t{m} * words_ * sizeof(std::uint64_t) + kHuge - 1) / kHuge * kHuge;
+  auto* p = static_cast<std::uint64_t*>(std::aligned_alloc(kHuge, bytes));
+  if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  ::madvise(p, bytes, MADV_HUGEPAGE);  // advice only: without huge pages it still works
+#endif
+  std::memset(p, 0, bytes);
+  bits_.reset(p);
+}
+
+void PairVisibility::Free::operator()(std::uint64_t* p) const { std::free(p); }
 
 RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
