@@ -164,12 +164,12 @@ class PairVisibility {
   }
   [[nodiscard]] unsigned shift(std::uint32_t j) const { return 2 * ((j - begin_) % 32); }
   struct Free {
+    std::size_t bytes = 0;
     void operator()(std::uint64_t* p) const;
   };
   std::uint32_t begin_;
   std::size_t words_;
-  // The reads of a row build stride across rows (one per receiver): on 2 MiB pages where the
-  // kernel offers them (madvise), so that they do not miss the TLB as well as the cache.
+  // mmap'ed: zero pages until written.
   std::unique_ptr<std::uint64_t[], Free> bits_;
 };
 
@@ -198,6 +198,7 @@ class RowBuilder {
   bool reuse_rays_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<double> fv_;  // a batch's rows, dense, before compaction
+  std::vector<std::uint8_t> recorded_;  // per patch: its row's answers are in the pair table
 };
 
 }  // namespace cellrad::solver::detail

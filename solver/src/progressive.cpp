@@ -5,8 +5,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
 #include <new>
 #include <sys/mman.h>
 #include <unistd.h>
@@ -32,19 +30,23 @@ double default_cache_mb() {
 
 namespace detail {
 
-PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m) : begin_(begin), words_((m + 31) / 32) {
-  constexpr std::size_t kHuge = std::size_t{2} << 20;
-  const std::size_t bytes = (std::size_t{m} * words_ * sizeof(std::uint64_t) + kHuge - 1) / kHuge * kHuge;
-  auto* p = static_cast<std::uint64_t*>(std::aligned_alloc(kHuge, bytes));
-  if (!p) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  ::madvise(p, bytes, MADV_HUGEPAGE);  // advice only: without huge pages it still works
-#endif
-  std::memset(p, 0, bytes);
-  bits_.reset(p);
+namespace {
+// Anonymous memory: zero pages until written, so resident memory grows with the rows built
+// (m/4 bytes each), not with the m²/4 reserved.
+std::uint64_t* map_zeroed(std::size_t bytes) {
+  void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) throw std::bad_alloc();
+  // No MADV_HUGEPAGE: a row's first write would then make a whole 2 MiB page resident
+  // (measured: 1.29 GB resident for largeroom_model_x10 after 1000 rows, against 0.15 GB).
+  return static_cast<std::uint64_t*>(p);
 }
+std::size_t pair_bytes(std::uint32_t m) { return std::max<std::size_t>(1, PairVisibility::bytes_for(m)); }
+}  // namespace
 
-void PairVisibility::Free::operator()(std::uint64_t* p) const { std::free(p); }
+PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m)
+    : begin_(begin), words_((m + 31) / 32), bits_(map_zeroed(pair_bytes(m)), Free{pair_bytes(m)}) {}
+
+void PairVisibility::Free::operator()(std::uint64_t* p) const { ::munmap(p, bytes); }
 
 RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
@@ -75,10 +77,10 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   fv_.assign(count * width, 0.0);  // kept between builds: no page faults for a fresh buffer each time
   std::vector<std::uint64_t> rays_per_task(count * blocks, 0), reused_per_task(count * blocks, 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
-  // Shooters of this batch: their answers for the others are being written now, so they are
-  // not read (see PairVisibility).
-  std::vector<std::uint32_t> in_batch(shooters, shooters + count);
-  std::sort(in_batch.begin(), in_batch.end());
+  // Only rows built by earlier batches hold answers (the rows of this batch are being written,
+  // see PairVisibility): a byte per patch says which, so receivers whose row was never built
+  // cost no read of the (large, strided) pair table.
+  if (pv && recorded_.size() != s_.size()) recorded_.assign(s_.size(), 0);
   // Each receiver's value is computed independently, so the rows do not depend on threads.
   tbb::parallel_for(std::size_t{0}, count * blocks, [&](std::size_t task) {
     const std::size_t r = task / blocks, blk = task % blocks;
@@ -132,7 +134,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
       // The segment between the offset centroids (the receiver sees the shooter's centroid):
       // the reverse pair's ray is the same segment (facing() put cj in front of the shooter).
       const bool sym = (cls[j - b0] & kSeesCentroid) != 0;
-      if (sym && pv && !std::binary_search(in_batch.begin(), in_batch.end(), j)) {
+      if (sym && pv && recorded_[j]) {
         if (const int known = pv->found(j, si); known >= 0) {  // j's row cast this segment
           if (known) row_fv[j - begin] = F[k];
           ++reused;
@@ -159,6 +161,8 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     stats.rays_reused += reused_per_task[task];
     stats.pairs_tested += rays_per_task[task] + reused_per_task[task];
   }
+  if (pv)
+    for (std::size_t r = 0; r < count; ++r) recorded_[shooters[r]] = 1;
   for (std::size_t r = 0; r < count; ++r) {
     Row& row = *rows[r];
     row.clear();
