@@ -13,13 +13,13 @@
 # goals with MET / NOT MET; with --check it exits 1 when a goal is not met.
 #
 # Usage: bash bench/run_scaling.sh [--check] [--skip-x100]
-# Environment: TOL (default 8e-4: the loosest of 1e-3, 9e-4, 8e-4 that reaches the paper's
-#              2.4e-4 mean residual on largeroom_model is checked below), CAP (1000),
+# Environment: TOL (default 9e-4: at 1e-3 largeroom_model ends at 2.41e-4 mean residual, just
+#              above the paper's 2.4e-4; the residual is checked below), CAP (1000),
 #              SCENE_DIR (/tmp/cellrad_scenes), REPEAT (3: converged runs, the median is kept)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-TOL=${TOL:-8e-4}
+TOL=${TOL:-9e-4}
 CAP=${CAP:-1000}
 SCENE_DIR=${SCENE_DIR:-/tmp/cellrad_scenes}
 REPEAT=${REPEAT:-3}

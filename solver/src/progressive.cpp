@@ -2,6 +2,7 @@
 #include <cellrad/solver/visibility.h>
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 
 #include <chrono>
 #include <cmath>
@@ -163,25 +164,29 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   }
   if (pv)
     for (std::size_t r = 0; r < count; ++r) recorded_[shooters[r]] = 1;
-  for (std::size_t r = 0; r < count; ++r) {
+  // Compaction and sums per row, in parallel; the budget and the counters after, in row order.
+  tbb::parallel_for(std::size_t{0}, count, [&](std::size_t r) {
     Row& row = *rows[r];
-    row.clear();
     const double* row_fv = fv_.data() + r * width;
     std::size_t nonzero = 0;
     for (std::size_t k = 0; k < width; ++k) nonzero += row_fv[k] > 0;
-    row.receiver.reserve(nonzero);
-    row.fv.reserve(nonzero);
+    row.receiver.assign(nonzero, 0);
+    row.fv.assign(nonzero, 0.0);
+    std::size_t q = 0;
     for (std::uint32_t k = 0; k < width; ++k)
       if (row_fv[k] > 0) {
-        row.receiver.push_back(begin + k);
-        row.fv.push_back(row_fv[k]);
+        row.receiver[q] = begin + k;
+        row.fv[q++] = row_fv[k];
       }
+    row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
+  });
+  for (std::size_t r = 0; r < count; ++r) {
+    Row& row = *rows[r];
     ++stats.cache_misses;
     if (!row.built) {
       ++stats.interaction_lists;
       stats.interactions += row.receiver.size();
     }
-    row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
     row.built = true;
     row.stored = reserve(row.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
   }
@@ -231,6 +236,65 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   const auto t_start = std::chrono::steady_clock::now();
   double build_s = 0;
 
+  // Rows are pure functions of the geometry (and of the pair answers of earlier batches), so
+  // the next batch can be built in the background while the main thread shoots: the strongest
+  // patches without a row, chosen at a row miss, where the state is the same at every thread
+  // count. The main thread never reads the rows of the batch in flight, and waits for it before
+  // it builds or starts another: the batches form one fixed sequence.
+  constexpr std::uint8_t kNone = 0, kPending = 1, kBuilt = 2;
+  std::vector<std::uint8_t> phase(n, kNone);
+  const std::size_t batch_size = static_cast<std::size_t>(std::max(1, opt.row_batch));
+  auto strongest_without_row = [&](std::size_t k, std::size_t skip) {
+    std::vector<std::size_t> top;  // by power, descending; ties: lower id first
+    if (k == 0) return top;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i == skip || phase[i] != kNone || !(power[i] > 0)) continue;
+      if (top.size() < k) top.push_back(i);
+      else if (power[i] > power[top.back()]) top.back() = i;
+      else continue;
+      for (std::size_t q = top.size() - 1; q > 0 && power[top[q]] > power[top[q - 1]]; --q) std::swap(top[q], top[q - 1]);
+    }
+    return top;
+  };
+  tbb::task_group background;
+  std::vector<std::size_t> bg_batch;
+  std::vector<detail::Row*> bg_rows;
+  SolveStats bg_stats;
+  bool bg_running = false;
+  auto start_background = [&] {
+    bg_batch = strongest_without_row(batch_size, n);
+    if (bg_batch.empty()) return;
+    bg_rows.clear();
+    for (const auto i : bg_batch) {
+      phase[i] = kPending;
+      bg_rows.push_back(&rows[i]);
+    }
+    bg_stats = {};
+    bg_running = true;
+    background.run([&] {
+      builder.build_many(bg_batch.data(), bg_rows.data(), bg_batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
+                         bg_stats);
+    });
+  };
+  auto finish_background = [&] {
+    if (!bg_running) return;
+    background.wait();
+    bg_running = false;
+    auto& st = sol.stats;
+    st.rays += bg_stats.rays;
+    st.rays_reused += bg_stats.rays_reused;
+    st.pairs_tested += bg_stats.pairs_tested;
+    st.cache_misses += bg_stats.cache_misses;
+    st.interaction_lists += bg_stats.interaction_lists;
+    st.interactions += bg_stats.interactions;
+    st.cache_rows_unstored += bg_stats.cache_rows_unstored;
+    st.cache_bytes = std::max(st.cache_bytes, bg_stats.cache_bytes);
+    for (const auto i : bg_batch) {
+      phase[i] = kBuilt;
+      if (!rows[i].stored) rows[i].clear();  // over the budget: rebuilt when it shoots
+    }
+  };
+
   while (true) {
     // LOOP1: the patch with the largest unshot power; the same pass sums the unshot power.
     const auto [best, best_power, unshot_total] = detail::select_shooter(power, 0, n);
@@ -241,33 +305,29 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     // LOOP2: the interaction list, the first time this patch shoots (or every time when the
     // row cache had no room for it).
     auto& row = rows[best];
-    if (!row.stored) {
-      const auto t0 = std::chrono::steady_clock::now();
-      // With the shooter's first row, those of the next-strongest patches without one: they are
-      // the likely next shooters, and one parallel region for several rows costs less than one
-      // each. Ties by id, and the batch never depends on the thread count.
-      std::vector<std::size_t> batch{best};
-      if (!row.built) {
-        for (std::size_t i = 0; i < n; ++i) {
-          if (i == best || rows[i].built || !(power[i] > 0)) continue;
-          if (batch.size() < static_cast<std::size_t>(std::max(1, opt.row_batch))) {
-            batch.push_back(i);
-          } else if (power[i] > power[batch.back()]) {
-            batch.back() = i;
-          } else {
-            continue;
-          }
-          for (std::size_t k = batch.size() - 1; k > 1 && power[batch[k]] > power[batch[k - 1]]; --k)
-            std::swap(batch[k], batch[k - 1]);
-        }
-      }
-      std::vector<detail::Row*> targets;
-      for (const auto i : batch) targets.push_back(&rows[i]);
-      builder.build_many(batch.data(), targets.data(), batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
-                         sol.stats);
-      build_s += seconds_since(t0);
-    } else {
+    if (phase[best] == kBuilt && row.stored) {
       ++sol.stats.cache_hits;
+    } else {
+      const auto t0 = std::chrono::steady_clock::now();
+      const bool was_pending = phase[best] == kPending;
+      finish_background();  // also when best is not in it: batches are built strictly in turn
+      if (!was_pending && !(phase[best] == kBuilt && row.stored)) {
+        // With the shooter's first row, those of the next-strongest patches without one: they
+        // are the likely next shooters, and one parallel region for several rows costs less
+        // than one each. Ties by id; the batch never depends on the thread count.
+        std::vector<std::size_t> batch{best};
+        if (phase[best] == kNone) {
+          const auto more = strongest_without_row(batch_size - 1, best);
+          batch.insert(batch.end(), more.begin(), more.end());
+        }
+        std::vector<detail::Row*> targets;
+        for (const auto i : batch) targets.push_back(&rows[i]);
+        builder.build_many(batch.data(), targets.data(), batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
+                           sol.stats);
+        for (const auto i : batch) phase[i] = kBuilt;
+      }
+      if (opt.speculate && sol.stats.cache_rows_unstored == 0) start_background();
+      build_s += seconds_since(t0);
     }
     // LOOP3: shoot.
     const auto dB = detail::take_unshot(state, best);
@@ -279,6 +339,11 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     ++sol.shots;
   }
 
+  if (bg_running) {  // built ahead for shooters that were not needed: still counted
+    const auto t0 = std::chrono::steady_clock::now();
+    finish_background();
+    build_s += seconds_since(t0);
+  }
   sol.stats.build_s = build_s;
   sol.stats.shoot_s = seconds_since(t_start) - build_s;
   if (auto st = detail::finish_solution(s, sol, emitted, absorbed, escaped, {}); !st) return st.error();

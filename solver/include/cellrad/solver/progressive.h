@@ -16,6 +16,7 @@ struct ShootingOptions {
   bool reuse_rays = true;              // one ray for both directions of a symmetric pair
   int row_batch = 8;                   // rows built together at a shooter's first shot (it and the
                                        // next-strongest patches without a row); 1: only its own
+  bool speculate = true;               // build the next batch while shooting (same results)
 };
 
 /// The default row-cache budget: a quarter of the machine's physical memory, MiB.
@@ -49,7 +50,8 @@ struct SolveStats {
   std::uint64_t copies_processed = 0;   // copies shot into a cell's patches
   std::uint64_t copy_cache_hits = 0;    // copies that re-used a cached (shooter, mask) list
   std::uint64_t mask_rays = 0;          // texel rays cast to build and update masks
-  double build_s = 0;                   // time building interaction lists (F and V)
+  double build_s = 0;                   // time building interaction lists (F and V); standard
+                                        // solver: main-thread time in builds or waiting for them
   double shoot_s = 0;                   // time selecting shooters and updating receivers
 };
 
