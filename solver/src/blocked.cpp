@@ -253,10 +253,10 @@ class Blocked {
 
  private:
   /// Adds dB·fv to the listed receivers; returns the power they received, per band.
-  std::array<double, 3> apply(const std::array<double, 3>& dB, const std::vector<std::uint32_t>& recv,
-                              const std::vector<double>& fv, const detail::RowSums& sums) {
-    sol_->stats.receiver_updates += recv.size();
-    return detail::shoot_row(*state_, dB, recv.data(), fv.data(), recv.size(), sums, absorbed_);
+  std::array<double, 3> apply(const std::array<double, 3>& dB, const std::uint32_t* recv, const double* fv,
+                              std::size_t count, const detail::RowSums& sums) {
+    sol_->stats.receiver_updates += count;
+    return detail::shoot_row(*state_, dB, recv, fv, count, sums, absorbed_);
   }
 
   /// Receivers of a shooter in cell l: parallel over the cell's patches, deterministic.
@@ -479,7 +479,7 @@ class Blocked {
     const auto dB = detail::take_unshot(*state_, i);
     std::array<double, 3> power{};
     for (int b = 0; b < s_.bands; ++b) power[b] = dB[b] * s_.area[i];
-    const auto got = apply(dB, row.receiver, row.fv, row.sums);
+    const auto got = apply(dB, row.receiver, row.fv, row.count, row.sums);
     if (!row.stored) row.clear();
     // What the cell's receivers reflect stays unshot in this cell: re-sum the cell exactly.
     double sum = 0;
@@ -601,7 +601,7 @@ class Blocked {
     ++sol_->stats.copies_processed;
     CopyList& e = copy_list(l, shots_[c.shot]);
     Shot& shot = shots_[c.shot];
-    const auto got = apply(shot.dB, e.receiver, e.fv, e.sums);
+    const auto got = apply(shot.dB, e.receiver.data(), e.fv.data(), e.receiver.size(), e.sums);
     if (!e.stored) {  // over the budget: free the receivers, keep the (small) masks
       e.receiver = {};
       e.fv = {};

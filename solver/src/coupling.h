@@ -83,13 +83,41 @@ struct RowSums {
 /// of this shooter.
 struct Row {
   bool built = false, stored = false;
-  std::vector<std::uint32_t> receiver;
-  std::vector<double> fv;
+  const std::uint32_t* receiver = nullptr;  // `count` entries: in the RowArena when stored,
+  const double* fv = nullptr;               // else in the scratch vectors below
+  std::size_t count = 0;
+  std::vector<std::uint32_t> scratch_receiver;
+  std::vector<double> scratch_fv;
   RowSums sums;
-  void clear() {
-    receiver = {};
-    fv = {};
+  void clear() {  // an unstored row after its shot
+    receiver = nullptr;
+    fv = nullptr;
+    count = 0;
+    scratch_receiver = {};
+    scratch_fv = {};
   }
+};
+
+/// Bump allocator for the stored rows, in 2 MiB-page chunks: on this project's VMs a page fault
+/// costs ~7 µs, and the ~100 MB of largeroom_model's rows took ~25 000 of them on 4 KiB pages
+/// (0.18 s of system time). Freed all at once with the solve.
+class RowArena {
+ public:
+  RowArena() = default;
+  RowArena(const RowArena&) = delete;
+  RowArena& operator=(const RowArena&) = delete;
+  ~RowArena();
+  /// `bytes` of 16-byte aligned memory, valid until the arena dies.
+  void* allocate(std::size_t bytes);
+
+ private:
+  struct Chunk {
+    void* p;
+    std::size_t size;
+  };
+  std::vector<Chunk> chunks_;
+  char* cur_ = nullptr;
+  std::size_t left_ = 0;
 };
 
 /// Rows with at least this many receivers are updated in parallel. Each receiver's update is
@@ -198,6 +226,7 @@ class RowBuilder {
   bool reuse_rays_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<double> fv_;  // a batch's rows, dense, before compaction
+  RowArena arena_;          // the stored rows' lists
   std::vector<std::uint8_t> recorded_;  // per patch: its row's answers are in the pair table
 };
 

@@ -37,8 +37,13 @@ namespace {
 std::uint64_t* map_zeroed(std::size_t bytes) {
   void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
   if (p == MAP_FAILED) throw std::bad_alloc();
-  // No MADV_HUGEPAGE: a row's first write would then make a whole 2 MiB page resident
-  // (measured: 1.29 GB resident for largeroom_model_x10 after 1000 rows, against 0.15 GB).
+  // Huge pages only for a small table: a row's first write makes its whole 2 MiB page resident,
+  // which for a large one is most of the table after a few rows (measured: 1.29 GB resident for
+  // largeroom_model_x10 after 1000 rows, against 0.15 GB on 4 KiB pages).
+  constexpr std::size_t kHugeTableMax = std::size_t{64} << 20;
+#ifdef MADV_HUGEPAGE
+  if (bytes <= kHugeTableMax) ::madvise(p, bytes, MADV_HUGEPAGE);
+#endif
   return static_cast<std::uint64_t*>(p);
 }
 std::size_t pair_bytes(std::uint32_t m) { return std::max<std::size_t>(1, PairVisibility::bytes_for(m)); }
@@ -164,32 +169,76 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   }
   if (pv)
     for (std::size_t r = 0; r < count; ++r) recorded_[shooters[r]] = 1;
-  // Compaction and sums per row, in parallel; the budget and the counters after, in row order.
+  // Compaction and sums per row, in parallel; the budget, the counters and the storage in row
+  // order in between.
+  std::vector<std::size_t> nonzero(count, 0);
   tbb::parallel_for(std::size_t{0}, count, [&](std::size_t r) {
-    Row& row = *rows[r];
     const double* row_fv = fv_.data() + r * width;
-    std::size_t nonzero = 0;
-    for (std::size_t k = 0; k < width; ++k) nonzero += row_fv[k] > 0;
-    row.receiver.assign(nonzero, 0);
-    row.fv.assign(nonzero, 0.0);
-    std::size_t q = 0;
-    for (std::uint32_t k = 0; k < width; ++k)
-      if (row_fv[k] > 0) {
-        row.receiver[q] = begin + k;
-        row.fv[q++] = row_fv[k];
-      }
-    row.sums = row_sums(s_, row.receiver.data(), row.fv.data(), row.receiver.size());
+    std::size_t c = 0;
+    for (std::size_t k = 0; k < width; ++k) c += row_fv[k] > 0;
+    nonzero[r] = c;
   });
+  std::vector<std::uint32_t*> out_receiver(count);
+  std::vector<double*> out_fv(count);
   for (std::size_t r = 0; r < count; ++r) {
     Row& row = *rows[r];
+    row.clear();
     ++stats.cache_misses;
     if (!row.built) {
       ++stats.interaction_lists;
-      stats.interactions += row.receiver.size();
+      stats.interactions += nonzero[r];
     }
     row.built = true;
-    row.stored = reserve(row.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
+    row.count = nonzero[r];
+    row.stored = reserve(nonzero[r] * (sizeof(std::uint32_t) + sizeof(double)), stats);
+    if (row.stored) {
+      out_receiver[r] = static_cast<std::uint32_t*>(arena_.allocate(nonzero[r] * sizeof(std::uint32_t)));
+      out_fv[r] = static_cast<double*>(arena_.allocate(nonzero[r] * sizeof(double)));
+    } else {
+      row.scratch_receiver.resize(nonzero[r]);
+      row.scratch_fv.resize(nonzero[r]);
+      out_receiver[r] = row.scratch_receiver.data();
+      out_fv[r] = row.scratch_fv.data();
+    }
+    row.receiver = out_receiver[r];
+    row.fv = out_fv[r];
   }
+  tbb::parallel_for(std::size_t{0}, count, [&](std::size_t r) {
+    const double* row_fv = fv_.data() + r * width;
+    std::size_t q = 0;
+    for (std::uint32_t k = 0; k < width; ++k)
+      if (row_fv[k] > 0) {
+        out_receiver[r][q] = begin + k;
+        out_fv[r][q++] = row_fv[k];
+      }
+    rows[r]->sums = row_sums(s_, rows[r]->receiver, rows[r]->fv, rows[r]->count);
+  });
+}
+
+RowArena::~RowArena() {
+  for (const auto& c : chunks_) ::munmap(c.p, c.size);
+}
+
+void* RowArena::allocate(std::size_t bytes) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20, kChunk = 16 * kHuge;
+  bytes = (std::max<std::size_t>(bytes, 1) + 15) / 16 * 16;
+  if (bytes > left_) {
+    const std::size_t size = std::max(kChunk, (bytes + kHuge - 1) / kHuge * kHuge);
+    void* p = ::mmap(nullptr, size + kHuge, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
+    // Align the start to 2 MiB so the kernel can back the chunk with huge pages (advice only).
+    auto* base = reinterpret_cast<char*>((reinterpret_cast<std::uintptr_t>(p) + kHuge - 1) / kHuge * kHuge);
+#ifdef MADV_HUGEPAGE
+    ::madvise(base, size, MADV_HUGEPAGE);
+#endif
+    chunks_.push_back({p, size + kHuge});
+    cur_ = base;
+    left_ = size;
+  }
+  void* out = cur_;
+  cur_ += bytes;
+  left_ -= bytes;
+  return out;
 }
 
 bool RowBuilder::reserve(std::uint64_t bytes, SolveStats& stats) {
@@ -331,11 +380,10 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     }
     // LOOP3: shoot.
     const auto dB = detail::take_unshot(state, best);
-    const auto got =
-        detail::shoot_row(state, dB, row.receiver.data(), row.fv.data(), row.receiver.size(), row.sums, absorbed);
+    const auto got = detail::shoot_row(state, dB, row.receiver, row.fv, row.count, row.sums, absorbed);
     for (int b = 0; b < bands; ++b) escaped[b].add(dB[b] * s.area[best] - got[b]);
+    sol.stats.receiver_updates += row.count;
     if (!row.stored) row.clear();
-    sol.stats.receiver_updates += row.receiver.size();
     ++sol.shots;
   }
 
