@@ -220,6 +220,18 @@ class RowBuilder {
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
 
+  /// A 256-receiver block's bounds, to skip the block as a whole when no receiver in it can
+  /// face the shooter: its centroids' box, and, when its normals agree to within `spread`,
+  /// the first normal n and the least n·c over the block.
+  struct BlockBound {
+    Vec3 lo, hi, n;
+    double spread = 2;  // max |n_j − n| (2: no common normal)
+    double min_nc = 0;
+  };
+  const std::vector<BlockBound>& bounds_for(std::uint32_t begin, std::uint32_t end);
+  [[nodiscard]] bool block_faces_away(const BlockBound& b, const Vec3& ci, const Vec3& ni,
+                                      const PolygonView& poly) const;
+
   const partition::FrozenScene& s_;
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0;
@@ -228,6 +240,7 @@ class RowBuilder {
   std::vector<double> fv_;  // a batch's rows, dense, before compaction
   RowArena arena_;          // the stored rows' lists
   std::vector<std::uint8_t> recorded_;  // per patch: its row's answers are in the pair table
+  std::map<std::uint32_t, std::vector<BlockBound>> bounds_;  // by range begin
 };
 
 }  // namespace cellrad::solver::detail

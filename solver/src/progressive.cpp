@@ -70,6 +70,45 @@ PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, So
   return it->second.get();
 }
 
+const std::vector<RowBuilder::BlockBound>& RowBuilder::bounds_for(std::uint32_t begin, std::uint32_t end) {
+  auto it = bounds_.find(begin);
+  if (it != bounds_.end()) return it->second;
+  std::vector<BlockBound> out((end - begin + 255) / 256);
+  for (std::size_t blk = 0; blk < out.size(); ++blk) {
+    const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
+    const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
+    BlockBound& b = out[blk];
+    b.lo = b.hi = s_.centroid(b0);
+    b.n = s_.normal(b0);
+    b.spread = 0;
+    b.min_nc = dot(b.n, s_.centroid(b0));
+    for (std::uint32_t j = b0; j < b1; ++j) {
+      const Vec3 c = s_.centroid(j);
+      b.lo = {std::min(b.lo.x, c.x), std::min(b.lo.y, c.y), std::min(b.lo.z, c.z)};
+      b.hi = {std::max(b.hi.x, c.x), std::max(b.hi.y, c.y), std::max(b.hi.z, c.z)};
+      b.spread = std::max(b.spread, length(s_.normal(j) - b.n));
+      b.min_nc = std::min(b.min_nc, dot(b.n, c));
+    }
+  }
+  return bounds_.emplace(begin, std::move(out)).first->second;
+}
+
+bool RowBuilder::block_faces_away(const BlockBound& b, const Vec3& ci, const Vec3& ni, const PolygonView& poly) const {
+  // facing() needs dot(ni, cj − ci) > eps and some corner v with dot(nj, v − cj) > eps. The
+  // bounds below exceed every receiver's value by more than its rounding (≤ 1e-15 diag against
+  // margins of eps/4 = 2.5e-11 diag), so a skipped block has no receiver facing() accepts:
+  // skipping changes no result. (About 15% of the blocks of the data scenes' rows.)
+  const double margin = 0.25 * plane_eps_;
+  const double front = std::max(ni.x * b.lo.x, ni.x * b.hi.x) + std::max(ni.y * b.lo.y, ni.y * b.hi.y) +
+                       std::max(ni.z * b.lo.z, ni.z * b.hi.z) - dot(ni, ci);
+  if (front <= plane_eps_ - margin) return true;  // the whole block is behind the shooter's plane
+  // A common normal (to within spread·diag ≤ margin): n_j·(v − c_j) ≤ n·v − n·c_j + spread·diag.
+  if (b.spread * s_.diagonal > margin) return false;
+  double nv = -INFINITY;
+  for (std::size_t k = 0; k < poly.count; ++k) nv = std::max(nv, b.n.x * poly.x[k] + b.n.y * poly.y[k] + b.n.z * poly.z[k]);
+  return nv - b.min_nc + b.spread * s_.diagonal <= plane_eps_ - margin;  // the shooter is behind them all
+}
+
 void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
                        SolveStats& stats) {
   Row* r = &row;
@@ -83,6 +122,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   fv_.assign(count * width, 0.0);  // kept between builds: no page faults for a fresh buffer each time
   std::vector<std::uint64_t> rays_per_task(count * blocks, 0), reused_per_task(count * blocks, 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
+  const auto& bounds = bounds_for(begin, end);
   // Only rows built by earlier batches hold answers (the rows of this batch are being written,
   // see PairVisibility): a byte per patch says which, so receivers whose row was never built
   // cost no read of the (large, strided) pair table.
@@ -98,6 +138,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     std::uint64_t cast = 0;
     const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
     const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
+    if (block_faces_away(bounds[blk], ci, ni, poly)) return;
     // Which receivers of this block face the shooter (vectorised), then the ones that see the
     // whole polygon in front gathered for the SIMD kernel, and the ones that need clipping after.
     std::uint8_t cls[256];
