@@ -160,7 +160,7 @@ int run(const SolveArgs& a) {
                        {"rays", ss.rays}, {"rays_reused", ss.rays_reused}, {"interactions", ss.interactions},
                        {"receiver_updates", ss.receiver_updates}};
   j["row_cache"] = {{"budget_MiB", a.blocked.cache_mb < 0 ? solver::default_cache_mb() : a.blocked.cache_mb},
-                    {"hits", ss.cache_hits}, {"misses", ss.cache_misses}, {"bytes", ss.cache_bytes},
+                    {"hits", ss.cache_hits}, {"misses", ss.cache_misses}, {"bytes", ss.cache_bytes}, {"pair_table_bytes", ss.pair_table_bytes},
                     {"rows_not_stored", ss.cache_rows_unstored}};
   j["peak_rss_MiB"] = peak_rss_mib();
   if (method == "blocked")

@@ -69,11 +69,11 @@ print(",".join(str(x) for x in [
     f'{t["load"] + t["mesh"] + t["partition"]:.3f}', built, s["pairs_tested"], s["rays"], s["rays_reused"],
     s["receiver_updates"], f'{1e9 * t["solve"] / max(1, s["receiver_updates"]):.2f}',
     f'{1e9 * t["solve_build_interactions"] / max(1, built * n):.2f}', f'{d["peak_rss_MiB"]:.1f}',
-    f'{c["bytes"] / 2**20:.1f}', d.get("mean_residual", "")]))
+    f'{c["bytes"] / 2**20:.1f}', f'{c["pair_table_bytes"] / 2**20:.1f}', d.get("mean_residual", "")]))
 PYEOF
 }
 
-echo "name,mode,threads,patches,shots,converged,solve_s,build_s,shoot_s,prepare_s,rows_built,pairs_tested,rays,rays_reused,receiver_updates,ns_per_update,ns_per_candidate,peak_rss_MiB,row_cache_MiB,mean_residual" > "$OUT.tmp"
+echo "name,mode,threads,patches,shots,converged,solve_s,build_s,shoot_s,prepare_s,rows_built,pairs_tested,rays,rays_reused,receiver_updates,ns_per_update,ns_per_candidate,peak_rss_MiB,row_cache_MiB,pair_table_MiB,mean_residual" > "$OUT.tmp"
 for entry in "${SCENES[@]}"; do
   IFS='|' read -r name scene extra <<< "$entry"
   # shellcheck disable=SC2086

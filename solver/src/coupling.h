@@ -234,7 +234,7 @@ class RowBuilder {
 
   const partition::FrozenScene& s_;
   double plane_eps_, ray_offset_;
-  std::uint64_t budget_bytes_, used_bytes_ = 0;
+  std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<double> fv_;  // a batch's rows, dense, before compaction

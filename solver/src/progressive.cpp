@@ -63,7 +63,13 @@ PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, So
   if (!reuse_rays_) return nullptr;
   auto it = pairs_.find(begin);
   if (it == pairs_.end()) {
-    const bool fits = reserve(PairVisibility::bytes_for(end - begin), stats);
+    const std::uint64_t bytes = PairVisibility::bytes_for(end - begin);
+    const bool fits = reserve(bytes, stats);
+    if (fits) {
+      pair_bytes_ += bytes;
+      stats.cache_bytes -= bytes;
+      stats.pair_table_bytes = pair_bytes_;
+    }
     it = pairs_.emplace(begin, fits ? std::make_unique<PairVisibility>(begin, end - begin) : nullptr).first;
     if (!fits) --stats.cache_rows_unstored;  // not a row
   }
@@ -288,7 +294,7 @@ bool RowBuilder::reserve(std::uint64_t bytes, SolveStats& stats) {
     return false;
   }
   used_bytes_ += bytes;
-  stats.cache_bytes = used_bytes_;
+  stats.cache_bytes = used_bytes_ - pair_bytes_;
   return true;
 }
 
@@ -379,6 +385,7 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     st.interactions += bg_stats.interactions;
     st.cache_rows_unstored += bg_stats.cache_rows_unstored;
     st.cache_bytes = std::max(st.cache_bytes, bg_stats.cache_bytes);
+    st.pair_table_bytes = std::max(st.pair_table_bytes, bg_stats.pair_table_bytes);
     for (const auto i : bg_batch) {
       phase[i] = kBuilt;
       if (!rows[i].stored) rows[i].clear();  // over the budget: rebuilt when it shoots

@@ -42,6 +42,7 @@ struct SolveStats {
   std::uint64_t cache_hits = 0;         // shots served from a stored row
   std::uint64_t cache_misses = 0;       // rows built (first shots, and re-shots of unstored rows)
   std::uint64_t cache_bytes = 0;        // bytes held by stored rows at the end
+  std::uint64_t pair_table_bytes = 0;   // bytes reserved for reverse-pair answers (in the budget)
   std::uint64_t cache_rows_unstored = 0;  // row builds not kept because the budget was full
   // Blocked solver only.
   std::uint64_t copies_forwarded = 0;   // copies sent to a neighbour cell
