@@ -237,7 +237,8 @@ class RowBuilder {
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
-  std::vector<double> fv_;  // a batch's rows, dense, before compaction
+  std::vector<std::uint32_t> task_recv_;  // a batch's entries, 256 slots per (row, block) task
+  std::vector<double> task_fv_;
   RowArena arena_;          // the stored rows' lists
   std::vector<std::uint8_t> recorded_;  // per patch: its row's answers are in the pair table
   std::map<std::uint32_t, std::vector<BlockBound>> bounds_;  // by range begin

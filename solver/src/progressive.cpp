@@ -124,9 +124,16 @@ void RowBuilder::build(std::size_t i, std::uint32_t begin, std::uint32_t end, co
 void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
                             std::uint32_t end, const RayCaster& rays, SolveStats& stats) {
   const std::size_t blocks = (end - begin + 255) / 256;
-  const std::size_t width = end - begin;
-  fv_.assign(count * width, 0.0);  // kept between builds: no page faults for a fresh buffer each time
-  std::vector<std::uint64_t> rays_per_task(count * blocks, 0), reused_per_task(count * blocks, 0);
+  // Each (row, block) task leaves its non-zero entries, in receiver order, in its own 256 slots
+  // of these buffers (kept between builds: no fresh pages each time; only the entries written
+  // are ever read, so nothing is cleared and a row costs memory traffic for its entries only).
+  const std::size_t tasks = count * blocks;
+  if (task_recv_.size() < tasks * 256) {
+    task_recv_.resize(tasks * 256);
+    task_fv_.resize(tasks * 256);
+  }
+  std::vector<std::uint32_t> task_count(tasks, 0);
+  std::vector<std::uint64_t> rays_per_task(tasks, 0), reused_per_task(tasks, 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
   const auto& bounds = bounds_for(begin, end);
   // Only rows built by earlier batches hold answers (the rows of this batch are being written,
@@ -135,16 +142,19 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   if (pv && recorded_.size() != s_.size()) recorded_.assign(s_.size(), 0);
   // Each receiver's value is computed independently, so the rows do not depend on threads.
   tbb::parallel_for(std::size_t{0}, count * blocks, [&](std::size_t task) {
-    const std::size_t r = task / blocks, blk = task % blocks;
+    // Block-major: the rows of a batch take a receiver block in turn, so it is read from memory
+    // once per batch rather than once per row (what matters once the receivers outgrow the cache).
+    const std::size_t blk = task / count, r = task % count;
     const std::size_t i = shooters[r];
     const auto si = static_cast<std::uint32_t>(i);
     const Vec3 ci = s_.centroid(i), ni = s_.normal(i);
     const auto poly = polygon_of(s_, i);
-    double* row_fv = fv_.data() + r * width;
+    double row_fv[256];  // this block's F·V, dense, by receiver - b0
     std::uint64_t cast = 0;
     const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
     const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
     if (block_faces_away(bounds[blk], ci, ni, poly)) return;
+    std::fill(row_fv, row_fv + (b1 - b0), 0.0);
     // Which receivers of this block face the shooter (vectorised), then the ones that see the
     // whole polygon in front gathered for the SIMD kernel, and the ones that need clipping after.
     std::uint8_t cls[256];
@@ -189,7 +199,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
       const bool sym = (cls[j - b0] & kSeesCentroid) != 0;
       if (sym && pv && recorded_[j]) {
         if (const int known = pv->found(j, si); known >= 0) {  // j's row cast this segment
-          if (known) row_fv[j - begin] = F[k];
+          if (known) row_fv[j - b0] = F[k];
           ++reused;
           continue;
         }
@@ -203,11 +213,20 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     bool open[256];
     rays.unoccluded_many(from, to, cast, open);
     for (std::size_t k = 0; k < cast; ++k) {
-      if (open[k]) row_fv[hit_idx[k] - begin] = hit_F[k];
+      if (open[k]) row_fv[hit_idx[k] - b0] = hit_F[k];
       if (symmetric[k] && pv) pv->record(si, hit_idx[k], open[k]);  // for the reverse pair
     }
     rays_per_task[task] = cast;
     reused_per_task[task] = reused;
+    std::uint32_t* out_r = task_recv_.data() + task * 256;
+    double* out_f = task_fv_.data() + task * 256;
+    std::uint32_t q = 0;
+    for (std::uint32_t j = b0; j < b1; ++j)
+      if (row_fv[j - b0] > 0) {
+        out_r[q] = j;
+        out_f[q++] = row_fv[j - b0];
+      }
+    task_count[task] = q;
   });
   for (std::size_t task = 0; task < count * blocks; ++task) {
     stats.rays += rays_per_task[task];
@@ -219,12 +238,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   // Compaction and sums per row, in parallel; the budget, the counters and the storage in row
   // order in between.
   std::vector<std::size_t> nonzero(count, 0);
-  tbb::parallel_for(std::size_t{0}, count, [&](std::size_t r) {
-    const double* row_fv = fv_.data() + r * width;
-    std::size_t c = 0;
-    for (std::size_t k = 0; k < width; ++k) c += row_fv[k] > 0;
-    nonzero[r] = c;
-  });
+  for (std::size_t task = 0; task < tasks; ++task) nonzero[task % count] += task_count[task];
   std::vector<std::uint32_t*> out_receiver(count);
   std::vector<double*> out_fv(count);
   for (std::size_t r = 0; r < count; ++r) {
@@ -251,13 +265,13 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     row.fv = out_fv[r];
   }
   tbb::parallel_for(std::size_t{0}, count, [&](std::size_t r) {
-    const double* row_fv = fv_.data() + r * width;
     std::size_t q = 0;
-    for (std::uint32_t k = 0; k < width; ++k)
-      if (row_fv[k] > 0) {
-        out_receiver[r][q] = begin + k;
-        out_fv[r][q++] = row_fv[k];
-      }
+    for (std::size_t blk = 0; blk < blocks; ++blk) {
+      const std::size_t task = blk * count + r;
+      std::copy_n(task_recv_.data() + task * 256, task_count[task], out_receiver[r] + q);
+      std::copy_n(task_fv_.data() + task * 256, task_count[task], out_fv[r] + q);
+      q += task_count[task];
+    }
     rows[r]->sums = row_sums(s_, rows[r]->receiver, rows[r]->fv, rows[r]->count);
   });
 }
