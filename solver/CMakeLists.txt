@@ -8,10 +8,13 @@ add_library(cellrad_solver
   src/residual.cpp
   src/shoot.cpp
   src/form_factor_avx2.cpp
+  src/form_factor_avx512.cpp
   src/facing.cpp
   src/facing_avx2.cpp)
-# The AVX2 kernel is compiled for AVX2 + FMA and only called after a runtime CPU check.
+# The SIMD kernels are compiled for AVX2 + FMA and for AVX-512F, and only called after a runtime
+# CPU check.
 set_source_files_properties(src/form_factor_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(src/form_factor_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 # The receiver classification: AVX2 without FMA, so it rounds exactly like the portable build.
 set_source_files_properties(src/facing_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 find_library(SLEEF_LIBRARY sleef REQUIRED)

@@ -99,6 +99,8 @@ double point_to_polygon(const Vec3& p, const Vec3& n, const PolygonView& poly) {
 namespace detail {
 void point_to_polygon_x4_avx2(const double* px, const double* py, const double* pz, const double* nx,
                               const double* ny, const double* nz, const PolygonView& poly, double* out);
+void point_to_polygon_x8_avx512(const double* px, const double* py, const double* pz, const double* nx,
+                                const double* ny, const double* nz, const PolygonView& poly, double* out);
 }
 
 void point_to_polygon_batch(const PolygonView& poly, const PointsView& r, double* out) {
@@ -138,7 +140,11 @@ void point_to_polygon_batch(const PolygonView& poly, const PointsView& r, double
 
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& r, double* out) {
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  static const bool avx512 = __builtin_cpu_supports("avx512f");
   std::size_t k = 0;
+  if (avx512 && poly.count >= 3)
+    for (; k + 8 <= r.count; k += 8)
+      detail::point_to_polygon_x8_avx512(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);
   if (avx2 && poly.count >= 3) {
     for (; k + 4 <= r.count; k += 4)
       detail::point_to_polygon_x4_avx2(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);

@@ -39,9 +39,10 @@ struct PointsView {
 void point_to_polygon_batch(const PolygonView& poly, const PointsView& receivers, double* out);
 
 /// point_to_polygon for receivers already known to see every corner of the polygon on or in
-/// front of their tangent plane and at least one strictly in front (no clipping): four at a time
-/// through the AVX2 kernel when the CPU has it, the scalar path otherwise. Same values as
-/// point_to_polygon_batch gives these receivers.
+/// front of their tangent plane and at least one strictly in front (no clipping): eight at a time
+/// through an AVX-512F kernel, the rest four at a time through the AVX2 one, when the CPU has
+/// them (SLEEF atan2, ≤ 3.5 ulp; agreement with the scalar path to 1e-9 relative is tested), the
+/// scalar path otherwise. Which lanes a receiver takes depends only on its position in the call.
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& receivers, double* out);
 
 /// Area-weighted centroid of the part of the polygon in front of the plane through `p` with
