@@ -1,8 +1,8 @@
 #!/usr/bin/python3
 """Plots bench/results/scaling.csv (bench/run_scaling.sh): log-log, against patch count,
 left the solve wall time (converged runs: median, 1 and 2 threads; capped runs: 2 threads, to the
-shot cap), right the per-pair cost of the capped runs (ns per receiver update, ns per candidate
-pair of the row builds).
+shot cap), right the per-pair cost: ns per candidate pair of the row builds (capped runs, every
+size) and ns per receiver update (converged runs, up to 10^4 patches).
 
     plot_scaling.py bench/results/scaling.csv --out docs/scaling.png
 
@@ -45,12 +45,13 @@ def main():
     left.grid(True, which="both", alpha=0.3)
     left.legend(fontsize=8)
 
-    x, y = series("capped", 2, "ns_per_update")
-    right.plot(x, y, "o-", label="ns per receiver update (solve time / updates)")
     x, y = series("capped", 2, "ns_per_candidate")
-    right.plot(x, y, "s-", label="ns per candidate pair (build time / rows x patches)")
+    right.plot(x, y, "s-", label=f"ns per candidate pair, capped at {cap} shots (build time / rows x patches)")
+    x, y = series("converged", 2, "ns_per_update")
+    right.plot(x, y, "o-", label="ns per receiver update, converged (solve time / updates)")
     right.set(xscale="log", yscale="log", xlabel="patches", ylabel="ns (wall, 2 threads)",
-              title=f"Per-pair cost, runs capped at {cap} shots")
+              title="Per-pair cost")
+    right.set_ylim(5, 200)
     right.grid(True, which="both", alpha=0.3)
     right.legend(fontsize=8)
     fig.tight_layout()

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 
+#include <emmintrin.h>
+
 #include "coupling.h"
 
 namespace cellrad::solver::detail {
@@ -88,13 +90,22 @@ std::array<double, 3> shoot_row(ShotState& st, const std::array<double, 3>& dB, 
 
 Selection select_shooter(const std::vector<double>& power, std::size_t begin, std::size_t end) {
   const double* p = power.data();
-  double m[4] = {0, 0, 0, 0}, s[4] = {0, 0, 0, 0};
+  // Four lanes (index mod 4 from `begin`) in two SSE2 registers: _mm_max_pd(x, m) is exactly
+  // x > m ? x : m per lane, so this is the plain four-lane loop, vectorised.
+  __m128d m01 = _mm_setzero_pd(), m23 = _mm_setzero_pd(), s01 = _mm_setzero_pd(), s23 = _mm_setzero_pd();
   std::size_t i = begin;
-  for (; i + 4 <= end; i += 4)
-    for (int l = 0; l < 4; ++l) {
-      m[l] = p[i + l] > m[l] ? p[i + l] : m[l];
-      s[l] += p[i + l];
-    }
+  for (; i + 4 <= end; i += 4) {
+    const __m128d x01 = _mm_loadu_pd(p + i), x23 = _mm_loadu_pd(p + i + 2);
+    m01 = _mm_max_pd(x01, m01);
+    m23 = _mm_max_pd(x23, m23);
+    s01 = _mm_add_pd(s01, x01);
+    s23 = _mm_add_pd(s23, x23);
+  }
+  double m[4], s[4];
+  _mm_storeu_pd(m, m01);
+  _mm_storeu_pd(m + 2, m23);
+  _mm_storeu_pd(s, s01);
+  _mm_storeu_pd(s + 2, s23);
   for (; i < end; ++i) {
     m[0] = p[i] > m[0] ? p[i] : m[0];
     s[0] += p[i];
