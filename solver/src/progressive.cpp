@@ -38,8 +38,8 @@ std::uint64_t* map_zeroed(std::size_t bytes) {
   void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
   if (p == MAP_FAILED) throw std::bad_alloc();
   // Huge pages only for a small table: a row's first write makes its whole 2 MiB page resident,
-  // which for a large one is most of the table after a few rows (measured: 1.29 GB resident for
-  // largeroom_model_x10 after 1000 rows, against 0.15 GB on 4 KiB pages).
+  // which for a large one is much of the table after a few rows (measured: peak RSS 472 MB for
+  // largeroom_model_x10 after 1000 rows on huge pages, 139 MB on 4 KiB pages).
   constexpr std::size_t kHugeTableMax = std::size_t{64} << 20;
 #ifdef MADV_HUGEPAGE
   if (bytes <= kHugeTableMax) ::madvise(p, bytes, MADV_HUGEPAGE);
