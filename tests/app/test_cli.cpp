@@ -106,10 +106,43 @@ BOOST_AUTO_TEST_CASE(solve_writes_vtp_and_report_with_the_documented_keys) {
   BOOST_TEST(j["energy_W"]["emitted"].get<double>() == 6.0, boost::test_tools::tolerance(1e-12));
 }
 
+BOOST_AUTO_TEST_CASE(ray_reuse_counters_and_timings_in_the_report) {
+  const std::string scene = std::string(CELLRAD_DATA_DIR) + "/cornell_box.obj --patch-size 0.08 --tolerance 1e-3";
+  auto report = [&](const std::string& name, const std::string& extra) {
+    const auto vtp = dir() / (name + ".vtp");
+    const auto r = cellrad("solve " + scene + " -q -o " + vtp.string() + " " + extra);
+    BOOST_TEST_INFO(r.err);
+    BOOST_REQUIRE(r.code == 0);
+    return nlohmann::json::parse(slurp(dir() / (name + ".json")));
+  };
+  const auto reuse = report("reuse", "--residual");
+  const auto all = report("cast_all", "--no-ray-reuse");
+  const auto& a = reuse["solver_stats"];
+  const auto& b = all["solver_stats"];
+  BOOST_TEST(a["rays_reused"].get<std::uint64_t>() > 0u);
+  BOOST_TEST(b["rays_reused"].get<std::uint64_t>() == 0u);
+  // Every pair's visibility is still decided: by a ray of its own or by its reverse pair's.
+  BOOST_TEST(a["rays"].get<std::uint64_t>() + a["rays_reused"].get<std::uint64_t>() ==
+             b["rays"].get<std::uint64_t>());
+  BOOST_TEST(a["interactions"].get<std::uint64_t>() == b["interactions"].get<std::uint64_t>());
+  BOOST_TEST(reuse["row_cache"]["pair_table_bytes"].get<std::uint64_t>() > 0u);
+  BOOST_TEST(all["row_cache"]["pair_table_bytes"].get<std::uint64_t>() == 0u);
+  BOOST_TEST(reuse["peak_rss_MiB"].get<double>() > 0);
+  // The residual pass is timed but kept out of `total`, which is the sum of the stages.
+  const auto& t = reuse["timings_s"];
+  BOOST_TEST(t.contains("residual"));
+  BOOST_TEST(reuse["mean_residual"].get<double>() > 0);
+  const double stages = t["load"].get<double>() + t["mesh"].get<double>() + t["partition"].get<double>() +
+                        t["solve"].get<double>() + t["export"].get<double>();
+  BOOST_TEST(t["total"].get<double>() == stages, boost::test_tools::tolerance(1e-9));
+  BOOST_TEST(!all["timings_s"].contains("residual"));
+}
+
 BOOST_AUTO_TEST_CASE(help_lists_the_options) {
   const auto r = cellrad("solve --help");
   BOOST_TEST(r.code == 0);
-  for (const char* opt : {"--patch-size", "--tolerance", "--max-shots", "--report", "--threads"})
+  for (const char* opt : {"--patch-size", "--tolerance", "--max-shots", "--report", "--threads", "--cache-mb",
+                          "--no-ray-reuse", "--residual"})
     BOOST_TEST(r.out.find(opt) != std::string::npos, opt);
 }
 
