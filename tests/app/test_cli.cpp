@@ -5,7 +5,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <sys/wait.h>
@@ -136,6 +138,59 @@ BOOST_AUTO_TEST_CASE(ray_reuse_counters_and_timings_in_the_report) {
                         t["solve"].get<double>() + t["export"].get<double>();
   BOOST_TEST(t["total"].get<double>() == stages, boost::test_tools::tolerance(1e-9));
   BOOST_TEST(!all["timings_s"].contains("residual"));
+}
+
+BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
+  // Howell C-14 (perpendicular unit squares sharing an edge) and C-11 (parallel, opposite).
+  const double adjacent = 0.20004377607540316, opposite = 0.19982489569838731;
+  const auto csv = dir() / "cube_vf.csv", vtp = dir() / "cube_vf.vtp";
+  const auto r = cellrad("viewfactors " + std::string(CELLRAD_DATA_DIR) + "/tests/white_furnace.obj -q --ff-tol 1e-8 -o " +
+                         csv.string() + " --vtk " + vtp.string());
+  BOOST_TEST_INFO(r.err);
+  BOOST_REQUIRE(r.code == 0);
+  BOOST_TEST(fs::exists(vtp));
+  std::istringstream in(slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  BOOST_TEST(line == "i,j,F_ij");
+  std::map<int, double> row_sum;
+  int pairs = 0, near_catalog = 0;
+  while (std::getline(in, line)) {
+    int i = -1, j = -1;
+    double F = -1;
+    char c1 = 0, c2 = 0;
+    std::istringstream l(line);
+    l >> i >> c1 >> j >> c2 >> F;
+    BOOST_REQUIRE((c1 == ',' && c2 == ',' && i != j));
+    row_sum[i] += F;
+    ++pairs;
+    near_catalog += std::fabs(F - adjacent) <= 1e-6 || std::fabs(F - opposite) <= 1e-6;
+  }
+  BOOST_TEST(pairs == 30);
+  BOOST_TEST(near_catalog == 30);
+  for (const auto& [i, s] : row_sum) BOOST_TEST(s == 1.0, boost::test_tools::tolerance(1e-6));
+  const auto j = nlohmann::json::parse(slurp(dir() / "cube_vf.json"));
+  BOOST_TEST(j["rows"].get<int>() == 6);
+  BOOST_TEST(j["reciprocity_max_rel"].get<double>() <= 1e-6);
+  BOOST_TEST(j["row_sum_min"].get<double>() >= 1 - 1e-6);
+  BOOST_TEST(j["row_sum_max"].get<double>() <= 1 + 1e-6);
+
+  // --dense writes the whole matrix as NumPy .npy: magic, then 6 x 6 float64 after the header.
+  const auto npy = dir() / "cube_vf.npy";
+  BOOST_REQUIRE(cellrad("viewfactors " + std::string(CELLRAD_DATA_DIR) + "/tests/white_furnace.obj -q --dense -o " +
+                        npy.string()).code == 0);
+  const std::string bytes = slurp(npy);
+  BOOST_TEST(bytes.substr(0, 6) == std::string("\x93NUMPY"));
+  BOOST_TEST(bytes.size() % 16 == (6 * 6 * 8) % 16);  // the header pads to a multiple of 16
+  BOOST_TEST(bytes.find("(6, 6)") != std::string::npos);
+
+  // Bad input: the same file:line message and exit code as solve, nothing written.
+  write("vf_bad.obj", kTri + "f 1 2 7\n");
+  const auto bad_out = dir() / "vf_bad.csv";
+  const auto bad = cellrad("viewfactors " + (dir() / "vf_bad.obj").string() + " -o " + bad_out.string());
+  BOOST_TEST(bad.code == 2);
+  BOOST_TEST(bad.err.find("vf_bad.obj:4:") != std::string::npos, bad.err);
+  BOOST_TEST(!fs::exists(bad_out));
 }
 
 BOOST_AUTO_TEST_CASE(help_lists_the_options) {
