@@ -32,6 +32,8 @@ struct SolveArgs {
   BlockedArgs blocked;
   bool residual = false;
   bool quiet = false;
+  std::vector<std::string> policies;  // kind=action, as for cellrad check
+  bool fix_orientation = false;
 };
 
 double peak_rss_mib() {
@@ -88,6 +90,9 @@ int run(const SolveArgs& a) {
 
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
+  for (const auto& pol : a.policies)
+    if (auto st = popt->triage.set(pol); !st) return fail(st.error());
+  if (a.fix_orientation) popt->triage.policy[static_cast<int>(meshing::FindingKind::FlippedNormal)] = meshing::Policy::Repair;
   auto prepared = partition::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
@@ -172,6 +177,22 @@ int run(const SolveArgs& a) {
                    {"non_planar_faces_triangulated", ms.non_planar_triangulated},
                    {"non_convex_faces_split", ms.non_convex_split},
                    {"dropped_degenerate_patches", p.freeze.dropped_degenerate}};
+  // The triage's findings by kind and action (cellrad check lists each one).
+  std::array<std::array<std::size_t, 4>, meshing::kFindingKinds> by{};
+  for (const auto& f : p.findings) ++by[static_cast<int>(f.kind)][static_cast<int>(f.action)];
+  auto& jf = j["findings"] = nlohmann::json::object();
+  std::string finding_line;
+  for (int k = 0; k < meshing::kFindingKinds; ++k) {
+    std::size_t total = 0;
+    for (int act = 0; act < 4; ++act) total += by[k][act];
+    if (total == 0) continue;
+    const auto kind = static_cast<meshing::FindingKind>(k);
+    auto& e = jf[std::string(meshing::name(kind))] = {{"found", total}};
+    for (int act = 0; act < 4; ++act)
+      if (by[k][act] > 0) e[std::string(meshing::action_name(static_cast<meshing::Policy>(act)))] = by[k][act];
+    finding_line += (finding_line.empty() ? "" : ", ") + std::string(meshing::name(kind)) + " " + std::to_string(total) +
+                    " (" + std::string(meshing::action_name(popt->triage[kind])) + ")";
+  }
   j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()}};
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
 
@@ -179,6 +200,7 @@ int run(const SolveArgs& a) {
     std::printf("cellrad solve: %s\n", scene_path.c_str());
     std::printf("  input faces      %zu  (dropped degenerate %zu, self-intersecting %zu)\n",
                 p.input.face_count(), ms.dropped_degenerate, ms.dropped_self_intersecting);
+    std::printf("  findings         %s\n", finding_line.empty() ? "none" : (finding_line + "; details: cellrad check").c_str());
     std::printf("  patches          %zu  (patch size %.4g m, %d band%s)\n", scene.size(),
                 ms.patch_size_m, sol->bands, sol->bands == 1 ? "" : "s");
     std::printf("  cells            %zu  (grid %dx%dx%d, %zu faces clipped)\n", scene.cells.size(),
@@ -225,6 +247,14 @@ Command add_solve(CLI::App& app) {
       ->check(CLI::IsMember({"standard", "blocked"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
+  std::string kinds;
+  for (int k = 0; k < meshing::kFindingKinds; ++k)
+    kinds += (k ? ", " : "") + std::string(meshing::name(static_cast<meshing::FindingKind>(k)));
+  sub->add_option("--policy", args->policies,
+                  "triage: kind=repair|skip|warn|error, repeatable, as for cellrad check; kinds: " + kinds)
+      ->allow_extra_args(false)
+      ->take_all();
+  sub->add_flag("--fix-orientation", args->fix_orientation, "triage: flip faces whose normal points away from the rest of a closed shell");
   sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
   return {sub, [args] { return run(*args); }};
 }

@@ -30,7 +30,7 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   out.load_s = since(t);
 
   if (!std::isfinite(opt.patch_size)) return bad_input("", 0, "--patch-size must be a finite number");
-  auto pieces = meshing::convex_pieces(out.input);
+  auto pieces = meshing::convex_pieces(out.input, opt.triage);
   if (!pieces) return pieces.error();
   const double L = opt.patch_size < 0 ? meshing::default_patch_size(out.input) : opt.patch_size;
   const auto box = meshing::face_bounds(out.input);
@@ -59,6 +59,7 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
 
   auto meshed = meshing::mesh_pieces(clipped.pieces, L, pieces->stats);
   out.mesh = meshed.stats;
+  out.findings = std::move(pieces->findings);
   mesh_s += since(t);
 
   auto frozen = freeze(out.input, meshed.patches, grid);

@@ -193,11 +193,30 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   BOOST_TEST(!fs::exists(bad_out));
 }
 
+BOOST_AUTO_TEST_CASE(solve_reports_the_triage_and_takes_its_policies) {
+  const std::string box = std::string(CELLRAD_DATA_DIR) + "/cornell_box.obj --patch-size 0.1 --tolerance 1e-2 -q";
+  const auto vtp = dir() / "triage.vtp";
+  BOOST_REQUIRE(cellrad("solve " + box + " -o " + vtp.string()).code == 0);
+  const auto j = nlohmann::json::parse(slurp(dir() / "triage.json"));
+  // The Cornell box's blocks stand on the floor: their corners lie on the floor's edges.
+  BOOST_TEST(j["findings"]["t_junction"]["found"].get<int>() == 8);
+  BOOST_TEST(j["findings"]["t_junction"]["warned"].get<int>() == 8);
+  // The same finding as an error refuses the scene, naming file, line and kind; nothing written.
+  const auto refused_vtp = dir() / "triage_refused.vtp";
+  const auto r = cellrad("solve " + box + " --policy t_junction=error -o " + refused_vtp.string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find("cornell_box.obj:") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("t_junction") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(refused_vtp));
+  BOOST_TEST(!fs::exists(dir() / "triage_refused.json"));
+  BOOST_TEST(cellrad("solve " + box + " --policy no_such_kind=skip -o " + refused_vtp.string()).code == 2);
+}
+
 BOOST_AUTO_TEST_CASE(help_lists_the_options) {
   const auto r = cellrad("solve --help");
   BOOST_TEST(r.code == 0);
   for (const char* opt : {"--patch-size", "--tolerance", "--max-shots", "--report", "--threads", "--cache-mb",
-                          "--no-ray-reuse", "--residual"})
+                          "--no-ray-reuse", "--residual", "--policy", "--fix-orientation"})
     BOOST_TEST(r.out.find(opt) != std::string::npos, opt);
 }
 

@@ -19,12 +19,14 @@ struct PrepareOptions {
   int partitions = 1;      // P >= 1 cells, or 0 for auto (from the L2 size)
   std::string grid;        // "PXxPYxPZ": overrides `partitions` when set
   bool require_emitter = true;
+  meshing::TriageOptions triage;  // the policy per finding kind (cellrad check's --policy)
 };
 
 struct PreparedScene {
   meshing::InputScene input;
   FrozenScene scene;
   meshing::MeshStats mesh;
+  std::vector<meshing::Finding> findings;  // the triage's, sorted by face, then kind
   ClipStats clip;
   FreezeStats freeze;
   std::optional<AutoPartition> auto_choice;  // set when partitions = auto
