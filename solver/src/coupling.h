@@ -209,9 +209,9 @@ class RowBuilder {
   RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true);
   void build(std::size_t shooter, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
              SolveStats& stats);
-  /// The rows of `count` shooters at once, in parallel over (row, receiver block): one parallel
-  /// region for the batch instead of one per row. Row r's values do not depend on the batch
-  /// (only which rays it re-uses does: pairs learned in earlier batches).
+  /// The rows of `count` shooters at once, in parallel over (receiver block, row): one parallel
+  /// region for the batch instead of one per row. Row r's values depend only on the geometry
+  /// and on the answers recorded by earlier batches (never on the thread count or task order).
   void build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
                   std::uint32_t end, const RayCaster& rays, SolveStats& stats);
   /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
