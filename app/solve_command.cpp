@@ -220,8 +220,9 @@ int run(const SolveArgs& a) {
     std::printf("  row cache        %llu hits, %llu misses, %.1f MiB; peak RSS %.1f MiB\n",
                 static_cast<unsigned long long>(ss.cache_hits), static_cast<unsigned long long>(ss.cache_misses),
                 double(ss.cache_bytes) / (1024.0 * 1024.0), peak_rss_mib());
-    std::printf("  rays             %llu  (interaction lists %llu)\n",
-                static_cast<unsigned long long>(ss.rays), static_cast<unsigned long long>(ss.interaction_lists));
+    std::printf("  rays             %llu cast, %llu answered by the reverse pair's  (interaction lists %llu)\n",
+                static_cast<unsigned long long>(ss.rays), static_cast<unsigned long long>(ss.rays_reused),
+                static_cast<unsigned long long>(ss.interaction_lists));
     std::printf("  time [s]         load %.3f  mesh %.3f  partition %.3f  solve %.3f  export %.3f  total %.3f\n",
                 p.load_s, p.mesh_s, p.partition_s, solve_s, export_s, t["total"].get<double>());
     std::printf("  wrote            %s\n                   %s\n", vtp.c_str(), report.c_str());
