@@ -603,8 +603,8 @@ class Blocked {
     Shot& shot = shots_[c.shot];
     const auto got = apply(shot.dB, e.receiver.data(), e.fv.data(), e.receiver.size(), e.sums);
     if (!e.stored) {  // over the budget: free the receivers, keep the (small) masks
-      e.receiver = {};
-      e.fv = {};
+      std::vector<std::uint32_t>().swap(e.receiver);  // not `= {}`, which keeps the capacity
+      std::vector<double>().swap(e.fv);
     }
     for (int b = 0; b < s_.bands; ++b) {
       shot.remaining[b] -= got[b];

@@ -93,8 +93,10 @@ struct Row {
     receiver = nullptr;
     fv = nullptr;
     count = 0;
-    scratch_receiver = {};
-    scratch_fv = {};
+    // Not `= {}`: that picks operator=(initializer_list), which keeps the capacity (it kept every
+    // unstored row's memory: 56 MB on the Cornell box at --cache-mb 0, heaptrack).
+    std::vector<std::uint32_t>().swap(scratch_receiver);
+    std::vector<double>().swap(scratch_fv);
   }
 };
 

@@ -426,8 +426,9 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
         // With the shooter's first row, those of the next-strongest patches without one: they
         // are the likely next shooters, and one parallel region for several rows costs less
         // than one each. Ties by id; the batch never depends on the thread count.
+        // Once the row cache is full, rows built ahead could not be kept: only the shooter's.
         std::vector<std::size_t> batch{best};
-        if (phase[best] == kNone) {
+        if (phase[best] == kNone && sol.stats.cache_rows_unstored == 0) {
           const auto more = strongest_without_row(batch_size - 1, best);
           batch.insert(batch.end(), more.begin(), more.end());
         }
@@ -435,7 +436,10 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
         for (const auto i : batch) targets.push_back(&rows[i]);
         builder.build_many(batch.data(), targets.data(), batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
                            sol.stats);
-        for (const auto i : batch) phase[i] = kBuilt;
+        for (const auto i : batch) {
+          phase[i] = kBuilt;
+          if (i != best && !rows[i].stored) rows[i].clear();  // over the budget: rebuilt when it shoots
+        }
       }
       if (opt.speculate && sol.stats.cache_rows_unstored == 0) start_background();
       build_s += seconds_since(t0);
