@@ -485,6 +485,26 @@ BOOST_AUTO_TEST_CASE(ray_reuse_and_row_batches_change_time_not_results) {
   check_ledger(*batched);
 }
 
+BOOST_AUTO_TEST_CASE(blocked_and_unbatched_solves_do_not_depend_on_thread_count) {
+  const auto p = prepared(data("cornell_box.obj"), 0.06, 4);
+  auto run = [&](int threads) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+    std::vector<Solution> out;
+    out.push_back(solve_standard(p.scene, {.tolerance = 1e-3, .row_batch = 1, .speculate = false}).value());
+    out.push_back(blocked(p.scene, {.tolerance = 1e-3}));
+    out.push_back(blocked(p.scene, {.tolerance = 1e-3, .visibility = CellVisibility::Exact}));
+    out.push_back(blocked(p.scene, {.tolerance = 1e-3, .mask_res = 16, .mask_kind = MaskKind::Octahedral}));
+    return out;
+  };
+  const auto one = run(1), two = run(2);
+  for (std::size_t k = 0; k < one.size(); ++k) {
+    BOOST_TEST_INFO("solve " << k);
+    BOOST_TEST(one[k].shots == two[k].shots);
+    BOOST_TEST(one[k].stats.rays == two[k].stats.rays);
+    for (int b = 0; b < 3; ++b) BOOST_TEST(one[k].radiosity[b] == two[k].radiosity[b]);  // bitwise
+  }
+}
+
 BOOST_AUTO_TEST_CASE(batched_rows_do_not_depend_on_thread_count) {
   const auto s = frozen(data("cornell_box.obj"), 0.05);
   Solution one, two;
