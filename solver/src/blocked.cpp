@@ -259,19 +259,35 @@ class Blocked {
     return detail::shoot_row(*state_, dB, recv, fv, count, sums, absorbed_);
   }
 
-  /// Receivers of a shooter in cell l: parallel over the cell's patches, deterministic.
-  /// `coupling(j, rays)` returns F·V and counts the rays it cast.
-  template <class Coupling>
-  void receivers(std::uint32_t l, std::size_t skip, Coupling&& coupling, std::vector<std::uint32_t>& recv,
+  /// Receivers of a shooter in cell l: parallel over the cell's 256-patch blocks, deterministic.
+  /// Form factors as for the rows (detail::block_factors: SIMD classification and kernel); for
+  /// each receiver with F > 0, `visible(j, from, to)` (the ray's offset endpoints) decides V.
+  template <class Visible>
+  void receivers(std::uint32_t l, const ShooterGeometry& g, Visible&& visible, std::vector<std::uint32_t>& recv,
                  std::vector<double>& fv) {
     const auto& range = s_.cells[l];
+    const auto poly = g.view();
     std::vector<double> val(range.size(), 0.0);
     const std::size_t blocks = (range.size() + 255) / 256;
     std::vector<std::uint64_t> cast(blocks, 0);
     tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t blk) {
-      const std::size_t b0 = range.begin + blk * 256, b1 = std::min<std::size_t>(range.end, b0 + 256);
-      for (std::size_t j = b0; j < b1; ++j)
-        if (j != skip) val[j - range.begin] = coupling(j, cast[blk]);
+      const std::uint32_t b0 = range.begin + static_cast<std::uint32_t>(blk * 256);
+      const std::uint32_t b1 = std::min<std::uint32_t>(range.end, b0 + 256);
+      std::uint8_t cls[256];
+      std::uint32_t idx[256];
+      double F[256];
+      // The shooter lives in another cell: no receiver of this block is skipped.
+      const std::size_t m = detail::block_factors(s_, b0, b1, range.end, g.centroid, g.normal, poly, plane_eps_,
+                                                  cls, idx, F);
+      for (std::size_t k = 0; k < m; ++k) {
+        if (!(F[k] > 0)) continue;
+        const std::uint32_t j = idx[k];
+        Vec3 from, to;
+        if (!detail::ray_endpoints(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, plane_eps_, off_, from, to))
+          continue;
+        ++cast[blk];
+        if (visible(j, from, to)) val[j - range.begin] = F[k];
+      }
     });
     for (auto c : cast) sol_->stats.rays += c;
     for (std::size_t k = 0; k < val.size(); ++k)
@@ -559,25 +575,21 @@ class Blocked {
       static const std::vector<FaceMap> none;
       in = it != shot.portals.end() ? &it->second : &none;
     }
-    receivers(l, s_.size(), [&](std::size_t j, std::uint64_t& cast) {
-      Vec3 from, to;
-      const double F = detail::facing_factor(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, plane_eps_, off_, from, to);
-      if (!(F > 0)) return 0.0;
-      ++cast;
-      if (exact) return global_->unoccluded(from, to) ? F : 0.0;
+    receivers(l, g, [&](std::size_t, const Vec3& from, const Vec3& to) {
+      if (exact) return global_->unoccluded(from, to);
       if (portal) {
         const Vec3 d = from - to;  // shooter -> receiver
         const SlabHit h = slab(to, d, box.lo, box.hi);
-        if (!portal_open(in, l, h.in_axis, h.in_dir, to + d * h.tin)) return 0.0;
-        return cells_[l].rays->unoccluded(to, d, std::max(0.0, h.tin - off_ / length(d)), 1.0) ? F : 0.0;
+        if (!portal_open(in, l, h.in_axis, h.in_dir, to + d * h.tin)) return false;
+        return cells_[l].rays->unoccluded(to, d, std::max(0.0, h.tin - off_ / length(d)), 1.0);
       }
       // The mask says whether the way from the shooter to this cell is open; this cell's own
       // patches decide the rest, from where the ray enters the cell.
       const Vec3 d = from - to;  // shooter -> receiver
-      if (!shot.mask.test(map_.texel(d))) return 0.0;
+      if (!shot.mask.test(map_.texel(d))) return false;
       const SlabHit h = slab(to, d, box.lo, box.hi);
       const double t0 = std::max(0.0, h.tin - off_ / length(d));
-      return cells_[l].rays->unoccluded(to, d, t0, 1.0) ? F : 0.0;
+      return cells_[l].rays->unoccluded(to, d, t0, 1.0);
     }, e.receiver, e.fv);
     e.sums = detail::row_sums(s_, e.receiver.data(), e.fv.data(), e.receiver.size());
     ++sol_->stats.cache_misses;

@@ -47,6 +47,16 @@ inline double facing_factor(const Vec3& cj, const Vec3& nj, const Vec3& ci, cons
   return F;
 }
 
+/// The receivers of one block [b0, b1) (at most 256) that face the shooter (centroid ci, normal
+/// ni, polygon), with their F_{j→i}: classified in SIMD, the ones that see the whole polygon
+/// through the SIMD kernel, the ones that need clipping through the scalar path. Writes their
+/// ids to idx and factors to F (m of each, m returned) and every receiver's classification
+/// (facing.h) to cls; `skip` (the shooter itself, or any id outside the block) is left out.
+/// Shared by the rows and the blocked solver's copies so both compute the same factors.
+std::size_t block_factors(const partition::FrozenScene& s, std::uint32_t b0, std::uint32_t b1, std::uint32_t skip,
+                          const Vec3& ci, const Vec3& ni, const PolygonView& poly, double plane_eps, std::uint8_t* cls,
+                          std::uint32_t* idx, double* F);
+
 inline PolygonView polygon_of(const partition::FrozenScene& s, std::size_t i) {
   const auto b = s.corner_offset[i];
   return {s.vx.data() + b, s.vy.data() + b, s.vz.data() + b, s.corners(i)};

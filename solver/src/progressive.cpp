@@ -76,6 +76,32 @@ PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, So
   return it->second.get();
 }
 
+std::size_t block_factors(const partition::FrozenScene& s, std::uint32_t b0, std::uint32_t b1, std::uint32_t skip,
+                          const Vec3& ci, const Vec3& ni, const PolygonView& poly, double plane_eps, std::uint8_t* cls,
+                          std::uint32_t* idx, double* F) {
+  classify_receivers({s.cx.data() + b0, s.cy.data() + b0, s.cz.data() + b0, s.nx.data() + b0, s.ny.data() + b0,
+                      s.nz.data() + b0, b1 - b0},
+                     ci, ni, poly, plane_eps, cls);
+  if (skip >= b0 && skip < b1) cls[skip - b0] = 0;
+  alignas(32) double px[256], py[256], pz[256], qx[256], qy[256], qz[256];
+  std::size_t m = 0;
+  for (std::uint32_t j = b0; j < b1; ++j) {
+    if ((cls[j - b0] & kFacingMask) != kFacingWhole) continue;
+    idx[m] = j;
+    px[m] = s.cx[j]; py[m] = s.cy[j]; pz[m] = s.cz[j];
+    qx[m] = s.nx[j]; qy[m] = s.ny[j]; qz[m] = s.nz[j];
+    ++m;
+  }
+  point_to_polygon_unclipped(poly, {px, py, pz, qx, qy, qz, m}, F);
+  for (std::uint32_t j = b0; j < b1; ++j) {
+    if ((cls[j - b0] & kFacingMask) != kFacingClipped) continue;
+    idx[m] = j;
+    F[m] = point_to_polygon(s.centroid(j), s.normal(j), poly);
+    ++m;
+  }
+  return m;
+}
+
 const std::vector<RowBuilder::BlockBound>& RowBuilder::bounds_for(std::uint32_t begin, std::uint32_t end) {
   auto it = bounds_.find(begin);
   if (it != bounds_.end()) return it->second;
@@ -158,27 +184,9 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     // Which receivers of this block face the shooter (vectorised), then the ones that see the
     // whole polygon in front gathered for the SIMD kernel, and the ones that need clipping after.
     std::uint8_t cls[256];
-    classify_receivers({s_.cx.data() + b0, s_.cy.data() + b0, s_.cz.data() + b0, s_.nx.data() + b0,
-                        s_.ny.data() + b0, s_.nz.data() + b0, b1 - b0},
-                       ci, ni, poly, plane_eps_, cls);
-    if (si >= b0 && si < b1) cls[si - b0] = 0;
     std::uint32_t idx[256];
-    alignas(32) double px[256], py[256], pz[256], qx[256], qy[256], qz[256], F[256];
-    std::size_t m = 0;
-    for (std::uint32_t j = b0; j < b1; ++j) {
-      if ((cls[j - b0] & kFacingMask) != kFacingWhole) continue;
-      idx[m] = j;
-      px[m] = s_.cx[j]; py[m] = s_.cy[j]; pz[m] = s_.cz[j];
-      qx[m] = s_.nx[j]; qy[m] = s_.ny[j]; qz[m] = s_.nz[j];
-      ++m;
-    }
-    point_to_polygon_unclipped(poly, {px, py, pz, qx, qy, qz, m}, F);
-    for (std::uint32_t j = b0; j < b1; ++j) {
-      if ((cls[j - b0] & kFacingMask) != kFacingClipped) continue;
-      idx[m] = j;
-      F[m] = point_to_polygon(s_.centroid(j), s_.normal(j), poly);
-      ++m;
-    }
+    double F[256];
+    const std::size_t m = block_factors(s_, b0, b1, si, ci, ni, poly, plane_eps_, cls, idx, F);
     // Per-thread scratch: Vec3's initialisers would otherwise zero 12 KB per block.
     struct Rays {
       Vec3 from[256], to[256];
