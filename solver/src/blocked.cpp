@@ -261,10 +261,12 @@ class Blocked {
 
   /// Receivers of a shooter in cell l: parallel over the cell's 256-patch blocks, deterministic.
   /// Form factors as for the rows (detail::block_factors: SIMD classification and kernel); for
-  /// each receiver with F > 0, `visible(j, from, to)` (the ray's offset endpoints) decides V.
-  template <class Visible>
-  void receivers(std::uint32_t l, const ShooterGeometry& g, Visible&& visible, std::vector<std::uint32_t>& recv,
-                 std::vector<double>& fv) {
+  /// each receiver with F > 0, `plan(from, to, org, dir, t0, t1)` (from the ray's offset
+  /// endpoints) either closes it (false) or names the segment org + t·dir, t in (t0, t1), that
+  /// `caster` decides, a packet at a time.
+  template <class Plan>
+  void receivers(std::uint32_t l, const ShooterGeometry& g, const RayCaster& caster, Plan&& plan,
+                 std::vector<std::uint32_t>& recv, std::vector<double>& fv) {
     const auto& range = s_.cells[l];
     const auto poly = g.view();
     std::vector<double> val(range.size(), 0.0);
@@ -279,6 +281,14 @@ class Blocked {
       // The shooter lives in another cell: no receiver of this block is skipped.
       const std::size_t m = detail::block_factors(s_, b0, b1, range.end, g.centroid, g.normal, poly, plane_eps_,
                                                   cls, idx, F);
+      struct Rays {  // per thread: Vec3's initialisers would otherwise zero 12 KB per block
+        Vec3 org[256], dir[256];
+      };
+      static thread_local Rays scratch;
+      double t0[256], t1[256], hit_F[256];
+      std::uint32_t hit[256];
+      bool open[256];
+      std::size_t n_rays = 0;
       for (std::size_t k = 0; k < m; ++k) {
         if (!(F[k] > 0)) continue;
         const std::uint32_t j = idx[k];
@@ -286,8 +296,13 @@ class Blocked {
         if (!detail::ray_endpoints(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, plane_eps_, off_, from, to))
           continue;
         ++cast[blk];
-        if (visible(j, from, to)) val[j - range.begin] = F[k];
+        if (!plan(from, to, scratch.org[n_rays], scratch.dir[n_rays], t0[n_rays], t1[n_rays])) continue;
+        hit[n_rays] = j;
+        hit_F[n_rays++] = F[k];
       }
+      caster.unoccluded_many(scratch.org, scratch.dir, t0, t1, n_rays, open);
+      for (std::size_t k = 0; k < n_rays; ++k)
+        if (open[k]) val[hit[k] - range.begin] = hit_F[k];
     });
     for (auto c : cast) sol_->stats.rays += c;
     for (std::size_t k = 0; k < val.size(); ++k)
@@ -565,7 +580,6 @@ class Blocked {
     const auto t0 = Clock::now();
     CopyList fresh;
     CopyList& e = known ? it->second : fresh;
-    const auto poly = g.view();
     const auto& box = s_.cells[l];
     const bool exact = o_.visibility == CellVisibility::Exact;
     const bool portal = portal_mode();
@@ -575,27 +589,38 @@ class Blocked {
       static const std::vector<FaceMap> none;
       in = it != shot.portals.end() ? &it->second : &none;
     }
-    receivers(l, g, [&](std::size_t, const Vec3& from, const Vec3& to) {
-      if (exact) return global_->unoccluded(from, to);
+    const RayCaster& caster = exact ? *global_ : *cells_[l].rays;
+    receivers(l, g, caster, [&](const Vec3& from, const Vec3& to, Vec3& org, Vec3& dir, double& tn, double& tf) {
+      tf = 1.0;
+      if (exact) {
+        org = from;
+        dir = to - from;
+        tn = 0.0;
+        return true;
+      }
+      const Vec3 d = from - to;  // shooter -> receiver
       if (portal) {
-        const Vec3 d = from - to;  // shooter -> receiver
         const SlabHit h = slab(to, d, box.lo, box.hi);
         if (!portal_open(in, l, h.in_axis, h.in_dir, to + d * h.tin)) return false;
-        return cells_[l].rays->unoccluded(to, d, std::max(0.0, h.tin - off_ / length(d)), 1.0);
+        org = to;
+        dir = d;
+        tn = std::max(0.0, h.tin - off_ / length(d));
+        return true;
       }
       // The mask says whether the way from the shooter to this cell is open; this cell's own
       // patches decide the rest, from where the ray enters the cell.
-      const Vec3 d = from - to;  // shooter -> receiver
       if (!shot.mask.test(map_.texel(d))) return false;
       const SlabHit h = slab(to, d, box.lo, box.hi);
-      const double t0 = std::max(0.0, h.tin - off_ / length(d));
-      return cells_[l].rays->unoccluded(to, d, t0, 1.0);
+      org = to;
+      dir = d;
+      tn = std::max(0.0, h.tin - off_ / length(d));
+      return true;
     }, e.receiver, e.fv);
     e.sums = detail::row_sums(s_, e.receiver.data(), e.fv.data(), e.receiver.size());
     ++sol_->stats.cache_misses;
     if (known) {
       build_s_ += since(t0);
-      return e;
+      return it->second;
     }
     if (portal) {
       bool interior = false;

@@ -109,13 +109,16 @@ bool RayCaster::unoccluded(const Vec3& org, const Vec3& dir, double tnear, doubl
 
 namespace cellrad::solver {
 
-void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t count, bool* out) const {
-  // Packets of kPacket rays in Embree's incoherent mode. Embree's stream interface
-  // (rtcOccluded1M) was measured 1.5x faster on shooter rows but decided grazing rays
-  // differently from single rays: per-face radiosity moved by 2e-5 when the scene was only
-  // translated (hard-case suite), so it is not used.
+namespace {
+
+/// Packets of kPacket rays in Embree's incoherent mode; ray(k, org, dir, tnear, tfar) gives ray k
+/// in scene units (scaled here like the single-ray path). Embree's stream interface
+/// (rtcOccluded1M) was measured 1.5x faster on shooter rows but decided grazing rays differently
+/// from single rays: per-face radiosity moved by 2e-5 when the scene was only translated
+/// (hard-case suite), so it is not used.
+template <class Ray>
+void cast_packets(RTCScene scene, double sc, std::size_t count, bool* out, Ray&& ray) {
   constexpr std::size_t kPacket = 16;
-  const double sc = impl_->inv_scale;
   for (std::size_t base = 0; base < count; base += kPacket) {
     const std::size_t m = std::min(kPacket, count - base);
     alignas(64) int valid[kPacket];
@@ -123,14 +126,17 @@ void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t co
     for (std::size_t k = 0; k < kPacket; ++k) {
       const std::size_t q = base + (k < m ? k : 0);
       valid[k] = k < m ? -1 : 0;
-      r.org_x[k] = static_cast<float>(from[q].x * sc);
-      r.org_y[k] = static_cast<float>(from[q].y * sc);
-      r.org_z[k] = static_cast<float>(from[q].z * sc);
-      r.dir_x[k] = static_cast<float>((to[q].x - from[q].x) * sc);
-      r.dir_y[k] = static_cast<float>((to[q].y - from[q].y) * sc);
-      r.dir_z[k] = static_cast<float>((to[q].z - from[q].z) * sc);
-      r.tnear[k] = 0.0f;
-      r.tfar[k] = 1.0f;
+      Vec3 org, dir;
+      double tnear = 0, tfar = 1;
+      ray(q, org, dir, tnear, tfar);
+      r.org_x[k] = static_cast<float>(org.x * sc);
+      r.org_y[k] = static_cast<float>(org.y * sc);
+      r.org_z[k] = static_cast<float>(org.z * sc);
+      r.dir_x[k] = static_cast<float>(dir.x * sc);
+      r.dir_y[k] = static_cast<float>(dir.y * sc);
+      r.dir_z[k] = static_cast<float>(dir.z * sc);
+      r.tnear[k] = static_cast<float>(tnear);
+      r.tfar[k] = static_cast<float>(tfar);
       r.time[k] = 0.0f;
       r.mask[k] = ~0u;
       r.id[k] = static_cast<unsigned>(k);
@@ -142,9 +148,30 @@ void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t co
     // differently when the scene was scaled by 1e-6 or 1e6 (per-face radiosity off by 6e-3);
     // the incoherent mode keeps the single-ray answers (tested by the hard-case suite).
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-    rtcOccluded16(valid, impl_->scene, &ctx, &r);
+    rtcOccluded16(valid, scene, &ctx, &r);
     for (std::size_t k = 0; k < m; ++k) out[base + k] = r.tfar[k] >= 0.0f;
   }
+}
+
+}  // namespace
+
+void RayCaster::unoccluded_many(const Vec3* from, const Vec3* to, std::size_t count, bool* out) const {
+  cast_packets(impl_->scene, impl_->inv_scale, count, out,
+               [&](std::size_t q, Vec3& org, Vec3& dir, double&, double&) {
+                 org = from[q];
+                 dir = to[q] - from[q];
+               });
+}
+
+void RayCaster::unoccluded_many(const Vec3* org, const Vec3* dir, const double* tnear, const double* tfar,
+                                std::size_t count, bool* out) const {
+  cast_packets(impl_->scene, impl_->inv_scale, count, out,
+               [&](std::size_t q, Vec3& o, Vec3& d, double& tn, double& tf) {
+                 o = org[q];
+                 d = dir[q];
+                 tn = tnear[q];
+                 tf = tfar[q];
+               });
 }
 
 }  // namespace cellrad::solver

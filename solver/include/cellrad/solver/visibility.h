@@ -25,6 +25,9 @@ class RayCaster {
   /// unoccluded(from[k], to[k]) for k < count, sixteen rays at a time through Embree's packet
   /// interface in incoherent mode (the same answers as one call per ray). Thread-safe.
   void unoccluded_many(const Vec3* from, const Vec3* to, std::size_t count, bool* out) const;
+  /// unoccluded(org[k], dir[k], tnear[k], tfar[k]) for k < count, the same way. Thread-safe.
+  void unoccluded_many(const Vec3* org, const Vec3* dir, const double* tnear, const double* tfar,
+                       std::size_t count, bool* out) const;
   /// True if the ray org + t·dir, t in (tnear, tfar), hits no patch. Thread-safe.
   [[nodiscard]] bool unoccluded(const Vec3& org, const Vec3& dir, double tnear, double tfar) const;
 
