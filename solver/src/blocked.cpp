@@ -12,6 +12,7 @@
 #include <unordered_map>
 
 #include "coupling.h"
+#include "facing.h"
 
 namespace cellrad::solver {
 namespace {
@@ -293,7 +294,8 @@ class Blocked {
         if (!(F[k] > 0)) continue;
         const std::uint32_t j = idx[k];
         Vec3 from, to;
-        if (!detail::ray_endpoints(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, plane_eps_, off_, from, to))
+        const bool sees_centroid = (cls[j - b0] & detail::kSeesCentroid) != 0;
+        if (!detail::ray_endpoints(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, sees_centroid, off_, from, to))
           continue;
         ++cast[blk];
         if (!plan(from, to, scratch.org[n_rays], scratch.dir[n_rays], t0[n_rays], t1[n_rays])) continue;

@@ -25,11 +25,12 @@ inline bool facing(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& n
 
 /// The visibility ray's endpoints, offset off both patches along their normals: `to` aims at the
 /// shooter's centroid, or at the centroid of its visible part when it straddles the receiver's
-/// plane. False if nothing of the shooter is in front.
+/// plane. `sees_centroid` is dot(nj, ci − cj) > plane_eps (the row builds have it from
+/// classify_receivers' kSeesCentroid). False if nothing of the shooter is in front.
 inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, const PolygonView& poly,
-                          double plane_eps, double ray_offset, Vec3& from, Vec3& to) {
+                          bool sees_centroid, double ray_offset, Vec3& from, Vec3& to) {
   Vec3 target = ci;
-  if (!(dot(nj, ci - cj) > plane_eps) && !clipped_centroid(cj, nj, poly, target)) return false;
+  if (!sees_centroid && !clipped_centroid(cj, nj, poly, target)) return false;
   from = cj + nj * ray_offset;
   to = target + ni * ray_offset;
   return true;
@@ -43,7 +44,7 @@ inline double facing_factor(const Vec3& cj, const Vec3& nj, const Vec3& ci, cons
   if (!facing(cj, nj, ci, ni, poly, plane_eps)) return 0.0;
   const double F = point_to_polygon(cj, nj, poly);
   if (!(F > 0)) return 0.0;
-  if (!ray_endpoints(cj, nj, ci, ni, poly, plane_eps, ray_offset, from, to)) return 0.0;
+  if (!ray_endpoints(cj, nj, ci, ni, poly, dot(nj, ci - cj) > plane_eps, ray_offset, from, to)) return 0.0;
   return F;
 }
 

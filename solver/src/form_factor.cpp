@@ -103,41 +103,6 @@ void point_to_polygon_x8_avx512(const double* px, const double* py, const double
                                 const double* ny, const double* nz, const PolygonView& poly, double* out);
 }
 
-void point_to_polygon_batch(const PolygonView& poly, const PointsView& r, double* out) {
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  // Lanes waiting for the vector kernel: receivers with every corner on or in front of their
-  // plane and at least one strictly in front (exactly the case where clipping changes nothing).
-  double lane[6][4];
-  std::size_t slot[4];
-  int filled = 0;
-  auto flush = [&] {
-    for (int k = filled; k < 4; ++k)  // pad with copies of the first lane
-      for (int c = 0; c < 6; ++c) lane[c][k] = lane[c][0];
-    double f[4];
-    detail::point_to_polygon_x4_avx2(lane[0], lane[1], lane[2], lane[3], lane[4], lane[5], poly, f);
-    for (int k = 0; k < filled; ++k) out[slot[k]] = f[k];
-    filled = 0;
-  };
-  for (std::size_t k = 0; k < r.count; ++k) {
-    const Vec3 p{r.x[k], r.y[k], r.z[k]}, n{r.nx[k], r.ny[k], r.nz[k]};
-    bool behind = false, front = false;
-    for (std::size_t c = 0; c < poly.count; ++c) {
-      const double d = dot(n, Vec3{poly.x[c], poly.y[c], poly.z[c]} - p);
-      behind = behind || d < 0;
-      front = front || d > 0;
-    }
-    if (!avx2 || behind || !front || poly.count < 3) {
-      out[k] = point_to_polygon(p, n, poly);
-      continue;
-    }
-    lane[0][filled] = p.x; lane[1][filled] = p.y; lane[2][filled] = p.z;
-    lane[3][filled] = n.x; lane[4][filled] = n.y; lane[5][filled] = n.z;
-    slot[filled++] = k;
-    if (filled == 4) flush();
-  }
-  if (filled > 0) flush();
-}
-
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& r, double* out) {
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   static const bool avx512 = __builtin_cpu_supports("avx512f");

@@ -212,7 +212,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
           continue;
         }
       }
-      if (!ray_endpoints(cj, nj, ci, ni, poly, plane_eps_, ray_offset_, from[cast], to[cast])) continue;
+      if (!ray_endpoints(cj, nj, ci, ni, poly, sym, ray_offset_, from[cast], to[cast])) continue;
       hit_idx[cast] = j;
       hit_F[cast] = F[k];
       symmetric[cast] = sym;

@@ -31,18 +31,12 @@ struct PointsView {
   std::size_t count;
 };
 
-/// point_to_polygon for many receivers against one polygon: out[k] = F from receiver k. Receivers
-/// that see the whole polygon in front (no clipping) go four at a time through an AVX2 kernel
-/// (SLEEF atan2, ≤ 3.5 ulp) when the CPU has AVX2; the others, and every receiver on other CPUs,
-/// take the scalar path. Which path a receiver takes depends only on the geometry and on its
-/// position in the batch, so results do not depend on thread count.
-void point_to_polygon_batch(const PolygonView& poly, const PointsView& receivers, double* out);
-
 /// point_to_polygon for receivers already known to see every corner of the polygon on or in
 /// front of their tangent plane and at least one strictly in front (no clipping): eight at a time
 /// through an AVX-512F kernel, the rest four at a time through the AVX2 one, when the CPU has
 /// them (SLEEF atan2, ≤ 3.5 ulp; agreement with the scalar path to 1e-9 relative is tested), the
-/// scalar path otherwise. Which lanes a receiver takes depends only on its position in the call.
+/// scalar path otherwise. Which lanes a receiver takes depends only on its position in the call,
+/// so results do not depend on thread count.
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& receivers, double* out);
 
 /// Area-weighted centroid of the part of the polygon in front of the plane through `p` with
