@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_run.h"
+
 #include <cstdlib>
 #include <filesystem>
 #include <cmath>
@@ -28,21 +30,10 @@ const fs::path& dir() {
 
 void write(const std::string& name, const std::string& text) { std::ofstream(dir() / name) << text; }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using app_test::Run;
+using app_test::slurp;
 
-struct Run { int code; std::string out, err; };
-
-Run cellrad(const std::string& args) {
-  const auto out = dir() / "stdout.txt", err = dir() / "stderr.txt";
-  const std::string cmd = std::string(CELLRAD_EXE) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int st = std::system(cmd.c_str());
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(out), slurp(err)};
-}
+Run cellrad(const std::string& args) { return app_test::run_cellrad(dir(), args); }
 
 const std::string kTri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
 

@@ -6,6 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_run.h"
+
 #include <vtkCellData.h>
 #include <vtkDataArray.h>
 #include <vtkNew.h>
@@ -43,21 +45,10 @@ fs::path put(const std::string& name, const std::string& text) {
   return dir() / name;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using app_test::Run;
+using app_test::slurp;
 
-struct Run { int code; std::string out, err; };
-
-Run cellrad(const std::string& args) {
-  const auto out = dir() / "stdout.txt", err = dir() / "stderr.txt";
-  const std::string cmd = std::string(CELLRAD_EXE) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int st = std::system(cmd.c_str());
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(out), slurp(err)};
-}
+Run cellrad(const std::string& args) { return app_test::run_cellrad(dir(), args); }
 
 const char* kMtl =
     "newmtl light\nKd 0.5 0.5 0.5\nKe 10 10 10\n"
