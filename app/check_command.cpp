@@ -21,8 +21,7 @@ namespace {
 
 struct CheckArgs {
   std::string scene, report, vtk;
-  std::vector<std::string> policies;
-  bool fix_orientation = false;
+  TriageArgs triage;
   bool quiet = false;
 };
 
@@ -67,10 +66,9 @@ std::string findings_vtp(const meshing::InputScene& s, const std::vector<meshing
 }
 
 int run(const CheckArgs& a) {
-  meshing::TriageOptions opt;
-  for (const auto& p : a.policies)
-    if (auto st = opt.set(p); !st) return fail(st.error());
-  if (a.fix_orientation) opt.policy[static_cast<int>(meshing::FindingKind::FlippedNormal)] = meshing::Policy::Repair;
+  const auto triage = a.triage.options();
+  if (!triage) return fail(triage.error());
+  const meshing::TriageOptions& opt = *triage;
 
   const auto t0 = std::chrono::steady_clock::now();
   auto scene = meshing::read_scene(a.scene, {.require_emitter = false});
@@ -148,13 +146,7 @@ Command add_check(CLI::App& app) {
   sub->add_option("scene", args->scene, "scene: .obj, .off, .ply, .stl or a .json scene file")->required();
   sub->add_option("--report", args->report, "JSON report with every finding {kind, face, action, detail}");
   sub->add_option("--vtk", args->vtk, "VTK PolyData of the input faces with the cell array 'finding' (kind index, -1 none)");
-  sub->add_flag("--fix-orientation", args->fix_orientation, "flip faces whose normal points away from the rest of a closed shell");
-  std::string kinds;
-  for (int k = 0; k < meshing::kFindingKinds; ++k)
-    kinds += (k ? ", " : "") + std::string(meshing::name(static_cast<meshing::FindingKind>(k)));
-  sub->add_option("--policy", args->policies, "kind=repair|skip|warn|error, repeatable; kinds: " + kinds)
-      ->allow_extra_args(false)
-      ->take_all();
+  add_triage_options(*sub, args->triage);
   sub->add_flag("-q,--quiet", args->quiet, "no table on stdout");
   return {sub, [args] { return run(*args); }};
 }

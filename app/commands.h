@@ -1,6 +1,7 @@
 #pragma once
 // Each subcommand registers its options on the CLI and returns what to run when it is chosen.
 #include <cellrad/meshing/expected.h>
+#include <cellrad/meshing/triage.h>
 #include <cellrad/solver/blocked.h>
 
 #include <CLI/CLI.hpp>
@@ -26,6 +27,16 @@ Command add_viewfactors(CLI::App& app);
 
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);
+
+/// The triage's policies, as `check` and `solve` take them: --policy kind=action (repeatable)
+/// and --fix-orientation.
+struct TriageArgs {
+  std::vector<std::string> policies;
+  bool fix_orientation = false;
+  /// The options they make, or the Error of a bad kind or action.
+  [[nodiscard]] Expected<meshing::TriageOptions> options() const;
+};
+void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix = "");
 
 /// Options shared by every command that prepares a scene (patch size, partition).
 struct SceneArgs {

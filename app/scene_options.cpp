@@ -23,6 +23,25 @@ void add_scene_options(CLI::App& sub, SceneArgs& a) {
       ->default_val(0)->check(CLI::NonNegativeNumber);
 }
 
+void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix) {
+  std::string kinds;
+  for (int k = 0; k < meshing::kFindingKinds; ++k)
+    kinds += (k ? ", " : "") + std::string(meshing::name(static_cast<meshing::FindingKind>(k)));
+  sub.add_option("--policy", a.policies, prefix + "kind=repair|skip|warn|error, repeatable; kinds: " + kinds)
+      ->allow_extra_args(false)
+      ->take_all();
+  sub.add_flag("--fix-orientation", a.fix_orientation,
+               prefix + "flip faces whose normal points away from the rest of a closed shell");
+}
+
+Expected<meshing::TriageOptions> TriageArgs::options() const {
+  meshing::TriageOptions opt;
+  for (const auto& p : policies)
+    if (auto st = opt.set(p); !st) return st.error();
+  if (fix_orientation) opt.policy[static_cast<int>(meshing::FindingKind::FlippedNormal)] = meshing::Policy::Repair;
+  return opt;
+}
+
 void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_option("--visibility", a.visibility, "blocked solver: masks (cell-local, the paper's) or exact (global rays)")
       ->default_val("masks")->check(CLI::IsMember({"masks", "exact"}));

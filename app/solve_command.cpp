@@ -32,8 +32,7 @@ struct SolveArgs {
   BlockedArgs blocked;
   bool residual = false;
   bool quiet = false;
-  std::vector<std::string> policies;  // kind=action, as for cellrad check
-  bool fix_orientation = false;
+  TriageArgs triage;
 };
 
 double peak_rss_mib() {
@@ -90,9 +89,9 @@ int run(const SolveArgs& a) {
 
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
-  for (const auto& pol : a.policies)
-    if (auto st = popt->triage.set(pol); !st) return fail(st.error());
-  if (a.fix_orientation) popt->triage.policy[static_cast<int>(meshing::FindingKind::FlippedNormal)] = meshing::Policy::Repair;
+  auto triage = a.triage.options();
+  if (!triage) return fail(triage.error());
+  popt->triage = *triage;
   auto prepared = partition::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
@@ -248,14 +247,7 @@ Command add_solve(CLI::App& app) {
       ->check(CLI::IsMember({"standard", "blocked"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
-  std::string kinds;
-  for (int k = 0; k < meshing::kFindingKinds; ++k)
-    kinds += (k ? ", " : "") + std::string(meshing::name(static_cast<meshing::FindingKind>(k)));
-  sub->add_option("--policy", args->policies,
-                  "triage: kind=repair|skip|warn|error, repeatable, as for cellrad check; kinds: " + kinds)
-      ->allow_extra_args(false)
-      ->take_all();
-  sub->add_flag("--fix-orientation", args->fix_orientation, "triage: flip faces whose normal points away from the rest of a closed shell");
+  add_triage_options(*sub, args->triage, "triage: ");
   sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
   return {sub, [args] { return run(*args); }};
 }
