@@ -14,6 +14,8 @@
 #include <cellrad/partition/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 
+#include "../tests/view_factor_catalog.h"
+
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
@@ -38,39 +40,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-using ld = long double;
-constexpr ld piL = 3.141592653589793238462643383279502884L;
-
-double catalog_parallel(ld a, ld b, ld c) {
-  const ld X = a / c, Y = b / c, sx = std::sqrt(1 + X * X), sy = std::sqrt(1 + Y * Y);
-  const ld t = std::log(std::sqrt((1 + X * X) * (1 + Y * Y) / (1 + X * X + Y * Y))) + X * sy * std::atan(X / sy) +
-               Y * sx * std::atan(Y / sx) - X * std::atan(X) - Y * std::atan(Y);
-  return static_cast<double>(2 / (piL * X * Y) * t);
-}
-
-double catalog_perpendicular(ld l, ld w, ld h) {
-  const ld H = h / l, W = w / l, H2 = H * H, W2 = W * W, S = std::sqrt(H2 + W2);
-  const ld a = (1 + W2) * (1 + H2) / (1 + W2 + H2), b = W2 * (1 + W2 + H2) / ((1 + W2) * (W2 + H2)),
-           c = H2 * (1 + H2 + W2) / ((1 + H2) * (H2 + W2));
-  const ld t = W * std::atan(1 / W) + H * std::atan(1 / H) - S * std::atan(1 / S) +
-               (std::log(a) + W2 * std::log(b) + H2 * std::log(c)) / 4;
-  return static_cast<double>(t / (piL * W));
-}
-
-struct Poly {
-  std::vector<double> x, y, z;
-  Vec3 n;
-  double area = 0;
-  std::uint32_t id = 0;
-  Poly(const std::vector<Vec3>& pts, std::uint32_t id_) : id(id_) {
-    Vec3 N;
-    for (const auto& p : pts) { x.push_back(p.x); y.push_back(p.y); z.push_back(p.z); }
-    for (std::size_t k = 1; k + 1 < pts.size(); ++k) N += cross(pts[k] - pts[0], pts[k + 1] - pts[0]);
-    area = 0.5 * length(N);
-    n = N / length(N);
-  }
-  [[nodiscard]] PatchRef ref() const { return {{x.data(), y.data(), z.data(), x.size()}, n, area, id}; }
-};
+using cellrad::testing::catalog_parallel;
+using cellrad::testing::catalog_perpendicular;
+using cellrad::testing::ld;
+using cellrad::testing::piL;
+using cellrad::testing::Poly;
 
 struct Golden {
   Poly r, s;
