@@ -4,6 +4,7 @@
 #include "commands.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/vtk_writer.h>
 #include <cellrad/partition/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 
@@ -17,7 +18,6 @@
 #include <vtkNew.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
-#include <vtkXMLPolyDataWriter.h>
 
 #include <algorithm>
 #include <charconv>
@@ -233,15 +233,7 @@ Status write_vtk(const fs::path& path, const partition::PreparedScene& p, const 
   cd->AddArray(face);
   cd->AddArray(row);
   cd->SetActiveScalars("row_sum");
-  return exporting::write_atomically(path, [&](const fs::path& tmp) -> Status {
-    vtkNew<vtkXMLPolyDataWriter> writer;
-    writer->SetFileName(tmp.c_str());
-    writer->SetInputData(pd);
-    writer->SetDataModeToBinary();
-    writer->SetCompressorTypeToZLib();
-    if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", tmp.string(), 0};
-    return {};
-  });
+  return exporting::write_polydata(path, pd);
 }
 
 /// Per row pair with F_IJ > 0: how it was computed.

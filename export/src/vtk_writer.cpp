@@ -113,10 +113,14 @@ Status write_vtp(const std::filesystem::path& path, const partition::FrozenScene
   pd->GetPointData()->AddArray(rgb_array("radiosity", pr, w.size()));
   pd->GetPointData()->SetActiveScalars("radiosity");
 
+  return write_polydata(path, pd);
+}
+
+Status write_polydata(const std::filesystem::path& path, vtkPolyData* data) {
   return write_atomically(path, [&](const std::filesystem::path& tmp) -> Status {
     vtkNew<vtkXMLPolyDataWriter> writer;
     writer->SetFileName(tmp.c_str());
-    writer->SetInputData(pd);
+    writer->SetInputData(data);
     writer->SetDataModeToBinary();
     writer->SetCompressorTypeToZLib();
     if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", tmp.string(), 0};

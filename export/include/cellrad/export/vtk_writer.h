@@ -6,7 +6,13 @@
 
 #include <filesystem>
 
+class vtkPolyData;
+
 namespace cellrad::exporting {
+
+/// Writes `data` as binary, zlib-compressed VTK XML PolyData through a temporary file renamed
+/// into place (write_atomically): the one .vtp writer every command uses.
+[[nodiscard]] Status write_polydata(const std::filesystem::path& path, vtkPolyData* data);
 
 /// Writes binary, zlib-compressed VTK XML PolyData with cell arrays `radiosity` (3 components,
 /// W/m²), `emission` (3), `reflectance` (3), `area` (m²), `source_face`, `subscene`, and the point
