@@ -88,6 +88,22 @@ class SoupBuilder {
   static constexpr std::uint32_t kNone = ~0u;
   PolygonSoup soup;
 
+  /// Soup vertex ids for the vertices of a 2D triangulation of a face projected by `pr`: a
+  /// vertex at one of the face's corners (`original`, by projected coordinates) keeps its id, a
+  /// new one (a Steiner point, a crossing) is lifted into the face's plane and added once.
+  template <class Handle>
+  auto vertex_ids(const std::map<std::pair<double, double>, std::uint32_t>& original, const Projection& pr) {
+    return [this, &original, &pr, ids = std::map<Handle, std::uint32_t>{}](Handle h) mutable {
+      auto it = ids.find(h);
+      if (it != ids.end()) return it->second;
+      const auto& p = h->point();
+      auto o = original.find({p.x(), p.y()});
+      const std::uint32_t id = o != original.end() ? o->second : add_vertex(pr.lift(p.x(), p.y()));
+      ids.emplace(h, id);
+      return id;
+    };
+  }
+
   std::uint32_t add_vertex(const Vec3& p) {
     soup.vertices.push_back(p);
     return static_cast<std::uint32_t>(soup.vertices.size() - 1);
@@ -166,16 +182,7 @@ class SoupBuilder {
     }
     auto outside = mark_outside();
     std::vector<std::array<std::uint32_t, 3>> tris;
-    std::map<CDT::Vertex_handle, std::uint32_t> ids;
-    auto id_of = [&](CDT::Vertex_handle h) {
-      auto it = ids.find(h);
-      if (it != ids.end()) return it->second;
-      const auto& p = h->point();
-      auto o = original.find({p.x(), p.y()});
-      const std::uint32_t id = o != original.end() ? o->second : add_vertex(pr.lift(p.x(), p.y()));
-      ids.emplace(h, id);
-      return id;
-    };
+    auto id_of = vertex_ids<CDT::Vertex_handle>(original, pr);
     for (auto fh : cdt.finite_face_handles()) {
       if (outside.count(fh)) continue;
       // CDT faces are counter-clockwise in (u, v), which is the front orientation by construction.
@@ -201,16 +208,7 @@ class SoupBuilder {
     }
     for (std::size_t k = 0; k < vh.size(); ++k)
       if (vh[k] != vh[(k + 1) % vh.size()]) cdt.insert_constraint(vh[k], vh[(k + 1) % vh.size()]);
-    std::map<CDTx::Vertex_handle, std::uint32_t> ids;
-    auto id_of = [&](CDTx::Vertex_handle h) {
-      auto it = ids.find(h);
-      if (it != ids.end()) return it->second;
-      const auto& p = h->point();
-      auto o = original.find({p.x(), p.y()});
-      const std::uint32_t id = o != original.end() ? o->second : add_vertex(pr.lift(p.x(), p.y()));
-      ids.emplace(h, id);
-      return id;
-    };
+    auto id_of = vertex_ids<CDTx::Vertex_handle>(original, pr);
     std::vector<std::array<std::uint32_t, 3>> tris;
     for (auto fh : cdt.finite_face_handles()) {
       const int wn = winding(poly, CGAL::centroid(cdt.triangle(fh)));
