@@ -232,6 +232,8 @@ class RowBuilder {
 
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
+  /// Takes `bytes` from the budget if they fit (reserve also counts them as a row or list).
+  bool claim(std::uint64_t bytes);
 
   /// A 256-receiver block's bounds, to skip the block as a whole when no receiver in it can
   /// face the shooter: its centroids' box, and, when its normals agree to within `spread`,

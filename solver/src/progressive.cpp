@@ -64,14 +64,12 @@ PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, So
   auto it = pairs_.find(begin);
   if (it == pairs_.end()) {
     const std::uint64_t bytes = PairVisibility::bytes_for(end - begin);
-    const bool fits = reserve(bytes, stats);
+    const bool fits = claim(bytes);
     if (fits) {
       pair_bytes_ += bytes;
-      stats.cache_bytes -= bytes;
       stats.pair_table_bytes = pair_bytes_;
     }
     it = pairs_.emplace(begin, fits ? std::make_unique<PairVisibility>(begin, end - begin) : nullptr).first;
-    if (!fits) --stats.cache_rows_unstored;  // not a row
   }
   return it->second.get();
 }
@@ -310,12 +308,17 @@ void* RowArena::allocate(std::size_t bytes) {
   return out;
 }
 
+bool RowBuilder::claim(std::uint64_t bytes) {
+  if (used_bytes_ + bytes > budget_bytes_) return false;
+  used_bytes_ += bytes;
+  return true;
+}
+
 bool RowBuilder::reserve(std::uint64_t bytes, SolveStats& stats) {
-  if (used_bytes_ + bytes > budget_bytes_) {
+  if (!claim(bytes)) {
     ++stats.cache_rows_unstored;
     return false;
   }
-  used_bytes_ += bytes;
   stats.cache_bytes = used_bytes_ - pair_bytes_;
   return true;
 }
