@@ -14,7 +14,10 @@ option(CELLRAD_BUILD_TESTS "Build the Boost.Test suites" ON)
 # No fast-math flags anywhere: the NaN checks and the form-factor error bounds rely on IEEE semantics.
 add_library(cellrad_flags INTERFACE)
 add_library(cellrad::flags ALIAS cellrad_flags)
-target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic)
+# -Wno-missing-field-initializers: C++20 designated initializers (`{.patch_size = L}`) leave the
+# members they omit at their default member initializers, which is what every options struct
+# here is for; GCC 12 warns about them anyway (fixed in GCC 14).
+target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
 
 find_package(CGAL REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
@@ -24,10 +27,12 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
 
-# One library per module, one-way dependencies: meshing -> partition -> solver -> export -> app.
+# One library per module, one-way dependencies:
+# meshing -> partition -> solver -> pipeline (read..freeze) -> export -> app.
 add_subdirectory(meshing)
 add_subdirectory(partition)
 add_subdirectory(solver)
+add_subdirectory(pipeline)
 add_subdirectory(export)
 add_subdirectory(app)
 

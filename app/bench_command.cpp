@@ -4,7 +4,7 @@
 #include "commands.h"
 
 #include <cellrad/export/atomic_file.h>
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/residual.h>
@@ -161,10 +161,10 @@ int run(const BenchArgs& a) {
     Row r;
     r.p = p;
     const auto t0 = clock::now();
-    partition::PrepareOptions popt;
+    pipeline::PrepareOptions popt;
     popt.patch_size = a.patch_size;
     popt.partitions = p;
-    auto prepared = partition::prepare(scene_path, popt);
+    auto prepared = pipeline::prepare(scene_path, popt);
     if (!prepared) return fail(prepared.error());
     r.prepare_s = since(t0);
     const auto& scene = prepared->scene;

@@ -2,7 +2,7 @@
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/vtk_writer.h>
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/residual.h>
@@ -41,8 +41,8 @@ double peak_rss_mib() {
   return double(ru.ru_maxrss) / 1024.0;  // Linux reports KiB
 }
 
-Expected<partition::PrepareOptions> prepare_options(const SceneArgs& a) {
-  partition::PrepareOptions o;
+Expected<pipeline::PrepareOptions> prepare_options(const SceneArgs& a) {
+  pipeline::PrepareOptions o;
   o.patch_size = a.patch_size;
   o.grid = a.grid;
   if (a.partitions == "auto") {
@@ -59,7 +59,7 @@ Expected<partition::PrepareOptions> prepare_options(const SceneArgs& a) {
   return o;
 }
 
-nlohmann::json partition_report(const partition::PreparedScene& p) {
+nlohmann::json partition_report(const pipeline::PreparedScene& p) {
   const auto& s = p.scene;
   std::uint32_t lo = ~0u, hi = 0;
   for (const auto& c : s.cells) { lo = std::min(lo, c.size()); hi = std::max(hi, c.size()); }
@@ -92,7 +92,7 @@ int run(const SolveArgs& a) {
   auto triage = a.triage.options();
   if (!triage) return fail(triage.error());
   popt->triage = *triage;
-  auto prepared = partition::prepare(scene_path, *popt);
+  auto prepared = pipeline::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   const auto& scene = p.scene;

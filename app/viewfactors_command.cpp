@@ -5,7 +5,7 @@
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/vtk_writer.h>
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 
 #include <tbb/global_control.h>
@@ -55,7 +55,7 @@ struct Rows {
   std::vector<std::string> names;  // groups only
 };
 
-Rows make_rows(const partition::PreparedScene& p, bool by_group) {
+Rows make_rows(const pipeline::PreparedScene& p, bool by_group) {
   Rows r;
   const auto& s = p.scene;
   r.of_patch.resize(s.size());
@@ -192,7 +192,7 @@ RowStats row_stats(const solver::ViewFactorMatrix& m) {
 
 /// The input faces (input coordinates) with their row's row_sum, reciprocity_error and
 /// error_estimate; faces that produced no patch are left out.
-Status write_vtk(const fs::path& path, const partition::PreparedScene& p, const Rows& rows,
+Status write_vtk(const fs::path& path, const pipeline::PreparedScene& p, const Rows& rows,
                  const solver::ViewFactorMatrix& m, const RowStats& st) {
   const auto& in = p.input;
   std::vector<std::uint32_t> face_row(in.face_count(), ~0u);
@@ -275,7 +275,7 @@ int run(const ViewFactorArgs& a) {
   opt.pair.vis_samples = a.vis_samples;
   opt.pair_methods = !a.pair_report.empty();
 
-  auto prepared = partition::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
+  auto prepared = pipeline::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
                                                   .require_emitter = false});
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;

@@ -9,7 +9,7 @@
 // scene, so the mix of distances, angles and occlusion is the solver's own.
 //
 //   build/bench/bench_kernels [--benchmark_filter=Rays] [--benchmark_out=f.json ...]
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
 
@@ -43,7 +43,7 @@ const Workload& workload() {
     auto out = std::make_unique<Workload>();
     const char* env = std::getenv("CELLRAD_BENCH_SCENE");
     const std::string path = env ? env : CELLRAD_DATA_DIR "/largeroom_model.obj";
-    auto pr = partition::prepare(path, {});
+    auto pr = pipeline::prepare(path, {});
     if (!pr) {
       std::fprintf(stderr, "bench_kernels: %s\n", pr.error().to_string().c_str());
       std::exit(2);

@@ -11,7 +11,7 @@
 //                                 [--only-cube-q1]
 // A cube's tolerance sweep stops (rows marked skipped) after a setting that took longer than
 // --max-setting-s: every tighter one costs more.
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 
 #include "../tests/view_factor_catalog.h"
@@ -239,7 +239,7 @@ int main(int argc, char** argv) {
   //    factors aggregated from it against the catalog.
   for (const int cube_n : skip_cube ? std::vector<int>{} : cubes) {
     const auto path = write_cube(cube_n);
-    auto prep = partition::prepare(path, {.patch_size = 0, .partitions = 1, .grid = "", .require_emitter = false});
+    auto prep = pipeline::prepare(path, {.patch_size = 0, .partitions = 1, .grid = "", .require_emitter = false});
     if (!prep) {
       std::fprintf(stderr, "%s\n", prep.error().to_string().c_str());
       return 1;
@@ -331,7 +331,7 @@ int main(int argc, char** argv) {
   if (!only_q1) {
     const auto [mc, se] = obstructed_monte_carlo(10'000'000);
     std::printf("obstructed pair: Monte Carlo F = %.7f ± %.1e (10^7 samples)\n", mc, se);
-    auto prep = partition::prepare(write_obstructed(), {.patch_size = 0, .partitions = 1, .grid = "", .require_emitter = false});
+    auto prep = pipeline::prepare(write_obstructed(), {.patch_size = 0, .partitions = 1, .grid = "", .require_emitter = false});
     if (!prep) return 1;
     const auto& scene = prep->scene;
     std::vector<std::uint32_t> row(scene.size());

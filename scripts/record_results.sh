@@ -47,7 +47,8 @@ vf vf_cornell_groups data/cornell_box.obj --by group
 vf vf_cornell_q4 data/cornell_box.obj --ff-order 4
 vf vf_squares data/tests/parallel_squares.obj --ff-tol 1e-9
 vf vf_furnace_closure data/tests/white_furnace.obj --ff-order 2 --enforce-closure
-"$exe" viewfactors data/cornell_box.obj --dense -o "$out/vf_cornell_dense.npy" -q
+"$exe" viewfactors data/cornell_box.obj --dense -o "$out/vf_cornell_dense.npy" --report "$out/vf_cornell_dense.json" -q
+strip_json "$out/vf_cornell_dense.json"
 "$exe" check data/room_model.obj --report "$out/check_room.json" --vtk "$out/check_room.vtp" > /dev/null || true
 strip_json "$out/check_room.json"
 echo "recorded $(ls "$out" | wc -l) files in $out"

@@ -108,7 +108,7 @@ class SoupBuilder {
     soup.vertices.push_back(p);
     return static_cast<std::uint32_t>(soup.vertices.size() - 1);
   }
-  std::uint32_t cell = 0;  // cell stamped on every polygon emitted
+  std::uint32_t piece = 0;  // input piece stamped on every polygon emitted (mesh_pieces)
 
   void emit(std::uint32_t face, std::initializer_list<std::uint32_t> ids) {
     soup.indices.insert(soup.indices.end(), ids.begin(), ids.end());
@@ -224,7 +224,7 @@ class SoupBuilder {
   void close(std::uint32_t face) {
     soup.offsets.push_back(static_cast<std::uint32_t>(soup.indices.size()));
     soup.source_face.push_back(face);
-    soup.cell.push_back(cell);
+    soup.piece.push_back(piece);
   }
   std::map<std::tuple<std::uint32_t, std::uint32_t, int>, std::vector<std::uint32_t>> edge_cache_;
 };
@@ -283,6 +283,7 @@ class PieceMaker {
 
     MeshResult r;
     r.patches = std::move(out_.soup);
+    r.patches.piece.clear();  // these are the pieces: no parent piece to name
     const auto drop = detail::find_overlaps(r.patches, F, log_);
     if (std::find(drop.begin(), drop.end(), 1) != drop.end()) r.patches = without_faces(r.patches, drop);
     r.stats.convex_pieces = r.patches.size();
@@ -438,7 +439,6 @@ class PieceMaker {
       out.indices.insert(out.indices.end(), in.indices.begin() + in.offsets[i], in.indices.begin() + in.offsets[i + 1]);
       out.offsets.push_back(static_cast<std::uint32_t>(out.indices.size()));
       out.source_face.push_back(in.source_face[i]);
-      out.cell.push_back(in.cell.empty() ? 0 : in.cell[i]);
     }
     return out;
   }
@@ -471,7 +471,7 @@ class PatchMaker {
 
   void piece(std::size_t i) {
     const auto face = in_.source_face[i];
-    out_.cell = in_.cell.empty() ? 0 : in_.cell[i];
+    out_.piece = static_cast<std::uint32_t>(i);
     std::vector<std::uint32_t> ring(in_.indices.begin() + in_.offsets[i], in_.indices.begin() + in_.offsets[i + 1]);
     if (L_ <= 0) { out_.emit(face, ring); return; }
     if (ring.size() == 3) { triangle(face, ring[0], ring[1], ring[2]); return; }

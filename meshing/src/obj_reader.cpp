@@ -118,7 +118,10 @@ class Reader {
     }
     if (kw == "g" || kw == "o") {
       std::string name = t.size() > 1 ? std::string(t[1]) : "(default)";
-      for (std::size_t k = 2; k < t.size(); ++k) name += " " + std::string(t[k]);
+      for (std::size_t k = 2; k < t.size(); ++k) {
+        name += ' ';
+        name += t[k];
+      }
       auto it = group_index_.find(name);
       if (it == group_index_.end()) {
         it = group_index_.emplace(name, static_cast<std::uint32_t>(scene_.groups.size())).first;

@@ -83,7 +83,10 @@ Expected<InputScene> read_ascii(const std::filesystem::path& path, std::string_v
       case State::Outside: {
         if (!iequals(kw, "solid")) return expect("'solid'");
         std::string name = t.size() > 1 ? std::string(t[1]) : path.stem().string();
-        for (std::size_t k = 2; k < t.size(); ++k) name += " " + std::string(t[k]);
+        for (std::size_t k = 2; k < t.size(); ++k) {
+          name += ' ';
+          name += t[k];
+        }
         group = static_cast<std::uint32_t>(s.groups.size());
         s.groups.push_back(name);
         st = State::Solid;

@@ -192,7 +192,7 @@ class Clipper {
     s.indices.insert(s.indices.end(), ids.begin(), ids.end());
     s.offsets.push_back(static_cast<std::uint32_t>(s.indices.size()));
     s.source_face.push_back(face);
-    s.cell.push_back(static_cast<std::uint32_t>(cell));
+    out_.cell.push_back(static_cast<std::uint32_t>(cell));
   }
 
   const meshing::PolygonSoup& in_;

@@ -8,11 +8,13 @@ namespace cellrad::partition {
 Expected<FreezeResult> freeze(const meshing::InputScene& input, const meshing::PatchSoup& patches) {
   Grid one;
   one.box = meshing::face_bounds(input);
-  return freeze(input, patches, one);
+  return freeze(input, patches, {}, one);
 }
 
 Expected<FreezeResult> freeze(const meshing::InputScene& input, const meshing::PatchSoup& patches,
-                              const Grid& grid) {
+                              std::span<const std::uint32_t> patch_cell, const Grid& grid) {
+  if (!patch_cell.empty() && patch_cell.size() != patches.size())
+    return Error{ErrorKind::SolverFailure, "freeze: one cell per patch expected", "", 0};
   FreezeResult out;
   FrozenScene& s = out.scene;
   s.source = input.source;
@@ -38,7 +40,7 @@ Expected<FreezeResult> freeze(const meshing::InputScene& input, const meshing::P
 
   // Patches in cell order (counting sort, stable).
   const int cells = grid.count();
-  auto cell_of = [&](std::size_t i) { return patches.cell.empty() ? 0u : patches.cell[i]; };
+  auto cell_of = [&](std::size_t i) { return patch_cell.empty() ? 0u : patch_cell[i]; };
   std::vector<std::uint32_t> order(patches.size()), start(cells + 1, 0);
   for (std::size_t i = 0; i < patches.size(); ++i) {
     if (cell_of(i) >= static_cast<std::uint32_t>(cells))
@@ -108,13 +110,6 @@ Expected<FreezeResult> freeze(const meshing::InputScene& input, const meshing::P
     const auto ijk = grid.coords(c);
     cell.lo = Vec3{grid.plane(0, ijk[0]), grid.plane(1, ijk[1]), grid.plane(2, ijk[2])} - s.origin;
     cell.hi = Vec3{grid.plane(0, ijk[0] + 1), grid.plane(1, ijk[1] + 1), grid.plane(2, ijk[2] + 1)} - s.origin;
-    for (int a = 0; a < 3; ++a)
-      for (int d : {-1, 1}) {
-        auto nb = ijk;
-        nb[a] += d;
-        if (nb[a] >= 0 && nb[a] < grid.dims[a])
-          cell.neighbours.push_back(static_cast<std::uint32_t>(grid.index(nb[0], nb[1], nb[2])));
-      }
     s.cells.push_back(std::move(cell));
   }
   s.grid = grid.dims;

@@ -62,8 +62,6 @@ BOOST_AUTO_TEST_SUITE_END()
 // ---------------------------------------------------------------------------------------------
 #include <cellrad/partition/clip.h>
 #include <cellrad/partition/grid.h>
-#include <cellrad/partition/prepare.h>
-#include <cellrad/solver/progressive.h>
 
 namespace {
 
@@ -118,7 +116,7 @@ Clipped clip_checked(const Polys& polys, std::array<int, 3> dims, meshing::Bound
     const double a = area_of(s, i, &n);
     BOOST_TEST(a > 0);
     area[s.source_face[i]] += a;
-    const auto ijk = c.grid.coords(static_cast<int>(s.cell[i]));
+    const auto ijk = c.grid.coords(static_cast<int>(c.r.cell[i]));
     const std::size_t m = s.polygon_size(i);
     for (std::size_t k = 0; k < m; ++k) {
       const Vec3 p0 = s.vertices[s.indices[s.offsets[i] + k]];
@@ -201,7 +199,7 @@ BOOST_AUTO_TEST_CASE(triangle_with_a_vertex_exactly_on_a_plane) {
   // Touching the plane at one vertex only: not cut at all.
   auto t = clip_checked({{{0.1, 0.1, 0.4}, {0.5, 0.3, 0.4}, {0.2, 0.9, 0.4}}}, {2, 1, 1}, kUnitBox);
   BOOST_TEST(t.r.pieces.size() == 1u);
-  BOOST_TEST(t.r.pieces.cell[0] == 0u);
+  BOOST_TEST(t.r.cell[0] == 0u);
   BOOST_TEST(t.r.stats.clipped_faces == 0u);
 }
 
@@ -213,13 +211,13 @@ BOOST_AUTO_TEST_CASE(face_in_a_cell_plane_goes_to_the_cell_it_faces) {
   auto c = clip_checked({up, down}, {1, 1, 2}, kUnitBox);
   BOOST_REQUIRE(c.r.pieces.size() == 2u);
   for (std::size_t i = 0; i < 2; ++i)
-    BOOST_TEST(c.r.pieces.cell[i] == (c.r.pieces.source_face[i] == 0 ? 1u : 0u));
+    BOOST_TEST(c.r.cell[i] == (c.r.pieces.source_face[i] == 0 ? 1u : 0u));
   BOOST_TEST(c.r.stats.in_plane_pieces == 2u);
   // The same rule on the exact path: an in-plane face also crossing an x plane.
   auto wide = square_z(0.5, 0.1, 0.1, 0.9, 0.4);
   auto w = clip_checked({wide}, {2, 1, 2}, kUnitBox);
   BOOST_REQUIRE(w.r.pieces.size() == 2u);
-  for (std::size_t i = 0; i < 2; ++i) BOOST_TEST(w.grid.coords(static_cast<int>(w.r.pieces.cell[i]))[2] == 1);
+  for (std::size_t i = 0; i < 2; ++i) BOOST_TEST(w.grid.coords(static_cast<int>(w.r.cell[i]))[2] == 1);
 }
 
 BOOST_AUTO_TEST_CASE(sliver_crossing_a_plane) {
@@ -234,7 +232,7 @@ BOOST_AUTO_TEST_CASE(non_convex_l_shape) {
                             {0.4, 0.4, 0.2}, {0.4, 0.9, 0.2}, {0.1, 0.9, 0.2}};
   auto c = clip_checked({L}, {2, 2, 1}, kUnitBox);
   BOOST_TEST(c.r.stats.clipped_faces == 1u);
-  std::set<std::uint32_t> cells(c.r.pieces.cell.begin(), c.r.pieces.cell.end());
+  std::set<std::uint32_t> cells(c.r.cell.begin(), c.r.cell.end());
   BOOST_TEST(cells.size() == 3u);  // the L misses the cell x > 0.5, y > 0.5
 }
 
@@ -271,7 +269,7 @@ BOOST_AUTO_TEST_CASE(translated_and_scaled_scenes_partition_alike) {
     const meshing::Bounds box{{shift, shift, shift}, {shift + scale, shift + scale, shift + scale}};
     auto c = clip_checked(p, {2, 3, 2}, box);
     std::vector<std::pair<std::uint32_t, std::size_t>> t;  // (cell, corners) per piece
-    for (std::size_t i = 0; i < c.r.pieces.size(); ++i) t.push_back({c.r.pieces.cell[i], c.r.pieces.polygon_size(i)});
+    for (std::size_t i = 0; i < c.r.pieces.size(); ++i) t.push_back({c.r.cell[i], c.r.pieces.polygon_size(i)});
     std::sort(t.begin(), t.end());
     return t;
   };
@@ -281,85 +279,5 @@ BOOST_AUTO_TEST_CASE(translated_and_scaled_scenes_partition_alike) {
   BOOST_TEST((topology(1e-6, 0.0) == ref));
 }
 
-BOOST_AUTO_TEST_CASE(one_partition_leaves_the_scene_unchanged) {
-  auto pr = partition::prepare(data("cornell_box.obj"), {.patch_size = 0.05, .partitions = 1});
-  BOOST_REQUIRE(pr.ok());
-  auto in = meshing::read_obj(data("cornell_box.obj"));
-  auto m = meshing::mesh_scene(*in, {.patch_size = 0.05});
-  auto fr = partition::freeze(*in, m->patches);
-  const auto& a = pr->scene;
-  const auto& b = fr->scene;
-  BOOST_TEST(a.size() == b.size());
-  BOOST_TEST(a.cx == b.cx);
-  BOOST_TEST(a.vx == b.vx);
-  BOOST_TEST(a.area == b.area);
-  BOOST_TEST(pr->clip.clipped_faces == 0u);
-}
-
-BOOST_AUTO_TEST_CASE(frozen_cells_are_contiguous_with_boxes_and_neighbours) {
-  auto pr = partition::prepare(data("cornell_box.obj"), {.patch_size = 0.05, .grid = "2x2x2"});
-  BOOST_REQUIRE(pr.ok());
-  const auto& s = pr->scene;
-  BOOST_TEST(s.cells.size() == 8u);
-  std::uint32_t next = 0;
-  const double eps = 1e-12;
-  for (std::size_t l = 0; l < s.cells.size(); ++l) {
-    const auto& c = s.cells[l];
-    BOOST_TEST(c.begin == next);
-    next = c.end;
-    BOOST_TEST(c.neighbours.size() == 3u);  // a 2x2x2 corner cell has three face neighbours
-    for (auto i = c.begin; i < c.end; ++i)
-      for (auto k = s.corner_offset[i]; k < s.corner_offset[i + 1]; ++k) {
-        const Vec3 p = s.corner(k);
-        for (int a = 0; a < 3; ++a) BOOST_TEST((p[a] >= c.lo[a] - eps && p[a] <= c.hi[a] + eps));
-      }
-  }
-  BOOST_TEST(next == s.size());
-}
-
-BOOST_AUTO_TEST_CASE(standard_solver_agrees_on_a_partitioned_scene) {
-  // Planes that fall on patch boundaries change nothing: same radiosity per face to 1e-12.
-  auto per_face = [](const partition::FrozenScene& s, const solver::Solution& sol, int band) {
-    std::map<std::uint32_t, std::pair<double, double>> acc;
-    for (std::size_t i = 0; i < s.size(); ++i) {
-      acc[s.source_face[i]].first += s.area[i] * sol.radiosity[band][i];
-      acc[s.source_face[i]].second += s.area[i];
-    }
-    std::vector<double> out;
-    for (auto& [f, v] : acc) out.push_back(v.first / v.second);
-    return out;
-  };
-  {
-    auto one = partition::prepare(data("tests/white_furnace.obj"), {.patch_size = 0.25, .partitions = 1, .require_emitter = true});
-    auto eight = partition::prepare(data("tests/white_furnace.obj"), {.patch_size = 0.25, .partitions = 8, .require_emitter = true});
-    BOOST_REQUIRE((one.ok() && eight.ok()));
-    BOOST_TEST(eight->scene.size() == one->scene.size());
-  }
-  auto one = partition::prepare(data("cornell_box.obj"), {.patch_size = 0.02, .partitions = 1});
-  auto eight = partition::prepare(data("cornell_box.obj"), {.patch_size = 0.02, .partitions = 8});
-  BOOST_REQUIRE((one.ok() && eight.ok()));
-  auto s1 = solver::solve_standard(one->scene, {.tolerance = 1e-4});
-  auto s8 = solver::solve_standard(eight->scene, {.tolerance = 1e-4});
-  BOOST_REQUIRE((s1.ok() && s8.ok()));
-  // Area-weighted relative difference per band (Σ A_f |ΔB_f| / Σ A_f B_f) within 1e-3; each
-  // face within 1e-2 (the darkest faces change most when their patches are re-cut).
-  std::map<std::uint32_t, double> face_area;
-  for (std::size_t i = 0; i < one->scene.size(); ++i) face_area[one->scene.source_face[i]] += one->scene.area[i];
-  for (int b = 0; b < 3; ++b) {
-    const auto f1 = per_face(one->scene, *s1, b), f8 = per_face(eight->scene, *s8, b);
-    BOOST_REQUIRE(f1.size() == f8.size());
-    double num = 0, den = 0, worst = 0;
-    std::size_t f = 0;
-    for (const auto& [face, a] : face_area) {
-      num += a * std::fabs(f8[f] - f1[f]);
-      den += a * f1[f];
-      worst = std::max(worst, std::fabs(f8[f] - f1[f]) / f1[f]);
-      ++f;
-    }
-    BOOST_TEST_MESSAGE("band " << b << ": area-weighted " << num / den << ", worst face " << worst);
-    BOOST_TEST(num / den <= 1e-3);
-    BOOST_TEST(worst <= 1e-2);
-  }
-}
 
 BOOST_AUTO_TEST_SUITE_END()

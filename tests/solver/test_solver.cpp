@@ -251,7 +251,7 @@ BOOST_AUTO_TEST_CASE(radiosity_finite_and_non_negative) {
 BOOST_AUTO_TEST_SUITE_END()
 
 // ---------------------------------------------------------------------------------------------
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/residual.h>
 
@@ -259,8 +259,8 @@ BOOST_AUTO_TEST_SUITE_END()
 
 namespace {
 
-partition::PreparedScene prepared(const std::filesystem::path& path, double L, int P) {
-  auto p = partition::prepare(path, {.patch_size = L, .partitions = P, .require_emitter = false});
+pipeline::PreparedScene prepared(const std::filesystem::path& path, double L, int P) {
+  auto p = pipeline::prepare(path, {.patch_size = L, .partitions = P, .require_emitter = false});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   return std::move(p.value());
 }
@@ -411,7 +411,7 @@ BOOST_AUTO_TEST_CASE(sealed_cells_forward_no_copies) {
   quad({Vec3{0.2, 0.999, 0.4}, {0.3, 0.999, 0.4}, {0.3, 0.999, 0.6}, {0.2, 0.999, 0.6}}, "light");
   const auto path = write_file("sealed.obj", obj);
   write_file("sealed.mtl", "newmtl white\nKd 0.7 0.7 0.7\nnewmtl light\nKd 0 0 0\nKe 10 10 10\n");
-  auto p = partition::prepare(path, {.patch_size = 0.1, .grid = "2x1x1"});
+  auto p = pipeline::prepare(path, {.patch_size = 0.1, .grid = "2x1x1"});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   BOOST_REQUIRE(p->scene.cells.size() == 2u);
   BOOST_TEST(p->scene.cells[0].size() > 0u);

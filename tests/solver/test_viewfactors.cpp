@@ -4,7 +4,7 @@
 #include "../scene_fixture.h"
 #include "../view_factor_catalog.h"
 
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
@@ -259,9 +259,9 @@ std::pair<Poly, Poly> wedge(double l, double w, double h, double deg) {
           Poly({{0, 0, 0}, d * h, Vec3{l, 0, 0} + d * h, {l, 0, 0}}, 1)};
 }
 
-partition::PreparedScene prepare_obj(const std::string& name, const std::string& obj, double L = 0) {
+pipeline::PreparedScene prepare_obj(const std::string& name, const std::string& obj, double L = 0) {
   const auto path = write_file(name, obj);
-  auto p = partition::prepare(path, {.patch_size = L, .partitions = 1, .grid = "", .require_emitter = false});
+  auto p = pipeline::prepare(path, {.patch_size = L, .partitions = 1, .grid = "", .require_emitter = false});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   return std::move(p.value());
 }

@@ -23,7 +23,9 @@ struct PolygonSoup {
   std::vector<std::uint32_t> offsets{0};
   std::vector<std::uint32_t> indices;
   std::vector<std::uint32_t> source_face;  // input face each patch came from
-  std::vector<std::uint32_t> cell;         // cell of the partition each polygon lies in
+  /// Soups made by mesh_pieces: the index of the input piece each patch was meshed from, so a
+  /// caller can carry its own per-piece data (the partition's cell) through the meshing.
+  std::vector<std::uint32_t> piece;
   [[nodiscard]] std::size_t size() const { return offsets.size() - 1; }
   [[nodiscard]] std::size_t polygon_size(std::size_t i) const { return offsets[i + 1] - offsets[i]; }
 };
@@ -67,7 +69,8 @@ struct TriageResult {
 /// Step 2: every convex piece meshed into patches with longest edge <= `patch_size_m` (> 0;
 /// 0 keeps the pieces): triangles by uniform subdivision, convex quads by a bilinear grid, other
 /// convex polygons by CGAL's Delaunay mesher. Points on an edge shared by two pieces are computed
-/// once, so neighbouring patches share them bit for bit. `stats` is carried through.
+/// once, so neighbouring patches share them bit for bit. `stats` is carried through; `piece` of
+/// the result names each patch's input piece.
 [[nodiscard]] MeshResult mesh_pieces(const PolygonSoup& pieces, double patch_size_m, MeshStats stats = {});
 
 /// The default patch size: bounding-box diagonal / 40, m.

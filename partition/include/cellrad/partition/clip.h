@@ -13,7 +13,8 @@ struct ClipStats {
 };
 
 struct ClipResult {
-  meshing::PolygonSoup pieces;  // each piece inside exactly one cell; `cell` holds which
+  meshing::PolygonSoup pieces;     // each piece inside exactly one cell
+  std::vector<std::uint32_t> cell;  // per piece: the grid cell it lies in
   ClipStats stats;
 };
 

@@ -5,6 +5,9 @@
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/partition/grid.h>
 
+#include <cstdint>
+#include <span>
+
 namespace cellrad::partition {
 
 struct FreezeStats {
@@ -18,10 +21,10 @@ struct FreezeResult {
 
 /// Freezes the meshed patches into the per-cell structure-of-arrays layout: patches sorted by
 /// cell (stable, so the order within a cell is the meshing order), each cell a contiguous range
-/// with its box and its face neighbours. `patches.cell` must index `grid` (empty: all in cell 0).
+/// with its box. `patch_cell[k]` is patch k's cell in `grid` (empty: all in cell 0).
 /// Fails if no patch survives or a value is not finite.
-[[nodiscard]] Expected<FreezeResult> freeze(const meshing::InputScene& input,
-                                            const meshing::PatchSoup& patches, const Grid& grid);
+[[nodiscard]] Expected<FreezeResult> freeze(const meshing::InputScene& input, const meshing::PatchSoup& patches,
+                                            std::span<const std::uint32_t> patch_cell, const Grid& grid);
 
 /// Freezes into one cell covering the scene.
 [[nodiscard]] Expected<FreezeResult> freeze(const meshing::InputScene& input,

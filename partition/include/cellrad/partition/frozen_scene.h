@@ -17,7 +17,6 @@ namespace cellrad::partition {
 struct Cell {
   std::uint32_t begin = 0, end = 0;
   Vec3 lo, hi;                             // cell box, recentred coordinates, m
-  std::vector<std::uint32_t> neighbours;   // cells sharing a face with this one
   [[nodiscard]] std::uint32_t size() const { return end - begin; }
 };
 

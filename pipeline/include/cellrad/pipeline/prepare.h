@@ -1,6 +1,8 @@
 #pragma once
-// The front half of every cellrad run: read, split into convex pieces, clip into cells, mesh
-// each piece into patches, freeze. Each stage's cost is measured.
+// The front half of every cellrad run, in one forward pass: read (meshing) -> convex pieces
+// (meshing) -> clip into cells (partition) -> mesh each piece into patches (meshing) -> freeze
+// (partition). Meshing knows nothing of cells and partition reads no files: this module carries
+// each piece's cell through the meshing. Each stage's cost is measured.
 #include <cellrad/meshing/expected.h>
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>
@@ -12,7 +14,7 @@
 #include <optional>
 #include <string>
 
-namespace cellrad::partition {
+namespace cellrad::pipeline {
 
 struct PrepareOptions {
   double patch_size = -1;  // m; 0 keeps pieces whole; < 0: bounding-box diagonal / 40
@@ -24,19 +26,16 @@ struct PrepareOptions {
 
 struct PreparedScene {
   meshing::InputScene input;
-  FrozenScene scene;
+  partition::FrozenScene scene;
   meshing::MeshStats mesh;
   std::vector<meshing::Finding> findings;  // the triage's, sorted by face, then kind
-  ClipStats clip;
-  FreezeStats freeze;
-  std::optional<AutoPartition> auto_choice;  // set when partitions = auto
+  partition::ClipStats clip;
+  partition::FreezeStats freeze;
+  std::optional<partition::AutoPartition> auto_choice;  // set when partitions = auto
   double load_s = 0, mesh_s = 0, partition_s = 0;
 };
 
 [[nodiscard]] Expected<PreparedScene> prepare(const std::filesystem::path& path,
                                               const PrepareOptions& options);
 
-/// Bytes of solver data per patch for a frozen scene (frozen arrays + B and ΔB), used by auto.
-[[nodiscard]] std::size_t solver_bytes_per_patch(double mean_corners);
-
-}  // namespace cellrad::partition
+}  // namespace cellrad::pipeline

@@ -1,9 +1,11 @@
-#include <cellrad/partition/prepare.h>
+#include <cellrad/pipeline/prepare.h>
+
 #include <cellrad/meshing/scene_reader.h>
+#include <cellrad/solver/footprint.h>
 
 #include <chrono>
 
-namespace cellrad::partition {
+namespace cellrad::pipeline {
 namespace {
 double since(std::chrono::steady_clock::time_point& t) {
   const auto now = std::chrono::steady_clock::now();
@@ -12,14 +14,6 @@ double since(std::chrono::steady_clock::time_point& t) {
   return s;
 }
 }  // namespace
-
-std::size_t solver_bytes_per_patch(double mean_corners) {
-  // Per patch: centroid, normal, area, ρ×3, E×3, B×3, ΔB×3 (double), source face and corner
-  // offset (uint32); per corner: x, y, z (double) and a point index (uint32).
-  const double per_patch = 19 * 8 + 2 * 4;
-  const double per_corner = 3 * 8 + 4;
-  return static_cast<std::size_t>(per_patch + mean_corners * per_corner + 0.5);
-}
 
 Expected<PreparedScene> prepare(const std::filesystem::path& path, const PrepareOptions& opt) {
   PreparedScene out;
@@ -36,24 +30,24 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   const auto box = meshing::face_bounds(out.input);
   double mesh_s = since(t);
 
-  Grid grid;
+  partition::Grid grid;
   if (!opt.grid.empty()) {
-    auto g = grid_from_string(box, opt.grid);
+    auto g = partition::grid_from_string(box, opt.grid);
     if (!g) return g.error();
     grid = *g;
   } else if (opt.partitions == 0) {
     // Auto needs the patch count: mesh once without cuts to count (cheap next to the solve).
     const auto probe = meshing::mesh_pieces(pieces->patches, L);
     const double corners = double(probe.patches.indices.size()) / double(std::max<std::size_t>(1, probe.patches.size()));
-    out.auto_choice = auto_partitions(probe.patches.size(), solver_bytes_per_patch(corners));
-    grid = grid_for(box, out.auto_choice->partitions);
+    out.auto_choice = partition::auto_partitions(probe.patches.size(), solver::bytes_per_patch(corners));
+    grid = partition::grid_for(box, out.auto_choice->partitions);
   } else if (opt.partitions >= 1) {
-    grid = grid_for(box, opt.partitions);
+    grid = partition::grid_for(box, opt.partitions);
   } else {
     return bad_input("", 0, "--partitions must be >= 1 or 'auto'");
   }
   grid.box = box;
-  auto clipped = clip_to_grid(pieces->patches, grid, box.diagonal());
+  auto clipped = partition::clip_to_grid(pieces->patches, grid, box.diagonal());
   out.clip = clipped.stats;
   double part_s = since(t);
 
@@ -62,7 +56,10 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   out.findings = std::move(pieces->findings);
   mesh_s += since(t);
 
-  auto frozen = freeze(out.input, meshed.patches, grid);
+  // Each patch lies in the cell of the piece it was meshed from.
+  std::vector<std::uint32_t> patch_cell(meshed.patches.size());
+  for (std::size_t k = 0; k < patch_cell.size(); ++k) patch_cell[k] = clipped.cell[meshed.patches.piece[k]];
+  auto frozen = partition::freeze(out.input, meshed.patches, patch_cell, grid);
   if (!frozen) return frozen.error();
   out.scene = std::move(frozen->scene);
   out.freeze = frozen->stats;
@@ -72,4 +69,4 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   return out;
 }
 
-}  // namespace cellrad::partition
+}  // namespace cellrad::pipeline

@@ -1,0 +1,119 @@
+// The forward pipeline (read -> convex pieces -> clip -> mesh -> freeze): cells carried through
+// the meshing, one cell equal to no partition, and a partitioned solve equal to an unpartitioned one.
+#define BOOST_TEST_MODULE pipeline
+#include <boost/test/unit_test.hpp>
+
+#include "../scene_fixture.h"
+
+#include <cellrad/meshing/obj_reader.h>
+#include <cellrad/partition/freeze.h>
+#include <cellrad/pipeline/prepare.h>
+#include <cellrad/solver/progressive.h>
+
+#include <cmath>
+#include <map>
+#include <vector>
+
+using namespace cellrad;
+using cellrad::testing::data;
+
+BOOST_AUTO_TEST_SUITE(pipeline_prepare)
+
+BOOST_AUTO_TEST_CASE(one_partition_leaves_the_scene_unchanged) {
+  auto pr = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.05, .partitions = 1});
+  BOOST_REQUIRE(pr.ok());
+  auto in = meshing::read_obj(data("cornell_box.obj"));
+  auto m = meshing::mesh_scene(*in, {.patch_size = 0.05});
+  auto fr = partition::freeze(*in, m->patches);
+  const auto& a = pr->scene;
+  const auto& b = fr->scene;
+  BOOST_TEST(a.size() == b.size());
+  BOOST_TEST(a.cx == b.cx);
+  BOOST_TEST(a.vx == b.vx);
+  BOOST_TEST(a.area == b.area);
+  BOOST_TEST(pr->clip.clipped_faces == 0u);
+}
+
+BOOST_AUTO_TEST_CASE(frozen_cells_are_contiguous_with_boxes) {
+  auto pr = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.05, .grid = "2x2x2"});
+  BOOST_REQUIRE(pr.ok());
+  const auto& s = pr->scene;
+  BOOST_TEST(s.cells.size() == 8u);
+  std::uint32_t next = 0;
+  const double eps = 1e-12;
+  for (std::size_t l = 0; l < s.cells.size(); ++l) {
+    const auto& c = s.cells[l];
+    BOOST_TEST(c.begin == next);
+    next = c.end;
+    for (auto i = c.begin; i < c.end; ++i)
+      for (auto k = s.corner_offset[i]; k < s.corner_offset[i + 1]; ++k) {
+        const Vec3 p = s.corner(k);
+        for (int a = 0; a < 3; ++a) BOOST_TEST((p[a] >= c.lo[a] - eps && p[a] <= c.hi[a] + eps));
+      }
+  }
+  BOOST_TEST(next == s.size());
+}
+
+BOOST_AUTO_TEST_CASE(standard_solver_agrees_on_a_partitioned_scene) {
+  // Planes that fall on patch boundaries change nothing: same radiosity per face to 1e-12.
+  auto per_face = [](const partition::FrozenScene& s, const solver::Solution& sol, int band) {
+    std::map<std::uint32_t, std::pair<double, double>> acc;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      acc[s.source_face[i]].first += s.area[i] * sol.radiosity[band][i];
+      acc[s.source_face[i]].second += s.area[i];
+    }
+    std::vector<double> out;
+    for (auto& [f, v] : acc) out.push_back(v.first / v.second);
+    return out;
+  };
+  {
+    auto one = pipeline::prepare(data("tests/white_furnace.obj"), {.patch_size = 0.25, .partitions = 1, .require_emitter = true});
+    auto eight = pipeline::prepare(data("tests/white_furnace.obj"), {.patch_size = 0.25, .partitions = 8, .require_emitter = true});
+    BOOST_REQUIRE((one.ok() && eight.ok()));
+    BOOST_TEST(eight->scene.size() == one->scene.size());
+  }
+  auto one = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.02, .partitions = 1});
+  auto eight = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.02, .partitions = 8});
+  BOOST_REQUIRE((one.ok() && eight.ok()));
+  auto s1 = solver::solve_standard(one->scene, {.tolerance = 1e-4});
+  auto s8 = solver::solve_standard(eight->scene, {.tolerance = 1e-4});
+  BOOST_REQUIRE((s1.ok() && s8.ok()));
+  // Area-weighted relative difference per band (Σ A_f |ΔB_f| / Σ A_f B_f) within 1e-3; each
+  // face within 1e-2 (the darkest faces change most when their patches are re-cut).
+  std::map<std::uint32_t, double> face_area;
+  for (std::size_t i = 0; i < one->scene.size(); ++i) face_area[one->scene.source_face[i]] += one->scene.area[i];
+  for (int b = 0; b < 3; ++b) {
+    const auto f1 = per_face(one->scene, *s1, b), f8 = per_face(eight->scene, *s8, b);
+    BOOST_REQUIRE(f1.size() == f8.size());
+    double num = 0, den = 0, worst = 0;
+    std::size_t f = 0;
+    for (const auto& [face, a] : face_area) {
+      num += a * std::fabs(f8[f] - f1[f]);
+      den += a * f1[f];
+      worst = std::max(worst, std::fabs(f8[f] - f1[f]) / f1[f]);
+      ++f;
+    }
+    BOOST_TEST_MESSAGE("band " << b << ": area-weighted " << num / den << ", worst face " << worst);
+    BOOST_TEST(num / den <= 1e-3);
+    BOOST_TEST(worst <= 1e-2);
+  }
+}
+
+
+BOOST_AUTO_TEST_CASE(freeze_refuses_a_cell_list_of_the_wrong_size) {
+  auto in = meshing::read_obj(data("cornell_box.obj"));
+  BOOST_REQUIRE(in.ok());
+  auto m = meshing::mesh_scene(*in, {.patch_size = 0.1});
+  BOOST_REQUIRE(m.ok());
+  partition::Grid g;
+  g.box = meshing::face_bounds(*in);
+  const std::vector<std::uint32_t> short_list(m->patches.size() - 1, 0u);
+  BOOST_TEST(!partition::freeze(*in, m->patches, short_list, g).ok());
+  // mesh_pieces names each patch's input piece, in range.
+  BOOST_REQUIRE(m->patches.piece.size() == m->patches.size());
+  auto pieces = meshing::convex_pieces(*in);
+  BOOST_REQUIRE(pieces.ok());
+  for (auto p : m->patches.piece) BOOST_TEST(p < pieces->patches.size());
+}
+
+BOOST_AUTO_TEST_SUITE_END()
