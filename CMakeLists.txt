@@ -22,7 +22,6 @@ find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
 
 # One library per module, one-way dependencies: meshing -> partition -> solver -> export -> app.
 add_subdirectory(meshing)

@@ -1,3 +1,2 @@
 add_executable(cellrad main.cpp scene_options.cpp solve_command.cpp check_command.cpp bench_command.cpp viewfactors_command.cpp)
 target_link_libraries(cellrad PRIVATE cellrad::export nlohmann_json::nlohmann_json CLI11::CLI11 TBB::tbb)
-target_link_libraries(cellrad PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::IOXML)

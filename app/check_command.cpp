@@ -3,16 +3,17 @@
 #include "commands.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/vtk_writer.h>
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/scene_reader.h>
 #include <cellrad/meshing/triage.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
-#include <sstream>
 
 namespace fs = std::filesystem;
 
@@ -24,46 +25,6 @@ struct CheckArgs {
   TriageArgs triage;
   bool quiet = false;
 };
-
-/// ASCII VTK XML PolyData of the input faces as read (before any repair): cell arrays `finding`
-/// (kind index of the face's first finding, -1 for none; names in the field data), `findings`
-/// (how many) and `source_face`.
-std::string findings_vtp(const meshing::InputScene& s, const std::vector<meshing::Finding>& findings) {
-  const std::size_t F = s.face_count();
-  std::vector<int> first(F, -1), count(F, 0);
-  for (const auto& f : findings) {
-    if (f.face >= F) continue;
-    if (first[f.face] < 0) first[f.face] = static_cast<int>(f.kind);
-    ++count[f.face];
-  }
-  std::ostringstream o;
-  o.precision(17);
-  o << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n<PolyData>\n";
-  o << "<FieldData>\n<Array type=\"String\" Name=\"finding_kinds\" NumberOfTuples=\"" << meshing::kFindingKinds
-    << "\" format=\"ascii\">\n";
-  // VTK's ASCII string arrays are the characters' codes, each string ended by a 0.
-  for (int k = 0; k < meshing::kFindingKinds; ++k) {
-    for (char c : meshing::name(static_cast<meshing::FindingKind>(k))) o << int(c) << ' ';
-    o << "0\n";
-  }
-  o << "</Array>\n</FieldData>\n";
-  o << "<Piece NumberOfPoints=\"" << s.vertices.size() << "\" NumberOfPolys=\"" << F << "\">\n";
-  o << "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (const auto& p : s.vertices) o << p.x << ' ' << p.y << ' ' << p.z << '\n';
-  o << "</DataArray>\n</Points>\n<CellData Scalars=\"finding\">\n";
-  o << "<DataArray type=\"Int32\" Name=\"finding\" format=\"ascii\">\n";
-  for (int v : first) o << v << '\n';
-  o << "</DataArray>\n<DataArray type=\"Int32\" Name=\"findings\" format=\"ascii\">\n";
-  for (int v : count) o << v << '\n';
-  o << "</DataArray>\n<DataArray type=\"Int32\" Name=\"source_face\" format=\"ascii\">\n";
-  for (std::size_t f = 0; f < F; ++f) o << f << '\n';
-  o << "</DataArray>\n</CellData>\n<Polys>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
-  for (auto i : s.face_indices) o << i << '\n';
-  o << "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
-  for (std::size_t f = 1; f <= F; ++f) o << s.face_offsets[f] << '\n';
-  o << "</DataArray>\n</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n";
-  return o.str();
-}
 
 int run(const CheckArgs& a) {
   const auto triage = a.triage.options();
@@ -117,7 +78,7 @@ int run(const CheckArgs& a) {
   if (!a.report.empty())
     if (auto st = exporting::write_text_atomically(a.report, j.dump(2) + "\n"); !st) return fail(st.error());
   if (!a.vtk.empty())
-    if (auto st = exporting::write_text_atomically(a.vtk, findings_vtp(*scene, findings)); !st) return fail(st.error());
+    if (auto st = exporting::write_findings_vtp(a.vtk, *scene, findings); !st) return fail(st.error());
 
   if (!a.quiet) {
     std::printf("cellrad check: %s  (%zu faces, %zu vertices)\n", a.scene.c_str(), scene->face_count(), scene->vertices.size());

@@ -4,28 +4,19 @@
 #include "commands.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/matrix_writer.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/partition/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/view_factor_stats.h>
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
-#include <vtkCellArray.h>
-#include <vtkCellData.h>
-#include <vtkDoubleArray.h>
-#include <vtkIntArray.h>
-#include <vtkNew.h>
-#include <vtkPoints.h>
-#include <vtkPolyData.h>
-
-#include <algorithm>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -70,192 +61,6 @@ Rows make_rows(const partition::PreparedScene& p, bool by_group) {
   return r;
 }
 
-/// Appends x (shortest round-trip form) and `sep` at p; nullptr if it does not fit.
-template <class T>
-char* put(char* p, char* end, T x, char sep) {
-  if (!p) return nullptr;
-  const auto r = std::to_chars(p, end, x);
-  if (r.ec != std::errc() || r.ptr == end) return nullptr;
-  *r.ptr = sep;
-  return r.ptr + 1;
-}
-
-/// Writes `path` through a FILE*, atomically.
-Status write_file(const fs::path& path, const std::function<bool(std::FILE*)>& body) {
-  return exporting::write_atomically(path, [&](const fs::path& tmp) -> Status {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) return Error{ErrorKind::Io, "cannot open for writing", tmp.string(), 0};
-    std::vector<char> buf(1 << 20);
-    std::setvbuf(f, buf.data(), _IOFBF, buf.size());
-    const bool ok = body(f);
-    if (std::fclose(f) != 0 || !ok) return Error{ErrorKind::Io, "cannot write file", tmp.string(), 0};
-    return {};
-  });
-}
-
-/// `i,j,F_ij` for every F_ij > 0, rows in order.
-Status write_csv(const fs::path& path, const solver::ViewFactorMatrix& m) {
-  return write_file(path, [&](std::FILE* f) {
-    std::fputs("i,j,F_ij\n", f);
-    const std::size_t n = m.rows;
-    char line[96];
-    for (std::size_t I = 0; I < n; ++I) {
-      if (!(m.area[I] > 0)) continue;
-      for (std::size_t J = 0; J < n; ++J) {
-        const double F = m.F(I, J);
-        if (!(F > 0)) continue;
-        char* const end = line + sizeof line;
-        char* p = put(put(put(line, end, I, ','), end, J, ','), end, F, '\n');
-        if (!p || std::fwrite(line, 1, static_cast<std::size_t>(p - line), f) != static_cast<std::size_t>(p - line))
-          return false;
-      }
-    }
-    return true;
-  });
-}
-
-/// NumPy .npy (format 1.0): float64 (rows, rows), Fortran order, the columns as computed.
-Status write_npy(const fs::path& path, const solver::ViewFactorMatrix& m) {
-  return write_file(path, [&](std::FILE* f) {
-    const std::size_t n = m.rows;
-    std::string dict = "{'descr': '<f8', 'fortran_order': True, 'shape': (" + std::to_string(n) + ", " +
-                       std::to_string(n) + "), }";
-    const std::size_t unpadded = 10 + dict.size() + 1;
-    dict += std::string((64 - unpadded % 64) % 64, ' ') + "\n";
-    const std::uint16_t hlen = static_cast<std::uint16_t>(dict.size());
-    const unsigned char magic[8] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0};
-    const unsigned char len[2] = {static_cast<unsigned char>(hlen & 0xff), static_cast<unsigned char>(hlen >> 8)};
-    if (std::fwrite(magic, 1, 8, f) != 8 || std::fwrite(len, 1, 2, f) != 2 ||
-        std::fwrite(dict.data(), 1, dict.size(), f) != dict.size())
-      return false;
-    std::vector<double> col(n);
-    for (std::size_t J = 0; J < n; ++J) {
-      for (std::size_t I = 0; I < n; ++I) col[I] = m.F(I, J);
-      if (std::fwrite(col.data(), sizeof(double), n, f) != n) return false;
-    }
-    return true;
-  });
-}
-
-struct RowStats {
-  std::vector<double> row_sum, reciprocity, error;  // per row
-  double row_sum_min = 0, row_sum_max = 0, reciprocity_max = 0, error_max = 0, row_error_max = 0;
-  std::size_t rows_used = 0, pairs_nonzero = 0;
-};
-
-RowStats row_stats(const solver::ViewFactorMatrix& m) {
-  RowStats r;
-  const std::size_t n = m.rows;
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  r.row_sum.assign(n, 0.0);
-  r.reciprocity.assign(n, 0.0);
-  r.error.assign(n, m.error.empty() ? nan : 0.0);
-  for (std::size_t J = 0; J < n; ++J)
-    for (std::size_t I = 0; I < n; ++I) {
-      const double F = m.F(I, J);
-      r.row_sum[I] += F;
-      r.pairs_nonzero += F > 0;
-      if (!m.error.empty()) {
-        const double e = m.F_error(I, J);
-        r.error[I] += e;
-        r.error_max = std::max(r.error_max, e);
-      }
-    }
-  // Reciprocity over tiles, so that both G(I,J) and G(J,I) come from cache.
-  constexpr std::size_t B = 64;
-  for (std::size_t I0 = 0; I0 < n; I0 += B)
-    for (std::size_t J0 = I0; J0 < n; J0 += B)
-      for (std::size_t J = J0; J < std::min(n, J0 + B); ++J)
-        for (std::size_t I = I0; I < std::min(n, I0 + B); ++I) {
-          if (J <= I && J0 == I0) continue;
-          const double a = m.exchange[J * n + I], b = m.exchange[I * n + J], mx = std::max(a, b);
-          if (!(mx > 0)) continue;
-          const double e = std::fabs(a - b) / mx;
-          r.reciprocity[I] = std::max(r.reciprocity[I], e);
-          r.reciprocity[J] = std::max(r.reciprocity[J], e);
-        }
-  r.row_sum_min = std::numeric_limits<double>::infinity();
-  r.row_sum_max = -r.row_sum_min;
-  for (std::size_t I = 0; I < n; ++I) {
-    if (!(m.area[I] > 0)) {
-      r.row_sum[I] = r.reciprocity[I] = r.error[I] = nan;
-      continue;
-    }
-    ++r.rows_used;
-    r.row_sum_min = std::min(r.row_sum_min, r.row_sum[I]);
-    r.row_sum_max = std::max(r.row_sum_max, r.row_sum[I]);
-    r.reciprocity_max = std::max(r.reciprocity_max, r.reciprocity[I]);
-    if (!m.error.empty()) r.row_error_max = std::max(r.row_error_max, r.error[I]);
-  }
-  return r;
-}
-
-/// The input faces (input coordinates) with their row's row_sum, reciprocity_error and
-/// error_estimate; faces that produced no patch are left out.
-Status write_vtk(const fs::path& path, const partition::PreparedScene& p, const Rows& rows,
-                 const solver::ViewFactorMatrix& m, const RowStats& st) {
-  const auto& in = p.input;
-  std::vector<std::uint32_t> face_row(in.face_count(), ~0u);
-  for (std::size_t k = 0; k < p.scene.size(); ++k) face_row[p.scene.source_face[k]] = rows.of_patch[k];
-  vtkNew<vtkPoints> points;
-  points->SetDataTypeToDouble();
-  for (const auto& v : in.vertices) points->InsertNextPoint(v.x, v.y, v.z);
-  vtkNew<vtkCellArray> polys;
-  vtkNew<vtkDoubleArray> rs, rec, err, area;
-  vtkNew<vtkIntArray> face, row;
-  rs->SetName("row_sum");
-  rec->SetName("reciprocity_error");
-  err->SetName("error_estimate");
-  area->SetName("row_area");
-  face->SetName("face");
-  row->SetName("row");
-  for (std::size_t f = 0; f < in.face_count(); ++f) {
-    const auto R = face_row[f];
-    if (R == ~0u) continue;
-    polys->InsertNextCell(static_cast<vtkIdType>(in.face_size(f)));
-    for (std::size_t k = 0; k < in.face_size(f); ++k)
-      polys->InsertCellPoint(static_cast<vtkIdType>(in.face_indices[in.face_offsets[f] + k]));
-    rs->InsertNextValue(st.row_sum[R]);
-    rec->InsertNextValue(st.reciprocity[R]);
-    err->InsertNextValue(st.error[R]);
-    area->InsertNextValue(m.area[R]);
-    face->InsertNextValue(static_cast<int>(f));
-    row->InsertNextValue(static_cast<int>(R));
-  }
-  vtkNew<vtkPolyData> pd;
-  pd->SetPoints(points);
-  pd->SetPolys(polys);
-  auto* cd = pd->GetCellData();
-  cd->AddArray(rs);
-  cd->AddArray(rec);
-  cd->AddArray(err);
-  cd->AddArray(area);
-  cd->AddArray(face);
-  cd->AddArray(row);
-  cd->SetActiveScalars("row_sum");
-  return exporting::write_polydata(path, pd);
-}
-
-/// Per row pair with F_IJ > 0: how it was computed.
-Status write_pair_report(const fs::path& path, const solver::ViewFactorMatrix& m) {
-  return write_file(path, [&](std::FILE* f) {
-    std::fputs("i,j,F_ij,error_estimate,order,depth,rays\n", f);
-    const std::size_t n = m.rows;
-    for (std::size_t I = 0; I < n; ++I)
-      for (std::size_t J = 0; J < n; ++J) {
-        const double F = m.F(I, J);
-        if (!(F > 0)) continue;
-        const std::size_t k = J * n + I;
-        const double e = m.F_error(I, J);
-        if (std::fprintf(f, "%zu,%zu,%.17g,%s,%u,%u,%u\n", I, J, F,
-                         std::isnan(e) ? "" : std::to_string(e).c_str(), static_cast<unsigned>(m.order[k]),
-                         static_cast<unsigned>(m.depth[k]), static_cast<unsigned>(m.rays[k])) < 0)
-          return false;
-      }
-    return true;
-  });
-}
-
 nlohmann::json finite_or_null(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
 int run(const ViewFactorArgs& a) {
@@ -276,7 +81,7 @@ int run(const ViewFactorArgs& a) {
   opt.pair_methods = !a.pair_report.empty();
 
   auto prepared = partition::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
-                                                  .require_emitter = false});
+                                                  .require_emitter = false, .triage = {}});
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   const bool enclosure = solver::is_enclosure(p.scene);
@@ -294,21 +99,23 @@ int run(const ViewFactorArgs& a) {
 
   std::optional<solver::ClosureAdjustment> closure;
   double closure_s = 0;
-  RowStats before;
+  solver::ViewFactorRowStats before;
   if (a.enforce_closure) {
-    before = row_stats(m);
+    before = solver::row_stats(m);
     t0 = std::chrono::steady_clock::now();
     closure = solver::enforce_closure(m);
     closure_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  const RowStats st = row_stats(m);
+  const solver::ViewFactorRowStats st = solver::row_stats(m);
 
   t0 = std::chrono::steady_clock::now();
-  if (auto s = a.dense ? write_npy(out, m) : write_csv(out, m); !s) return fail(s.error());
+  if (auto s = a.dense ? exporting::write_view_factor_npy(out, m) : exporting::write_view_factor_csv(out, m); !s)
+    return fail(s.error());
   if (!a.vtk.empty())
-    if (auto s = write_vtk(a.vtk, p, rows, m, st); !s) return fail(s.error());
+    if (auto s = exporting::write_view_factor_vtp(a.vtk, p.input, p.scene, rows.of_patch, m, st); !s)
+      return fail(s.error());
   if (!a.pair_report.empty())
-    if (auto s = write_pair_report(a.pair_report, m); !s) return fail(s.error());
+    if (auto s = exporting::write_pair_report(a.pair_report, m); !s) return fail(s.error());
   const double export_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   const auto& S = m.stats;

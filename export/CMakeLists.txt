@@ -1,6 +1,12 @@
-# export: VTK XML PolyData for ParaView and the JSON report, both written atomically.
+# export: every file cellrad writes (VTK XML PolyData for ParaView, the view-factor CSV and NPY,
+# the JSON reports), each written atomically. VTK is private to this module: nothing else needs
+# its headers. GLOBAL, because a static library's private links still reach the app's link line
+# (and the tests that read .vtp files back link VTK themselves).
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML GLOBAL)
 add_library(cellrad_export
+  src/poly_data.cpp
   src/vtk_writer.cpp
+  src/matrix_writer.cpp
   src/atomic_file.cpp)
 add_library(cellrad::export ALIAS cellrad_export)
 target_include_directories(cellrad_export PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

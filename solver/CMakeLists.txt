@@ -6,6 +6,7 @@ add_library(cellrad_solver
   src/progressive.cpp
   src/blocked.cpp
   src/residual.cpp
+  src/view_factor_stats.cpp
   src/shoot.cpp
   src/form_factor_avx2.cpp
   src/form_factor_avx512.cpp

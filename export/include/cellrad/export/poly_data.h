@@ -1,0 +1,57 @@
+#pragma once
+// Polygons with named per-cell and per-point arrays, and the one VTK XML PolyData (.vtp) writer
+// every command uses. Plain arrays in, so no caller sees a VTK type.
+#include <cellrad/meshing/expected.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace cellrad::exporting {
+
+/// One named array: `components` values per tuple, tuples one after the other
+/// (x0 y0 z0 x1 y1 z1 ... for a 3-component array). Written as Float64 or Int32.
+struct DataArray {
+  std::string name;
+  int components = 1;
+  std::variant<std::vector<double>, std::vector<std::int32_t>> values;
+
+  [[nodiscard]] std::size_t size() const {
+    return std::visit([](const auto& v) { return v.size(); }, values);
+  }
+};
+
+/// A named list of strings (VTK field data: one value for the whole file, not per cell).
+struct StringArray {
+  std::string name;
+  std::vector<std::string> values;
+};
+
+/// Polygon k has the corners `corners[offsets[k] .. offsets[k+1])`, each an index into the
+/// points (x, y, z per point). The first cell array and the first point array are the active
+/// scalars ParaView colours by.
+struct PolyMesh {
+  std::vector<double> points;
+  std::vector<std::int64_t> offsets{0};
+  std::vector<std::int64_t> corners;
+  std::vector<DataArray> cell_arrays, point_arrays;
+  std::vector<StringArray> field_strings;
+
+  [[nodiscard]] std::size_t point_count() const { return points.size() / 3; }
+  [[nodiscard]] std::size_t polygon_count() const { return offsets.size() - 1; }
+  /// Appends a polygon through the points `ids`.
+  template <class Ids>
+  void add_polygon(const Ids& ids) {
+    for (auto id : ids) corners.push_back(static_cast<std::int64_t>(id));
+    offsets.push_back(static_cast<std::int64_t>(corners.size()));
+  }
+};
+
+/// Writes `mesh` as binary, zlib-compressed VTK XML PolyData through a temporary file renamed
+/// into place (write_atomically). An inconsistent mesh (an array whose length is not components
+/// times the cell or point count, a corner naming no point) is an Error and writes nothing.
+[[nodiscard]] Status write_polydata(const std::filesystem::path& path, const PolyMesh& mesh);
+
+}  // namespace cellrad::exporting

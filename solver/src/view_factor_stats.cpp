@@ -1,0 +1,56 @@
+#include <cellrad/solver/view_factor_stats.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace cellrad::solver {
+
+ViewFactorRowStats row_stats(const ViewFactorMatrix& m) {
+  ViewFactorRowStats r;
+  const std::size_t n = m.rows;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  r.row_sum.assign(n, 0.0);
+  r.reciprocity.assign(n, 0.0);
+  r.error.assign(n, m.error.empty() ? nan : 0.0);
+  for (std::size_t J = 0; J < n; ++J)
+    for (std::size_t I = 0; I < n; ++I) {
+      const double F = m.F(I, J);
+      r.row_sum[I] += F;
+      r.pairs_nonzero += F > 0;
+      if (!m.error.empty()) {
+        const double e = m.F_error(I, J);
+        r.error[I] += e;
+        r.error_max = std::max(r.error_max, e);
+      }
+    }
+  // Reciprocity over tiles, so that both G(I,J) and G(J,I) come from cache.
+  constexpr std::size_t B = 64;
+  for (std::size_t I0 = 0; I0 < n; I0 += B)
+    for (std::size_t J0 = I0; J0 < n; J0 += B)
+      for (std::size_t J = J0; J < std::min(n, J0 + B); ++J)
+        for (std::size_t I = I0; I < std::min(n, I0 + B); ++I) {
+          if (J <= I && J0 == I0) continue;
+          const double a = m.exchange[J * n + I], b = m.exchange[I * n + J], mx = std::max(a, b);
+          if (!(mx > 0)) continue;
+          const double e = std::fabs(a - b) / mx;
+          r.reciprocity[I] = std::max(r.reciprocity[I], e);
+          r.reciprocity[J] = std::max(r.reciprocity[J], e);
+        }
+  r.row_sum_min = std::numeric_limits<double>::infinity();
+  r.row_sum_max = -r.row_sum_min;
+  for (std::size_t I = 0; I < n; ++I) {
+    if (!(m.area[I] > 0)) {
+      r.row_sum[I] = r.reciprocity[I] = r.error[I] = nan;
+      continue;
+    }
+    ++r.rows_used;
+    r.row_sum_min = std::min(r.row_sum_min, r.row_sum[I]);
+    r.row_sum_max = std::max(r.row_sum_max, r.row_sum[I]);
+    r.reciprocity_max = std::max(r.reciprocity_max, r.reciprocity[I]);
+    if (!m.error.empty()) r.row_error_max = std::max(r.row_error_max, r.error[I]);
+  }
+  return r;
+}
+
+}  // namespace cellrad::solver
