@@ -93,12 +93,6 @@ Status TriageOptions::set(std::string_view spec) {
   return {};
 }
 
-std::array<std::size_t, kFindingKinds> count_by_kind(const std::vector<Finding>& findings) {
-  std::array<std::size_t, kFindingKinds> n{};
-  for (const auto& f : findings) ++n[static_cast<int>(f.kind)];
-  return n;
-}
-
 namespace detail {
 
 namespace {

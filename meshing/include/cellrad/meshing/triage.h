@@ -67,7 +67,4 @@ struct Finding {
   std::string detail;
 };
 
-/// Counts per kind.
-[[nodiscard]] std::array<std::size_t, kFindingKinds> count_by_kind(const std::vector<Finding>& findings);
-
 }  // namespace cellrad::meshing
