@@ -9,6 +9,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(CELLRAD_BUILD_TESTS "Build the Boost.Test suites" ON)
+option(CELLRAD_WERROR "Treat warnings as errors (CI builds with it on)" OFF)
 
 # Compiler flags travel on an INTERFACE target, never on global variables.
 # No fast-math flags anywhere: the NaN checks and the form-factor error bounds rely on IEEE semantics.
@@ -18,14 +19,12 @@ add_library(cellrad::flags ALIAS cellrad_flags)
 # members they omit at their default member initializers, which is what every options struct
 # here is for; GCC 12 warns about them anyway (fixed in GCC 14).
 target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
+if(CELLRAD_WERROR)
+  target_compile_options(cellrad_flags INTERFACE -Werror)
+endif()
 
-find_package(CGAL REQUIRED)
-find_package(Eigen3 REQUIRED NO_MODULE)
-find_package(embree 3 REQUIRED)
-find_package(TBB REQUIRED)
-find_package(nlohmann_json REQUIRED)
-find_package(CLI11 REQUIRED)
-
+# Each dependency is found by the module that uses it (meshing: CGAL, nlohmann_json; partition:
+# CGAL; solver: Embree, TBB; export: VTK; app: CLI11), so a module builds without the others'.
 # One library per module, one-way dependencies:
 # meshing -> partition -> solver -> pipeline (read..freeze) -> export -> app.
 add_subdirectory(meshing)

@@ -1,4 +1,5 @@
 # Benchmarks that build with everything else (and so in CI); run them by hand.
+find_package(TBB REQUIRED)
 add_executable(viewfactor_ladder viewfactor_ladder.cpp)
 target_link_libraries(viewfactor_ladder PRIVATE cellrad::pipeline cellrad::flags TBB::tbb)
 

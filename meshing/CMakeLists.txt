@@ -1,5 +1,7 @@
 # meshing: readers, validation and CGAL meshing of input polygons into convex patches.
 # Also the lowest layer: Expected/Error and the named tolerances every module shares.
+find_package(CGAL REQUIRED)
+find_package(nlohmann_json REQUIRED)
 add_library(cellrad_meshing
   src/obj_reader.cpp
   src/off_reader.cpp

@@ -1,4 +1,5 @@
 # partition: freezes meshed patches into flat structure-of-arrays doubles, per cell.
+find_package(CGAL REQUIRED)
 add_library(cellrad_partition
   src/freeze.cpp
   src/grid.cpp

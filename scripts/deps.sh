@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(cmake ninja-build g++ pkg-config
-          libcgal-dev libopenmesh-dev libvtk9-dev libeigen3-dev libboost-test-dev
+          libcgal-dev libopenmesh-dev libvtk9-dev libboost-test-dev
           libembree-dev libtbb-dev libcli11-dev nlohmann-json3-dev libsleef-dev libbenchmark-dev)
 
 missing=()
@@ -20,7 +20,9 @@ if [ ${#missing[@]} -gt 0 ]; then
     { $SUDO apt-get update && $SUDO apt-get install -y --no-install-recommends "${missing[@]}"; }
 fi
 
+# CI (CI=true) builds with warnings as errors: a fresh build has none.
+werror=OFF; [ "${CI:-}" = "true" ] && werror=ON
 if [ ! -f build/build.ninja ]; then
-  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCELLRAD_WERROR=$werror
 fi
 cmake --build build --parallel "$(nproc)"

@@ -1,4 +1,6 @@
 # solver: form factors, visibility and progressive shooting on frozen arrays. No CGAL.
+find_package(embree 3 REQUIRED)
+find_package(TBB REQUIRED)
 add_library(cellrad_solver
   src/form_factor.cpp
   src/area_form_factor.cpp

@@ -1,11 +1,21 @@
+find_package(nlohmann_json REQUIRED)
 # One Boost.Test executable per module.
+# SPLIT_SLOW: the Boost.Test cases labelled "slow" (convergence studies, a minute or more each)
+# run as their own ctest entry NAME_slow with the ctest label `slow`: `ctest -L slow` runs only
+# them, `ctest -LE slow` skips them; the README's test command (and so CI) runs everything.
 function(cellrad_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "SPLIT_SLOW" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} Boost::unit_test_framework cellrad::flags)
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK
     CELLRAD_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
-  add_test(NAME ${name} COMMAND ${name})
+  if(T_SPLIT_SLOW)
+    add_test(NAME ${name} COMMAND ${name} --run_test=!@slow)
+    add_test(NAME ${name}_slow COMMAND ${name} --run_test=@slow)
+    set_tests_properties(${name}_slow PROPERTIES LABELS slow)
+  else()
+    add_test(NAME ${name} COMMAND ${name})
+  endif()
 endfunction()
 
 cellrad_test(test_meshing SOURCES meshing/test_meshing.cpp meshing/test_hard_cases.cpp LIBS cellrad::meshing)
@@ -17,7 +27,7 @@ if(TARGET OpenMeshCore)
 endif()
 cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::partition)
 cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp LIBS cellrad::pipeline)
-cellrad_test(test_solver SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp LIBS cellrad::pipeline)
+cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp LIBS cellrad::pipeline)
 target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp)
 cellrad_test(test_export SOURCES export/test_export.cpp LIBS cellrad::export VTK::IOXML VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::CommonDataModel)

@@ -328,20 +328,23 @@ fs::path conditioned_room(const std::string& name, double scale, double shift) {
 BOOST_FIXTURE_TEST_CASE(translated_and_scaled_scenes_give_the_same_radiosity, Setup) {
   const std::string common = " --tolerance 1e-11 --threads 2";
   const auto ref = per_face(solve(conditioned_room("cond.obj", 1, 0), "--patch-size 0.08" + common));
-  struct Case { const char* name; double scale, shift; bool strict; };
-  // All three strict. (Embree's coherent packet mode broke the scaled cases: 6.4e-3 and 3.6e-4;
-  // the solver now uses incoherent packets, which give the single-ray answers.)
-  const Case cases[] = {{"cond_t7.obj", 1, 1e7, true}, {"cond_s6.obj", 1e-6, 0, true}, {"cond_S6.obj", 1e6, 0, true}};
+  struct Case { const char* name; double scale, shift; };
+  // (Embree's coherent packet mode broke the scaled cases: 6.4e-3 and 3.6e-4; the solver uses
+  // incoherent packets, which give the single-ray answers.)
+  const Case cases[] = {{"cond_t7.obj", 1, 1e7}, {"cond_s6.obj", 1e-6, 0}, {"cond_S6.obj", 1e6, 0}};
   for (const auto& c : cases) {
     std::ostringstream L;
     L.precision(17);
     L << 0.08 * c.scale;
     const auto got = per_face(solve(conditioned_room(c.name, c.scale, c.shift), "--patch-size " + L.str() + common));
+    BOOST_REQUIRE_EQUAL(got.size(), ref.size());
     double worst = 0;
-    for (const auto& [face, b] : ref) worst = std::max(worst, std::fabs(got.at(face) - b) / b);
+    for (const auto& [face, b] : ref) {
+      BOOST_REQUIRE(got.count(face) == 1u);
+      worst = std::max(worst, std::fabs(got.at(face) - b) / b);
+    }
     BOOST_TEST_MESSAGE(c.name << ": worst relative per-face radiosity difference " << worst);
-    if (c.strict) BOOST_TEST(worst <= 1e-9, c.name << ": " << worst);
-    else BOOST_TEST_WARN(worst <= 1e-9, c.name << ": " << worst);
+    BOOST_TEST(worst <= 1e-9, c.name << ": " << worst);
   }
 }
 

@@ -349,7 +349,7 @@ BOOST_AUTO_TEST_CASE(white_furnace_is_exact_with_masks) {
   check_ledger(sol);
 }
 
-BOOST_AUTO_TEST_CASE(exact_visibility_with_8_cells_agrees_with_one_cell) {
+BOOST_AUTO_TEST_CASE(exact_visibility_with_8_cells_agrees_with_one_cell, *boost::unit_test::label("slow")) {
   const auto one = prepared(data("cornell_box.obj"), 0.02, 1);
   const auto eight = prepared(data("cornell_box.obj"), 0.02, 8);
   const auto s1 = solve(one.scene, 1e-4);
@@ -366,7 +366,7 @@ BOOST_AUTO_TEST_CASE(exact_visibility_with_8_cells_agrees_with_one_cell) {
     for (int b = 0; b < 3; ++b) BOOST_TEST(std::fabs(fb.at(f)[b] - v[b]) <= 1e-3 * v[b]);
 }
 
-BOOST_AUTO_TEST_CASE(masks_converge_to_exact_visibility_as_resolution_grows) {
+BOOST_AUTO_TEST_CASE(masks_converge_to_exact_visibility_as_resolution_grows, *boost::unit_test::label("slow")) {
   const auto p = prepared(data("cornell_box.obj"), 0.04, 4);
   const auto ref = blocked(p.scene, {.tolerance = 1e-4, .visibility = CellVisibility::Exact});
   std::vector<double> err;
