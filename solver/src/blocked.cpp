@@ -262,9 +262,10 @@ class Blocked {
 
   /// Receivers of a shooter in cell l: parallel over the cell's 256-patch blocks, deterministic.
   /// Form factors as for the rows (detail::block_factors: SIMD classification and kernel); for
-  /// each receiver with F > 0, `plan(from, to, org, dir, t0, t1)` (from the ray's offset
-  /// endpoints) either closes it (false) or names the segment org + t·dir, t in (t0, t1), that
-  /// `caster` decides, a packet at a time.
+  /// each receiver with F > 0, `plan(from, to, reverse, org, dir, t0, t1)` (from the ray's offset
+  /// endpoints on the receiver and the shooter; `reverse`: pair_ray would cast the whole segment
+  /// from the shooter's end) either closes it (false) or names the segment org + t·dir, t in
+  /// (t0, t1), that `caster` decides, a packet at a time.
   template <class Plan>
   void receivers(std::uint32_t l, const ShooterGeometry& g, const RayCaster& caster, Plan&& plan,
                  std::vector<std::uint32_t>& recv, std::vector<double>& fv) {
@@ -298,7 +299,7 @@ class Blocked {
         if (!detail::ray_endpoints(s_.centroid(j), s_.normal(j), g.centroid, g.normal, poly, sees_centroid, off_, from, to))
           continue;
         ++cast[blk];
-        if (!plan(from, to, scratch.org[n_rays], scratch.dir[n_rays], t0[n_rays], t1[n_rays])) continue;
+        if (!plan(from, to, sees_centroid && g.id > j, scratch.org[n_rays], scratch.dir[n_rays], t0[n_rays], t1[n_rays])) continue;
         hit[n_rays] = j;
         hit_F[n_rays++] = F[k];
       }
@@ -592,11 +593,12 @@ class Blocked {
       in = it != shot.portals.end() ? &it->second : &none;
     }
     const RayCaster& caster = exact ? *global_ : *cells_[l].rays;
-    receivers(l, g, caster, [&](const Vec3& from, const Vec3& to, Vec3& org, Vec3& dir, double& tn, double& tf) {
+    receivers(l, g, caster, [&](const Vec3& from, const Vec3& to, bool reverse, Vec3& org, Vec3& dir, double& tn,
+                                double& tf) {
       tf = 1.0;
-      if (exact) {
-        org = from;
-        dir = to - from;
+      if (exact) {  // the whole pair's segment, cast in pair_ray's direction
+        org = reverse ? to : from;
+        dir = reverse ? from - to : to - from;
         tn = 0.0;
         return true;
       }

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <map>
 #include <memory>
+#include <utility>
 
 namespace cellrad::solver::detail {
 
@@ -23,10 +24,11 @@ inline bool facing(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& n
   return dmax > plane_eps;
 }
 
-/// The visibility ray's endpoints, offset off both patches along their normals: `to` aims at the
-/// shooter's centroid, or at the centroid of its visible part when it straddles the receiver's
-/// plane. `sees_centroid` is dot(nj, ci − cj) > plane_eps (the row builds have it from
-/// classify_receivers' kSeesCentroid). False if nothing of the shooter is in front.
+/// The visibility ray's endpoints, offset off both patches along their normals: `from` on the
+/// receiver, `to` at the shooter's centroid, or at the centroid of its visible part when it
+/// straddles the receiver's plane. `sees_centroid` is dot(nj, ci − cj) > plane_eps (the row builds
+/// have it from classify_receivers' kSeesCentroid). False if nothing of the shooter is in front.
+/// The masks' partial rays need this receiver/shooter orientation; whole-pair rays take pair_ray.
 inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, const PolygonView& poly,
                           bool sees_centroid, double ray_offset, Vec3& from, Vec3& to) {
   Vec3 target = ci;
@@ -36,15 +38,32 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
   return true;
 }
 
+/// The ray that decides V for receiver j and shooter i, in the direction it is cast. When j sees
+/// i's centroid the ray is the segment between the two offset centroids, the same segment the
+/// reverse pair asks for, and it runs from the higher patch id's end to the lower's: Embree may
+/// decide a grazing segment differently when it is reversed, so a pair gets one answer whichever
+/// solver, row or reverse-pair re-use asks for it. (Most rays ran this way before: from the
+/// receivers of the first rows built. Lower to higher moves room_model's radiosity by 6e-4 on
+/// average, the size of its direction-dependent pairs, where this direction moves it by 1e-5.)
+/// Otherwise the segment belongs to (j, i) alone and runs from the receiver to the shooter's
+/// visible part. False if nothing of i is in front.
+inline bool pair_ray(const Vec3& cj, const Vec3& nj, std::uint32_t j, const Vec3& ci, const Vec3& ni,
+                     std::uint32_t i, const PolygonView& poly, bool sees_centroid, double ray_offset, Vec3& from,
+                     Vec3& to) {
+  if (!ray_endpoints(cj, nj, ci, ni, poly, sees_centroid, ray_offset, from, to)) return false;
+  if (sees_centroid && i > j) std::swap(from, to);
+  return true;
+}
+
 /// F_{j→i}: the point-to-polygon factor from receiver point cj (normal nj) to the shooter's
-/// polygon, or 0 if the two do not face each other; on success also the ray's endpoints.
-inline double facing_factor(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni,
-                            const PolygonView& poly, double plane_eps, double ray_offset, Vec3& from,
-                            Vec3& to) {
+/// polygon, or 0 if the two do not face each other; on success also the pair's ray (pair_ray).
+inline double facing_factor(const Vec3& cj, const Vec3& nj, std::uint32_t j, const Vec3& ci, const Vec3& ni,
+                            std::uint32_t i, const PolygonView& poly, double plane_eps, double ray_offset,
+                            Vec3& from, Vec3& to) {
   if (!facing(cj, nj, ci, ni, poly, plane_eps)) return 0.0;
   const double F = point_to_polygon(cj, nj, poly);
   if (!(F > 0)) return 0.0;
-  if (!ray_endpoints(cj, nj, ci, ni, poly, dot(nj, ci - cj) > plane_eps, ray_offset, from, to)) return 0.0;
+  if (!pair_ray(cj, nj, j, ci, ni, i, poly, dot(nj, ci - cj) > plane_eps, ray_offset, from, to)) return 0.0;
   return F;
 }
 

@@ -201,7 +201,8 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
       const std::uint32_t j = idx[k];
       const Vec3 cj = s_.centroid(j), nj = s_.normal(j);
       // The segment between the offset centroids (the receiver sees the shooter's centroid):
-      // the reverse pair's ray is the same segment (facing() put cj in front of the shooter).
+      // the reverse pair's ray is the same segment (facing() put cj in front of the shooter),
+      // cast in the same direction (pair_ray), so its recorded answer is this pair's answer.
       const bool sym = (cls[j - b0] & kSeesCentroid) != 0;
       if (sym && pv && recorded_[j]) {
         if (const int known = pv->found(j, si); known >= 0) {  // j's row cast this segment
@@ -210,7 +211,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
           continue;
         }
       }
-      if (!ray_endpoints(cj, nj, ci, ni, poly, sym, ray_offset_, from[cast], to[cast])) continue;
+      if (!pair_ray(cj, nj, j, ci, ni, si, poly, sym, ray_offset_, from[cast], to[cast])) continue;
       hit_idx[cast] = j;
       hit_F[cast] = F[k];
       symmetric[cast] = sym;

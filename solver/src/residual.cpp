@@ -25,8 +25,9 @@ Expected<ResidualResult> mean_residual(const partition::FrozenScene& s, const So
       for (std::size_t j = 0; j < n; ++j) {
         if (j == i) continue;
         Vec3 from, to;
-        const double F = detail::facing_factor(ci, ni, s.centroid(j), s.normal(j), detail::polygon_of(s, j), eps,
-                                               off, from, to);
+        const double F = detail::facing_factor(ci, ni, static_cast<std::uint32_t>(i), s.centroid(j), s.normal(j),
+                                               static_cast<std::uint32_t>(j), detail::polygon_of(s, j), eps, off,
+                                               from, to);
         if (!(F > 0)) continue;
         ++pairs[i];
         if (!rays->unoccluded(from, to)) continue;

@@ -260,7 +260,7 @@ BOOST_AUTO_TEST_SUITE_END()
 namespace {
 
 partition::PreparedScene prepared(const std::filesystem::path& path, double L, int P) {
-  auto p = partition::prepare(path, {.patch_size = L, .partitions = P, .require_emitter = false});
+  auto p = partition::prepare(path, {.patch_size = L, .partitions = P, .grid = "", .require_emitter = false, .triage = {}});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   return std::move(p.value());
 }
@@ -323,6 +323,34 @@ BOOST_AUTO_TEST_CASE(one_cell_is_exactly_the_standard_solver) {
     BOOST_TEST(bl.energy.escaped == st.energy.escaped);
     BOOST_TEST(bl.stats.copies_forwarded == 0u);
   }
+}
+
+// The Cornell box above has no pair whose segment Embree decides differently when it is cast the
+// other way, so it could not see the two solvers decide such a pair from opposite ends (blocked
+// P = 1 had 9034161 interactions, the standard solver 9034608). The room has such pairs.
+BOOST_AUTO_TEST_CASE(one_cell_room_with_ray_reuse_is_bitwise_the_standard_solver) {
+  const auto p = prepared(data("room_model.obj"), -1, 1);
+  BOOST_REQUIRE(p.scene.cells.size() == 1u);
+  const auto bl = blocked(p.scene, {.tolerance = 1e-4, .reuse_rays = true});
+  const auto batched = solve_standard(p.scene, {.tolerance = 1e-4, .reuse_rays = true});
+  // Row by row, as the blocked schedule builds them: the same rows, so the same counters too
+  // (batches also build rows for shooters that never shoot).
+  const auto single = solve_standard(p.scene, {.tolerance = 1e-4, .reuse_rays = true, .row_batch = 1, .speculate = false});
+  BOOST_REQUIRE((batched.ok() && single.ok()));
+  for (const Solution* st : {&*batched, &*single}) {
+    BOOST_TEST(bl.shots == st->shots);
+    for (int b = 0; b < 3; ++b) BOOST_TEST(bl.radiosity[b] == st->radiosity[b]);  // bitwise
+    BOOST_TEST(bl.energy.absorbed == st->energy.absorbed);
+    BOOST_TEST(bl.energy.escaped == st->energy.escaped);
+    BOOST_TEST(bl.unshot_fraction == st->unshot_fraction);
+  }
+  BOOST_TEST(bl.stats.interaction_lists == single->stats.interaction_lists);
+  BOOST_TEST(bl.stats.interactions == single->stats.interactions);
+  BOOST_TEST(bl.stats.pairs_tested == single->stats.pairs_tested);
+  BOOST_TEST(bl.stats.rays == single->stats.rays);
+  BOOST_TEST(bl.stats.rays_reused == single->stats.rays_reused);
+  BOOST_TEST(bl.stats.receiver_updates == single->stats.receiver_updates);
+  BOOST_TEST(bl.stats.rays_reused > 0u);
 }
 
 BOOST_AUTO_TEST_CASE(ledger_balances_with_copies_in_flight) {
@@ -411,7 +439,7 @@ BOOST_AUTO_TEST_CASE(sealed_cells_forward_no_copies) {
   quad({Vec3{0.2, 0.999, 0.4}, {0.3, 0.999, 0.4}, {0.3, 0.999, 0.6}, {0.2, 0.999, 0.6}}, "light");
   const auto path = write_file("sealed.obj", obj);
   write_file("sealed.mtl", "newmtl white\nKd 0.7 0.7 0.7\nnewmtl light\nKd 0 0 0\nKe 10 10 10\n");
-  auto p = partition::prepare(path, {.patch_size = 0.1, .grid = "2x1x1"});
+  auto p = partition::prepare(path, {.patch_size = 0.1, .grid = "2x1x1", .triage = {}});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   BOOST_REQUIRE(p->scene.cells.size() == 2u);
   BOOST_TEST(p->scene.cells[0].size() > 0u);
@@ -476,11 +504,11 @@ BOOST_AUTO_TEST_CASE(ray_reuse_and_row_batches_change_time_not_results) {
   // Batches build the likely next shooters' rows ahead: at least as many rows, far fewer batches.
   BOOST_TEST(batched->stats.interaction_lists >= reuse->stats.interaction_lists);
   BOOST_TEST(batched->stats.cache_hits > reuse->stats.cache_hits);
-  // A segment cast the other way may decide a grazing pair differently, nothing more.
-  const double d1 = face_difference(s, *cast_all, s, *reuse), d8 = face_difference(s, *cast_all, s, *batched);
-  BOOST_TEST_MESSAGE("reuse vs cast-all " << d1 << ", batched vs cast-all " << d8);
-  BOOST_TEST(d1 <= 1e-6);
-  BOOST_TEST(d8 <= 1e-6);
+  // A pair's ray is cast in one direction (pair_ray), so re-using it changes nothing.
+  for (int b = 0; b < 3; ++b) {
+    BOOST_TEST(reuse->radiosity[b] == cast_all->radiosity[b]);  // bitwise
+    BOOST_TEST(batched->radiosity[b] == cast_all->radiosity[b]);
+  }
   check_ledger(*reuse);
   check_ledger(*batched);
 }
