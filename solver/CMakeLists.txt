@@ -3,8 +3,13 @@ add_library(cellrad_solver
   src/form_factor.cpp
   src/area_form_factor.cpp
   src/visibility.cpp
-  src/progressive.cpp
+  src/row_builder.cpp
+  src/standard.cpp
+  src/shooting_state.cpp
   src/blocked.cpp
+  src/exact_visibility.cpp
+  src/portal_masks.cpp
+  src/octahedral_masks.cpp
   src/residual.cpp
   src/shoot.cpp
   src/form_factor_avx2.cpp

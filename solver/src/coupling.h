@@ -159,7 +159,7 @@ class RowArena {
 inline constexpr std::size_t kParallelUpdateMin = 32768;
 
 /// Mutable solver state that every shot updates. During the solve `shot` holds the radiosity
-/// each patch has already shot (B = shot + unshot; finish_solution forms B), so a receiver's
+/// each patch has already shot (B = shot + unshot; ShootingRun::finish forms B), so a receiver's
 /// update touches only its unshot radiosity and its power.
 struct ShotState {
   const partition::FrozenScene& s;
@@ -251,6 +251,10 @@ class RowBuilder {
 
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
+  /// The second half of build_many: each row's entries, left by its (row, block) tasks in the
+  /// task buffers, gathered in receiver order into the arena (within the budget) or its scratch.
+  void store_rows(Row* const* rows, std::size_t count, std::size_t blocks,
+                  const std::vector<std::uint32_t>& task_count, SolveStats& stats);
   /// Takes `bytes` from the budget if they fit (reserve also counts them as a row or list).
   bool claim(std::uint64_t bytes);
 
@@ -277,17 +281,5 @@ class RowBuilder {
   std::vector<std::uint8_t> recorded_;  // per patch: its row's answers are in the pair table
   std::map<std::uint32_t, std::vector<BlockBound>> bounds_;  // by range begin
 };
-
-}  // namespace cellrad::solver::detail
-
-namespace cellrad::solver::detail {
-
-/// The end of every solve: B = shot + unshot is formed in `sol.radiosity` (which held the shot
-/// radiosity during the solve), grey solutions get three identical bands, the ledger is assembled
-/// (averaged over the solved bands; `in_flight` per band may be empty), and a radiosity that is
-/// not finite and >= 0 is a solver failure.
-Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std::array<CompensatedSum, 3>& emitted,
-                       const std::array<CompensatedSum, 3>& absorbed, const std::array<CompensatedSum, 3>& escaped,
-                       const std::array<double, 3>& in_flight);
 
 }  // namespace cellrad::solver::detail

@@ -117,32 +117,4 @@ Selection select_shooter(const std::vector<double>& power, std::size_t begin, st
   return sel;
 }
 
-Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std::array<CompensatedSum, 3>& emitted,
-                       const std::array<CompensatedSum, 3>& absorbed, const std::array<CompensatedSum, 3>& escaped,
-                       const std::array<double, 3>& in_flight) {
-  const int bands = sol.bands;
-  const std::size_t n = s.size();
-  for (int b = 0; b < bands; ++b)  // during the solve `radiosity` held what was already shot
-    for (std::size_t i = 0; i < n; ++i) sol.radiosity[b][i] += sol.unshot[b][i];
-  for (int b = bands; b < 3; ++b) {  // grey: copy band 0 so consumers always see RGB
-    sol.radiosity[b] = sol.radiosity[0];
-    sol.unshot[b] = sol.unshot[0];
-  }
-  for (int b = 0; b < bands; ++b) {
-    CompensatedSum unshot;
-    for (std::size_t i = 0; i < n; ++i) unshot.add(sol.unshot[b][i] * s.area[i]);
-    sol.energy.emitted += emitted[b].value() / bands;
-    sol.energy.absorbed += absorbed[b].value() / bands;
-    sol.energy.escaped += escaped[b].value() / bands;
-    sol.energy.unshot += unshot.value() / bands;
-    sol.energy.in_flight += in_flight[b] / bands;
-  }
-  for (int b = 0; b < 3; ++b)
-    for (std::size_t i = 0; i < n; ++i)
-      if (!std::isfinite(sol.radiosity[b][i]) || sol.radiosity[b][i] < 0)
-        return Error{ErrorKind::SolverFailure,
-                     "radiosity of patch " + std::to_string(i) + " is not finite and >= 0", "", 0};
-  return {};
-}
-
 }  // namespace cellrad::solver::detail

@@ -52,6 +52,17 @@ struct FrozenScene {
   [[nodiscard]] Vec3 normal(std::size_t i) const { return {nx[i], ny[i], nz[i]}; }
   [[nodiscard]] Vec3 corner(std::size_t c) const { return {vx[c], vy[c], vz[c]}; }
   [[nodiscard]] std::size_t corners(std::size_t i) const { return corner_offset[i + 1] - corner_offset[i]; }
+  /// Grid coordinates (x, y, z) of cell l.
+  [[nodiscard]] std::array<int, 3> cell_coords(std::uint32_t l) const {
+    const int c = static_cast<int>(l);
+    return {c % grid[0], (c / grid[0]) % grid[1], c / (grid[0] * grid[1])};
+  }
+  /// The cell at grid coordinates c, or -1 when c is outside the grid.
+  [[nodiscard]] std::int64_t cell_at(const std::array<int, 3>& c) const {
+    for (int a = 0; a < 3; ++a)
+      if (c[a] < 0 || c[a] >= grid[a]) return -1;
+    return c[0] + std::int64_t{grid[0]} * (c[1] + std::int64_t{grid[1]} * c[2]);
+  }
 };
 
 }  // namespace cellrad::partition

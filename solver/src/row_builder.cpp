@@ -1,10 +1,9 @@
+// Interaction lists (LOOP2): the row builds, their budget and arena, and the reverse-pair table.
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/visibility.h>
 
 #include <tbb/parallel_for.h>
-#include <tbb/task_group.h>
 
-#include <chrono>
 #include <cmath>
 #include <new>
 #include <sys/mman.h>
@@ -14,15 +13,6 @@
 #include "facing.h"
 
 namespace cellrad::solver {
-namespace {
-
-using detail::CompensatedSum;
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-}  // namespace
 
 double default_cache_mb() {
   const double bytes = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGESIZE));
@@ -242,8 +232,14 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   }
   if (pv)
     for (std::size_t r = 0; r < count; ++r) recorded_[shooters[r]] = 1;
+  store_rows(rows, count, blocks, task_count, stats);
+}
+
+void RowBuilder::store_rows(Row* const* rows, std::size_t count, std::size_t blocks,
+                            const std::vector<std::uint32_t>& task_count, SolveStats& stats) {
   // Compaction and sums per row, in parallel; the budget, the counters and the storage in row
   // order in between.
+  const std::size_t tasks = count * blocks;
   std::vector<std::size_t> nonzero(count, 0);
   for (std::size_t task = 0; task < tasks; ++task) nonzero[task % count] += task_count[task];
   std::vector<std::uint32_t*> out_receiver(count);
@@ -325,155 +321,5 @@ bool RowBuilder::reserve(std::uint64_t bytes, SolveStats& stats) {
 }
 
 }  // namespace detail
-
-Expected<Solution> solve_standard(const partition::FrozenScene& s, const ShootingOptions& opt) {
-  if (!(opt.tolerance >= 0) || !std::isfinite(opt.tolerance))
-    return bad_input("", 0, "--tolerance must be a finite number >= 0");
-  auto rays = RayCaster::build(s);
-  if (!rays) return rays.error();
-  const std::size_t n = s.size();
-  const int bands = s.bands;
-
-  Solution sol;
-  sol.bands = bands;
-  for (int b = 0; b < bands; ++b) {
-    sol.radiosity[b].assign(n, 0.0);  // shot so far (see ShotState)
-    sol.unshot[b] = s.emission[b];
-  }
-  std::array<CompensatedSum, 3> emitted, absorbed, escaped;
-  double emitted_total = 0;
-  for (int b = 0; b < bands; ++b) {
-    for (std::size_t i = 0; i < n; ++i) emitted[b].add(s.emission[b][i] * s.area[i]);
-    emitted_total += emitted[b].value();
-  }
-  std::vector<double> power(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    double dB = 0;
-    for (int b = 0; b < bands; ++b) dB += sol.unshot[b][i];
-    power[i] = dB * s.area[i];
-  }
-  detail::ShotState state{s, sol.unshot, sol.radiosity, power, bands};
-  detail::RowBuilder builder(s, opt.cache_mb, opt.reuse_rays);
-  std::vector<detail::Row> rows(n);
-  const auto t_start = std::chrono::steady_clock::now();
-  double build_s = 0;
-
-  // Rows are pure functions of the geometry (and of the pair answers of earlier batches), so
-  // the next batch can be built in the background while the main thread shoots: the strongest
-  // patches without a row, chosen at a row miss, where the state is the same at every thread
-  // count. The main thread never reads the rows of the batch in flight, and waits for it before
-  // it builds or starts another: the batches form one fixed sequence.
-  constexpr std::uint8_t kNone = 0, kPending = 1, kBuilt = 2;
-  std::vector<std::uint8_t> phase(n, kNone);
-  const std::size_t batch_size = static_cast<std::size_t>(std::max(1, opt.row_batch));
-  auto strongest_without_row = [&](std::size_t k, std::size_t skip) {
-    std::vector<std::size_t> top;  // by power, descending; ties: lower id first
-    if (k == 0) return top;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (i == skip || phase[i] != kNone || !(power[i] > 0)) continue;
-      if (top.size() < k) top.push_back(i);
-      else if (power[i] > power[top.back()]) top.back() = i;
-      else continue;
-      for (std::size_t q = top.size() - 1; q > 0 && power[top[q]] > power[top[q - 1]]; --q) std::swap(top[q], top[q - 1]);
-    }
-    return top;
-  };
-  tbb::task_group background;
-  std::vector<std::size_t> bg_batch;
-  std::vector<detail::Row*> bg_rows;
-  SolveStats bg_stats;
-  bool bg_running = false;
-  auto start_background = [&] {
-    bg_batch = strongest_without_row(batch_size, n);
-    if (bg_batch.empty()) return;
-    bg_rows.clear();
-    for (const auto i : bg_batch) {
-      phase[i] = kPending;
-      bg_rows.push_back(&rows[i]);
-    }
-    bg_stats = {};
-    bg_running = true;
-    background.run([&] {
-      builder.build_many(bg_batch.data(), bg_rows.data(), bg_batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
-                         bg_stats);
-    });
-  };
-  auto finish_background = [&] {
-    if (!bg_running) return;
-    background.wait();
-    bg_running = false;
-    auto& st = sol.stats;
-    st.rays += bg_stats.rays;
-    st.rays_reused += bg_stats.rays_reused;
-    st.pairs_tested += bg_stats.pairs_tested;
-    st.cache_misses += bg_stats.cache_misses;
-    st.interaction_lists += bg_stats.interaction_lists;
-    st.interactions += bg_stats.interactions;
-    st.cache_rows_unstored += bg_stats.cache_rows_unstored;
-    st.cache_bytes = std::max(st.cache_bytes, bg_stats.cache_bytes);
-    st.pair_table_bytes = std::max(st.pair_table_bytes, bg_stats.pair_table_bytes);
-    for (const auto i : bg_batch) {
-      phase[i] = kBuilt;
-      if (!rows[i].stored) rows[i].clear();  // over the budget: rebuilt when it shoots
-    }
-  };
-
-  while (true) {
-    // LOOP1: the patch with the largest unshot power; the same pass sums the unshot power.
-    const auto [best, best_power, unshot_total] = detail::select_shooter(power, 0, n);
-    sol.unshot_fraction = emitted_total > 0 ? unshot_total / emitted_total : 0.0;
-    if (best == n || sol.unshot_fraction < opt.tolerance) { sol.converged = true; break; }
-    if (sol.shots >= opt.max_shots) break;
-
-    // LOOP2: the interaction list, the first time this patch shoots (or every time when the
-    // row cache had no room for it).
-    auto& row = rows[best];
-    if (phase[best] == kBuilt && row.stored) {
-      ++sol.stats.cache_hits;
-    } else {
-      const auto t0 = std::chrono::steady_clock::now();
-      const bool was_pending = phase[best] == kPending;
-      finish_background();  // also when best is not in it: batches are built strictly in turn
-      if (!was_pending && !(phase[best] == kBuilt && row.stored)) {
-        // With the shooter's first row, those of the next-strongest patches without one: they
-        // are the likely next shooters, and one parallel region for several rows costs less
-        // than one each. Ties by id; the batch never depends on the thread count.
-        // Once the row cache is full, rows built ahead could not be kept: only the shooter's.
-        std::vector<std::size_t> batch{best};
-        if (phase[best] == kNone && sol.stats.cache_rows_unstored == 0) {
-          const auto more = strongest_without_row(batch_size - 1, best);
-          batch.insert(batch.end(), more.begin(), more.end());
-        }
-        std::vector<detail::Row*> targets;
-        for (const auto i : batch) targets.push_back(&rows[i]);
-        builder.build_many(batch.data(), targets.data(), batch.size(), 0, static_cast<std::uint32_t>(n), *rays,
-                           sol.stats);
-        for (const auto i : batch) {
-          phase[i] = kBuilt;
-          if (i != best && !rows[i].stored) rows[i].clear();  // over the budget: rebuilt when it shoots
-        }
-      }
-      if (opt.speculate && sol.stats.cache_rows_unstored == 0) start_background();
-      build_s += seconds_since(t0);
-    }
-    // LOOP3: shoot.
-    const auto dB = detail::take_unshot(state, best);
-    const auto got = detail::shoot_row(state, dB, row.receiver, row.fv, row.count, row.sums, absorbed);
-    for (int b = 0; b < bands; ++b) escaped[b].add(dB[b] * s.area[best] - got[b]);
-    sol.stats.receiver_updates += row.count;
-    if (!row.stored) row.clear();
-    ++sol.shots;
-  }
-
-  if (bg_running) {  // built ahead for shooters that were not needed: still counted
-    const auto t0 = std::chrono::steady_clock::now();
-    finish_background();
-    build_s += seconds_since(t0);
-  }
-  sol.stats.build_s = build_s;
-  sol.stats.shoot_s = seconds_since(t_start) - build_s;
-  if (auto st = detail::finish_solution(s, sol, emitted, absorbed, escaped, {}); !st) return st.error();
-  return sol;
-}
 
 }  // namespace cellrad::solver
