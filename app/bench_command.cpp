@@ -5,9 +5,8 @@
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/partition/prepare.h>
-#include <cellrad/solver/blocked.h>
-#include <cellrad/solver/progressive.h>
 #include <cellrad/solver/residual.h>
+#include <cellrad/solver/solve.h>
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -172,16 +171,17 @@ int run(const BenchArgs& a) {
     r.patches = scene.size();
     r.ppc_min = ~0u;
     for (const auto& c : scene.cells) { r.ppc_min = std::min(r.ppc_min, c.size()); r.ppc_max = std::max(r.ppc_max, c.size()); }
-    r.solver = p == 1 ? "standard" : "blocked";
+    const solver::SolveOptions so{.method = solver::Method::Auto,
+                                  .shooting = {.tolerance = a.tolerance, .max_shots = a.max_shots,
+                                               .cache_mb = a.blocked.cache_mb, .reuse_rays = !a.blocked.no_ray_reuse},
+                                  .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
+    r.solver = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
 
     std::optional<solver::Solution> last;
     for (int k = 0; k < a.repeat; ++k) {
       last.reset();  // free the previous run's solution before the next one
       const auto t1 = clock::now();
-      auto sol = p == 1 ? solver::solve_standard(scene, {.tolerance = a.tolerance, .max_shots = a.max_shots,
-                                                         .cache_mb = a.blocked.cache_mb,
-                                                         .reuse_rays = !a.blocked.no_ray_reuse})
-                        : solver::solve_blocked(scene, blocked_options(a.blocked, a.tolerance, a.max_shots));
+      auto sol = solver::solve(scene, so);
       const double s = since(t1);
       if (!sol) return fail(sol.error());
       r.solve_times.push_back(s);

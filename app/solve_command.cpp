@@ -3,9 +3,8 @@
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/partition/prepare.h>
-#include <cellrad/solver/blocked.h>
-#include <cellrad/solver/progressive.h>
 #include <cellrad/solver/residual.h>
+#include <cellrad/solver/solve.h>
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -104,13 +103,15 @@ int run(const SolveArgs& a) {
     clock = now;
     return s;
   };
-  // Blocked is the default as soon as there is more than one cell.
-  const std::string method = !a.solver.empty() ? a.solver : (scene.cells.size() > 1 ? "blocked" : "standard");
-  auto sol = method == "standard"
-                 ? solver::solve_standard(scene, {.tolerance = a.tolerance, .max_shots = a.max_shots,
-                                                  .cache_mb = a.blocked.cache_mb,
-                                                  .reuse_rays = !a.blocked.no_ray_reuse})
-                 : solver::solve_blocked(scene, blocked_options(a.blocked, a.tolerance, a.max_shots));
+  const solver::SolveOptions so{
+      .method = a.solver == "standard"  ? solver::Method::Standard
+                : a.solver == "blocked" ? solver::Method::Blocked
+                                        : solver::Method::Auto,
+      .shooting = {.tolerance = a.tolerance, .max_shots = a.max_shots, .cache_mb = a.blocked.cache_mb,
+                   .reuse_rays = !a.blocked.no_ray_reuse},
+      .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
+  const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
+  auto sol = solver::solve(scene, so);
   if (!sol) return fail(sol.error());
   const double solve_s = lap();
   std::optional<solver::ResidualResult> residual;

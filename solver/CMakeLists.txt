@@ -12,6 +12,7 @@ add_library(cellrad_solver
   src/octahedral_masks.cpp
   src/residual.cpp
   src/shoot.cpp
+  src/solve.cpp
   src/form_factor_avx2.cpp
   src/form_factor_avx512.cpp
   src/facing.cpp

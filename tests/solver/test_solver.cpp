@@ -254,6 +254,7 @@ BOOST_AUTO_TEST_SUITE_END()
 #include <cellrad/partition/prepare.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/residual.h>
+#include <cellrad/solver/solve.h>
 
 #include <map>
 
@@ -351,6 +352,23 @@ BOOST_AUTO_TEST_CASE(one_cell_room_with_ray_reuse_is_bitwise_the_standard_solver
   BOOST_TEST(bl.stats.rays_reused == single->stats.rays_reused);
   BOOST_TEST(bl.stats.receiver_updates == single->stats.receiver_updates);
   BOOST_TEST(bl.stats.rays_reused > 0u);
+}
+
+BOOST_AUTO_TEST_CASE(solve_chooses_blocked_exactly_when_there_is_more_than_one_cell) {
+  for (int P : {1, 4}) {
+    const auto p = prepared(data("cornell_box.obj"), 0.08, P);
+    const SolveOptions o{.shooting = {.tolerance = 1e-3}, .blocked = {.tolerance = 1e-3}};
+    const auto expected = p.scene.cells.size() > 1 ? Method::Blocked : Method::Standard;
+    BOOST_TEST((chosen_method(p.scene, o) == expected));
+    const auto sol = solve(p.scene, o);
+    BOOST_REQUIRE(sol.ok());
+    const auto direct = expected == Method::Blocked ? blocked(p.scene, o.blocked) : solve(p.scene, 1e-3);
+    for (int b = 0; b < 3; ++b) BOOST_TEST(sol->radiosity[b] == direct.radiosity[b]);  // bitwise
+    BOOST_TEST((sol->stats.copies_forwarded > 0u) == (expected == Method::Blocked));
+    auto forced = o;
+    forced.method = Method::Standard;
+    BOOST_TEST((chosen_method(p.scene, forced) == Method::Standard));
+  }
 }
 
 BOOST_AUTO_TEST_CASE(ledger_balances_with_copies_in_flight) {
