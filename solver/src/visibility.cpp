@@ -11,8 +11,7 @@ struct RayCaster::Impl {
   RTCScene scene = nullptr;
   // Embree sees coordinates divided by the scene's diagonal (and recentred by the freeze): the
   // floats it traverses are then the same for a scene and its scaled copies, so visibility is
-  // scale-invariant by construction, whatever Embree's traversal mode does with magnitudes
-  // with magnitudes.
+  // scale-invariant by construction, whatever Embree's traversal mode does with magnitudes.
   double inv_scale = 1.0;
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
