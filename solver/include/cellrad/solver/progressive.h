@@ -69,7 +69,9 @@ struct Solution {
 
 /// Shoots from the patch with the largest unshot power ΔB·A (ties: lowest id) to every patch
 /// facing it: ΔB_j += ρ_j ΔB_i F_{j→i} V_ij, with F the point-to-polygon factor from j's
-/// centroid and V one Embree ray between the (offset) centroids. Interaction lists are built the
+/// centroid and V one Embree ray between the (offset) centroids, cast in one direction per pair
+/// (from the higher patch id's end when both see each other's centroid), so a reverse pair's
+/// answer can be re-used and every solver decides the pair alike. Interaction lists are built the
 /// first time a patch shoots, in parallel (deterministic: results do not depend on threads).
 [[nodiscard]] Expected<Solution> solve_standard(const partition::FrozenScene& scene,
                                                 const ShootingOptions& options = {});
