@@ -3,6 +3,11 @@
 #include <tbb/parallel_for.h>
 
 namespace cellrad::solver::detail {
+namespace {
+// Texel units: a point on a face's far edge maps to coordinate R exactly; clamping it this far
+// inside keeps it in the last texel (and its last sub-texel) instead of one past the map.
+constexpr double kFarEdgeInset = 1e-9;
+}  // namespace
 
 bool PortalMasks::open(const std::vector<FaceMap>* in, std::uint32_t l, int axis, int side, const Vec3& p) const {
   if (!in) return true;
@@ -11,8 +16,8 @@ bool PortalMasks::open(const std::vector<FaceMap>* in, std::uint32_t l, int axis
     const auto& c = ctx_.s.cells[l];
     const int R = R_, u = (axis + 1) % 3, v = (axis + 2) % 3;
     double fu = 0, fv = 0;
-    if (c.hi[u] > c.lo[u]) fu = std::clamp((p[u] - c.lo[u]) / (c.hi[u] - c.lo[u]) * R, 0.0, R - 1e-9);
-    if (c.hi[v] > c.lo[v]) fv = std::clamp((p[v] - c.lo[v]) / (c.hi[v] - c.lo[v]) * R, 0.0, R - 1e-9);
+    if (c.hi[u] > c.lo[u]) fu = std::clamp((p[u] - c.lo[u]) / (c.hi[u] - c.lo[u]) * R, 0.0, R - kFarEdgeInset);
+    if (c.hi[v] > c.lo[v]) fv = std::clamp((p[v] - c.lo[v]) / (c.hi[v] - c.lo[v]) * R, 0.0, R - kFarEdgeInset);
     const int iu = static_cast<int>(fu), iv = static_cast<int>(fv), t = iu + R * iv;
     if (!f.fine_index.empty() && f.fine_index[t] != FaceMap::kNoFine) {
       const int su = std::min(kFine - 1, static_cast<int>((fu - iu) * kFine));
