@@ -254,6 +254,7 @@ BOOST_AUTO_TEST_SUITE_END()
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/residual.h>
+#include <cellrad/solver/solve.h>
 
 #include <map>
 
@@ -322,6 +323,51 @@ BOOST_AUTO_TEST_CASE(one_cell_is_exactly_the_standard_solver) {
     for (int b = 0; b < 3; ++b) BOOST_TEST(bl.radiosity[b] == st.radiosity[b]);  // bitwise
     BOOST_TEST(bl.energy.escaped == st.energy.escaped);
     BOOST_TEST(bl.stats.copies_forwarded == 0u);
+  }
+}
+
+// The Cornell box above has no pair whose segment Embree decides differently when it is cast the
+// other way, so it could not see the two solvers decide such a pair from opposite ends (blocked
+// P = 1 had 9034161 interactions, the standard solver 9034608). The room has such pairs.
+BOOST_AUTO_TEST_CASE(one_cell_room_with_ray_reuse_is_bitwise_the_standard_solver) {
+  const auto p = prepared(data("room_model.obj"), -1, 1);
+  BOOST_REQUIRE(p.scene.cells.size() == 1u);
+  const auto bl = blocked(p.scene, {.tolerance = 1e-4, .reuse_rays = true});
+  const auto batched = solve_standard(p.scene, {.tolerance = 1e-4, .reuse_rays = true});
+  // Row by row, as the blocked schedule builds them: the same rows, so the same counters too
+  // (batches also build rows for shooters that never shoot).
+  const auto single = solve_standard(p.scene, {.tolerance = 1e-4, .reuse_rays = true, .row_batch = 1, .speculate = false});
+  BOOST_REQUIRE((batched.ok() && single.ok()));
+  for (const Solution* st : {&*batched, &*single}) {
+    BOOST_TEST(bl.shots == st->shots);
+    for (int b = 0; b < 3; ++b) BOOST_TEST(bl.radiosity[b] == st->radiosity[b]);  // bitwise
+    BOOST_TEST(bl.energy.absorbed == st->energy.absorbed);
+    BOOST_TEST(bl.energy.escaped == st->energy.escaped);
+    BOOST_TEST(bl.unshot_fraction == st->unshot_fraction);
+  }
+  BOOST_TEST(bl.stats.interaction_lists == single->stats.interaction_lists);
+  BOOST_TEST(bl.stats.interactions == single->stats.interactions);
+  BOOST_TEST(bl.stats.pairs_tested == single->stats.pairs_tested);
+  BOOST_TEST(bl.stats.rays == single->stats.rays);
+  BOOST_TEST(bl.stats.rays_reused == single->stats.rays_reused);
+  BOOST_TEST(bl.stats.receiver_updates == single->stats.receiver_updates);
+  BOOST_TEST(bl.stats.rays_reused > 0u);
+}
+
+BOOST_AUTO_TEST_CASE(solve_chooses_blocked_exactly_when_there_is_more_than_one_cell) {
+  for (int P : {1, 4}) {
+    const auto p = prepared(data("cornell_box.obj"), 0.08, P);
+    const SolveOptions o{.shooting = {.tolerance = 1e-3}, .blocked = {.tolerance = 1e-3}};
+    const auto expected = p.scene.cells.size() > 1 ? Method::Blocked : Method::Standard;
+    BOOST_TEST((chosen_method(p.scene, o) == expected));
+    const auto sol = solve(p.scene, o);
+    BOOST_REQUIRE(sol.ok());
+    const auto direct = expected == Method::Blocked ? blocked(p.scene, o.blocked) : solve(p.scene, 1e-3);
+    for (int b = 0; b < 3; ++b) BOOST_TEST(sol->radiosity[b] == direct.radiosity[b]);  // bitwise
+    BOOST_TEST((sol->stats.copies_forwarded > 0u) == (expected == Method::Blocked));
+    auto forced = o;
+    forced.method = Method::Standard;
+    BOOST_TEST((chosen_method(p.scene, forced) == Method::Standard));
   }
 }
 
@@ -476,11 +522,11 @@ BOOST_AUTO_TEST_CASE(ray_reuse_and_row_batches_change_time_not_results) {
   // Batches build the likely next shooters' rows ahead: at least as many rows, far fewer batches.
   BOOST_TEST(batched->stats.interaction_lists >= reuse->stats.interaction_lists);
   BOOST_TEST(batched->stats.cache_hits > reuse->stats.cache_hits);
-  // A segment cast the other way may decide a grazing pair differently, nothing more.
-  const double d1 = face_difference(s, *cast_all, s, *reuse), d8 = face_difference(s, *cast_all, s, *batched);
-  BOOST_TEST_MESSAGE("reuse vs cast-all " << d1 << ", batched vs cast-all " << d8);
-  BOOST_TEST(d1 <= 1e-6);
-  BOOST_TEST(d8 <= 1e-6);
+  // A pair's ray is cast in one direction (pair_ray), so re-using it changes nothing.
+  for (int b = 0; b < 3; ++b) {
+    BOOST_TEST(reuse->radiosity[b] == cast_all->radiosity[b]);  // bitwise
+    BOOST_TEST(batched->radiosity[b] == cast_all->radiosity[b]);
+  }
   check_ledger(*reuse);
   check_ledger(*batched);
 }
