@@ -14,7 +14,7 @@ option(CELLRAD_BUILD_TESTS "Build the Boost.Test suites" ON)
 # No fast-math flags anywhere: the NaN checks and the form-factor error bounds rely on IEEE semantics.
 add_library(cellrad_flags INTERFACE)
 add_library(cellrad::flags ALIAS cellrad_flags)
-target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic)
+target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic -ffp-contract=off)
 
 find_package(CGAL REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)

@@ -1,7 +1,8 @@
 // Google Benchmark suite for the solver's inner kernels, on the rows of a real scene
 // (data/largeroom_model.obj unless CELLRAD_BENCH_SCENE names another):
 //   BM_FormFactor/scalar   point_to_polygon, one receiver at a time (the portable path)
-//   BM_FormFactor/simd     point_to_polygon_unclipped (AVX2 + FMA, four receivers per call)
+//   BM_FormFactor/simd     point_to_polygon_unclipped (the CPU path in the label: avx2 runs four
+//                          receivers per call; CELLRAD_CPU_PATH=scalar|sse2|avx2|avx512 forces one)
 //   BM_Rays/single         RayCaster::unoccluded, one Embree call per ray
 //   BM_Rays/packet16       RayCaster::unoccluded_many (16-ray incoherent packets, what rows use)
 // each on 1 and 2 threads (every thread runs the whole set; items_per_second is the sum over
@@ -10,6 +11,7 @@
 //
 //   build/bench/bench_kernels [--benchmark_filter=Rays] [--benchmark_out=f.json ...]
 #include <cellrad/partition/prepare.h>
+#include <cellrad/solver/cpu_path.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
 
@@ -104,6 +106,7 @@ void BM_FormFactor(benchmark::State& state, bool simd) {
     benchmark::DoNotOptimize(checksum);
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * w.pairs));
+  if (simd) state.SetLabel(solver::kernel::active_path());
 }
 
 void BM_Rays(benchmark::State& state, bool stream) {

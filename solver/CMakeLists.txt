@@ -7,19 +7,18 @@ add_library(cellrad_solver
   src/blocked.cpp
   src/residual.cpp
   src/shoot.cpp
-  src/form_factor_avx2.cpp
-  src/form_factor_avx512.cpp
   src/facing.cpp
-  src/facing_avx2.cpp)
-# The SIMD kernels are compiled for AVX2 + FMA and for AVX-512F, and only called after a runtime
-# CPU check.
-set_source_files_properties(src/form_factor_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(src/form_factor_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
-# The receiver classification: AVX2 without FMA, so it rounds exactly like the portable build.
-set_source_files_properties(src/facing_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-find_library(SLEEF_LIBRARY sleef REQUIRED)
-find_path(SLEEF_INCLUDE_DIR sleef.h PATH_SUFFIXES x86_64-linux-gnu REQUIRED)
-target_include_directories(cellrad_solver PRIVATE ${SLEEF_INCLUDE_DIR})
+  src/kernel/dispatch.cpp
+  src/kernel/path_scalar.cpp
+  src/kernel/path_sse2.cpp
+  src/kernel/path_avx2.cpp
+  src/kernel/path_avx512.cpp)
+# One kernel source per CPU path (kernel/point_kernel.h, kernel/facing_kernel.h), each translation
+# unit with its own instruction set; kernel/dispatch.cpp calls a path only after a runtime CPU
+# check. No -mfma: nothing is fused (-ffp-contract=off on cellrad_flags), so the paths agree bitwise.
+set_source_files_properties(src/kernel/path_sse2.cpp PROPERTIES COMPILE_OPTIONS "-msse2")
+set_source_files_properties(src/kernel/path_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(src/kernel/path_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 add_library(cellrad::solver ALIAS cellrad_solver)
 target_include_directories(cellrad_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cellrad_solver PUBLIC cellrad::partition PRIVATE embree TBB::tbb ${SLEEF_LIBRARY})
+target_link_libraries(cellrad_solver PUBLIC cellrad::partition PRIVATE embree TBB::tbb)

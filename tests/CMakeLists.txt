@@ -16,7 +16,15 @@ if(TARGET OpenMeshCore)
   target_link_libraries(test_meshing PRIVATE OpenMeshCore)
 endif()
 cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::partition cellrad::solver)
-cellrad_test(test_solver SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp LIBS cellrad::solver)
+cellrad_test(test_solver SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp solver/test_kernel_paths.cpp
+  LIBS cellrad::solver)
+# test_kernel_paths.cpp calls each CPU path's entries directly (solver/src/kernel/dispatch.h).
+target_include_directories(test_solver PRIVATE ${PROJECT_SOURCE_DIR}/solver/src)
+# The whole solver suite once per forced CPU path; a path this CPU lacks exits 77 (skipped).
+foreach(path scalar sse2 avx2 avx512)
+  add_test(NAME test_solver_path_${path} COMMAND test_solver)
+  set_tests_properties(test_solver_path_${path} PROPERTIES ENVIRONMENT CELLRAD_CPU_PATH=${path} SKIP_RETURN_CODE 77)
+endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp LIBS cellrad::export VTK::IOXML VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::CommonDataModel)
 target_compile_definitions(test_app PRIVATE CELLRAD_EXE="$<TARGET_FILE:cellrad>")

@@ -5,12 +5,12 @@
 #include <cellrad/solver/visibility.h>
 
 #include "coupling.h"
+#include "facing.h"
+#include "kernel/dispatch.h"
 
 #include <tbb/combinable.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-
-#include <immintrin.h>
 
 #include <algorithm>
 #include <array>
@@ -69,20 +69,16 @@ const GaussTable& gauss() {
 // The vectorised kernel: F from points p (normals n) to a polygon in front of all their tangent
 // planes, -1/(2π) Σ_k γ_k n·ĉ_k with c_k = (v_k − p) × e_k, e_k = v_{k+1} − v_k.
 
-/// Corners and edge vectors of a shooter polygon, absolute (recentred) coordinates.
+/// Corners of a shooter polygon, absolute (recentred) coordinates, as the kernel reads them.
 struct ShooterGeom {
-  std::vector<double> vx, vy, vz, ex, ey, ez;
+  std::vector<double> vx, vy, vz;
   std::size_t m = 0;
   void set(const Vec3* P, std::size_t n) {
     m = n;
-    vx.resize(n); vy.resize(n); vz.resize(n); ex.resize(n); ey.resize(n); ez.resize(n);
-    for (std::size_t k = 0; k < n; ++k) {
-      const Vec3& a = P[k];
-      const Vec3& b = P[k + 1 == n ? 0 : k + 1];
-      vx[k] = a.x; vy[k] = a.y; vz[k] = a.z;
-      ex[k] = b.x - a.x; ey[k] = b.y - a.y; ez[k] = b.z - a.z;
-    }
+    vx.resize(n); vy.resize(n); vz.resize(n);
+    for (std::size_t k = 0; k < n; ++k) { vx[k] = P[k].x; vy[k] = P[k].y; vz[k] = P[k].z; }
   }
+  [[nodiscard]] PolygonView view() const { return {vx.data(), vy.data(), vz.data(), m}; }
 };
 
 /// Receiver points with their normals, structure of arrays.
@@ -94,153 +90,16 @@ struct PointBatch {
     nx.push_back(n.x); ny.push_back(n.y); nz.push_back(n.z);
   }
   [[nodiscard]] std::size_t size() const { return x.size(); }
+  [[nodiscard]] PointsView view(std::size_t first = 0, std::size_t count = ~std::size_t{0}) const {
+    count = std::min(count, size() - first);
+    return {x.data() + first, y.data() + first, z.data() + first, nx.data() + first, ny.data() + first,
+            nz.data() + first, count};
+  }
 };
 
-// atan(u) = u + u·s·P(s), s = u², |u| <= tan(π/8): Chebyshev interpolant of degree 10 in s,
-// computed in 50-digit arithmetic (mpmath); relative error 5e-18 before rounding. Tested
-// against std::atan2 in tests/solver/test_viewfactors.cpp.
-constexpr double kAtanP[11] = {
-    -0.3333333333333333016,   0.19999999999995520678, -0.14285714284666542922,
-    0.11111111015256361727,   -0.090909045781239018905, 0.076921831908260865637,
-    -0.066645114473819480001, 0.058581489128022098816, -0.050854497379402598613,
-    0.039231658295587191303,  -0.019176887119062258989};
-constexpr double kTanPi8 = 0.41421356237309504880;
-// (kEdgeSineMin)²: the edge-line test on squared lengths, no square roots.
-constexpr double kEdgeSine2 = tol::kEdgeSineMin * tol::kEdgeSineMin;
-
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpsabi"
-typedef double v8d __attribute__((vector_size(64)));
-typedef double v4d __attribute__((vector_size(32)));
-typedef double v2d __attribute__((vector_size(16)));
-__attribute__((target("avx512f"))) inline v8d vsqrt(v8d x) { return (v8d)_mm512_maskz_sqrt_pd(0xFF, (__m512d)x); }
-__attribute__((target("avx2"))) inline v4d vsqrt(v4d x) { return (v4d)_mm256_sqrt_pd((__m256d)x); }
-inline v2d vsqrt(v2d x) { return (v2d)_mm_sqrt_pd((__m128d)x); }
-
-/// W = sizeof(V)/8 points starting at index i. Every lane runs the same IEEE operations in the
-/// same order as every other width, so results do not depend on the width or the lane.
-template <class V, bool kCompensated>
-__attribute__((always_inline)) inline void kernel_lanes(const ShooterGeom& s, const double* px, const double* py,
-                                                        const double* pz, const double* qx, const double* qy,
-                                                        const double* qz, double* K, double* Kabs) {
-  V x, y, z, nx, ny, nz;
-  std::memcpy(&x, px, sizeof(V)); std::memcpy(&y, py, sizeof(V)); std::memcpy(&z, pz, sizeof(V));
-  std::memcpy(&nx, qx, sizeof(V)); std::memcpy(&ny, qy, sizeof(V)); std::memcpy(&nz, qz, sizeof(V));
-  const V zero = x - x;
-  V sum = zero, comp = zero, asum = zero;
-  V ax = s.vx[0] - x, ay = s.vy[0] - y, az = s.vz[0] - z;
-  V aa = ax * ax + ay * ay + az * az;
-  const V ax0 = ax, ay0 = ay, az0 = az, aa0 = aa;
-  for (std::size_t k = 0; k < s.m; ++k) {
-    V bx, by, bz, bb;
-    if (k + 1 < s.m) {
-      bx = s.vx[k + 1] - x; by = s.vy[k + 1] - y; bz = s.vz[k + 1] - z;
-      bb = bx * bx + by * by + bz * bz;
-    } else {
-      bx = ax0; by = ay0; bz = az0; bb = aa0;
-    }
-    const double ex = s.ex[k], ey = s.ey[k], ez = s.ez[k];
-    const V cx = ay * ez - az * ey, cy = az * ex - ax * ez, cz = ax * ey - ay * ex;
-    const V Y2 = cx * cx + cy * cy + cz * cz;
-    const auto keep = Y2 > kEdgeSine2 * (aa * bb);
-    const V Y = vsqrt(Y2);
-    const V X = ax * bx + ay * by + az * bz;
-    // γ = atan2(Y, X), Y >= 0: fold to [0, π/4] ∪ reduce about π/4, polynomial, unfold.
-    const V aX = X < 0 ? -X : X;
-    const auto swap = Y > aX;
-    const V p = swap ? aX : Y, q = swap ? Y : aX;
-    const auto red = p > kTanPi8 * q;
-    // One division serves both quotients: u = num/den and n·c/Y, through 1/(den·Y).
-    const V num = red ? p - q : p, den = red ? p + q : q;
-    const V inv = 1.0 / (den * Y);
-    const V u = num * Y * inv;
-    const V s2 = u * u;
-    // Estrin's scheme: depth 6 instead of Horner's 20, the loop is latency-bound otherwise.
-    const V s4 = s2 * s2, s8 = s4 * s4;
-    const V p01 = kAtanP[0] + kAtanP[1] * s2, p23 = kAtanP[2] + kAtanP[3] * s2, p45 = kAtanP[4] + kAtanP[5] * s2,
-            p67 = kAtanP[6] + kAtanP[7] * s2, p89 = kAtanP[8] + kAtanP[9] * s2;
-    const V P = (p01 + s4 * p23) + s8 * ((p45 + s4 * p67) + s8 * (p89 + s4 * kAtanP[10]));
-    V g = u + u * (s2 * P);
-    g = red ? g + kPi / 4 : g;
-    g = swap ? kPi / 2 - g : g;
-    g = X < 0 ? kPi - g : g;
-    const V nc = nx * cx + ny * cy + nz * cz;
-    const V term = keep ? g * (nc * den * inv) : zero;
-    const V at = term < 0 ? -term : term;
-    if constexpr (kCompensated) {
-      // Neumaier's compensated sum: polygons with many corners add many terms of both signs.
-      const V t = sum + term;
-      const V as = sum < 0 ? -sum : sum;
-      comp += as >= at ? (sum - t) + term : (term - t) + sum;
-      sum = t;
-    } else {
-      sum += term;
-    }
-    asum += at;
-    ax = bx; ay = by; az = bz; aa = bb;
-  }
-  V F = -(sum + comp) / (2 * kPi);
-  F = F > 0 ? (F < 1 ? F : zero + 1) : zero;
-  std::memcpy(K, &F, sizeof(V));
-  const V A = asum / (2 * kPi);
-  std::memcpy(Kabs, &A, sizeof(V));
-}
-
-/// Points with normals as raw structure-of-arrays: a batch, or a run of the matrix's rule points.
-struct PointsRef {
-  const double *x, *y, *z, *nx, *ny, *nz;
-  std::size_t n;
-};
-
-template <class V>
-__attribute__((always_inline)) inline void kernel_run(const ShooterGeom& s, const PointsRef& b, double* K,
-                                                      double* Kabs) {
-  constexpr std::size_t W = sizeof(V) / sizeof(double);
-  const std::size_t n = b.n;
-  std::size_t i = 0;
-  // Up to 8 terms a plain sum is as accurate as the terms themselves; beyond, compensate.
-  const bool many = s.m > 8;
-  for (; i + W <= n; i += W) {
-    if (many) kernel_lanes<V, true>(s, b.x + i, b.y + i, b.z + i, b.nx + i, b.ny + i, b.nz + i, K + i, Kabs + i);
-    else kernel_lanes<V, false>(s, b.x + i, b.y + i, b.z + i, b.nx + i, b.ny + i, b.nz + i, K + i, Kabs + i);
-  }
-  if (i < n) {  // the tail, padded with copies of its last point: the same lanes, the same bits
-    double t[6][W], k[W], a[W];
-    const double* src[6] = {b.x, b.y, b.z, b.nx, b.ny, b.nz};
-    for (int c = 0; c < 6; ++c)
-      for (std::size_t l = 0; l < W; ++l) t[c][l] = src[c][std::min(i + l, n - 1)];
-    if (many) kernel_lanes<V, true>(s, t[0], t[1], t[2], t[3], t[4], t[5], k, a);
-    else kernel_lanes<V, false>(s, t[0], t[1], t[2], t[3], t[4], t[5], k, a);
-    for (std::size_t l = 0; i + l < n; ++l) { K[i + l] = k[l]; Kabs[i + l] = a[l]; }
-  }
-}
-
-// No FMA contraction anywhere: the three widths must give the same bits.
-__attribute__((target("avx512f"), optimize("fp-contract=off"))) void kernel8(const ShooterGeom& s, const PointsRef& b,
-                                                                             double* K, double* Kabs) {
-  kernel_run<v8d>(s, b, K, Kabs);
-}
-__attribute__((target("avx2"), optimize("fp-contract=off"))) void kernel4(const ShooterGeom& s, const PointsRef& b,
-                                                                          double* K, double* Kabs) {
-  kernel_run<v4d>(s, b, K, Kabs);
-}
-__attribute__((optimize("fp-contract=off"))) void kernel2(const ShooterGeom& s, const PointsRef& b, double* K,
-                                                         double* Kabs) {
-  kernel_run<v2d>(s, b, K, Kabs);
-}
-#pragma GCC diagnostic pop
-
-using KernelFn = void (*)(const ShooterGeom&, const PointsRef&, double*, double*);
-KernelFn pick_kernel() {
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("avx512f")) return kernel8;
-  if (__builtin_cpu_supports("avx2")) return kernel4;
-  return kernel2;
-}
-const KernelFn kernel_points = pick_kernel();
-
-void kernel(const ShooterGeom& s, const PointBatch& b, double* K, double* Kabs) {
-  kernel_points(s, {b.x.data(), b.y.data(), b.z.data(), b.nx.data(), b.ny.data(), b.nz.data(), b.size()}, K, Kabs);
+/// K and Σ|terms| of the point kernel (kernel/point_kernel.h) at every point of the batch.
+void eval_kernel(const ShooterGeom& s, const PointBatch& b, double* K, double* Kabs) {
+  kernel::active().form_factors_bounded(s.view(), b.view(), K, Kabs);
 }
 
 /// Rounding bound of one kernel value from Σ|terms|/(2π): each term is ~12 rounded operations
@@ -494,7 +353,7 @@ void eval_cells(Scratch& s, const std::vector<Cell>& cells, int Q, const Vec3& n
   const std::size_t M = s.batch.size();
   s.K.resize(M);
   s.Kabs.resize(M);
-  kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+  eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
   evals += M;
   values.assign(cells.size(), 0.0);
   round.assign(cells.size(), 0.0);
@@ -635,7 +494,7 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
     for (const auto& p : s.pts) s.batch.push(p, nr);
     s.K.resize(s.batch.size());
     s.Kabs.resize(s.batch.size());
-    kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+    eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
     out.method.evaluations = s.batch.size();
     double sum = 0;
     if (shadow) sum = shadowed_sum(0);
@@ -757,7 +616,7 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
         for (const auto& p : s.pts) s.batch.push(p, nr);
         s.K.resize(s.batch.size());
         s.Kabs.resize(s.batch.size());
-        kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+        eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
         out.method.evaluations += s.batch.size();
         value += shadowed_sum(index);
         index += s.batch.size();
@@ -815,7 +674,7 @@ double point_to_polygon_unclipped(const Vec3& p, const Vec3& n, const PolygonVie
   PointBatch b;
   b.push(p, n);
   double K = 0, A = 0;
-  kernel(g, b, &K, &A);
+  eval_kernel(g, b, &K, &A);
   return K;
 }
 
@@ -860,34 +719,6 @@ struct ShooterScratch {
   std::vector<Vec3> corners;
   ShooterGeom geom;
 };
-
-enum : std::uint8_t { kZero = 0, kClean = 1, kExact = 2 };
-
-/// Classifies every receiver j against shooter i from plane distances of the centroids and the
-/// patches' radii r (max corner distance from the centroid), without touching corners: a corner
-/// v of j lies within r_j·|n_i × n_j| of sd_i(c_j) (v − c_j is perpendicular to n_j).
-///   kZero:  no corner of j strictly in front of i's plane, or none of i in front of j's;
-///   kClean: both entirely on or in front of each other's plane and the centroids strictly so;
-///   kExact: undecided, look at the corners.
-__attribute__((target_clones("avx512f", "avx2", "default"), optimize("fp-contract=off"))) void classify(
-    std::size_t n, const double* cx, const double* cy, const double* cz, const double* nx, const double* ny,
-    const double* nz, const double* d, const double* r, double cix, double ciy, double ciz, double nix, double niy,
-    double niz, double di, double ri, double eps, std::uint8_t* cls) {
-  for (std::size_t j = 0; j < n; ++j) {
-    const double sdc = nix * cx[j] + niy * cy[j] + niz * cz[j] - di;     // c_j above plane i
-    const double sds = nx[j] * cix + ny[j] * ciy + nz[j] * ciz - d[j];   // c_i above plane j
-    const double sx = niy * nz[j] - niz * ny[j], sy = niz * nx[j] - nix * nz[j], sz = nix * ny[j] - niy * nx[j];
-    const double s2 = sx * sx + sy * sy + sz * sz;                       // sin² of the angle
-    const double rj2 = r[j] * r[j] * s2, ri2 = ri * ri * s2;             // squared spreads
-    const double er = eps - sdc, es = eps - sds;
-    // max corner distance <= sdc + spread <= eps  ⟺  spread² <= er² with er >= 0
-    const double fr = sdc + eps, fs = sds + eps;  // min corner distance >= −eps ⟺ spread <= fr
-    // Bitwise &, | (no short-circuit branches): the loop vectorises.
-    const int zero = ((er >= 0) & (rj2 <= er * er)) | ((es >= 0) & (ri2 <= es * es));
-    const int clean = (sdc > eps) & (sds > eps) & (rj2 <= fr * fr) & (ri2 <= fs * fs);
-    cls[j] = static_cast<std::uint8_t>((zero ^ 1) * (2 - clean));  // kZero, kClean or kExact
-  }
-}
 
 }  // namespace
 
@@ -946,6 +777,8 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
       radius[p] = std::sqrt(r2) * (1 + 1e-12);  // rounded up: a bound, not an estimate
     }
   });
+  const detail::PatchPlanes planes{scene.cx.data(), scene.cy.data(), scene.cz.data(), scene.nx.data(),
+                                   scene.ny.data(), scene.nz.data(), plane_d.data(), radius.data(), N};
 
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
   std::vector<std::uint32_t> rule_offset(N + 1, 0);
@@ -1113,10 +946,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
       std::size_t b = a + 1;
       while (b < ss.clean.size() && ss.clean[b] == ss.clean[b - 1] + 1) ++b;
       const auto k0 = first_offset[5 * ss.clean[a]], k1 = first_offset[5 * (ss.clean[b - 1] + 1)];
-      kernel_points(ss.geom,
-                    {first.x.data() + k0, first.y.data() + k0, first.z.data() + k0, first.nx.data() + k0,
-                     first.ny.data() + k0, first.nz.data() + k0, k1 - k0},
-                    ss.K.data() + q, ss.Kabs.data() + q);
+      kernel::active().form_factors_bounded(ss.geom.view(), first.view(k0, k1 - k0), ss.K.data() + q, ss.Kabs.data() + q);
       q += k1 - k0;
       a = b;
     }
@@ -1170,10 +1000,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
     auto& ss = scratch.local();
     auto& st = stats.local();
     ss.cls.resize(N);
-    classify(N, scene.cx.data(), scene.cy.data(), scene.cz.data(), scene.nx.data(), scene.ny.data(), scene.nz.data(),
-             plane_d.data(), radius.data(), scene.cx[i], scene.cy[i], scene.cz[i], scene.nx[i], scene.ny[i],
-             scene.nz[i], plane_d[i], radius[i], eps, ss.cls.data());
-    ss.cls[i] = kZero;
+    detail::classify_patch_pairs(planes, i, eps, ss.cls.data());
     ss.corners.clear();
     for (auto c = scene.corner_offset[i]; c < scene.corner_offset[i + 1]; ++c) ss.corners.push_back(scene.corner(c));
     ss.geom.set(ss.corners.data(), ss.corners.size());
@@ -1181,8 +1008,8 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
     std::uint64_t facing = 0;
     for (std::size_t j = 0; j < N; ++j) {
       int c = ss.cls[j];
-      if (c == kZero) continue;
-      if (c == kExact) {
+      if (c == detail::kPairZero) continue;
+      if (c == detail::kPairExact) {
         c = exact_class(j, i);
         if (c == 0) continue;
       }
@@ -1198,11 +1025,11 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
             if (may_block(k, j, i, pb)) { shadow = true; break; }
         }
       }
-      if (!adaptive && c == kClean && !shadow) {
+      if (!adaptive && c == detail::kPairClean && !shadow) {
         ss.clean.push_back(static_cast<std::uint32_t>(j));
         continue;
       }
-      if (adaptive && c == kClean && !shadow && first_offset[5 * j + 5] > first_offset[5 * j] &&
+      if (adaptive && c == detail::kPairClean && !shadow && first_offset[5 * j + 5] > first_offset[5 * j] &&
           first_level_candidate(j, i)) {
         ss.clean.push_back(static_cast<std::uint32_t>(j));
         continue;
@@ -1227,10 +1054,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
       std::size_t b = a + 1;
       while (b < ss.clean.size() && ss.clean[b] == ss.clean[b - 1] + 1) ++b;
       const auto k0 = rule_offset[ss.clean[a]], k1 = rule_offset[ss.clean[b - 1] + 1];
-      kernel_points(ss.geom,
-                    {rules.x.data() + k0, rules.y.data() + k0, rules.z.data() + k0, rules.nx.data() + k0,
-                     rules.ny.data() + k0, rules.nz.data() + k0, k1 - k0},
-                    ss.K.data() + q, ss.Kabs.data() + q);
+      kernel::active().form_factors_bounded(ss.geom.view(), rules.view(k0, k1 - k0), ss.K.data() + q, ss.Kabs.data() + q);
       q += k1 - k0;
       a = b;
     }

@@ -6,22 +6,13 @@
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>
 
+#include "facing.h"
+
 #include <algorithm>
 #include <map>
 #include <memory>
 
 namespace cellrad::solver::detail {
-
-/// Whether receiver point cj (normal nj) and the shooter face each other: cj strictly in front of
-/// the shooter's plane, and some of the shooter's polygon strictly in front of cj's plane.
-inline bool facing(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, const PolygonView& poly,
-                   double plane_eps) {
-  if (!(dot(ni, cj - ci) > plane_eps)) return false;
-  double dmax = -1;
-  for (std::size_t k = 0; k < poly.count; ++k)
-    dmax = std::max(dmax, dot(nj, Vec3{poly.x[k], poly.y[k], poly.z[k]} - cj));
-  return dmax > plane_eps;
-}
 
 /// The visibility ray's endpoints, offset off both patches along their normals: `to` aims at the
 /// shooter's centroid, or at the centroid of its visible part when it straddles the receiver's

@@ -1,6 +1,8 @@
 #include <cellrad/meshing/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
+#include "kernel/dispatch.h"
+
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -96,36 +98,8 @@ double point_to_polygon(const Vec3& p, const Vec3& n, const PolygonView& poly) {
   });
 }
 
-namespace detail {
-void point_to_polygon_x4_avx2(const double* px, const double* py, const double* pz, const double* nx,
-                              const double* ny, const double* nz, const PolygonView& poly, double* out);
-void point_to_polygon_x8_avx512(const double* px, const double* py, const double* pz, const double* nx,
-                                const double* ny, const double* nz, const PolygonView& poly, double* out);
-}
-
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& r, double* out) {
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  static const bool avx512 = __builtin_cpu_supports("avx512f");
-  std::size_t k = 0;
-  if (avx512 && poly.count >= 3)
-    for (; k + 8 <= r.count; k += 8)
-      detail::point_to_polygon_x8_avx512(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);
-  if (avx2 && poly.count >= 3) {
-    for (; k + 4 <= r.count; k += 4)
-      detail::point_to_polygon_x4_avx2(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);
-    if (k < r.count) {  // the tail, padded with copies of its first receiver
-      double lane[6][4];
-      const double* src[6] = {r.x, r.y, r.z, r.nx, r.ny, r.nz};
-      for (int c = 0; c < 6; ++c)
-        for (std::size_t q = 0; q < 4; ++q) lane[c][q] = src[c][k + q < r.count ? k + q : k];
-      double f[4];
-      detail::point_to_polygon_x4_avx2(lane[0], lane[1], lane[2], lane[3], lane[4], lane[5], poly, f);
-      for (std::size_t q = 0; k + q < r.count; ++q) out[k + q] = f[q];
-      k = r.count;
-    }
-  }
-  for (; k < r.count; ++k)
-    out[k] = point_to_polygon({r.x[k], r.y[k], r.z[k]}, {r.nx[k], r.ny[k], r.nz[k]}, poly);
+  kernel::active().form_factors(poly, r, out);
 }
 
 bool clipped_centroid(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3& out) {

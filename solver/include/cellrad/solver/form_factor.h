@@ -32,11 +32,11 @@ struct PointsView {
 };
 
 /// point_to_polygon for receivers already known to see every corner of the polygon on or in
-/// front of their tangent plane and at least one strictly in front (no clipping): eight at a time
-/// through an AVX-512F kernel, the rest four at a time through the AVX2 one, when the CPU has
-/// them (SLEEF atan2, ≤ 3.5 ulp; agreement with the scalar path to 1e-9 relative is tested), the
-/// scalar path otherwise. Which lanes a receiver takes depends only on its position in the call,
-/// so results do not depend on thread count.
+/// front of their tangent plane and at least one strictly in front (no clipping), several at a
+/// time through the CPU path chosen at start-up (solver/src/kernel/dispatch.h: scalar, SSE2, AVX2
+/// or AVX-512, forced with CELLRAD_CPU_PATH). A polynomial atan and no fused multiply-adds: every
+/// path gives the same bits, and agreement with the scalar path (std::atan2) to 1e-9 relative is
+/// tested. Results depend neither on the CPU path nor on the thread count.
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& receivers, double* out);
 
 /// Area-weighted centroid of the part of the polygon in front of the plane through `p` with
