@@ -1,13 +1,17 @@
 # solver: form factors, visibility and progressive shooting on frozen arrays. No CGAL.
 add_library(cellrad_solver
   src/form_factor.cpp
-  src/area_form_factor.cpp
+  src/cubature_rules.cpp
+  src/pair_form_factor.cpp
+  src/view_factor_matrix.cpp
+  src/closure.cpp
   src/visibility.cpp
   src/progressive.cpp
   src/blocked.cpp
   src/residual.cpp
   src/shoot.cpp
   src/facing.cpp
+  src/clip.cpp
   src/kernel/dispatch.cpp
   src/kernel/path_scalar.cpp
   src/kernel/path_sse2.cpp

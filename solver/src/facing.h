@@ -1,9 +1,13 @@
 #pragma once
-// Internal: which receivers face a shooter. One classification for the solver's rows, the
-// blocked solver's copies and the view-factor matrix: the scalar rule (facing), its vectorised
-// form over a block of receivers (classify_receivers), and the patch-pair pre-classification of
-// the view-factor matrix from centroids and radii (classify_patch_pairs). The vectorised ones
-// run through the CPU-path table (kernel/dispatch.h).
+// Internal: which receivers face a shooter, for the solver's rows, the blocked solver's copies and
+// the view-factor matrix. Two questions, each decided in one place:
+//   a receiver point and a shooter polygon (the solvers): facing, and its vectorised form over a
+//   block of receivers, classify_receivers (same arithmetic, same decisions);
+//   two patches (the view-factor matrix): classify_patch_pairs, a conservative vectorised
+//   pre-classification from centroids and radii, then classify_patch_pair on the corners for the
+//   pairs it leaves undecided.
+// The vectorised ones run through the CPU-path table (kernel/dispatch.h).
+#include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
 
 #include <algorithm>
@@ -51,5 +55,12 @@ enum : std::uint8_t {
 /// and the radii, without touching corners: a corner v of j lies within r_j·|n_i × n_j| of
 /// sd_i(c_j) (v − c_j is perpendicular to n_j). out[i] = kPairZero.
 void classify_patch_pairs(const PatchPlanes& patches, std::size_t shooter, double eps, std::uint8_t* out);
+
+/// The corner-exact decision for a pair classify_patch_pairs left at kPairExact: each patch's
+/// corners against the other's plane (n·v − plane_d, m): kPairZero when no corner of one is
+/// strictly (by eps) in front of the other, kPairClean when no corner is behind (by eps) either
+/// plane, kPairExact when one cuts the other's plane.
+[[nodiscard]] std::uint8_t classify_patch_pair(const partition::FrozenScene& s, const double* plane_d,
+                                               std::size_t receiver, std::size_t shooter, double eps);
 
 }  // namespace cellrad::solver::detail

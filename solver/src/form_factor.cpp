@@ -1,6 +1,7 @@
 #include <cellrad/meshing/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
+#include "clip.h"
 #include "kernel/dispatch.h"
 
 #include <cmath>
@@ -13,34 +14,19 @@ namespace {
 // Small polygons clip on the stack; large ones (input faces kept whole) fall back to the heap.
 constexpr std::size_t kStackCorners = 64;
 
-/// Sutherland–Hodgman clip of the polygon to dot(n, x − p) >= 0, corners relative to p.
-/// Writes at most 2·count corners to `out` (count + 1 for a convex polygon; a non-convex one can
-/// cross the plane at every edge); returns how many. `clipped` says whether any corner was cut.
-std::size_t clip_front(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* out, bool& clipped) {
-  std::size_t m = 0;
-  const std::size_t c = poly.count;
-  clipped = false;
-  // A polygon with no corner strictly in front is behind or in the element's plane: F = 0
-  // (the contour formula would give ±1 for a coplanar polygon around the point).
-  bool any_front = false;
-  for (std::size_t k = 0; k < c && !any_front; ++k)
-    any_front = dot(n, Vec3{poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z}) > 0;
-  if (!any_front) return 0;
-  Vec3 prev{poly.x[c - 1] - p.x, poly.y[c - 1] - p.y, poly.z[c - 1] - p.z};
-  double dprev = dot(n, prev);
-  for (std::size_t k = 0; k < c; ++k) {
-    const Vec3 cur{poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z};
-    const double dcur = dot(n, cur);
-    if ((dprev > 0 && dcur < 0) || (dprev < 0 && dcur > 0)) {
-      const double t = dprev / (dprev - dcur);  // in (0, 1): the edge crosses the plane
-      out[m++] = prev + (cur - prev) * t;
-      clipped = true;
-    }
-    if (dcur >= 0) out[m++] = cur;
-    else clipped = true;
-    prev = cur;
-    dprev = dcur;
+/// The polygon's corners relative to p (into rel) clipped to dot(n, x − p) >= 0 (corners on the
+/// plane kept): clip_front with eps = 0. Writes at most 2·count corners to `out`; returns how many
+/// (0: nothing strictly in front, F = 0: the contour formula would give ±1 for a coplanar polygon
+/// around the point). `clipped` says whether any corner was cut.
+std::size_t clip_relative(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* rel, double* sd, Vec3* out,
+                          bool& clipped) {
+  for (std::size_t k = 0; k < poly.count; ++k) {
+    rel[k] = {poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z};
+    sd[k] = dot(n, rel[k]);
   }
+  std::size_t m = 0;
+  const detail::Clip c = detail::clip_front(rel, sd, poly.count, 0.0, out, m);
+  clipped = c == detail::Clip::clipped;
   return m;
 }
 
@@ -75,12 +61,14 @@ template <class F>
 auto with_clipped(const Vec3& p, const Vec3& n, const PolygonView& poly, F&& f) {
   bool clipped = false;
   if (2 * poly.count <= kStackCorners) {
-    Vec3 buf[kStackCorners];
-    const std::size_t m = clip_front(p, n, poly, buf, clipped);
+    Vec3 rel[kStackCorners], buf[kStackCorners];
+    double sd[kStackCorners];
+    const std::size_t m = clip_relative(p, n, poly, rel, sd, buf, clipped);
     return f(buf, m, clipped);
   }
-  std::vector<Vec3> buf(2 * poly.count);
-  const std::size_t m = clip_front(p, n, poly, buf.data(), clipped);
+  std::vector<Vec3> rel(poly.count), buf(2 * poly.count);
+  std::vector<double> sd(poly.count);
+  const std::size_t m = clip_relative(p, n, poly, rel.data(), sd.data(), buf.data(), clipped);
   return f(buf.data(), m, clipped);
 }
 

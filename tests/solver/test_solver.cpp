@@ -135,7 +135,7 @@ BOOST_AUTO_TEST_CASE(stable_as_the_point_approaches_an_edge_line) {
 
 BOOST_AUTO_TEST_CASE(simd_kernel_agrees_with_the_scalar_path) {
   // Receivers that see the whole polygon in front, at distances from 1e-3 to 1e3 of its size:
-  // the AVX2 kernel (SLEEF atan2, 3.5 ulp) against the scalar path (libm atan2, Neumaier sum).
+  // the CPU-path kernel (polynomial atan, plain sum) against the scalar path (libm atan2, Neumaier sum).
   const Poly quad{{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.6, 0.5, 0}, {-0.4, 0.45, 0}};
   const Poly pent{{0, -1, 0}, {0.95, -0.31, 0}, {0.59, 0.81, 0}, {-0.59, 0.81, 0}, {-0.95, -0.31, 0}};
   std::mt19937_64 rng(7);
@@ -260,7 +260,8 @@ BOOST_AUTO_TEST_SUITE_END()
 namespace {
 
 partition::PreparedScene prepared(const std::filesystem::path& path, double L, int P) {
-  auto p = partition::prepare(path, {.patch_size = L, .partitions = P, .require_emitter = false});
+  auto p = partition::prepare(
+      path, {.patch_size = L, .partitions = P, .grid = {}, .require_emitter = false, .triage = {}});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   return std::move(p.value());
 }
@@ -411,7 +412,7 @@ BOOST_AUTO_TEST_CASE(sealed_cells_forward_no_copies) {
   quad({Vec3{0.2, 0.999, 0.4}, {0.3, 0.999, 0.4}, {0.3, 0.999, 0.6}, {0.2, 0.999, 0.6}}, "light");
   const auto path = write_file("sealed.obj", obj);
   write_file("sealed.mtl", "newmtl white\nKd 0.7 0.7 0.7\nnewmtl light\nKd 0 0 0\nKe 10 10 10\n");
-  auto p = partition::prepare(path, {.patch_size = 0.1, .grid = "2x1x1"});
+  auto p = partition::prepare(path, {.patch_size = 0.1, .grid = "2x1x1", .triage = {}});
   BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
   BOOST_REQUIRE(p->scene.cells.size() == 2u);
   BOOST_TEST(p->scene.cells[0].size() > 0u);

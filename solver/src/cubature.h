@@ -1,0 +1,147 @@
+#pragma once
+// Internal: the pieces of the area-to-area form factor (area_form_factor.h) shared by the pair
+// cubature (pair_form_factor.cpp), the view-factor matrix (view_factor_matrix.cpp) and closure
+// (closure.cpp): receiver cells and their rules (cubature_rules.cpp), the batched point kernel,
+// deterministic jitter, and one pair's adaptive integration.
+#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/area_form_factor.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <vector>
+
+namespace cellrad::solver::detail {
+
+inline constexpr double kPi = std::numbers::pi;
+inline constexpr double kUnitRoundoff = std::numeric_limits<double>::epsilon() / 2;
+
+/// pbrt's γ(n) = nu/(1 − nu): the relative error bound of n rounded operations.
+constexpr double gamma_n(double n) { return n * kUnitRoundoff / (1 - n * kUnitRoundoff); }
+
+// ---------------------------------------------------------------------------------------------
+// The batched point kernel (kernel/point_kernel.h through the CPU-path table).
+
+/// Corners of a shooter polygon, absolute (recentred) coordinates, as the kernel reads them.
+struct ShooterGeom {
+  std::vector<double> vx, vy, vz;
+  std::size_t m = 0;
+  void set(const Vec3* P, std::size_t n) {
+    m = n;
+    vx.resize(n); vy.resize(n); vz.resize(n);
+    for (std::size_t k = 0; k < n; ++k) { vx[k] = P[k].x; vy[k] = P[k].y; vz[k] = P[k].z; }
+  }
+  [[nodiscard]] PolygonView view() const { return {vx.data(), vy.data(), vz.data(), m}; }
+};
+
+/// Receiver points with their normals, structure of arrays.
+struct PointBatch {
+  std::vector<double> x, y, z, nx, ny, nz;
+  void clear() { x.clear(); y.clear(); z.clear(); nx.clear(); ny.clear(); nz.clear(); }
+  void push(const Vec3& p, const Vec3& n) {
+    x.push_back(p.x); y.push_back(p.y); z.push_back(p.z);
+    nx.push_back(n.x); ny.push_back(n.y); nz.push_back(n.z);
+  }
+  [[nodiscard]] std::size_t size() const { return x.size(); }
+  [[nodiscard]] PointsView view(std::size_t first = 0, std::size_t count = ~std::size_t{0}) const {
+    count = std::min(count, size() - first);
+    return {x.data() + first, y.data() + first, z.data() + first, nx.data() + first, ny.data() + first,
+            nz.data() + first, count};
+  }
+};
+
+/// K and Σ|terms|/(2π) of the point kernel at every point of the batch.
+void eval_kernel(const ShooterGeom& s, const PointBatch& b, double* K, double* Kabs);
+
+/// Rounding bound of one kernel value from Σ|terms|/(2π): each term is ~12 rounded operations
+/// deep (atan polynomial included), the sum m more.
+inline double kernel_rounding(double kabs, std::size_t m) {
+  return gamma_n(16.0 + 2.0 * static_cast<double>(m)) * kabs;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Receiver cells and rules.
+
+struct Cell {
+  Vec3 c[4];
+  bool quad = false;
+  int depth = 0;
+};
+
+double tri_area(const Vec3& a, const Vec3& b, const Vec3& c);
+double cell_area(const Cell& c);
+double polygon_area(const std::vector<Vec3>& P);
+/// Order Q on a cell: Q = 1 its area centroid; Q >= 2 Gauss on a quad, on the 3 kites of a triangle.
+void cell_rule(const Cell& cell, int Q, std::vector<Vec3>& pts, std::vector<double>& w);
+inline std::size_t rule_size(const Cell& cell, int Q) { return Q == 1 ? 1 : (cell.quad ? 1 : 3) * Q * Q; }
+/// The four children: a quad by its bilinear map's midlines, a triangle by its edge midpoints.
+std::array<Cell, 4> children(const Cell& p);
+/// The polygon as root cells: itself if a triangle or quad, else a fan of triangles.
+void root_cells(const std::vector<Vec3>& P, std::vector<Cell>& out);
+/// The fixed-order rule on a whole polygon (Q = 1: its area centroid, one point).
+void polygon_rule(const std::vector<Vec3>& P, int Q, std::vector<Cell>& cells, std::vector<Vec3>& pts,
+                  std::vector<double>& w);
+
+// ---------------------------------------------------------------------------------------------
+// Deterministic jitter: splitmix64 of the two patch ids, the receiver point and the sample.
+
+inline std::uint64_t mix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+inline double unit(std::uint64_t& state) {
+  state = mix64(state);
+  return static_cast<double>(state >> 11) * 0x1.0p-53;
+}
+
+/// Area-uniform points on a convex polygon (fan triangles chosen by the first coordinate).
+struct PolygonSampler {
+  std::vector<Vec3> P;
+  std::vector<double> cum;  // cumulative fan-triangle areas
+  void set(const std::vector<Vec3>& poly);
+  [[nodiscard]] Vec3 at(double u, double v) const;
+};
+
+/// S stratified points of [0,1)²: a jittered k×k grid when S = k², else a jittered Latin
+/// hypercube (stratified in each coordinate).
+void stratified(int S, std::uint64_t seed, std::vector<std::array<double, 2>>& out, std::vector<int>& perm);
+
+// ---------------------------------------------------------------------------------------------
+// One pair (pair_form_factor.cpp).
+
+/// Per-thread working memory of integrate_pair.
+struct Scratch {
+  std::vector<Vec3> R, S, tmp, tmpS;
+  std::vector<double> sd;
+  ShooterGeom shooter;
+  PointBatch batch;
+  std::vector<double> K, Kabs, w, V;
+  std::vector<Vec3> pts;
+  std::vector<Cell> cells, roots;
+  std::vector<std::size_t> owner;
+  struct Leaf {
+    Cell cell;
+    double coarse = 0, fine = 0, err = 0, round = 0;
+    double child[4] = {0, 0, 0, 0};
+  };
+  std::vector<Leaf> heap, done;
+  std::vector<std::array<Vec3, 2>> near_edges;  // shooter edges off the receiver's plane
+  PolygonSampler sampler;
+  std::vector<std::array<double, 2>> strata;
+  std::vector<int> perm;
+};
+
+/// A leaf's error bound: its level disagreement where that is trustworthy, else also its area
+/// (the kernel lies in [0, 1], so neither rule nor truth can be further apart than that).
+double leaf_error(const Scratch::Leaf& L, const std::vector<std::array<Vec3, 2>>& edges);
+
+/// F_{R→S} with the plane-side tolerance eps (m) and the pair's visibility; o.order in range.
+PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFactorOptions& o, double eps,
+                              const solver::PairVisibility& vis, Scratch& s);
+
+}  // namespace cellrad::solver::detail

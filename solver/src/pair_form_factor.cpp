@@ -1,0 +1,433 @@
+// The pair form factor F_{receiver→shooter} (area_form_factor.h): clipping to each other's front,
+// the receiver cubature at fixed order or adaptively refined, and the shadow sampling of pairs
+// that something may occlude.
+#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/visibility.h>
+
+#include "clip.h"
+#include "coupling.h"
+#include "cubature.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cellrad::solver {
+namespace detail {
+
+namespace {
+
+/// Σ_q w_q K(x_q) over each cell's rule: values[c] and rounding bounds round[c].
+void eval_cells(Scratch& s, const std::vector<Cell>& cells, int Q, const Vec3& n, std::vector<double>& values,
+                std::vector<double>& round, std::uint64_t& evals) {
+  s.batch.clear();
+  s.w.clear();
+  s.pts.clear();
+  s.owner.clear();
+  for (std::size_t c = 0; c < cells.size(); ++c) {
+    const std::size_t before = s.pts.size();
+    cell_rule(cells[c], Q, s.pts, s.w);
+    for (std::size_t q = before; q < s.pts.size(); ++q) s.owner.push_back(c);
+  }
+  for (const auto& p : s.pts) s.batch.push(p, n);
+  const std::size_t M = s.batch.size();
+  s.K.resize(M);
+  s.Kabs.resize(M);
+  eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+  evals += M;
+  values.assign(cells.size(), 0.0);
+  round.assign(cells.size(), 0.0);
+  for (std::size_t q = 0; q < M; ++q) {
+    values[s.owner[q]] += s.w[q] * s.K[q];
+    round[s.owner[q]] += s.w[q] * kernel_rounding(s.Kabs[q], s.shooter.m);
+  }
+}
+
+/// The unoccluded fraction V of the point kernel K at receiver point x: S rays to stratified,
+/// area-uniform points z_s of the (clipped) shooter estimate the blocked part
+///   B(x) = (1/π) ∫_S cos θ_x cos θ_z / r² (1 − vis) dA ≈ (A_S / (π S)) Σ_s k_s (1 − vis_s),
+/// an unbiased estimate that is exactly 0 when every ray is open, and V = 1 − B/K. Sets `var` to
+/// the variance of that estimate of B (sample variance; the whole B² for S = 1).
+double unoccluded_fraction(Scratch& s, const Vec3& x, const Vec3& nr, const Vec3& ns, double K, int S,
+                           std::uint64_t seed, const solver::PairVisibility& vis, std::uint64_t& rays, double& var) {
+  stratified(S, seed, s.strata, s.perm);
+  const double scale = s.sampler.cum.back() / kPi;
+  double sum = 0, sum2 = 0;
+  const Vec3 from = x + nr * vis.ray_offset_m;
+  for (int k = 0; k < S; ++k) {
+    const Vec3 z = s.sampler.at(s.strata[k][0], s.strata[k][1]);
+    const bool open = vis.rays->unoccluded(from, z + ns * vis.ray_offset_m);
+    ++rays;
+    if (open) continue;
+    const Vec3 d = z - x;
+    const double r2 = dot(d, d);
+    const double g = r2 > 0 ? scale * std::max(0.0, dot(nr, d)) * std::max(0.0, -dot(ns, d)) / (r2 * r2) : 0.0;
+    sum += g;
+    sum2 += g * g;
+  }
+  const double B = sum / S;
+  var = S > 1 ? std::max(0.0, sum2 / S - B * B) / (S - 1) : B * B;
+  return K > 0 ? std::clamp(1 - B / K, 0.0, 1.0) : 1.0;
+}
+
+double segment_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 d = b - a;
+  const double L2 = dot(d, d);
+  const double t = L2 > 0 ? std::clamp(dot(p - a, d) / L2, 0.0, 1.0) : 0.0;
+  return length(p - (a + d * t));
+}
+
+/// A cell's disagreement between levels measures its error only when the kernel is smooth on it:
+/// no shooter edge (off the receiver's plane) within tol::kAreaFFAdmissibleRadii cell radii of
+/// its centre. Edges in the receiver's plane (a shared edge) leave the kernel smooth up to them.
+bool admissible(const Cell& c, const std::vector<std::array<Vec3, 2>>& edges) {
+  const int n = c.quad ? 4 : 3;
+  Vec3 m;
+  for (int k = 0; k < n; ++k) m += c.c[k];
+  m = m / n;
+  double r = 0;
+  for (int k = 0; k < n; ++k) r = std::max(r, length(c.c[k] - m));
+  for (const auto& e : edges)
+    if (segment_distance(m, e[0], e[1]) < tol::kAreaFFAdmissibleRadii * r) return false;
+  return true;
+}
+
+}  // namespace
+
+/// A leaf's error bound: its level disagreement where that is trustworthy, else also its area
+/// (the kernel lies in [0, 1], so neither rule nor truth can be further apart than that).
+double leaf_error(const Scratch::Leaf& L, const std::vector<std::array<Vec3, 2>>& edges) {
+  const double d = std::fabs(L.fine - L.coarse);
+  return admissible(L.cell, edges) ? d : std::max(d, cell_area(L.cell));
+}
+
+namespace {
+
+/// One pair's state between the steps of integrate_pair.
+struct PairContext {
+  PairContext(const PatchRef& R_, const PatchRef& S_, const FormFactorOptions& o_, double eps_,
+              const solver::PairVisibility& vis_, Scratch& s_, PairFormFactor& out_)
+      : R(R_), S(S_), o(o_), eps(eps_), vis(vis_), s(s_), out(out_), nr(R_.normal), ns(S_.normal) {}
+  const PatchRef& R;
+  const PatchRef& S;
+  const FormFactorOptions& o;
+  double eps;  // plane-side tolerance, m
+  const solver::PairVisibility& vis;
+  Scratch& s;
+  PairFormFactor& out;
+  Vec3 nr, ns;               // receiver and shooter normals
+  double dR = 0;             // receiver plane offset nr·(corner 0)
+  bool touching = false;     // each reaches the other's plane: adaptive starts one level down
+  bool shadow = false;       // visibility is sampled
+  std::uint64_t pair_seed = 0;
+  double vis_var = 0;        // variance of the shadowed integral from visibility sampling
+};
+
+/// Step 1: each patch clipped to the other's closed front half-space (the receiver's points behind
+/// the shooter see its back, 0; the shooter's part behind the receiver is below its horizon), the
+/// shooter's corners into s.shooter and its edges off the receiver's plane into s.near_edges.
+/// False when nothing of the pair faces (F = 0).
+bool clip_pair(PairContext& c) {
+  Scratch& s = c.s;
+  const PatchRef &R = c.R, &S = c.S;
+  s.tmpS.resize(S.polygon.count);
+  for (std::size_t k = 0; k < S.polygon.count; ++k) s.tmpS[k] = {S.polygon.x[k], S.polygon.y[k], S.polygon.z[k]};
+  s.tmp.resize(R.polygon.count);
+  for (std::size_t k = 0; k < R.polygon.count; ++k) s.tmp[k] = {R.polygon.x[k], R.polygon.y[k], R.polygon.z[k]};
+  const double dS = dot(c.ns, s.tmpS[0]);
+  c.dR = dot(c.nr, s.tmp[0]);
+  double smin = 0, rmin = 0;
+  const Clip cs = clip_to_plane(s.tmpS.data(), s.tmpS.size(), c.nr, c.dR, c.eps, s.S, s.sd, smin);
+  if (cs == Clip::nothing) return false;
+  const Clip cr = clip_to_plane(s.tmp.data(), s.tmp.size(), c.ns, dS, c.eps, s.R, s.sd, rmin);
+  if (cr == Clip::nothing) return false;
+  // Touching (or cut by each other's planes): the kernel has corner singularities on the receiver
+  // where the shooter meets its plane, and the first level's disagreement is not yet a reliable
+  // error measure there, so adaptive mode starts one level down.
+  c.touching = smin <= c.eps && rmin <= c.eps;
+  c.out.method.clipped = cs == Clip::clipped || cr == Clip::clipped;
+  if (s.S.size() < 3 || s.R.size() < 3) return false;
+  if (c.out.method.clipped && (polygon_area(s.S) <= 0 || polygon_area(s.R) <= 0)) return false;
+  s.shooter.set(s.S.data(), s.S.size());
+  s.near_edges.clear();
+  for (std::size_t k = 0; k < s.S.size(); ++k) {
+    const Vec3& a = s.S[k];
+    const Vec3& b = s.S[k + 1 == s.S.size() ? 0 : k + 1];
+    if (std::fabs(dot(c.nr, a) - c.dR) <= c.eps && std::fabs(dot(c.nr, b) - c.dR) <= c.eps) continue;
+    s.near_edges.push_back({a, b});
+  }
+  return true;
+}
+
+/// Shadowed value of the rule points in s.batch (weights s.w, kernel values s.K); their jitter
+/// streams are numbered from first_point_index.
+double shadowed_sum(PairContext& c, std::size_t first_point_index) {
+  Scratch& s = c.s;
+  double sum = 0;
+  for (std::size_t q = 0; q < s.batch.size(); ++q) {
+    if (!(s.K[q] > 0)) continue;
+    double var = 0;
+    const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
+    const double V = unoccluded_fraction(s, x, c.nr, c.ns, s.K[q], c.o.vis_samples,
+                                         c.pair_seed ^ mix64(first_point_index + q), c.vis, c.out.method.rays, var);
+    sum += s.w[q] * s.K[q] * V;
+    c.vis_var += s.w[q] * s.w[q] * var;
+  }
+  return sum;
+}
+
+/// Fixed order: the receiver rule of order Q (at least √S per direction when shadowed).
+void fixed_order_pair(PairContext& c) {
+  Scratch& s = c.s;
+  int Q = c.o.order;
+  if (c.shadow) {
+    const int qs = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(c.o.vis_samples)) - 1e-9));
+    Q = std::min(kMaxFormFactorOrder, std::max(Q, qs));
+  }
+  c.out.method.order = Q;
+  polygon_rule(s.R, Q, s.cells, s.pts, s.w);
+  s.batch.clear();
+  for (const auto& p : s.pts) s.batch.push(p, c.nr);
+  s.K.resize(s.batch.size());
+  s.Kabs.resize(s.batch.size());
+  eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+  c.out.method.evaluations = s.batch.size();
+  double sum = 0;
+  if (c.shadow) sum = shadowed_sum(c, 0);
+  else
+    for (std::size_t q = 0; q < s.batch.size(); ++q) sum += s.w[q] * s.K[q];
+  c.out.F = std::min(1.0, sum / c.R.area);
+}
+
+bool by_err(const Scratch::Leaf& a, const Scratch::Leaf& b) { return a.err < b.err; }
+
+/// The exact compensated totals of the leaves' values I and error bounds E.
+void leaf_totals(const Scratch& s, double& I, double& E) {
+  detail::CompensatedSum si, se;
+  for (const auto& L : s.heap) { si.add(L.fine); se.add(L.err); }
+  for (const auto& L : s.done) { si.add(L.fine); se.add(L.err); }
+  I = si.value();
+  E = se.value();
+}
+
+/// Adaptive step 1: the root cells (one level down when touching), each with its rule and its four
+/// children's, as the heap of leaves ordered by error.
+void first_leaves(PairContext& c, std::uint64_t& evals) {
+  Scratch& s = c.s;
+  const int Q = c.o.order;
+  root_cells(s.R, s.roots);
+  if (c.touching) {
+    s.cells = s.roots;
+    s.roots.clear();
+    for (const auto& r : s.cells)
+      for (const auto& ch : children(r)) s.roots.push_back(ch);
+  }
+  s.heap.clear();
+  s.done.clear();
+  std::vector<double> vals, rnds;
+  s.cells.clear();
+  for (const auto& r : s.roots) {
+    s.cells.push_back(r);
+    for (const auto& ch : children(r)) s.cells.push_back(ch);
+  }
+  eval_cells(s, s.cells, Q, c.nr, vals, rnds, evals);
+  for (std::size_t r = 0; r < s.roots.size(); ++r) {
+    Scratch::Leaf L;
+    L.cell = s.roots[r];
+    L.coarse = vals[5 * r];
+    for (int k = 0; k < 4; ++k) { L.child[k] = vals[5 * r + 1 + k]; L.fine += L.child[k]; L.round += rnds[5 * r + 1 + k]; }
+    L.err = leaf_error(L, s.near_edges);
+    s.heap.push_back(L);
+  }
+  std::make_heap(s.heap.begin(), s.heap.end(), by_err);
+}
+
+/// Splits leaf L into its four children (each with its own four children's rules) onto the heap,
+/// updating the running totals.
+void split_leaf(PairContext& c, const Scratch::Leaf& L, std::uint64_t& evals, detail::CompensatedSum& runI,
+                detail::CompensatedSum& runE, int& depth) {
+  Scratch& s = c.s;
+  std::vector<double> vals, rnds;
+  const auto ch = children(L.cell);
+  s.cells.clear();
+  for (const auto& k : ch)
+    for (const auto& g : children(k)) s.cells.push_back(g);
+  eval_cells(s, s.cells, c.o.order, c.nr, vals, rnds, evals);
+  runI.add(-L.fine);
+  runE.add(-L.err);
+  for (int k = 0; k < 4; ++k) {
+    Scratch::Leaf N;
+    N.cell = ch[k];
+    N.coarse = L.child[k];
+    for (int g = 0; g < 4; ++g) { N.child[g] = vals[4 * k + g]; N.fine += N.child[g]; N.round += rnds[4 * k + g]; }
+    N.err = leaf_error(N, s.near_edges);
+    runI.add(N.fine);
+    runE.add(N.err);
+    s.heap.push_back(N);
+    std::push_heap(s.heap.begin(), s.heap.end(), by_err);
+  }
+  depth = std::max(depth, ch[0].depth + 1);
+}
+
+/// Adaptive step 2: global refinement of the leaf whose own rule and its children's disagree most,
+/// until the summed disagreement meets max(EPS·|I|, floor) or a cap is hit. I and E: the totals.
+void refine(PairContext& c, std::uint64_t& evals, double& I, double& E) {
+  Scratch& s = c.s;
+  const FormFactorOptions& o = c.o;
+  leaf_totals(s, I, E);
+  // Running compensated sums of the leaves' values and disagreements, re-added exactly before
+  // the loop may stop.
+  detail::CompensatedSum runI, runE;
+  runI.add(I);
+  runE.add(E);
+  int depth = s.roots[0].depth + 1;
+  const double floor_int = tol::kAreaFFAbsFloor * c.R.area;
+  const long long step_cost = static_cast<long long>(16 * rule_size(s.roots[0], o.order));
+  bool converged = true;
+  while (true) {
+    I = runI.value();
+    E = runE.value();
+    if (E <= std::max(o.tolerance * std::fabs(I), floor_int)) {
+      leaf_totals(s, I, E);
+      if (E <= std::max(o.tolerance * std::fabs(I), floor_int)) break;
+      runI = {};
+      runE = {};
+      runI.add(I);
+      runE.add(E);
+    }
+    if (s.heap.empty() || static_cast<long long>(evals) + step_cost > o.max_evaluations) { converged = false; break; }
+    std::pop_heap(s.heap.begin(), s.heap.end(), by_err);
+    const Scratch::Leaf L = s.heap.back();
+    s.heap.pop_back();
+    if (L.cell.depth + 1 >= o.max_depth) {  // cannot split further: its error stays in the total
+      s.done.push_back(L);
+      continue;
+    }
+    split_leaf(c, L, evals, runI, runE, depth);
+  }
+  leaf_totals(s, I, E);
+  c.out.method.depth = depth;
+  c.out.method.converged = converged;
+  c.out.method.evaluations = evals;
+}
+
+/// Adaptive step 3 (shadowed pairs): visibility at every leaf's fine points (the leaves the
+/// unshadowed kernel chose); returns the shadowed integral.
+double shadowed_leaves(PairContext& c) {
+  Scratch& s = c.s;
+  double value = 0;
+  std::size_t index = 0;
+  for (const auto* list : {&s.heap, &s.done})
+    for (const auto& L : *list) {
+      s.cells.clear();
+      for (const auto& ch : children(L.cell)) s.cells.push_back(ch);
+      s.batch.clear();
+      s.w.clear();
+      s.pts.clear();
+      for (const auto& ch : s.cells) cell_rule(ch, c.o.order, s.pts, s.w);
+      for (const auto& p : s.pts) s.batch.push(p, c.nr);
+      s.K.resize(s.batch.size());
+      s.Kabs.resize(s.batch.size());
+      eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+      c.out.method.evaluations += s.batch.size();
+      value += shadowed_sum(c, index);
+      index += s.batch.size();
+    }
+  return value;
+}
+
+/// Adaptive: refine, then shadow, then F and its error bound.
+void adaptive_pair(PairContext& c) {
+  Scratch& s = c.s;
+  std::uint64_t evals = 0;
+  first_leaves(c, evals);
+  double I = 0, E = 0;
+  refine(c, evals, I, E);
+  double round = 0;
+  for (const auto& L : s.heap) round += L.round;
+  for (const auto& L : s.done) round += L.round;
+  const double value = c.shadow ? shadowed_leaves(c) : I;
+  // Rounding: each kernel value's (`round`), each leaf's sum of 4 rules (compensated across
+  // leaves), and the visibility sampling's twice standard error.
+  const double sum_rounding = gamma_n(4.0 * static_cast<double>(rule_size(s.roots[0], c.o.order)) + 8) * std::fabs(value);
+  const double err = E + round + sum_rounding + (c.shadow ? 2 * std::sqrt(c.vis_var) : 0.0);
+  c.out.F = std::min(1.0, value / c.R.area);
+  c.out.error_estimate = err / c.R.area;
+}
+
+}  // namespace
+
+PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFactorOptions& o, double eps,
+                              const solver::PairVisibility& vis, Scratch& s) {
+  PairFormFactor out;
+  out.method.order = o.order;
+  const bool adaptive = o.tolerance > 0;
+  if (!adaptive) out.error_estimate = std::numeric_limits<double>::quiet_NaN();
+  else out.error_estimate = 0;
+  if (R.polygon.count < 3 || S.polygon.count < 3 || !(R.area > 0)) return out;
+  PairContext c(R, S, o, eps, vis, s, out);
+  if (!clip_pair(c)) return out;
+  c.shadow = vis.rays != nullptr && o.vis_samples > 0;
+  out.method.shadowed = c.shadow;
+  if (c.shadow) s.sampler.set(s.S);
+  c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
+  if (adaptive) adaptive_pair(c);
+  else fixed_order_pair(c);
+  return out;
+}
+
+namespace {
+
+double plane_eps(const FormFactorOptions& o, const PatchRef& a, const PatchRef& b) {
+  double L = o.length_scale_m;
+  if (!(L > 0)) {
+    Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+    for (const PatchRef* p : {&a, &b})
+      for (std::size_t k = 0; k < p->polygon.count; ++k) {
+        lo = {std::min(lo.x, p->polygon.x[k]), std::min(lo.y, p->polygon.y[k]), std::min(lo.z, p->polygon.z[k])};
+        hi = {std::max(hi.x, p->polygon.x[k]), std::max(hi.y, p->polygon.y[k]), std::max(hi.z, p->polygon.z[k])};
+      }
+    L = length(hi - lo);
+  }
+  return tol::kPlaneSideRel * L;
+}
+
+}  // namespace
+}  // namespace detail
+
+using detail::Cell;
+using detail::PointBatch;
+using detail::ShooterGeom;
+
+PairFormFactor area_form_factor(const PatchRef& receiver, const PatchRef& shooter, const FormFactorOptions& options,
+                                const PairVisibility& vis) {
+  detail::Scratch s;
+  FormFactorOptions o = options;
+  o.order = std::clamp(o.order, 1, kMaxFormFactorOrder);
+  return detail::integrate_pair(receiver, shooter, o, detail::plane_eps(o, receiver, shooter), vis, s);
+}
+
+QuadratureRule receiver_rule(const PolygonView& polygon, int order) {
+  QuadratureRule r;
+  std::vector<Vec3> P(polygon.count);
+  for (std::size_t k = 0; k < polygon.count; ++k) P[k] = {polygon.x[k], polygon.y[k], polygon.z[k]};
+  if (P.size() < 3) return r;
+  std::vector<Cell> cells;
+  detail::polygon_rule(P, std::clamp(order, 1, kMaxFormFactorOrder), cells, r.points, r.weights);
+  return r;
+}
+
+double point_to_polygon_unclipped(const Vec3& p, const Vec3& n, const PolygonView& polygon) {
+  if (polygon.count < 3) return 0.0;
+  std::vector<Vec3> P(polygon.count);
+  for (std::size_t k = 0; k < polygon.count; ++k) P[k] = {polygon.x[k], polygon.y[k], polygon.z[k]};
+  ShooterGeom g;
+  g.set(P.data(), P.size());
+  PointBatch b;
+  b.push(p, n);
+  double K = 0, A = 0;
+  detail::eval_kernel(g, b, &K, &A);
+  return K;
+}
+
+}  // namespace cellrad::solver

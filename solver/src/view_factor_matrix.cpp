@@ -1,0 +1,541 @@
+// View-factor matrices between groups of patches (area_form_factor.h): every facing patch pair
+// through the pair cubature (pair_form_factor.cpp), the pairs that need no clipping and no
+// shadow rays batched through the point kernel straight from precomputed receiver rules.
+#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/visibility.h>
+
+#include "cubature.h"
+#include "facing.h"
+#include "kernel/dispatch.h"
+
+#include <tbb/combinable.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <string>
+
+namespace cellrad::solver {
+namespace {
+
+using detail::Cell;
+using detail::PointBatch;
+using detail::Scratch;
+using detail::ShooterGeom;
+
+// Above this many possible occluders the per-pair culling (O(candidates) per pair) costs more
+// than it saves; every facing pair is then sampled. A performance threshold, not a tolerance.
+constexpr std::size_t kMaxCulledOccluders = 256;
+// Shooters of one row run in parallel in chunks of this many partial columns (memory: chunk ×
+// rows doubles per row). A performance setting; the sums are in patch order for any value.
+constexpr std::size_t kShooterChunk = 32;
+
+struct Box {
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  void add(const Vec3& p) {
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  [[nodiscard]] bool overlaps(const Box& o, double eps) const {
+    return lo.x <= o.hi.x + eps && o.lo.x <= hi.x + eps && lo.y <= o.hi.y + eps && o.lo.y <= hi.y + eps &&
+           lo.z <= o.hi.z + eps && o.lo.z <= hi.z + eps;
+  }
+};
+
+struct LocalStats {
+  std::uint64_t facing = 0, clipped = 0, shadowed = 0, rays = 0, evals = 0, not_converged = 0;
+  int max_depth = 0;
+  std::vector<std::uint64_t> depth_hist;
+  void depth(int d, std::uint64_t count = 1) {
+    if (static_cast<std::size_t>(d) >= depth_hist.size()) depth_hist.resize(d + 1, 0);
+    depth_hist[d] += count;
+    max_depth = std::max(max_depth, d);
+  }
+};
+
+/// Per-thread working memory of the matrix.
+struct ShooterScratch {
+  Scratch pair;
+  std::vector<std::uint8_t> cls;
+  std::vector<std::uint32_t> clean;  // receivers taking the batched path
+  std::vector<double> K, Kabs;
+  std::vector<Vec3> corners;
+  ShooterGeom geom;
+};
+
+/// One shooter's output column: acc[I] += A_j F_{j→i}, and when kept the error (eacc) and the
+/// per-pair methods (ord, dep, ray); null pointers are not kept.
+struct Column {
+  double* acc = nullptr;
+  double* eacc = nullptr;
+  std::uint8_t* ord = nullptr;
+  std::uint8_t* dep = nullptr;
+  std::uint32_t* ray = nullptr;
+};
+
+/// The options' and the row map's preconditions.
+Status check_inputs(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
+                    std::size_t rows, const FormFactorOptions& o) {
+  if (o.order < 1 || o.order > kMaxFormFactorOrder)
+    return bad_input("", 0, "--ff-order must be in [1, " + std::to_string(kMaxFormFactorOrder) + "]");
+  if (!(o.tolerance >= 0) || o.vis_samples < 0) return bad_input("", 0, "--ff-tol and --vis-samples must be >= 0");
+  if (row_of_patch.size() != scene.size()) return Error{ErrorKind::SolverFailure, "row map does not match the scene", "", 0};
+  for (auto r : row_of_patch)
+    if (r >= rows) return Error{ErrorKind::SolverFailure, "row index out of range", "", 0};
+  return {};
+}
+
+/// The matrix computation: the per-patch geometry, rules and occluders prepared once, then one
+/// column per row of shooters.
+class MatrixBuilder {
+ public:
+  MatrixBuilder(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch, std::size_t rows,
+                const FormFactorOptions& o)
+      : scene_(scene), row_of_patch_(row_of_patch), rows_(rows), o_(o), N_(scene.size()),
+        eps_(tol::kPlaneSideRel * o.length_scale_m), adaptive_(o.tolerance > 0) {}
+
+  /// Everything before the columns: bounds, rules, occluders and the ray caster.
+  Status prepare(ViewFactorStats& stats);
+  /// Column J (the patches of row J as shooters) of m.
+  void fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods);
+  /// The per-thread statistics into the matrix's.
+  void collect_stats(ViewFactorStats& S);
+
+ private:
+  void patch_bounds();
+  void fixed_order_rules();
+  void first_level_rules();
+  void find_occluders();
+  [[nodiscard]] bool may_block(std::size_t k, std::size_t j, std::size_t i, const Box& pair_box) const;
+  [[nodiscard]] bool shadowed(std::size_t j, std::size_t i) const;
+  [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i) const;
+  [[nodiscard]] PatchRef patch_ref(std::size_t p) const;
+  void add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col, LocalStats& st) const;
+  void pair_path(std::size_t j, std::size_t i, bool shadow, const Column& col, ShooterScratch& ss,
+                 LocalStats& st) const;
+  void run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset, std::size_t stride,
+                  ShooterScratch& ss) const;
+  void first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void shoot(std::size_t i, const Column& col);
+
+  const partition::FrozenScene& scene_;
+  std::span<const std::uint32_t> row_of_patch_;
+  std::size_t rows_;
+  const FormFactorOptions& o_;
+  std::size_t N_;
+  double eps_;  // plane-side tolerance, m
+  bool adaptive_;
+
+  std::vector<std::vector<std::uint32_t>> patches_of_row_;
+  std::vector<double> plane_d_, radius_;
+  std::vector<Box> box_;
+  // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
+  std::vector<std::uint32_t> rule_offset_;
+  PointBatch rules_;
+  std::vector<double> rule_w_;
+  // Adaptive: 5 cells per patch (its rule, its four children's): first_offset_[5p + c] .. [5p + c + 1].
+  std::vector<std::uint32_t> first_offset_;
+  PointBatch first_;
+  std::vector<double> first_w_;
+  std::vector<std::uint32_t> occluders_;
+  bool sample_vis_ = false, cull_ = true;
+  std::optional<RayCaster> caster_;
+  PairVisibility vis_;
+
+  tbb::enumerable_thread_specific<ShooterScratch> scratch_;
+  tbb::combinable<LocalStats> stats_;
+};
+
+void MatrixBuilder::patch_bounds() {
+  plane_d_.assign(N_, 0.0);
+  radius_.assign(N_, 0.0);
+  box_.assign(N_, Box{});
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N_, 256), [&](const auto& rg) {
+    for (std::size_t p = rg.begin(); p != rg.end(); ++p) {
+      const Vec3 c = scene_.centroid(p);
+      plane_d_[p] = dot(scene_.normal(p), c);
+      double r2 = 0;
+      for (auto k = scene_.corner_offset[p]; k < scene_.corner_offset[p + 1]; ++k) {
+        box_[p].add(scene_.corner(k));
+        r2 = std::max(r2, dot(scene_.corner(k) - c, scene_.corner(k) - c));
+      }
+      radius_[p] = std::sqrt(r2) * (1 + 1e-12);  // rounded up: a bound, not an estimate
+    }
+  });
+}
+
+void MatrixBuilder::fixed_order_rules() {
+  rule_offset_.assign(N_ + 1, 0);
+  std::vector<Vec3> P, pts;
+  std::vector<double> w;
+  std::vector<Cell> cells;
+  for (std::size_t p = 0; p < N_; ++p) {
+    P.clear();
+    for (auto c = scene_.corner_offset[p]; c < scene_.corner_offset[p + 1]; ++c) P.push_back(scene_.corner(c));
+    detail::polygon_rule(P, o_.order, cells, pts, w);
+    for (const auto& q : pts) rules_.push(q, scene_.normal(p));
+    rule_w_.insert(rule_w_.end(), w.begin(), w.end());
+    rule_offset_[p + 1] = static_cast<std::uint32_t>(rules_.size());
+  }
+}
+
+// Every triangle or quad receiver's first level (its rule and its four children's) once, so far
+// pairs, which the first level settles, go through the batched kernel too.
+void MatrixBuilder::first_level_rules() {
+  first_offset_.assign(5 * N_ + 1, 0);
+  std::vector<Vec3> pts;
+  std::vector<double> w;
+  for (std::size_t p = 0; p < N_; ++p) {
+    const auto nc = scene_.corners(p);
+    for (int c = 0; c < 5; ++c) {
+      if (nc == 3 || nc == 4) {
+        Cell root;
+        root.quad = nc == 4;
+        for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[p] + k);
+        const Cell cell = c == 0 ? root : detail::children(root)[c - 1];
+        pts.clear();
+        w.clear();
+        detail::cell_rule(cell, o_.order, pts, w);
+        for (const auto& q : pts) first_.push(q, scene_.normal(p));
+        first_w_.insert(first_w_.end(), w.begin(), w.end());
+      }
+      first_offset_[5 * p + c + 1] = static_cast<std::uint32_t>(first_.size());
+    }
+  }
+}
+
+// Possible occluders: patches with some scene point strictly behind their plane. A segment
+// between two points on or in front of a patch's plane cannot cross the patch.
+void MatrixBuilder::find_occluders() {
+  Box all;
+  for (std::size_t k = 0; k < scene_.px.size(); ++k) all.add({scene_.px[k], scene_.py[k], scene_.pz[k]});
+  std::vector<std::uint8_t> behind(N_, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N_, 64), [&](const auto& rg) {
+    for (std::size_t p = rg.begin(); p != rg.end(); ++p) {
+      const Vec3 n = scene_.normal(p);
+      // The box's lowest corner along n bounds every point from below.
+      const Vec3 low{n.x >= 0 ? all.lo.x : all.hi.x, n.y >= 0 ? all.lo.y : all.hi.y, n.z >= 0 ? all.lo.z : all.hi.z};
+      if (dot(n, low) - plane_d_[p] >= -eps_) continue;
+      for (std::size_t k = 0; k < scene_.px.size(); ++k)
+        if (n.x * scene_.px[k] + n.y * scene_.py[k] + n.z * scene_.pz[k] - plane_d_[p] < -eps_) { behind[p] = 1; break; }
+    }
+  });
+  for (std::size_t p = 0; p < N_; ++p)
+    if (behind[p]) occluders_.push_back(static_cast<std::uint32_t>(p));
+}
+
+Status MatrixBuilder::prepare(ViewFactorStats& stats) {
+  patches_of_row_.assign(rows_, {});
+  for (std::size_t p = 0; p < N_; ++p) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
+  patch_bounds();
+  if (adaptive_) first_level_rules();
+  else fixed_order_rules();
+  find_occluders();
+  stats.possible_occluders = occluders_.size();
+  sample_vis_ = o_.vis_samples > 0 && !occluders_.empty();
+  cull_ = occluders_.size() <= kMaxCulledOccluders;
+  stats.occluders_culled_per_pair = cull_;
+  if (sample_vis_) {
+    auto rc = RayCaster::build(scene_);
+    if (!rc) return rc.error();
+    caster_.emplace(std::move(rc.value()));
+  }
+  vis_ = PairVisibility{caster_ ? &*caster_ : nullptr, tol::kRayOffsetRel * scene_.diagonal};
+  return {};
+}
+
+// Could patch k block a segment from receiver j to shooter i? (see find_occluders)
+bool MatrixBuilder::may_block(std::size_t k, std::size_t j, std::size_t i, const Box& pair_box) const {
+  if (k == i || k == j || !box_[k].overlaps(pair_box, eps_)) return false;
+  const Vec3 ni = scene_.normal(i), nj = scene_.normal(j), nk = scene_.normal(k);
+  bool front_i = false, front_j = false;
+  for (auto c = scene_.corner_offset[k]; c < scene_.corner_offset[k + 1]; ++c) {
+    front_i = front_i || dot(ni, scene_.corner(c)) - plane_d_[i] > eps_;
+    front_j = front_j || dot(nj, scene_.corner(c)) - plane_d_[j] > eps_;
+  }
+  if (!front_i || !front_j) return false;
+  for (std::size_t p : {i, j})
+    for (auto c = scene_.corner_offset[p]; c < scene_.corner_offset[p + 1]; ++c)
+      if (dot(nk, scene_.corner(c)) - plane_d_[k] < -eps_) return true;
+  return false;
+}
+
+bool MatrixBuilder::shadowed(std::size_t j, std::size_t i) const {
+  if (!sample_vis_) return false;
+  if (!cull_) return true;
+  Box pb = box_[i];
+  pb.add(box_[j].lo);
+  pb.add(box_[j].hi);
+  for (auto k : occluders_)
+    if (may_block(k, j, i, pb)) return true;
+  return false;
+}
+
+// integrate_pair's own decisions for a clean pair, on the same planes (through corner 0): no
+// clipping either way, and not touching (which starts one level down).
+bool MatrixBuilder::first_level_candidate(std::size_t j, std::size_t i) const {
+  const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
+  const double dR = dot(nr, scene_.corner(scene_.corner_offset[j])), dS = dot(ns, scene_.corner(scene_.corner_offset[i]));
+  double smin = 1e300, rmin = 1e300;
+  for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) smin = std::min(smin, dot(nr, scene_.corner(c)) - dR);
+  for (auto c = scene_.corner_offset[j]; c < scene_.corner_offset[j + 1]; ++c) rmin = std::min(rmin, dot(ns, scene_.corner(c)) - dS);
+  if (smin < -eps_ || rmin < -eps_) return false;  // clipped
+  return !(smin <= eps_ && rmin <= eps_);          // touching
+}
+
+PatchRef MatrixBuilder::patch_ref(std::size_t p) const {
+  const auto b = scene_.corner_offset[p];
+  return PatchRef{{scene_.vx.data() + b, scene_.vy.data() + b, scene_.vz.data() + b, scene_.corners(p)},
+                  scene_.normal(p), scene_.area[p], static_cast<std::uint32_t>(p)};
+}
+
+void MatrixBuilder::add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col,
+                             LocalStats& st) const {
+  const auto I = row_of_patch_[j];
+  col.acc[I] += scene_.area[j] * r.F;
+  if (col.eacc) col.eacc[I] += scene_.area[j] * r.error_estimate;
+  st.clipped += r.method.clipped;
+  st.shadowed += shadow;
+  st.rays += r.method.rays;
+  st.evals += r.method.evaluations;
+  st.not_converged += !r.method.converged;
+  st.depth(r.method.depth);
+  if (col.ord) {
+    col.ord[I] = std::max(col.ord[I], static_cast<std::uint8_t>(r.method.order));
+    col.dep[I] = std::max(col.dep[I], static_cast<std::uint8_t>(r.method.depth));
+    col.ray[I] += static_cast<std::uint32_t>(std::min<std::uint64_t>(r.method.rays, 0xffffffffu));
+  }
+}
+
+// One pair through integrate_pair, added into the column.
+void MatrixBuilder::pair_path(std::size_t j, std::size_t i, bool shadow, const Column& col, ShooterScratch& ss,
+                              LocalStats& st) const {
+  const auto r = detail::integrate_pair(patch_ref(j), patch_ref(i), o_, eps_, shadow ? vis_ : PairVisibility{}, ss.pair);
+  add_pair(j, r, shadow, col, st);
+}
+
+// The kernel over the clean receivers' points (`stride` offsets per receiver in `offset`), run by
+// run of consecutive receivers straight from the rule arrays (no copies), into ss.K and ss.Kabs.
+void MatrixBuilder::run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset,
+                               std::size_t stride, ShooterScratch& ss) const {
+  std::size_t M = 0;
+  for (auto j : ss.clean) M += offset[stride * (j + 1)] - offset[stride * j];
+  ss.K.resize(M);
+  ss.Kabs.resize(M);
+  std::size_t q = 0;
+  for (std::size_t a = 0; a < ss.clean.size();) {
+    std::size_t b = a + 1;
+    while (b < ss.clean.size() && ss.clean[b] == ss.clean[b - 1] + 1) ++b;
+    const auto k0 = offset[stride * ss.clean[a]], k1 = offset[stride * (ss.clean[b - 1] + 1)];
+    kernel::active().form_factors_bounded(ss.geom.view(), points.view(k0, k1 - k0), ss.K.data() + q,
+                                          ss.Kabs.data() + q);
+    q += k1 - k0;
+    a = b;
+  }
+}
+
+// Adaptive, batched: the first level of every candidate receiver; a pair it settles gets exactly
+// integrate_pair's result (same cells, same sums), the others go through integrate_pair.
+void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  run_kernel(first_, first_offset_, 5, ss);
+  std::size_t q = 0;
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  for (auto j : ss.clean) {
+    double v[5] = {0, 0, 0, 0, 0}, rnd[5] = {0, 0, 0, 0, 0};
+    for (int c = 0; c < 5; ++c)
+      for (auto k = first_offset_[5 * j + c]; k < first_offset_[5 * j + c + 1]; ++k, ++q) {
+        v[c] += first_w_[k] * ss.K[q];
+        rnd[c] += first_w_[k] * detail::kernel_rounding(ss.Kabs[q], m);
+      }
+    Scratch::Leaf L;
+    const auto nc = scene_.corners(j);
+    L.cell.quad = nc == 4;
+    for (std::size_t k = 0; k < nc; ++k) L.cell.c[k] = scene_.corner(scene_.corner_offset[j] + k);
+    L.coarse = v[0];
+    for (int c = 0; c < 4; ++c) { L.child[c] = v[1 + c]; L.fine += L.child[c]; L.round += rnd[1 + c]; }
+    // The shooter's edges off the receiver's plane, as integrate_pair lists them.
+    auto& edges = ss.pair.near_edges;
+    edges.clear();
+    const Vec3 nr = scene_.normal(j);
+    const double dR = dot(nr, scene_.corner(scene_.corner_offset[j]));
+    for (std::size_t k = 0; k < m; ++k) {
+      const Vec3 a = scene_.corner(scene_.corner_offset[i] + k);
+      const Vec3 b = scene_.corner(scene_.corner_offset[i] + (k + 1 == m ? 0 : k + 1));
+      if (std::fabs(dot(nr, a) - dR) <= eps_ && std::fabs(dot(nr, b) - dR) <= eps_) continue;
+      edges.push_back({a, b});
+    }
+    L.err = detail::leaf_error(L, edges);
+    const double A = scene_.area[j];
+    if (!(L.err <= std::max(o_.tolerance * std::fabs(L.fine), tol::kAreaFFAbsFloor * A))) {
+      pair_path(j, i, false, col, ss, st);
+      continue;
+    }
+    const double sum_rounding = detail::gamma_n(4.0 * static_cast<double>(detail::rule_size(L.cell, o_.order)) + 8) *
+                                std::fabs(L.fine);
+    PairFormFactor r;
+    r.F = std::min(1.0, L.fine / A);
+    r.error_estimate = (L.err + L.round + sum_rounding) / A;
+    r.method.order = o_.order;
+    r.method.depth = 1;
+    r.method.evaluations = first_offset_[5 * j + 5] - first_offset_[5 * j];
+    add_pair(j, r, false, col, st);
+  }
+}
+
+// The batched fixed-order path: Σ_q w_q K_q per clean receiver in rule order, then / A_j (the sum
+// integrate_pair forms).
+void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  run_kernel(rules_, rule_offset_, 1, ss);
+  st.evals += ss.K.size();
+  st.depth(0, ss.clean.size());
+  std::size_t q = 0;
+  for (auto j : ss.clean) {
+    double sum = 0;
+    for (auto k = rule_offset_[j]; k < rule_offset_[j + 1]; ++k, ++q) sum += rule_w_[k] * ss.K[q];
+    const auto I = row_of_patch_[j];
+    col.acc[I] += scene_.area[j] * std::min(1.0, sum / scene_.area[j]);
+    if (col.ord) col.ord[I] = std::max(col.ord[I], static_cast<std::uint8_t>(o_.order));
+  }
+}
+
+// Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
+// the geometry only.
+void MatrixBuilder::shoot(std::size_t i, const Column& col) {
+  auto& ss = scratch_.local();
+  auto& st = stats_.local();
+  ss.cls.resize(N_);
+  const detail::PatchPlanes planes{scene_.cx.data(), scene_.cy.data(), scene_.cz.data(), scene_.nx.data(),
+                                   scene_.ny.data(), scene_.nz.data(), plane_d_.data(), radius_.data(), N_};
+  detail::classify_patch_pairs(planes, i, eps_, ss.cls.data());
+  ss.corners.clear();
+  for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
+  ss.geom.set(ss.corners.data(), ss.corners.size());
+  ss.clean.clear();
+  std::uint64_t facing = 0;
+  for (std::size_t j = 0; j < N_; ++j) {
+    std::uint8_t c = ss.cls[j];
+    if (c == detail::kPairZero) continue;
+    if (c == detail::kPairExact) {
+      c = detail::classify_patch_pair(scene_, plane_d_.data(), j, i, eps_);
+      if (c == detail::kPairZero) continue;
+    }
+    ++facing;
+    const bool shadow = shadowed(j, i);
+    const bool batched = c == detail::kPairClean && !shadow &&
+                         (!adaptive_ || (first_offset_[5 * j + 5] > first_offset_[5 * j] && first_level_candidate(j, i)));
+    if (batched) ss.clean.push_back(static_cast<std::uint32_t>(j));
+    else pair_path(j, i, shadow, col, ss, st);
+  }
+  st.facing += facing;
+  if (ss.clean.empty()) return;
+  if (adaptive_) first_level(i, col, ss, st);
+  else fixed_order_batch(col, ss, st);
+}
+
+// Each column is written by one task in a fixed order: identical for any thread count. A row of
+// several patches runs its shooters in parallel into partial columns summed in patch order.
+void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods) {
+  const std::size_t rows = rows_;
+  Column col{&m.exchange[J * rows], adaptive_ ? &m.error[J * rows] : nullptr,
+             pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
+             pair_methods ? &m.rays[J * rows] : nullptr};
+  std::fill(col.acc, col.acc + rows, 0.0);
+  if (col.eacc) std::fill(col.eacc, col.eacc + rows, 0.0);
+  const auto& shooters = patches_of_row_[J];
+  if (shooters.size() == 1) {
+    shoot(shooters[0], col);
+    return;
+  }
+  for (std::size_t c0 = 0; c0 < shooters.size(); c0 += kShooterChunk) {
+    const std::size_t c1 = std::min(shooters.size(), c0 + kShooterChunk), n = c1 - c0;
+    std::vector<double> part(n * rows, 0.0), epart(col.eacc ? n * rows : 0, 0.0);
+    std::vector<std::uint8_t> opart(col.ord ? n * rows : 0, 0), dpart(col.ord ? n * rows : 0, 0);
+    std::vector<std::uint32_t> rpart(col.ord ? n * rows : 0, 0);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t t) {
+      shoot(shooters[c0 + t], Column{&part[t * rows], col.eacc ? &epart[t * rows] : nullptr,
+                                     col.ord ? &opart[t * rows] : nullptr, col.ord ? &dpart[t * rows] : nullptr,
+                                     col.ord ? &rpart[t * rows] : nullptr});
+    });
+    for (std::size_t t = 0; t < n; ++t) {
+      for (std::size_t I = 0; I < rows; ++I) col.acc[I] += part[t * rows + I];
+      if (col.eacc)
+        for (std::size_t I = 0; I < rows; ++I) col.eacc[I] += epart[t * rows + I];
+      if (col.ord)
+        for (std::size_t I = 0; I < rows; ++I) {
+          col.ord[I] = std::max(col.ord[I], opart[t * rows + I]);
+          col.dep[I] = std::max(col.dep[I], dpart[t * rows + I]);
+          col.ray[I] += rpart[t * rows + I];
+        }
+    }
+  }
+}
+
+void MatrixBuilder::collect_stats(ViewFactorStats& S) {
+  S.patch_pairs = N_ > 0 ? static_cast<std::uint64_t>(N_) * (N_ - 1) : 0;
+  stats_.combine_each([&](const LocalStats& l) {
+    S.facing_pairs += l.facing;
+    S.clipped_pairs += l.clipped;
+    S.shadowed_pairs += l.shadowed;
+    S.rays += l.rays;
+    S.evaluations += l.evals;
+    S.not_converged_pairs += l.not_converged;
+    S.max_depth = std::max(S.max_depth, l.max_depth);
+    if (S.depth_histogram.size() < l.depth_hist.size()) S.depth_histogram.resize(l.depth_hist.size(), 0);
+    for (std::size_t d = 0; d < l.depth_hist.size(); ++d) S.depth_histogram[d] += l.depth_hist[d];
+  });
+}
+
+/// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
+/// buffers left uninitialised: each column's task zeroes its own, so the pages of a large matrix
+/// are first touched in parallel.
+ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
+                          std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse) {
+  ViewFactorMatrix m;
+  if (reuse) {  // keep the big buffers (and their faulted-in pages)
+    m.exchange = std::move(reuse->exchange);
+    m.error = std::move(reuse->error);
+  }
+  m.rows = rows;
+  m.area.assign(rows, 0.0);
+  for (std::size_t p = 0; p < scene.size(); ++p) m.area[row_of_patch[p]] += scene.area[p];
+  m.exchange.resize(rows * rows);
+  if (adaptive) m.error.resize(rows * rows);
+  else m.error.clear();
+  if (pair_methods) {
+    m.order.assign(rows * rows, 0);
+    m.depth.assign(rows * rows, 0);
+    m.rays.assign(rows * rows, 0);
+  } else {
+    m.order.clear();
+    m.depth.clear();
+    m.rays.clear();
+  }
+  return m;
+}
+
+}  // namespace
+
+Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scene,
+                                              std::span<const std::uint32_t> row_of_patch, std::size_t rows,
+                                              const ViewFactorOptions& options, ViewFactorMatrix* reuse) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FormFactorOptions o = options.pair;
+  if (auto st = check_inputs(scene, row_of_patch, rows, o); !st) return st.error();
+  if (!(o.length_scale_m > 0)) o.length_scale_m = scene.diagonal;
+  ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse);
+  MatrixBuilder builder(scene, row_of_patch, rows, o);
+  if (auto st = builder.prepare(m.stats); !st) return st.error();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 1), [&](const auto& range) {
+    for (std::size_t J = range.begin(); J != range.end(); ++J) builder.fill_column(J, m, options.pair_methods);
+  });
+  builder.collect_stats(m.stats);
+  m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return m;
+}
+
+}  // namespace cellrad::solver
