@@ -20,6 +20,8 @@ add_library(cellrad_solver
 # One kernel source per CPU path (kernel/point_kernel.h, kernel/facing_kernel.h), each translation
 # unit with its own instruction set; kernel/dispatch.cpp calls a path only after a runtime CPU
 # check. No -mfma: nothing is fused (-ffp-contract=off on cellrad_flags), so the paths agree bitwise.
+# The scalar path stays one lane: no auto-vectorisation of its classification loops either.
+set_source_files_properties(src/kernel/path_scalar.cpp PROPERTIES COMPILE_OPTIONS "-fno-tree-vectorize")
 set_source_files_properties(src/kernel/path_sse2.cpp PROPERTIES COMPILE_OPTIONS "-msse2")
 set_source_files_properties(src/kernel/path_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 set_source_files_properties(src/kernel/path_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")

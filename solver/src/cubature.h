@@ -1,10 +1,10 @@
 #pragma once
-// Internal: the pieces of the area-to-area form factor (area_form_factor.h) shared by the pair
+// Internal: the pieces of the area-to-area form factor (pair_form_factor.h) shared by the pair
 // cubature (pair_form_factor.cpp), the view-factor matrix (view_factor_matrix.cpp) and closure
 // (closure.cpp): receiver cells and their rules (cubature_rules.cpp), the batched point kernel,
 // deterministic jitter, and one pair's adaptive integration.
 #include <cellrad/meshing/tolerances.h>
-#include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/pair_form_factor.h>
 
 #include <algorithm>
 #include <array>

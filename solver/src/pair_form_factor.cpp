@@ -1,8 +1,8 @@
-// The pair form factor F_{receiver→shooter} (area_form_factor.h): clipping to each other's front,
+// The pair form factor F_{receiver→shooter} (pair_form_factor.h): clipping to each other's front,
 // the receiver cubature at fixed order or adaptively refined, and the shadow sampling of pairs
 // that something may occlude.
 #include <cellrad/meshing/tolerances.h>
-#include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/pair_form_factor.h>
 #include <cellrad/solver/visibility.h>
 
 #include "clip.h"

@@ -1,8 +1,8 @@
-// View-factor matrices between groups of patches (area_form_factor.h): every facing patch pair
+// View-factor matrices between groups of patches (view_factor_matrix.h): every facing patch pair
 // through the pair cubature (pair_form_factor.cpp), the pairs that need no clipping and no
 // shadow rays batched through the point kernel straight from precomputed receiver rules.
 #include <cellrad/meshing/tolerances.h>
-#include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/view_factor_matrix.h>
 #include <cellrad/solver/visibility.h>
 
 #include "cubature.h"

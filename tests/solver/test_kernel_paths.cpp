@@ -39,14 +39,18 @@ struct SkipWhenPathRefused {
 };
 BOOST_TEST_GLOBAL_FIXTURE(SkipWhenPathRefused);
 
-// The polynomial atan is within 5e-18 relative of atan before rounding; the kernel's rounding over
-// ~20 operations per edge and the scalar path's own (std::atan2 ≤ 1 ulp, compensated sum) keep the
-// difference near 1e-15 relative. 1e-9 (dimensionless, relative to F) leaves room for the
-// cancellation in F's edge sum, bounded separately by kCancellationRel below.
+// The polynomial atan is within 5e-18 relative of atan before rounding; the rest is rounding in
+// both paths (std::atan2 <= 1 ulp and a compensated sum in the scalar one), measured at worst
+// 2.5e-13 relative for F > 1e-6 on these configurations (far receivers cancel most). 1e-9
+// (dimensionless, relative to F: the solver's accuracy target is far coarser) plus the
+// cancellation allowance kCancellationRel below.
 constexpr double kAgreementRel = 1e-9;
 // Cancellation: F is a sum of terms of both signs whose magnitudes sum to F_abs; rounding errors
 // scale with F_abs, not F (dimensionless, relative to F_abs; ~100 ulp).
 constexpr double kCancellationRel = 1e-14;
+// Plane-side tolerance of the classification comparisons (m): that of a scene of about 1 m
+// (tol::kPlaneSideRel × diagonal); only the bitwise agreement between paths is tested with it.
+constexpr double kPlaneEps_m = 1e-9;
 
 struct Polygon {
   std::vector<double> x, y, z;
@@ -124,7 +128,7 @@ BOOST_AUTO_TEST_CASE(every_cpu_path_gives_the_scalar_paths_bits) {
     ref.form_factors_bounded(c.poly.view(), c.recv.view(), F0.data(), A0.data());
     ref.form_factors(c.poly.view(), c.recv.view(), P0.data());
     std::vector<std::uint8_t> cls0(count);
-    ref.classify_receivers(c.recv.view(), c.centre, c.normal, c.poly.view(), 1e-9, cls0.data());
+    ref.classify_receivers(c.recv.view(), c.centre, c.normal, c.poly.view(), kPlaneEps_m, cls0.data());
     for (kernel::Path path : kernel::kAllPaths) {
       if (path == kernel::Path::scalar || !kernel::cpu_supports(path)) continue;
       const auto& e = kernel::entry(path);
@@ -132,7 +136,7 @@ BOOST_AUTO_TEST_CASE(every_cpu_path_gives_the_scalar_paths_bits) {
       e.form_factors_bounded(c.poly.view(), c.recv.view(), F.data(), A.data());
       e.form_factors(c.poly.view(), c.recv.view(), P.data());
       std::vector<std::uint8_t> cls(count);
-      e.classify_receivers(c.recv.view(), c.centre, c.normal, c.poly.view(), 1e-9, cls.data());
+      e.classify_receivers(c.recv.view(), c.centre, c.normal, c.poly.view(), kPlaneEps_m, cls.data());
       BOOST_TEST_INFO_SCOPE("path " << e.name << ", trial " << trial);
       BOOST_TEST(same_bits(F, F0));
       BOOST_TEST(same_bits(A, A0));
@@ -173,11 +177,11 @@ BOOST_AUTO_TEST_CASE(patch_pair_classification_is_the_same_on_every_path) {
                                    d.data(), r.data(), kPatches};
   for (std::size_t i = 0; i < kPatches; i += 7) {
     std::vector<std::uint8_t> ref(kPatches);
-    kernel::entry(kernel::Path::scalar).classify_patch_pairs(planes, i, 1e-9, ref.data());
+    kernel::entry(kernel::Path::scalar).classify_patch_pairs(planes, i, kPlaneEps_m, ref.data());
     for (kernel::Path path : kernel::kAllPaths) {
       if (!kernel::cpu_supports(path)) continue;
       std::vector<std::uint8_t> cls(kPatches);
-      kernel::entry(path).classify_patch_pairs(planes, i, 1e-9, cls.data());
+      kernel::entry(path).classify_patch_pairs(planes, i, kPlaneEps_m, cls.data());
       BOOST_TEST_INFO_SCOPE("path " << kernel::path_name(path) << ", shooter " << i);
       BOOST_TEST((cls == ref));
     }

@@ -1,7 +1,7 @@
 #pragma once
 // Internal: the receiver classifications of facing.h, written branch-free over structure of
 // arrays so the compiler vectorises them at the path's width. Included once by each
-// path_<name>.cpp after point_kernel.h (same CELLRAD_KERNEL_PATH). Plain multiplies and adds,
+// path_<name>.cpp through path.h (same CELLRAD_KERNEL_PATH as point_kernel.h). Plain multiplies and adds,
 // never fused: every path decides exactly like the scalar detail::facing.
 #include "../facing.h"
 

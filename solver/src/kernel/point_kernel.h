@@ -1,8 +1,8 @@
 #pragma once
 // Internal: the point-to-polygon kernel over W receivers at once, written once over GCC vector
-// types of W = CELLRAD_KERNEL_WIDTH doubles. Included once by each path_<name>.cpp, which defines
-// CELLRAD_KERNEL_WIDTH and CELLRAD_KERNEL_PATH (= <name>) and is compiled with that path's -m
-// flags, so the code lands in kernel::<name>.
+// types of W = CELLRAD_KERNEL_WIDTH doubles. Included once by each path_<name>.cpp through
+// path.h; that file defines CELLRAD_KERNEL_WIDTH and CELLRAD_KERNEL_PATH (= <name>) and is
+// compiled with the path's -m flags, so the code lands in kernel::<name>.
 //
 // F from points p (unit normals n) to a polygon in front of all their tangent planes:
 //   F = -1/(2π) Σ_k γ_k n·ĉ_k,  c_k = (v_k − p) × e_k,  e_k = v_{k+1} − v_k,  γ_k = atan2(|c_k|, R_k·R_{k+1}).

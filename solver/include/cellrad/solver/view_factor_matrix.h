@@ -1,0 +1,104 @@
+#pragma once
+// View-factor matrices between groups of patches (input faces, OBJ groups), built from the pair
+// form factors of pair_form_factor.h, and closure in enclosures (is_enclosure, enforce_closure).
+#include <cellrad/meshing/expected.h>
+#include <cellrad/partition/frozen_scene.h>
+#include <cellrad/solver/pair_form_factor.h>
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <span>
+#include <utility>
+#include <vector>
+
+namespace cellrad::solver {
+
+struct ViewFactorOptions {
+  FormFactorOptions pair;
+  bool pair_methods = false;  // keep order, depth and rays per row pair (3 bytes + 4 per entry)
+};
+
+struct ViewFactorStats {
+  std::uint64_t patch_pairs = 0;          // ordered patch pairs considered (N·(N−1))
+  std::uint64_t facing_pairs = 0;         // pairs that face each other (the rest have F = 0)
+  std::uint64_t clipped_pairs = 0;
+  std::uint64_t shadowed_pairs = 0;       // pairs with a possible occluder (rays cast when S > 0)
+  std::uint64_t rays = 0;
+  std::uint64_t evaluations = 0;
+  std::uint64_t not_converged_pairs = 0;
+  std::uint64_t possible_occluders = 0;   // patches with some scene point strictly behind them
+  bool occluders_culled_per_pair = true;  // false: too many possible occluders, every facing pair sampled
+  int max_depth = 0;
+  std::vector<std::uint64_t> depth_histogram;  // patch pairs per depth reached
+  double seconds = 0;
+};
+
+/// std::allocator whose value-initialisation does nothing: a large matrix's pages are then first
+/// touched (faulted in) by the threads that fill its columns, in parallel, not by one zero-fill.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+  using std::allocator<T>::allocator;
+  template <class U>
+  struct rebind {
+    using other = UninitializedAllocator<U>;
+  };
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+using MatrixBuffer = std::vector<double, UninitializedAllocator<double>>;
+
+/// Matrices over `rows` rows (row I = the patches p with row_of_patch[p] == I).
+struct ViewFactorMatrix {
+  std::size_t rows = 0;
+  std::vector<double> area;      // per row, m²
+  /// Column-major exchange areas: exchange[J·rows + I] = A_I·F_IJ (m²). Reciprocity makes it
+  /// symmetric; the column layout is what the computation writes contiguously.
+  MatrixBuffer exchange;
+  MatrixBuffer error;            // same layout: estimate of |error of A_I·F_IJ| (m²); empty if not estimated
+  std::vector<std::uint8_t> order, depth;  // same layout, when pair_methods: max over patch pairs
+  std::vector<std::uint32_t> rays;         // same layout, when pair_methods: sum over patch pairs
+  ViewFactorStats stats;
+
+  [[nodiscard]] double F(std::size_t I, std::size_t J) const {
+    return area[I] > 0 ? exchange[J * rows + I] / area[I] : 0.0;
+  }
+  [[nodiscard]] double F_error(std::size_t I, std::size_t J) const {
+    return error.empty() ? std::numeric_limits<double>::quiet_NaN()
+                         : (area[I] > 0 ? error[J * rows + I] / area[I] : 0.0);
+  }
+};
+
+/// All F_IJ between the rows, in parallel over TBB (results identical for any thread count).
+/// Rays are cast only for pairs that some patch could occlude (a patch with scene points behind
+/// its plane, in front of both, overlapping the pair's bounding box). `reuse`: a previous matrix
+/// whose buffers are taken over (no new allocation when the size matches).
+[[nodiscard]] Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scene,
+                                                            std::span<const std::uint32_t> row_of_patch,
+                                                            std::size_t rows, const ViewFactorOptions& options,
+                                                            ViewFactorMatrix* reuse = nullptr);
+
+/// True when the patches form closed surfaces facing inwards: every edge (split at T-junctions)
+/// is matched by the reverse edge of another patch, and the signed volume is negative. Then the
+/// view factors of every row sum to 1.
+[[nodiscard]] bool is_enclosure(const partition::FrozenScene& scene);
+
+struct ClosureAdjustment {
+  int iterations = 0;
+  double max_abs_change = 0;     // largest |F'_IJ − F_IJ|
+  double row_sum_error_before = 0, row_sum_error_after = 0;  // max |Σ_J F_IJ − 1|
+  bool converged = false;
+};
+
+/// --enforce-closure: symmetrise the exchange matrix (A_I F_IJ + A_J F_JI)/2, then scale it
+/// symmetrically, D·G·D (Sinkhorn), until every row sums to its area. Keeps reciprocity exact and
+/// F >= 0; reports the largest change it made. Rows of zero area are left alone.
+[[nodiscard]] ClosureAdjustment enforce_closure(ViewFactorMatrix& m);
+
+}  // namespace cellrad::solver
