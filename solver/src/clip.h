@@ -15,12 +15,46 @@ enum class Clip : int {
   clipped = 2,  // some corner behind: out = the part in front
 };
 
+/// Which of the three cases clip_front has, from the signed distances alone (no copy).
+inline Clip clip_case(const double* sd, std::size_t n, double eps) {
+  bool front = false, back = false;
+  for (std::size_t k = 0; k < n; ++k) {
+    front = front || sd[k] > eps;
+    back = back || sd[k] < -eps;
+  }
+  return !front ? Clip::nothing : (back ? Clip::clipped : Clip::whole);
+}
+
+/// The part in front for the Clip::clipped case: m corners to out (at most 2n).
+inline std::size_t clip_crossing(const Vec3* P, const double* sd, std::size_t n, double eps, Vec3* out) {
+  auto side = [&](std::size_t k) { return sd[k] > eps ? 1 : (sd[k] < -eps ? -1 : 0); };
+  std::size_t m = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t kp = k == 0 ? n - 1 : k - 1;
+    const int cp = side(kp), cc = side(k);
+    if (cp * cc < 0) {
+      const double t = sd[kp] / (sd[kp] - sd[k]);  // in (0, 1): the edge crosses the plane
+      out[m++] = P[kp] + (P[k] - P[kp]) * t;
+    }
+    if (cc >= 0) out[m++] = P[k];
+  }
+  return m;
+}
+
 /// Clips the polygon P (n corners, signed distances sd[k] to the plane, positive in front) to the
 /// closed front half-space. A corner within eps of the plane (|sd| <= eps) counts as on it: kept,
 /// never moved. A crossing edge contributes the point where it meets the plane,
 /// P_prev + (P_cur − P_prev)·sd_prev/(sd_prev − sd_cur). Writes m corners to out, at most 2n (n + 1
 /// for a convex polygon; a non-convex one can cross at every edge).
-Clip clip_front(const Vec3* P, const double* sd, std::size_t n, double eps, Vec3* out, std::size_t& m);
+inline Clip clip_front(const Vec3* P, const double* sd, std::size_t n, double eps, Vec3* out, std::size_t& m) {
+  const Clip c = clip_case(sd, n, eps);
+  m = 0;
+  if (c == Clip::whole)
+    for (; m < n; ++m) out[m] = P[m];
+  else if (c == Clip::clipped)
+    m = clip_crossing(P, sd, n, eps, out);
+  return c;
+}
 
 /// clip_front against the plane n·x = d with sd_k = n·P_k − d, into a vector (sd is scratch);
 /// sd_min: the smallest signed distance.

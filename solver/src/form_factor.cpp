@@ -15,19 +15,22 @@ namespace {
 constexpr std::size_t kStackCorners = 64;
 
 /// The polygon's corners relative to p (into rel) clipped to dot(n, x − p) >= 0 (corners on the
-/// plane kept): clip_front with eps = 0. Writes at most 2·count corners to `out`; returns how many
-/// (0: nothing strictly in front, F = 0: the contour formula would give ±1 for a coplanar polygon
-/// around the point). `clipped` says whether any corner was cut.
-std::size_t clip_relative(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* rel, double* sd, Vec3* out,
-                          bool& clipped) {
+/// plane kept): clip_front with eps = 0. The part in front is rel itself when nothing was cut, else
+/// written to `out` (at most 2·count corners); returns it and its corner count m (0: nothing
+/// strictly in front, F = 0: the contour formula would give ±1 for a coplanar polygon around the
+/// point). `clipped` says whether any corner was cut.
+const Vec3* clip_relative(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* rel, double* sd, Vec3* out,
+                          std::size_t& m, bool& clipped) {
   for (std::size_t k = 0; k < poly.count; ++k) {
     rel[k] = {poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z};
     sd[k] = dot(n, rel[k]);
   }
-  std::size_t m = 0;
-  const detail::Clip c = detail::clip_front(rel, sd, poly.count, 0.0, out, m);
+  const detail::Clip c = detail::clip_case(sd, poly.count, 0.0);
   clipped = c == detail::Clip::clipped;
-  return m;
+  m = c == detail::Clip::nothing ? 0 : poly.count;
+  if (!clipped) return rel;
+  m = detail::clip_crossing(rel, sd, poly.count, 0.0, out);
+  return out;
 }
 
 /// Σ_k γ_k n·(R_k × R_{k+1}) / |R_k × R_{k+1}| with Neumaier's compensated sum (polygons with
@@ -60,16 +63,20 @@ double sum_edges(const Vec3& n, const Vec3* R, std::size_t m, const PolygonView*
 template <class F>
 auto with_clipped(const Vec3& p, const Vec3& n, const PolygonView& poly, F&& f) {
   bool clipped = false;
+  std::size_t m = 0;
   if (2 * poly.count <= kStackCorners) {
-    Vec3 rel[kStackCorners], buf[kStackCorners];
-    double sd[kStackCorners];
-    const std::size_t m = clip_relative(p, n, poly, rel, sd, buf, clipped);
-    return f(buf, m, clipped);
+    // Raw storage, not Vec3[]: zero-initialising the stack corners on every call cost ~40 % of this
+    // path (bench_kernels BM_FormFactor/scalar: 5.5 M/s with one Vec3[64], 7.6 M/s without).
+    alignas(Vec3) unsigned char rel[kStackCorners / 2 * sizeof(Vec3)], buf[kStackCorners * sizeof(Vec3)];
+    double sd[kStackCorners / 2];
+    const Vec3* R = clip_relative(p, n, poly, reinterpret_cast<Vec3*>(rel), sd, reinterpret_cast<Vec3*>(buf), m,
+                                  clipped);
+    return f(R, m, clipped);
   }
   std::vector<Vec3> rel(poly.count), buf(2 * poly.count);
   std::vector<double> sd(poly.count);
-  const std::size_t m = clip_relative(p, n, poly, rel.data(), sd.data(), buf.data(), clipped);
-  return f(buf.data(), m, clipped);
+  const Vec3* R = clip_relative(p, n, poly, rel.data(), sd.data(), buf.data(), m, clipped);
+  return f(R, m, clipped);
 }
 
 }  // namespace
