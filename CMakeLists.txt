@@ -18,7 +18,8 @@ add_library(cellrad::flags ALIAS cellrad_flags)
 # -Wno-missing-field-initializers: C++20 designated initializers (`{.patch_size = L}`) leave the
 # members they omit at their default member initializers, which is what every options struct
 # here is for; GCC 12 warns about them anyway (fixed in GCC 14).
-target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
+target_compile_options(cellrad_flags INTERFACE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers
+                       -ffp-contract=off)
 if(CELLRAD_WERROR)
   target_compile_options(cellrad_flags INTERFACE -Werror)
 endif()

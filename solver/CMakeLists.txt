@@ -3,7 +3,10 @@ find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 add_library(cellrad_solver
   src/form_factor.cpp
-  src/area_form_factor.cpp
+  src/cubature_rules.cpp
+  src/pair_form_factor.cpp
+  src/view_factor_matrix.cpp
+  src/closure.cpp
   src/visibility.cpp
   src/row_builder.cpp
   src/standard.cpp
@@ -16,19 +19,21 @@ add_library(cellrad_solver
   src/view_factor_stats.cpp
   src/shoot.cpp
   src/solve.cpp
-  src/form_factor_avx2.cpp
-  src/form_factor_avx512.cpp
   src/facing.cpp
-  src/facing_avx2.cpp)
-# The SIMD kernels are compiled for AVX2 + FMA and for AVX-512F, and only called after a runtime
-# CPU check.
-set_source_files_properties(src/form_factor_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(src/form_factor_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
-# The receiver classification: AVX2 without FMA, so it rounds exactly like the portable build.
-set_source_files_properties(src/facing_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-find_library(SLEEF_LIBRARY sleef REQUIRED)
-find_path(SLEEF_INCLUDE_DIR sleef.h PATH_SUFFIXES x86_64-linux-gnu REQUIRED)
-target_include_directories(cellrad_solver PRIVATE ${SLEEF_INCLUDE_DIR})
+  src/clip.cpp
+  src/kernel/dispatch.cpp
+  src/kernel/path_scalar.cpp
+  src/kernel/path_sse2.cpp
+  src/kernel/path_avx2.cpp
+  src/kernel/path_avx512.cpp)
+# One kernel source per CPU path (kernel/point_kernel.h, kernel/facing_kernel.h), each translation
+# unit with its own instruction set; kernel/dispatch.cpp calls a path only after a runtime CPU
+# check. No -mfma: nothing is fused (-ffp-contract=off on cellrad_flags), so the paths agree bitwise.
+# The scalar path stays one lane: no auto-vectorisation of its classification loops either.
+set_source_files_properties(src/kernel/path_scalar.cpp PROPERTIES COMPILE_OPTIONS "-fno-tree-vectorize")
+set_source_files_properties(src/kernel/path_sse2.cpp PROPERTIES COMPILE_OPTIONS "-msse2")
+set_source_files_properties(src/kernel/path_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(src/kernel/path_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 add_library(cellrad::solver ALIAS cellrad_solver)
 target_include_directories(cellrad_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cellrad_solver PUBLIC cellrad::partition PRIVATE embree TBB::tbb ${SLEEF_LIBRARY})
+target_link_libraries(cellrad_solver PUBLIC cellrad::partition PRIVATE embree TBB::tbb)

@@ -27,8 +27,18 @@ if(TARGET OpenMeshCore)
 endif()
 cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::partition)
 cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp LIBS cellrad::pipeline)
-cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp LIBS cellrad::pipeline)
+cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp solver/test_kernel_paths.cpp
+  LIBS cellrad::pipeline)
 target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp)
+# test_kernel_paths.cpp calls each CPU path's entries directly (solver/src/kernel/dispatch.h).
+target_include_directories(test_solver PRIVATE ${PROJECT_SOURCE_DIR}/solver/src)
+# The solver suite (its fast cases) once more per forced CPU path; a path this CPU lacks exits 77
+# (skipped). The slow studies run once, on the default path (test_solver_slow).
+foreach(path scalar sse2 avx2 avx512)
+  add_test(NAME test_solver_path_${path} COMMAND test_solver --run_test=!@slow)
+  set_tests_properties(test_solver_path_${path} PROPERTIES ENVIRONMENT CELLRAD_CPU_PATH=${path} SKIP_RETURN_CODE 77
+                       LABELS cpu_paths)
+endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp LIBS cellrad::export VTK::IOXML VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::CommonDataModel)
 target_compile_definitions(test_app PRIVATE CELLRAD_EXE="$<TARGET_FILE:cellrad>")

@@ -1,6 +1,9 @@
 #include <cellrad/meshing/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
+#include "clip.h"
+#include "kernel/dispatch.h"
+
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -11,35 +14,23 @@ namespace {
 // Small polygons clip on the stack; large ones (input faces kept whole) fall back to the heap.
 constexpr std::size_t kStackCorners = 64;
 
-/// Sutherland–Hodgman clip of the polygon to dot(n, x − p) >= 0, corners relative to p.
-/// Writes at most 2·count corners to `out` (count + 1 for a convex polygon; a non-convex one can
-/// cross the plane at every edge); returns how many. `clipped` says whether any corner was cut.
-std::size_t clip_front(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* out, bool& clipped) {
-  std::size_t m = 0;
-  const std::size_t c = poly.count;
-  clipped = false;
-  // A polygon with no corner strictly in front is behind or in the element's plane: F = 0
-  // (the contour formula would give ±1 for a coplanar polygon around the point).
-  bool any_front = false;
-  for (std::size_t k = 0; k < c && !any_front; ++k)
-    any_front = dot(n, Vec3{poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z}) > 0;
-  if (!any_front) return 0;
-  Vec3 prev{poly.x[c - 1] - p.x, poly.y[c - 1] - p.y, poly.z[c - 1] - p.z};
-  double dprev = dot(n, prev);
-  for (std::size_t k = 0; k < c; ++k) {
-    const Vec3 cur{poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z};
-    const double dcur = dot(n, cur);
-    if ((dprev > 0 && dcur < 0) || (dprev < 0 && dcur > 0)) {
-      const double t = dprev / (dprev - dcur);  // in (0, 1): the edge crosses the plane
-      out[m++] = prev + (cur - prev) * t;
-      clipped = true;
-    }
-    if (dcur >= 0) out[m++] = cur;
-    else clipped = true;
-    prev = cur;
-    dprev = dcur;
+/// The polygon's corners relative to p (into rel) clipped to dot(n, x − p) >= 0 (corners on the
+/// plane kept): clip_front with eps = 0. The part in front is rel itself when nothing was cut, else
+/// written to `out` (at most 2·count corners); returns it and its corner count m (0: nothing
+/// strictly in front, F = 0: the contour formula would give ±1 for a coplanar polygon around the
+/// point). `clipped` says whether any corner was cut.
+const Vec3* clip_relative(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3* rel, double* sd, Vec3* out,
+                          std::size_t& m, bool& clipped) {
+  for (std::size_t k = 0; k < poly.count; ++k) {
+    rel[k] = {poly.x[k] - p.x, poly.y[k] - p.y, poly.z[k] - p.z};
+    sd[k] = dot(n, rel[k]);
   }
-  return m;
+  const detail::Clip c = detail::clip_case(sd, poly.count, 0.0);
+  clipped = c == detail::Clip::clipped;
+  m = c == detail::Clip::nothing ? 0 : poly.count;
+  if (!clipped) return rel;
+  m = detail::clip_crossing(rel, sd, poly.count, 0.0, out);
+  return out;
 }
 
 /// Σ_k γ_k n·(R_k × R_{k+1}) / |R_k × R_{k+1}| with Neumaier's compensated sum (polygons with
@@ -72,14 +63,20 @@ double sum_edges(const Vec3& n, const Vec3* R, std::size_t m, const PolygonView*
 template <class F>
 auto with_clipped(const Vec3& p, const Vec3& n, const PolygonView& poly, F&& f) {
   bool clipped = false;
+  std::size_t m = 0;
   if (2 * poly.count <= kStackCorners) {
-    Vec3 buf[kStackCorners];
-    const std::size_t m = clip_front(p, n, poly, buf, clipped);
-    return f(buf, m, clipped);
+    // Raw storage, not Vec3[]: zero-initialising the stack corners on every call cost ~40 % of this
+    // path (bench_kernels BM_FormFactor/scalar: 5.5 M/s with one Vec3[64], 7.6 M/s without).
+    alignas(Vec3) unsigned char rel[kStackCorners / 2 * sizeof(Vec3)], buf[kStackCorners * sizeof(Vec3)];
+    double sd[kStackCorners / 2];
+    const Vec3* R = clip_relative(p, n, poly, reinterpret_cast<Vec3*>(rel), sd, reinterpret_cast<Vec3*>(buf), m,
+                                  clipped);
+    return f(R, m, clipped);
   }
-  std::vector<Vec3> buf(2 * poly.count);
-  const std::size_t m = clip_front(p, n, poly, buf.data(), clipped);
-  return f(buf.data(), m, clipped);
+  std::vector<Vec3> rel(poly.count), buf(2 * poly.count);
+  std::vector<double> sd(poly.count);
+  const Vec3* R = clip_relative(p, n, poly, rel.data(), sd.data(), buf.data(), m, clipped);
+  return f(R, m, clipped);
 }
 
 }  // namespace
@@ -96,36 +93,8 @@ double point_to_polygon(const Vec3& p, const Vec3& n, const PolygonView& poly) {
   });
 }
 
-namespace detail {
-void point_to_polygon_x4_avx2(const double* px, const double* py, const double* pz, const double* nx,
-                              const double* ny, const double* nz, const PolygonView& poly, double* out);
-void point_to_polygon_x8_avx512(const double* px, const double* py, const double* pz, const double* nx,
-                                const double* ny, const double* nz, const PolygonView& poly, double* out);
-}
-
 void point_to_polygon_unclipped(const PolygonView& poly, const PointsView& r, double* out) {
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  static const bool avx512 = __builtin_cpu_supports("avx512f");
-  std::size_t k = 0;
-  if (avx512 && poly.count >= 3)
-    for (; k + 8 <= r.count; k += 8)
-      detail::point_to_polygon_x8_avx512(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);
-  if (avx2 && poly.count >= 3) {
-    for (; k + 4 <= r.count; k += 4)
-      detail::point_to_polygon_x4_avx2(r.x + k, r.y + k, r.z + k, r.nx + k, r.ny + k, r.nz + k, poly, out + k);
-    if (k < r.count) {  // the tail, padded with copies of its first receiver
-      double lane[6][4];
-      const double* src[6] = {r.x, r.y, r.z, r.nx, r.ny, r.nz};
-      for (int c = 0; c < 6; ++c)
-        for (std::size_t q = 0; q < 4; ++q) lane[c][q] = src[c][k + q < r.count ? k + q : k];
-      double f[4];
-      detail::point_to_polygon_x4_avx2(lane[0], lane[1], lane[2], lane[3], lane[4], lane[5], poly, f);
-      for (std::size_t q = 0; k + q < r.count; ++q) out[k + q] = f[q];
-      k = r.count;
-    }
-  }
-  for (; k < r.count; ++k)
-    out[k] = point_to_polygon({r.x[k], r.y[k], r.z[k]}, {r.nx[k], r.ny[k], r.nz[k]}, poly);
+  kernel::active().form_factors(poly, r, out);
 }
 
 bool clipped_centroid(const Vec3& p, const Vec3& n, const PolygonView& poly, Vec3& out) {

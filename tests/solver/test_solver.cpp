@@ -135,7 +135,7 @@ BOOST_AUTO_TEST_CASE(stable_as_the_point_approaches_an_edge_line) {
 
 BOOST_AUTO_TEST_CASE(simd_kernel_agrees_with_the_scalar_path) {
   // Receivers that see the whole polygon in front, at distances from 1e-3 to 1e3 of its size:
-  // the AVX2 kernel (SLEEF atan2, 3.5 ulp) against the scalar path (libm atan2, Neumaier sum).
+  // the CPU-path kernel (polynomial atan, plain sum) against the scalar path (libm atan2, Neumaier sum).
   const Poly quad{{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.6, 0.5, 0}, {-0.4, 0.45, 0}};
   const Poly pent{{0, -1, 0}, {0.95, -0.31, 0}, {0.59, 0.81, 0}, {-0.59, 0.81, 0}, {-0.95, -0.31, 0}};
   std::mt19937_64 rng(7);
