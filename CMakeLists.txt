@@ -27,7 +27,8 @@ endif()
 # Each dependency is found by the module that uses it (meshing: CGAL, nlohmann_json; partition:
 # CGAL; solver: Embree, TBB; export: VTK; app: CLI11), so a module builds without the others'.
 # One library per module, one-way dependencies:
-# meshing -> partition -> solver -> pipeline (read..freeze) -> export -> app.
+# core -> meshing -> partition -> solver -> pipeline (read..freeze) -> export -> app.
+add_subdirectory(core)
 add_subdirectory(meshing)
 add_subdirectory(partition)
 add_subdirectory(solver)

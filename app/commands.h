@@ -1,6 +1,6 @@
 #pragma once
 // Each subcommand registers its options on the CLI and returns what to run when it is chosen.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/triage.h>
 #include <cellrad/solver/blocked.h>
 

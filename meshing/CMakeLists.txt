@@ -1,5 +1,4 @@
 # meshing: readers, validation and CGAL meshing of input polygons into convex patches.
-# Also the lowest layer: Expected/Error and the named tolerances every module shares.
 find_package(CGAL REQUIRED)
 find_package(nlohmann_json REQUIRED)
 add_library(cellrad_meshing
@@ -14,4 +13,4 @@ add_library(cellrad_meshing
 add_library(cellrad::meshing ALIAS cellrad_meshing)
 target_include_directories(cellrad_meshing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # CGAL stays PRIVATE: no CGAL type appears in a public header.
-target_link_libraries(cellrad_meshing PUBLIC cellrad::flags PRIVATE CGAL::CGAL nlohmann_json::nlohmann_json)
+target_link_libraries(cellrad_meshing PUBLIC cellrad::core PRIVATE CGAL::CGAL nlohmann_json::nlohmann_json)

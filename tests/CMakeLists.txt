@@ -48,3 +48,6 @@ option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see
 if(CELLRAD_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# Includes go one way and third-party headers stay in their module (docs/architecture.md).
+add_test(NAME layering COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layering.sh)

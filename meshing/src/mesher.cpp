@@ -1,5 +1,6 @@
 // CGAL meshing of input polygons into convex patches. CGAL types stay in this file.
 #include <cellrad/meshing/mesher.h>
+#include <cellrad/core/tolerances.h>
 #include <cellrad/meshing/tolerances.h>
 
 #include "triage_passes.h"

@@ -1,7 +1,7 @@
 #pragma once
 // Shared by the mesh readers (internal): whole-file reads, strict number parsing, and a line
 // cursor that hands out blank-separated tokens with their 1-based line numbers.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 
 #include <charconv>

@@ -1,5 +1,5 @@
 // Exact clipping against the grid planes. CGAL's exact rational type stays in this file.
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/core/tolerances.h>
 #include <cellrad/partition/clip.h>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>

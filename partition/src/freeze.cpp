@@ -1,4 +1,4 @@
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/core/tolerances.h>
 #include <cellrad/partition/freeze.h>
 
 #include <cmath>

@@ -2,6 +2,7 @@
 // between them (cell_visibility.h).
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/visibility.h>
+#include <cellrad/solver/tolerances.h>
 
 #include <tbb/parallel_for.h>
 

@@ -2,7 +2,7 @@
 // Internal: visibility between the cells of the blocked solver, one interface (the concept
 // CellVisibilityStrategy) with three implementations: ExactVisibility (global rays, the reference),
 // PortalMasks and OctahedralMasks (a cell reads only its own geometry, the paper's method).
-#include <cellrad/meshing/vec3.h>
+#include <cellrad/core/vec3.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>

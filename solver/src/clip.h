@@ -2,7 +2,7 @@
 // Internal: the one Sutherland–Hodgman clip of a convex polygon to the front half-space of a
 // plane, used by the scalar point kernel (form_factor.cpp: the plane of the receiving point) and
 // the pair cubature (pair_form_factor.cpp: each patch against the other's plane).
-#include <cellrad/meshing/vec3.h>
+#include <cellrad/core/vec3.h>
 
 #include <cstddef>
 #include <vector>

@@ -1,6 +1,6 @@
 // Closed scenes: whether the patches form an enclosure (is_enclosure), and the symmetric
 // scaling of a view-factor matrix to exact closure (enforce_closure).
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/view_factor_matrix.h>
 
 #include "cubature.h"

@@ -1,7 +1,8 @@
 #pragma once
 // Internal: the geometric part of one shooter -> receiver interaction, shared by the standard
 // and the blocked solvers so both compute bit-identical factors.
-#include <cellrad/meshing/tolerances.h>
+
+#include <cellrad/core/compensated_sum.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>
@@ -73,16 +74,8 @@ inline PolygonView polygon_of(const partition::FrozenScene& s, std::size_t i) {
   return {s.vx.data() + b, s.vy.data() + b, s.vz.data() + b, s.corners(i)};
 }
 
-/// Neumaier's compensated sum: ledgers must balance to ~1e-12 after millions of updates.
-struct CompensatedSum {
-  double sum = 0, c = 0;
-  void add(double x) {
-    const double t = sum + x;
-    c += std::fabs(sum) >= std::fabs(x) ? (sum - t) + x : (x - t) + sum;
-    sum = t;
-  }
-  [[nodiscard]] double value() const { return sum + c; }
-};
+// Ledgers must balance to ~1e-12 after millions of updates: core's compensated sum.
+using cellrad::CompensatedSum;
 
 }  // namespace cellrad::solver::detail
 

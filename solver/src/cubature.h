@@ -3,7 +3,8 @@
 // cubature (pair_form_factor.cpp), the view-factor matrix (view_factor_matrix.cpp) and closure
 // (closure.cpp): receiver cells and their rules (cubature_rules.cpp), the batched point kernel,
 // deterministic jitter, and one pair's adaptive integration.
-#include <cellrad/meshing/tolerances.h>
+
+#include <cellrad/core/hash.h>
 #include <cellrad/solver/pair_form_factor.h>
 
 #include <algorithm>
@@ -88,16 +89,8 @@ void polygon_rule(const std::vector<Vec3>& P, int Q, std::vector<Cell>& cells, s
 // ---------------------------------------------------------------------------------------------
 // Deterministic jitter: splitmix64 of the two patch ids, the receiver point and the sample.
 
-inline std::uint64_t mix64(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-inline double unit(std::uint64_t& state) {
-  state = mix64(state);
-  return static_cast<double>(state >> 11) * 0x1.0p-53;
-}
+using cellrad::mix64;
+inline double unit(std::uint64_t& state) { return unit_interval(state); }
 
 /// Area-uniform points on a convex polygon (fan triangles chosen by the first coordinate).
 struct PolygonSampler {

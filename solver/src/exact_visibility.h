@@ -2,7 +2,7 @@
 // Internal: exact visibility in the blocked schedule: every copy's ray is cast through the whole
 // scene, as the standard solver casts it. The reference the masks are measured against; a cell
 // then reads all geometry, which the paper's method avoids.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 
 #include <memory>
 

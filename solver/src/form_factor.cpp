@@ -1,4 +1,4 @@
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
 #include "clip.h"

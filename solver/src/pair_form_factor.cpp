@@ -1,7 +1,7 @@
 // The pair form factor F_{receiver→shooter} (pair_form_factor.h): clipping to each other's front,
 // the receiver cubature at fixed order or adaptively refined, and the shadow sampling of pairs
 // that something may occlude.
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/pair_form_factor.h>
 #include <cellrad/solver/visibility.h>
 

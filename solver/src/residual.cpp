@@ -1,5 +1,6 @@
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/visibility.h>
+#include <cellrad/solver/tolerances.h>
 
 #include <tbb/parallel_for.h>
 

@@ -1,6 +1,7 @@
 // Interaction lists (LOOP2): the row builds, their budget and arena, and the reverse-pair table.
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/visibility.h>
+#include <cellrad/solver/tolerances.h>
 
 #include <tbb/parallel_for.h>
 

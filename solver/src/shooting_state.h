@@ -2,7 +2,7 @@
 // Internal: the start and the finish every shooting solve shares (standard and blocked): the
 // initial radiosity and unshot radiosity, the power ledger, the shooter powers, and at the end the
 // Solution with its energy ledger.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/progressive.h>
 

@@ -1,7 +1,7 @@
 // View-factor matrices between groups of patches (view_factor_matrix.h): every facing patch pair
 // through the pair cubature (pair_form_factor.cpp), the pairs that need no clipping and no
 // shadow rays batched through the point kernel straight from precomputed receiver rules.
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/view_factor_matrix.h>
 #include <cellrad/solver/visibility.h>
 

@@ -6,8 +6,6 @@
 
 #include <boost/test/unit_test.hpp>
 
-#include <cellrad/meshing/tolerances.h>
-
 #include <cmath>
 
 using namespace cellrad;

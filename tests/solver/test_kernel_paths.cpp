@@ -4,6 +4,7 @@
 // test_solver.cpp).
 #include <cellrad/solver/cpu_path.h>
 #include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/tolerances.h>
 
 #include "facing.h"
 #include "kernel/dispatch.h"

@@ -8,6 +8,7 @@
 #include <cellrad/solver/area_form_factor.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
+#include <cellrad/solver/tolerances.h>
 
 #include <tbb/global_control.h>
 

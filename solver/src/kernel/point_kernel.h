@@ -10,7 +10,7 @@
 // keeps a small polygon seen from far away accurate. γ is our own polynomial atan, not libm's:
 // every lane runs the same IEEE operations in the same order at every width, and no multiply-add
 // is fused (-ffp-contract=off), so every path gives the same bits.
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
 #include "dispatch.h"

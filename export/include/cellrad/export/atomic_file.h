@@ -1,6 +1,6 @@
 #pragma once
 // Files appear whole or not at all: written to a temporary sibling, then renamed.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 
 #include <filesystem>
 #include <functional>

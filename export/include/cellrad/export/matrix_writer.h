@@ -1,7 +1,7 @@
 #pragma once
 // The view-factor matrix as files: sparse CSV, dense NumPy .npy, and the per-pair method report.
 // Each is written atomically (write_atomically); a failed write leaves no file behind.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/solver/area_form_factor.h>
 
 #include <filesystem>

@@ -1,7 +1,7 @@
 #pragma once
 // Polygons with named per-cell and per-point arrays, and the one VTK XML PolyData (.vtp) writer
 // every command uses. Plain arrays in, so no caller sees a VTK type.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 
 #include <cstdint>
 #include <filesystem>

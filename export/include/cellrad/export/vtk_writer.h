@@ -1,7 +1,7 @@
 #pragma once
 // The .vtp files of the commands, each built as a PolyMesh and written by write_polydata
 // (poly_data.h): solve's patches, viewfactors' rows and check's findings on the input faces.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 #include <cellrad/meshing/triage.h>
 #include <cellrad/partition/frozen_scene.h>

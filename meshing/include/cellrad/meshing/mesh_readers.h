@@ -9,7 +9,7 @@
 // cannot hold, faces with fewer than 3 vertices, trailing content, and a file without faces.
 // Coordinates are read as doubles (float only where the format stores float: binary STL, PLY
 // float properties).
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 
 #include <filesystem>

@@ -1,6 +1,6 @@
 #pragma once
 // Meshing of input polygons into convex planar patches (CGAL inside, doubles outside).
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 #include <cellrad/meshing/triage.h>
 

@@ -6,7 +6,7 @@
 // Ke (anything else is ignored). Everything is validated: a bad number, a NaN/Inf coordinate, an
 // index out of range, ρ outside [0, 1), a negative E, an unknown material, a scene without faces
 // or without an emitter is an Error naming the file and line.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 
 #include <filesystem>

@@ -1,6 +1,6 @@
 #pragma once
 // The input scene as read from disk: polygons with materials, before any meshing.
-#include <cellrad/meshing/vec3.h>
+#include <cellrad/core/vec3.h>
 
 #include <cstdint>
 #include <string>

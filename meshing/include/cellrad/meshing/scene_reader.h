@@ -21,7 +21,7 @@
 // stays the mirrored front. `name` (default: the file's stem) names the mesh's group in reports;
 // OBJ groups become "name/group". Unknown keys are errors. Errors name the scene file and the
 // line of the offending mesh entry, or the mesh file and its line.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 
 #include <filesystem>

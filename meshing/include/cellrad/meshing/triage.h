@@ -3,7 +3,7 @@
 // It runs inside convex_pieces (mesher.h), so before every solve, and alone in `cellrad check`.
 // Every geometric decision uses CGAL's exact predicates on the input doubles; the tolerances it
 // compares against are in tolerances.h. docs/robustness.md describes every kind and policy.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 
 #include <array>
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/scene.h>
 #include <cellrad/partition/frozen_scene.h>

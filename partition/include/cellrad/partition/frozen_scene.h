@@ -2,7 +2,7 @@
 // The frozen scene: every patch rounded once to double and laid out as flat structure-of-arrays,
 // grouped by cell. The solver reads only this. Coordinates are recentred on the scene's
 // bounding-box centre (`origin`), so floating-point geometry never works with large offsets.
-#include <cellrad/meshing/vec3.h>
+#include <cellrad/core/vec3.h>
 
 #include <array>
 #include <cstdint>

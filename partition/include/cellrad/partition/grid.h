@@ -1,7 +1,7 @@
 #pragma once
 // The uniform partition: the scene's bounding box cut into PX × PY × PZ equal, disjoint,
 // axis-aligned cells. The planes per axis are fixed in advance (no recursive halving).
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/scene.h>
 
 #include <array>

@@ -3,7 +3,7 @@
 // (meshing) -> clip into cells (partition) -> mesh each piece into patches (meshing) -> freeze
 // (partition). Meshing knows nothing of cells and partition reads no files: this module carries
 // each piece's cell through the meshing. Each stage's cost is measured.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>
 #include <cellrad/partition/clip.h>

@@ -1,6 +1,6 @@
 #pragma once
 // Progressive radiosity after the blocking transformation (the paper's Figure 3).
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/progressive.h>
 

@@ -1,7 +1,7 @@
 #pragma once
 // The analytic differential-area-to-convex-polygon form factor (Cohen & Wallace 1993, the
 // paper's Geometry() term), with the polygon clipped to the half-space in front of the element.
-#include <cellrad/meshing/vec3.h>
+#include <cellrad/core/vec3.h>
 
 #include <cstddef>
 

@@ -24,7 +24,7 @@
 //                  quadrature of K·V. Receiver and shooter are also refined where the kernel
 //                  needs it (see tolerance above); the visibility of a shadowed pair is sampled
 //                  at every final receiver point.
-#include <cellrad/meshing/tolerances.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/form_factor.h>
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 #pragma once
 // Progressive (shooting) radiosity, the paper's Figure 1.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 
 #include <array>

@@ -1,6 +1,6 @@
 #pragma once
 // The paper's quality metric: the mean residual of the radiosity equation.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/progressive.h>
 

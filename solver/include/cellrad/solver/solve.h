@@ -1,7 +1,7 @@
 #pragma once
 // The solver's one entry: progressive radiosity on a frozen scene, by the method the scene and the
 // options call for.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>

@@ -1,7 +1,7 @@
 #pragma once
 // View-factor matrices between groups of patches (input faces, OBJ groups), built from the pair
 // form factors of pair_form_factor.h, and closure in enclosures (is_enclosure, enforce_closure).
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/pair_form_factor.h>
 

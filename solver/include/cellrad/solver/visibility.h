@@ -1,6 +1,6 @@
 #pragma once
 // Visibility by ray casting through an Embree scene of all patches.
-#include <cellrad/meshing/expected.h>
+#include <cellrad/core/expected.h>
 #include <cellrad/partition/frozen_scene.h>
 
 #include <cstdint>

@@ -1,7 +1,8 @@
 #pragma once
 // Errors as values at module borders. C++20 has no std::expected, so this is the small subset we
 // need: a value or an Error that names the file, the line (0 when not applicable) and the fault.
-#include <cassert>
+#include <cellrad/core/check.h>
+
 #include <string>
 #include <utility>
 #include <variant>
@@ -47,14 +48,14 @@ class [[nodiscard]] Expected {
 
   [[nodiscard]] bool ok() const { return v_.index() == 0; }
   explicit operator bool() const { return ok(); }
-  T& value() & { assert(ok()); return std::get<0>(v_); }
-  const T& value() const& { assert(ok()); return std::get<0>(v_); }
-  T&& value() && { assert(ok()); return std::get<0>(std::move(v_)); }
+  T& value() & { CELLRAD_DCHECK(ok()); return std::get<0>(v_); }
+  const T& value() const& { CELLRAD_DCHECK(ok()); return std::get<0>(v_); }
+  T&& value() && { CELLRAD_DCHECK(ok()); return std::get<0>(std::move(v_)); }
   T* operator->() { return &value(); }
   const T* operator->() const { return &value(); }
   T& operator*() & { return value(); }
   const T& operator*() const& { return value(); }
-  [[nodiscard]] const Error& error() const { assert(!ok()); return std::get<1>(v_); }
+  [[nodiscard]] const Error& error() const { CELLRAD_DCHECK(!ok()); return std::get<1>(v_); }
 
  private:
   std::variant<T, Error> v_;

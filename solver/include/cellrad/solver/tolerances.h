@@ -1,0 +1,63 @@
+#pragma once
+// The solver's tolerances (facing, rays, the point kernel, adaptive form factors, closure),
+// each with its unit and its reason (shared ones: core/tolerances.h).
+
+namespace cellrad::tol {
+
+/// A point closer than this fraction of diag to a patch's plane counts as lying in it when the
+/// solver decides whether two patches face each other. Unit: 1 (relative to diag, m).
+/// Reason: coplanar patches (e.g. neighbours on one wall) have centroids at ±1e-16·diag from each
+/// other's planes after rounding; they must not interact. 1e-10·diag is 10⁶ times that noise and
+/// far below any real gap.
+inline constexpr double kPlaneSideRel = 1e-10;
+
+/// Ray endpoints are pushed off their patches along the patch normal by this fraction of diag.
+/// Unit: 1 (relative to diag, m). Reason: Embree stores geometry in float (relative precision
+/// 6e-8 of the coordinate magnitude, and coordinates are recentred so |p| <= diag/2); a grazing
+/// ray whose origin rounds below its own plane would otherwise re-hit a coplanar neighbour.
+/// 1e-5·diag is ~300 float ulps of the largest coordinate. Occluders thinner than this are missed.
+inline constexpr double kRayOffsetRel = 1e-5;
+
+/// The point-to-polygon kernel drops an edge's term when |R_k × R_{k+1}| is below this fraction
+/// of |R_k|·|R_{k+1}|. Unit: 1 (sine of the angle the edge subtends). Reason: the point is then
+/// on the edge's line, the term's direction is undefined and its weight γ_k·sin → 0, so dropping
+/// it changes F by at most ~1e-15 and avoids 0/0.
+inline constexpr double kEdgeSineMin = 1e-15;
+
+/// Adaptive area-to-area form factors (`--ff-tol EPS`) stop when the estimated error of a pair is
+/// below max(EPS·|F|, this). Unit: 1 (a form factor). Reason: a relative tolerance alone would
+/// chase pairs with F ~ 1e-13 (far, grazing) forever; 1e-14 is ~50 ulps of the largest possible F
+/// (1) and ~100× the rounding noise of one kernel evaluation, so it never stops a pair that
+/// matters and every pair can reach it.
+inline constexpr double kAreaFFAbsFloor = 1e-14;
+
+/// Deepest receiver subdivision of the adaptive form factor. Unit: levels (each halves a cell's
+/// width). Reason: level 30 cells are 1e-9 of the receiver's size (area 1e-18 of it), ~1e7 ulps of
+/// a recentred coordinate: still well resolved in double. The deepest refinement is at the ends
+/// of a shared edge, where a cell's whole area counts as error until it is below the tolerance:
+/// EPS = 1e-10 needs level ~18-26 there, so the cap is reached only by pathological pairs.
+inline constexpr int kAreaFFMaxDepth = 30;
+
+/// Kernel evaluations one pair may spend in adaptive mode before it stops and reports
+/// `converged = false` with its current error estimate. Unit: evaluations. Reason: a pair whose
+/// receiver and shooter nearly touch over a whole area (parallel faces 1e-6 apart) has a boundary
+/// layer as thin as the gap; resolving it to 1e-10 would take ~1e8 evaluations. 2^22 (~40 ms)
+/// bounds one pair's cost while shared-edge pairs reach 1e-10 in 1e5-1e6 (order 2-4).
+inline constexpr long long kAreaFFMaxEvaluations = 1LL << 22;
+
+/// Adaptive form factors trust a receiver cell's disagreement between two levels as its error
+/// only if every shooter edge that is not in the receiver's plane is at least this many cell
+/// radii from the cell's centre; closer cells also count their whole area as possible error
+/// (the kernel lies in [0, 1]). Unit: 1 (distance / cell radius). Reason: the point kernel varies
+/// on the scale of the distance to the nearest such edge (a thin layer along the rim of two
+/// faces 1e-6 apart); a Gauss rule on a cell 3 radii away sees it as smooth, one on a cell that
+/// reaches the edge can agree with its children while both miss the layer.
+inline constexpr double kAreaFFAdmissibleRadii = 3.0;
+
+/// `--enforce-closure` rescales the symmetrised exchange matrix until every row sum is within
+/// this of 1 (or within γ(rows), the rounding bound of a row's sum, if that is larger; it also
+/// stops when an iteration no longer halves the worst row). Unit: 1 (row sum of view factors).
+/// Reason: 4e-15 is ~20 ulps of 1, the rounding floor of summing a few dozen factors.
+inline constexpr double kClosureRowSumTol = 4e-15;
+
+}  // namespace cellrad::tol
