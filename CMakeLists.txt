@@ -35,6 +35,7 @@ add_subdirectory(solver)
 add_subdirectory(pipeline)
 add_subdirectory(export)
 add_subdirectory(app)
+add_subdirectory(tests/support)
 
 if(CELLRAD_BUILD_TESTS)
   find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)

@@ -1,14 +1,13 @@
 # Benchmarks that build with everything else (and so in CI); run them by hand.
 find_package(TBB REQUIRED)
 add_executable(viewfactor_ladder viewfactor_ladder.cpp)
-target_link_libraries(viewfactor_ladder PRIVATE cellrad::pipeline cellrad::flags TBB::tbb)
+target_link_libraries(viewfactor_ladder PRIVATE cellrad::pipeline cellrad::test_support cellrad::flags TBB::tbb)
 
 # Google Benchmark suite of the solver kernels (form factors, rays), when the library is there.
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
   add_executable(bench_kernels kernels.cpp)
-  target_compile_definitions(bench_kernels PRIVATE CELLRAD_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
-  target_link_libraries(bench_kernels PRIVATE cellrad::pipeline cellrad::flags benchmark::benchmark)
+  target_link_libraries(bench_kernels PRIVATE cellrad::pipeline cellrad::test_support cellrad::flags benchmark::benchmark)
 else()
   message(STATUS "Google Benchmark not found: bench_kernels not built (apt-get install libbenchmark-dev)")
 endif()

@@ -14,6 +14,7 @@
 #include <cellrad/solver/cpu_path.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
+#include <cellrad/testing/files.h>
 
 #include <benchmark/benchmark.h>
 
@@ -44,7 +45,7 @@ const Workload& workload() {
   static const std::unique_ptr<Workload> w = [] {
     auto out = std::make_unique<Workload>();
     const char* env = std::getenv("CELLRAD_BENCH_SCENE");
-    const std::string path = env ? env : CELLRAD_DATA_DIR "/largeroom_model.obj";
+    const std::string path = env ? env : cellrad::testing::data("largeroom_model.obj").string();
     auto pr = pipeline::prepare(path, {});
     if (!pr) {
       std::fprintf(stderr, "bench_kernels: %s\n", pr.error().to_string().c_str());

@@ -14,7 +14,7 @@
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
 
-#include "../tests/view_factor_catalog.h"
+#include <cellrad/testing/catalog.h>
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>

@@ -3,7 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cli_run.h"
+#include <cellrad/testing/cli.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -30,10 +30,10 @@ const fs::path& dir() {
 
 void write(const std::string& name, const std::string& text) { std::ofstream(dir() / name) << text; }
 
-using app_test::Run;
-using app_test::slurp;
+using ::cellrad::testing::Run;
+using ::cellrad::testing::slurp;
 
-Run cellrad(const std::string& args) { return app_test::run_cellrad(dir(), args); }
+Run run_cli(const std::string& args) { return ::cellrad::testing::run_cellrad(dir(), args); }
 
 const std::string kTri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
 
@@ -59,27 +59,27 @@ BOOST_AUTO_TEST_CASE(bad_input_exits_2_names_the_line_and_writes_nothing) {
   for (const auto& c : cases) {
     write(c.name + ".obj", c.obj);
     const auto vtp = dir() / (c.name + ".vtp");
-    const auto r = cellrad("solve " + (dir() / (c.name + ".obj")).string() + " -o " + vtp.string());
+    const auto r = run_cli("solve " + (dir() / (c.name + ".obj")).string() + " -o " + vtp.string());
     BOOST_TEST_INFO(c.name << ": " << r.err);
     BOOST_TEST(r.code == 2);
     BOOST_TEST(r.err.find(c.expect) != std::string::npos);
     BOOST_TEST(!fs::exists(vtp));
     BOOST_TEST(!fs::exists(dir() / (c.name + ".json")));
   }
-  const auto missing = cellrad("solve " + (dir() / "missing.obj").string());
+  const auto missing = run_cli("solve " + (dir() / "missing.obj").string());
   BOOST_TEST(missing.code == 2);
   BOOST_TEST(missing.err.find("missing.obj") != std::string::npos);
-  const auto directory = cellrad("solve " + dir().string());  // exists but is not a file
+  const auto directory = run_cli("solve " + dir().string());  // exists but is not a file
   BOOST_TEST(directory.code == 2);
-  const auto usage = cellrad("solve");
+  const auto usage = run_cli("solve");
   BOOST_TEST(usage.code == 2);
-  const auto option = cellrad("solve x.obj --tolerance -1");
+  const auto option = run_cli("solve x.obj --tolerance -1");
   BOOST_TEST(option.code == 2);
 }
 
 BOOST_AUTO_TEST_CASE(solve_writes_vtp_and_report_with_the_documented_keys) {
   const auto vtp = dir() / "furnace.vtp", json = dir() / "furnace.json";
-  const auto r = cellrad("solve " + std::string(CELLRAD_DATA_DIR) + "/tests/white_furnace.obj --patch-size 0.25 --tolerance 1e-6 -o " +
+  const auto r = run_cli("solve " + ::cellrad::testing::data("tests/white_furnace.obj").string() + " --patch-size 0.25 --tolerance 1e-6 -o " +
                          vtp.string() + " --report " + json.string());
   BOOST_TEST_INFO(r.err);
   BOOST_REQUIRE(r.code == 0);
@@ -100,10 +100,10 @@ BOOST_AUTO_TEST_CASE(solve_writes_vtp_and_report_with_the_documented_keys) {
 }
 
 BOOST_AUTO_TEST_CASE(ray_reuse_counters_and_timings_in_the_report) {
-  const std::string scene = std::string(CELLRAD_DATA_DIR) + "/cornell_box.obj --patch-size 0.08 --tolerance 1e-3";
+  const std::string scene = ::cellrad::testing::data("cornell_box.obj").string() + " --patch-size 0.08 --tolerance 1e-3";
   auto report = [&](const std::string& name, const std::string& extra) {
     const auto vtp = dir() / (name + ".vtp");
-    const auto r = cellrad("solve " + scene + " -q -o " + vtp.string() + " " + extra);
+    const auto r = run_cli("solve " + scene + " -q -o " + vtp.string() + " " + extra);
     BOOST_TEST_INFO(r.err);
     BOOST_REQUIRE(r.code == 0);
     return nlohmann::json::parse(slurp(dir() / (name + ".json")));
@@ -135,7 +135,7 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   // Howell C-14 (perpendicular unit squares sharing an edge) and C-11 (parallel, opposite).
   const double adjacent = 0.20004377607540316, opposite = 0.19982489569838731;
   const auto csv = dir() / "cube_vf.csv", vtp = dir() / "cube_vf.vtp";
-  const auto r = cellrad("viewfactors " + std::string(CELLRAD_DATA_DIR) + "/tests/white_furnace.obj -q --ff-tol 1e-8 -o " +
+  const auto r = run_cli("viewfactors " + ::cellrad::testing::data("tests/white_furnace.obj").string() + " -q --ff-tol 1e-8 -o " +
                          csv.string() + " --vtk " + vtp.string());
   BOOST_TEST_INFO(r.err);
   BOOST_REQUIRE(r.code == 0);
@@ -168,7 +168,7 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
 
   // --dense writes the whole matrix as NumPy .npy: magic, then 6 x 6 float64 after the header.
   const auto npy = dir() / "cube_vf.npy";
-  BOOST_REQUIRE(cellrad("viewfactors " + std::string(CELLRAD_DATA_DIR) + "/tests/white_furnace.obj -q --dense -o " +
+  BOOST_REQUIRE(run_cli("viewfactors " + ::cellrad::testing::data("tests/white_furnace.obj").string() + " -q --dense -o " +
                         npy.string()).code == 0);
   const std::string bytes = slurp(npy);
   BOOST_TEST(bytes.substr(0, 6) == std::string("\x93NUMPY"));
@@ -178,33 +178,33 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   // Bad input: the same file:line message and exit code as solve, nothing written.
   write("vf_bad.obj", kTri + "f 1 2 7\n");
   const auto bad_out = dir() / "vf_bad.csv";
-  const auto bad = cellrad("viewfactors " + (dir() / "vf_bad.obj").string() + " -o " + bad_out.string());
+  const auto bad = run_cli("viewfactors " + (dir() / "vf_bad.obj").string() + " -o " + bad_out.string());
   BOOST_TEST(bad.code == 2);
   BOOST_TEST(bad.err.find("vf_bad.obj:4:") != std::string::npos, bad.err);
   BOOST_TEST(!fs::exists(bad_out));
 }
 
 BOOST_AUTO_TEST_CASE(solve_reports_the_triage_and_takes_its_policies) {
-  const std::string box = std::string(CELLRAD_DATA_DIR) + "/cornell_box.obj --patch-size 0.1 --tolerance 1e-2 -q";
+  const std::string box = ::cellrad::testing::data("cornell_box.obj").string() + " --patch-size 0.1 --tolerance 1e-2 -q";
   const auto vtp = dir() / "triage.vtp";
-  BOOST_REQUIRE(cellrad("solve " + box + " -o " + vtp.string()).code == 0);
+  BOOST_REQUIRE(run_cli("solve " + box + " -o " + vtp.string()).code == 0);
   const auto j = nlohmann::json::parse(slurp(dir() / "triage.json"));
   // The Cornell box's blocks stand on the floor: their corners lie on the floor's edges.
   BOOST_TEST(j["findings"]["t_junction"]["found"].get<int>() == 8);
   BOOST_TEST(j["findings"]["t_junction"]["warned"].get<int>() == 8);
   // The same finding as an error refuses the scene, naming file, line and kind; nothing written.
   const auto refused_vtp = dir() / "triage_refused.vtp";
-  const auto r = cellrad("solve " + box + " --policy t_junction=error -o " + refused_vtp.string());
+  const auto r = run_cli("solve " + box + " --policy t_junction=error -o " + refused_vtp.string());
   BOOST_TEST(r.code == 2);
   BOOST_TEST(r.err.find("cornell_box.obj:") != std::string::npos, r.err);
   BOOST_TEST(r.err.find("t_junction") != std::string::npos, r.err);
   BOOST_TEST(!fs::exists(refused_vtp));
   BOOST_TEST(!fs::exists(dir() / "triage_refused.json"));
-  BOOST_TEST(cellrad("solve " + box + " --policy no_such_kind=skip -o " + refused_vtp.string()).code == 2);
+  BOOST_TEST(run_cli("solve " + box + " --policy no_such_kind=skip -o " + refused_vtp.string()).code == 2);
 }
 
 BOOST_AUTO_TEST_CASE(help_lists_the_options) {
-  const auto r = cellrad("solve --help");
+  const auto r = run_cli("solve --help");
   BOOST_TEST(r.code == 0);
   for (const char* opt : {"--patch-size", "--tolerance", "--max-shots", "--report", "--threads", "--cache-mb",
                           "--no-ray-reuse", "--residual", "--policy", "--fix-orientation"})

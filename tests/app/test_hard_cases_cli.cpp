@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cli_run.h"
+#include <cellrad/testing/cli.h>
 
 #include <vtkCellData.h>
 #include <vtkDataArray.h>
@@ -45,10 +45,10 @@ fs::path put(const std::string& name, const std::string& text) {
   return dir() / name;
 }
 
-using app_test::Run;
-using app_test::slurp;
+using cellrad::testing::Run;
+using cellrad::testing::slurp;
 
-Run cellrad(const std::string& args) { return app_test::run_cellrad(dir(), args); }
+Run run_cli(const std::string& args) { return ::cellrad::testing::run_cellrad(dir(), args); }
 
 const char* kMtl =
     "newmtl light\nKd 0.5 0.5 0.5\nKe 10 10 10\n"
@@ -122,7 +122,7 @@ Solved check_outputs(const fs::path& vtp, const fs::path& report) {
 /// Solves `scene` and checks the outputs; `args` are extra options.
 Solved solve(const fs::path& scene, const std::string& args = "") {
   const auto vtp = fs::path(scene).replace_extension(".vtp"), rep = fs::path(scene).replace_extension(".json.out");
-  const auto r = cellrad("solve " + scene.string() + " -q -o " + vtp.string() + " --report " + rep.string() + " " + args);
+  const auto r = run_cli("solve " + scene.string() + " -q -o " + vtp.string() + " --report " + rep.string() + " " + args);
   BOOST_TEST_INFO(scene.filename().string() << ": " << r.err);
   BOOST_REQUIRE(r.code == 0);
   return check_outputs(vtp, rep);
@@ -130,7 +130,7 @@ Solved solve(const fs::path& scene, const std::string& args = "") {
 
 json check(const fs::path& scene, const std::string& args = "", int expect = 0) {
   const auto rep = fs::path(scene).replace_extension(".check.json");
-  const auto r = cellrad("check " + scene.string() + " -q --report " + rep.string() + " " + args);
+  const auto r = run_cli("check " + scene.string() + " -q --report " + rep.string() + " " + args);
   BOOST_TEST_INFO(scene.filename().string() << ": " << r.err);
   BOOST_REQUIRE(r.code == expect);
   return json::parse(slurp(rep));
@@ -152,7 +152,7 @@ std::map<int, double> per_face(const Solved& s) {
 
 void refused(const fs::path& scene, const std::string& words) {
   const auto vtp = fs::path(scene).replace_extension(".vtp"), rep = fs::path(scene).replace_extension(".json.out");
-  const auto r = cellrad("solve " + scene.string() + " -q -o " + vtp.string() + " --report " + rep.string());
+  const auto r = run_cli("solve " + scene.string() + " -q -o " + vtp.string() + " --report " + rep.string());
   BOOST_TEST_INFO(scene.filename().string() << ": " << r.err);
   BOOST_TEST(r.code == 2);
   BOOST_TEST(r.err.find(words) != std::string::npos);
@@ -428,7 +428,7 @@ BOOST_FIXTURE_TEST_CASE(check_prints_a_table_and_writes_report_and_vtk, Setup) {
   f.push_back({"red", "1 2 3 4"});
   const auto p = put("checked.obj", obj(lit_floor_vertices(), f));
   const auto vtp = dir() / "checked_findings.vtp";
-  const auto r = cellrad("check " + p.string() + " --report " + (dir() / "checked.json").string() + " --vtk " + vtp.string());
+  const auto r = run_cli("check " + p.string() + " --report " + (dir() / "checked.json").string() + " --vtk " + vtp.string());
   BOOST_TEST_INFO(r.err);
   BOOST_REQUIRE(r.code == 0);
   for (const char* k : {"kind", "policy", "found", "coplanar_overlap", "flipped_normal", "the scene can be solved"})
@@ -445,11 +445,11 @@ BOOST_FIXTURE_TEST_CASE(check_prints_a_table_and_writes_report_and_vtk, Setup) {
   BOOST_TEST(finding->GetTuple1(0) == -1.0);
   BOOST_TEST(finding->GetTuple1(2) == 8.0);  // coplanar_overlap, the 9th kind
   // Usage errors: exit 2, nothing written.
-  const auto bad = cellrad("check " + p.string() + " --policy zero_area=repair --report " + (dir() / "bad.json").string());
+  const auto bad = run_cli("check " + p.string() + " --policy zero_area=repair --report " + (dir() / "bad.json").string());
   BOOST_TEST(bad.code == 2);
   BOOST_TEST(bad.err.find("does not apply") != std::string::npos);
   BOOST_TEST(!fs::exists(dir() / "bad.json"));
-  BOOST_TEST(cellrad("check " + (dir() / "nothere.obj").string()).code == 2);
+  BOOST_TEST(run_cli("check " + (dir() / "nothere.obj").string()).code == 2);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

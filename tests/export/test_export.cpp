@@ -1,5 +1,5 @@
 #define BOOST_TEST_MODULE export
-#include "../scene_fixture.h"
+#include <cellrad/testing/scene.h>
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/matrix_writer.h>

@@ -1,6 +1,6 @@
 // The hard cases of issue 6 at the meshing level: each input, the finding the triage reports, and
 // what the policies do with it. The solves of the same cases are in tests/app/test_hard_cases_cli.cpp.
-#include "../files_fixture.h"
+#include <cellrad/testing/files.h>
 
 #include <cellrad/meshing/mesh_readers.h>
 #include <cellrad/meshing/mesher.h>

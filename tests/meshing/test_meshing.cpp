@@ -1,5 +1,5 @@
 #define BOOST_TEST_MODULE meshing
-#include "../files_fixture.h"
+#include <cellrad/testing/files.h>
 
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>

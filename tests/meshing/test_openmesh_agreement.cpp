@@ -2,7 +2,7 @@
 // every vertex (to float, which is what OpenMesh keeps) and every face. OpenMesh is the reference
 // for well-formed input only: it reads coordinates as float and accepts malformed files (see
 // docs/robustness.md), which is why cellrad parses these formats itself.
-#include "../files_fixture.h"
+#include <cellrad/testing/files.h>
 
 #include <cellrad/meshing/mesh_readers.h>
 

@@ -1,5 +1,5 @@
 #define BOOST_TEST_MODULE partition
-#include "../scene_fixture.h"
+#include <cellrad/testing/scene.h>
 
 #include <cmath>
 #include <limits>

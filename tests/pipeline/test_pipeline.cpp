@@ -3,7 +3,7 @@
 #define BOOST_TEST_MODULE pipeline
 #include <boost/test/unit_test.hpp>
 
-#include "../scene_fixture.h"
+#include <cellrad/testing/scene.h>
 
 #include <cellrad/meshing/obj_reader.h>
 #include <cellrad/partition/freeze.h>

@@ -1,5 +1,5 @@
 #define BOOST_TEST_MODULE solver
-#include "../scene_fixture.h"
+#include <cellrad/testing/scene.h>
 
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>

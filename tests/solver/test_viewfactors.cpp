@@ -1,8 +1,8 @@
 // Area-to-area form factors, the accuracy ladder and view-factor matrices (issue 3). Golden
 // values come from the catalog formulas (Howell C-11, C-14), evaluated here in long double.
 // Part of the test_solver module (BOOST_TEST_MODULE is defined in test_solver.cpp).
-#include "../scene_fixture.h"
-#include "../view_factor_catalog.h"
+#include <cellrad/testing/scene.h>
+#include <cellrad/testing/catalog.h>
 
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>

@@ -1,5 +1,5 @@
 #pragma once
-// Golden view factors and the polygon helper shared by tests/solver/test_viewfactors.cpp and
+// Golden view factors and the polygon helper shared by the view-factor tests and
 // bench/viewfactor_ladder.cpp: the catalog formulas (Howell C-11, C-14) in long double, and a
 // convex planar polygon with its Newell normal and area as a solver::PatchRef.
 #include <cellrad/solver/area_form_factor.h>

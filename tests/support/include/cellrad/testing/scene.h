@@ -1,6 +1,6 @@
 #pragma once
-// Shared by the suites above meshing: load + mesh + freeze a scene.
-#include "files_fixture.h"
+// Shared by the suites above meshing: load + mesh + freeze a scene (Boost.Test assertions).
+#include <cellrad/testing/files.h>
 
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>
