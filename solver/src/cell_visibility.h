@@ -57,6 +57,17 @@ inline SlabHit slab(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi
   return h;
 }
 
+/// The in-cell part of a copied ray from the receiver end `to` along d (shooter -> receiver,
+/// t in [0, 1] spans the pair): it starts where the ray enters the cell (h.tin), backed off by
+/// the ray offset so a patch on the cell face still counts, and ends at the receiver.
+inline void in_cell_segment(const Vec3& to, const Vec3& d, const SlabHit& h, double ray_offset, Vec3& org, Vec3& dir,
+                            double& tn, double& tf) {
+  org = to;
+  dir = d;
+  tn = std::max(0.0, h.tin - ray_offset / length(d));
+  tf = 1.0;
+}
+
 /// What the schedule lends a visibility: the scene, each cell's own ray caster (its patches
 /// only), and the ray offset (m) that lifts ray ends off the patches.
 struct CellContext {

@@ -55,10 +55,7 @@ class OctahedralMasks {
       const Vec3 d = from - to;  // shooter -> receiver
       if (!mask.test(map_.texel(d))) return false;
       const SlabHit h = slab(to, d, box.lo, box.hi);
-      org = to;
-      dir = d;
-      tn = std::max(0.0, h.tin - ctx_.ray_offset / length(d));
-      tf = 1.0;
+      in_cell_segment(to, d, h, ctx_.ray_offset, org, dir, tn, tf);
       return true;
     };
   }

@@ -52,10 +52,7 @@ class PortalMasks {
       const Vec3 d = from - to;  // shooter -> receiver
       const SlabHit h = slab(to, d, box.lo, box.hi);
       if (!open(in, l, h.in_axis, h.in_dir, to + d * h.tin)) return false;
-      org = to;
-      dir = d;
-      tn = std::max(0.0, h.tin - ctx_.ray_offset / length(d));
-      tf = 1.0;
+      in_cell_segment(to, d, h, ctx_.ray_offset, org, dir, tn, tf);
       return true;
     };
   }
