@@ -8,6 +8,8 @@
 #include <cellrad/meshing/scene_reader.h>
 #include <cellrad/meshing/triage.h>
 
+#include <vector>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -34,6 +36,12 @@ int run(const CheckArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   auto scene = meshing::read_scene(a.scene, {.require_emitter = false});
   if (!scene) return fail(scene.error());
+  {
+    std::vector<exporting::OutputTarget> outs;
+    if (!a.report.empty()) outs.push_back({a.report, "--report"});
+    if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
+    if (auto st = exporting::check_output_targets(outs, scene->read_files); !st) return fail(st.error());
+  }
   const auto t1 = std::chrono::steady_clock::now();
   const auto result = meshing::triage(*scene, opt);
   const auto t2 = std::chrono::steady_clock::now();

@@ -95,6 +95,11 @@ int run(const SolveArgs& a) {
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   const auto& scene = p.scene;
+  // Before the solve: no output may replace an input, a device or the other output.
+  {
+    const exporting::OutputTarget outs[] = {{vtp, "-o"}, {report, "--report"}};
+    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+  }
 
   auto clock = std::chrono::steady_clock::now();
   auto lap = [&clock] {

@@ -84,6 +84,12 @@ int run(const ViewFactorArgs& a) {
                                                   .require_emitter = false, .triage = {}});
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  {
+    std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
+    if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
+    if (!a.pair_report.empty()) outs.push_back({a.pair_report, "--pair-report"});
+    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+  }
   const bool enclosure = solver::is_enclosure(p.scene);
   if (a.enforce_closure && !enclosure)
     return fail(bad_input(scene_path.string(), 0,

@@ -1,41 +1,143 @@
 #include <cellrad/export/atomic_file.h>
 
-#include <fstream>
+#include <cerrno>
+#include <csignal>
+#include <cstring>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
-namespace cellrad::exporting {
+namespace fs = std::filesystem;
 
-Status write_atomically(const std::filesystem::path& path,
-                        const std::function<Status(const std::filesystem::path&)>& write) {
+namespace cellrad::exporting {
+namespace {
+
+Error io_error(const std::string& what, const fs::path& p, int err) {
+  return Error{ErrorKind::Io, what + ": " + std::strerror(err), p.string(), 0};
+}
+
+/// Removes NAME.tmp.PID beside `path` whose PID is not a running process (a killed run's).
+void remove_stale_temporaries(const fs::path& path) {
   std::error_code ec;
-  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
-  if (ec) return Error{ErrorKind::Io, "cannot create directory: " + ec.message(), path.string(), 0};
-  // Unique per process, in the same directory so the rename is atomic on one file system.
-  auto tmp = path;
-  tmp += ".tmp." + std::to_string(::getpid());
-  Status st = write(tmp);
-  if (st && !std::filesystem::exists(tmp, ec))
-    st = Error{ErrorKind::Io, "writer produced no file", path.string(), 0};
-  if (!st) {
-    std::filesystem::remove(tmp, ec);
-    return st;
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  const std::string prefix = path.filename().string() + ".tmp.";
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string pid_text = name.substr(prefix.size());
+    if (pid_text.find_first_not_of("0123456789") != std::string::npos || pid_text.size() > 9) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(pid_text));
+    if (pid == ::getpid()) continue;
+    if (::kill(pid, 0) != 0 && errno == ESRCH) {
+      std::error_code rm;
+      fs::remove(it->path(), rm);
+    }
   }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    return Error{ErrorKind::Io, "cannot rename temporary file: " + ec.message(), path.string(), 0};
+}
+
+Status fsync_path(const fs::path& p, int flags) {
+  const int fd = ::open(p.c_str(), flags | O_CLOEXEC);
+  if (fd < 0) return io_error("cannot open to sync", p, errno);
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  // A folder on a file system that cannot sync directories (EINVAL) is not a write failure.
+  if (rc != 0 && !(flags == O_RDONLY && err == EINVAL)) return io_error("cannot sync", p, err);
+  return {};
+}
+
+const char* kind_of(const fs::file_status& st) {
+  switch (st.type()) {
+    case fs::file_type::directory: return "a directory";
+    case fs::file_type::symlink: return "a symbolic link";
+    case fs::file_type::block: case fs::file_type::character: return "a device";
+    case fs::file_type::fifo: return "a FIFO";
+    case fs::file_type::socket: return "a socket";
+    default: return nullptr;
+  }
+}
+
+}  // namespace
+
+Status check_output_targets(std::span<const OutputTarget> outputs, std::span<const std::string> inputs) {
+  for (std::size_t k = 0; k < outputs.size(); ++k) {
+    const auto& o = outputs[k];
+    std::error_code ec;
+    const auto st = fs::symlink_status(o.path, ec);
+    if (!ec && fs::exists(st)) {
+      if (const char* kind = kind_of(st))
+        return bad_input(o.path.string(), 0, o.option + " names " + std::string(kind) + "; cellrad only replaces regular files");
+      for (const auto& in : inputs) {
+        std::error_code e2;
+        if (fs::equivalent(o.path, in, e2))
+          return bad_input(o.path.string(), 0, o.option + " names an input of this run (" + in + "); choose another output path");
+      }
+    }
+    for (std::size_t j = 0; j < k; ++j) {
+      std::error_code e2;
+      const bool same = fs::weakly_canonical(o.path, e2) == fs::weakly_canonical(outputs[j].path, e2) ||
+                        fs::equivalent(o.path, outputs[j].path, e2);
+      if (same) return bad_input(o.path.string(), 0, o.option + " and " + outputs[j].option + " name the same file");
+    }
+    const fs::path dir = o.path.has_parent_path() ? o.path.parent_path() : fs::path(".");
+    std::error_code e3;
+    if (fs::is_directory(dir, e3) && ::access(dir.c_str(), W_OK) != 0)
+      return bad_input(o.path.string(), 0, o.option + ": cannot write in " + dir.string() + ": " + std::strerror(errno));
+    if (fs::exists(dir, e3) && !fs::is_directory(dir, e3))
+      return bad_input(o.path.string(), 0, o.option + ": " + dir.string() + " is not a directory");
   }
   return {};
 }
 
-Status write_text_atomically(const std::filesystem::path& path, const std::string& text) {
-  return write_atomically(path, [&](const std::filesystem::path& tmp) -> Status {
-    std::ofstream out(tmp, std::ios::binary);
-    out << text;
-    out.close();
-    if (!out) return Error{ErrorKind::Io, "cannot write file", tmp.string(), 0};
+Status write_atomically(const fs::path& path, const std::function<Status(const fs::path&)>& write) {
+  std::error_code ec;
+  if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
+  if (ec) return Error{ErrorKind::Io, "cannot create directory: " + ec.message(), path.string(), 0};
+  remove_stale_temporaries(path);
+  auto tmp = path;
+  tmp += ".tmp." + std::to_string(::getpid());
+  Status st = write(tmp);
+  if (st) {
+    const auto size = fs::file_size(tmp, ec);
+    if (ec) st = Error{ErrorKind::Io, "writer produced no file", path.string(), 0};
+    else if (size == 0) st = Error{ErrorKind::Io, "writer produced an empty file", path.string(), 0};
+  }
+  if (st) st = fsync_path(tmp, O_RDONLY);
+  if (!st) {
+    fs::remove(tmp, ec);
+    return st;
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    fs::remove(tmp, ec);
+    return io_error("cannot replace the file", path, err);
+  }
+  return fsync_path(path.has_parent_path() ? path.parent_path() : fs::path("."), O_RDONLY);
+}
+
+Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
+  return write_atomically(path, [&](const fs::path& tmp) -> Status {
+    // Messages name the target: the temporary is removed, `path` is what the user asked for.
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) return io_error("cannot create a temporary file beside it", path, errno);
+    const char* p = bytes.data();
+    std::size_t left = bytes.size();
+    while (left > 0) {
+      const ssize_t n = ::write(fd, p, left);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        const int err = n < 0 ? errno : EIO;
+        ::close(fd);
+        return io_error("cannot write", path, err);
+      }
+      p += n;
+      left -= static_cast<std::size_t>(n);
+    }
+    if (::close(fd) != 0) return io_error("cannot write", path, errno);
     return {};
   });
 }
+
+Status write_text_atomically(const fs::path& path, const std::string& text) { return write_bytes_atomically(path, text); }
 
 }  // namespace cellrad::exporting

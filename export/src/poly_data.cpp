@@ -87,15 +87,15 @@ Status write_polydata(const std::filesystem::path& path, const PolyMesh& m) {
     pd->GetFieldData()->AddArray(v);
   }
 
-  return write_atomically(path, [&](const std::filesystem::path& tmp) -> Status {
-    vtkNew<vtkXMLPolyDataWriter> writer;
-    writer->SetFileName(tmp.c_str());
-    writer->SetInputData(pd);
-    writer->SetDataModeToBinary();
-    writer->SetCompressorTypeToZLib();
-    if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", tmp.string(), 0};
-    return {};
-  });
+  // VTK writes into memory; the bytes reach the disk through write_bytes_atomically, which checks
+  // every write (VTK's own file output ignores a full disk and can crash part-way through).
+  vtkNew<vtkXMLPolyDataWriter> writer;
+  writer->WriteToOutputStringOn();
+  writer->SetInputData(pd);
+  writer->SetDataModeToBinary();
+  writer->SetCompressorTypeToZLib();
+  if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", path.string(), 0};
+  return write_bytes_atomically(path, writer->GetOutputString());
 }
 
 }  // namespace cellrad::exporting

@@ -144,6 +144,7 @@ class Reader {
       for (std::size_t k = 1; k < t.size(); ++k) {
         const auto mtl = path_.parent_path() / std::string(t[k]);
         if (auto st = read_mtl(mtl, file, no); !st) return st;
+        scene_.read_files.push_back(mtl.string());
       }
       return {};
     }

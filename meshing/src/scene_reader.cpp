@@ -238,6 +238,8 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     const auto file_index = static_cast<std::uint32_t>(out.files.size());
     const bool binary = !m.files.empty() && m.files[0].binary;
     out.files.push_back({mesh_path.string(), binary});
+    out.read_files.push_back(mesh_path.string());
+    out.read_files.insert(out.read_files.end(), m.read_files.begin(), m.read_files.end());
 
     // Vertices, transformed; identity keeps them bit for bit.
     const auto v0 = static_cast<std::uint32_t>(out.vertices.size());
@@ -274,15 +276,20 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
 
 Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
-  if (ext == ".obj") return read_obj(path, {.require_emitter = options.require_emitter});
-  if (ext == ".json") return read_scene_file(path, options);
   Expected<InputScene> s = bad_input("", 0, "");
+  if (ext == ".obj") s = read_obj(path, {.require_emitter = options.require_emitter});
+  else if (ext == ".json") s = read_scene_file(path, options);
+  if (ext == ".obj" || ext == ".json") {
+    if (s) s->read_files.insert(s->read_files.begin(), path.string());
+    return s;
+  }
   if (ext == ".off") s = read_off(path);
   else if (ext == ".ply") s = read_ply(path);
   else if (ext == ".stl") s = read_stl(path);
   else
     return bad_input(path.string(), 0, "unknown scene format '" + ext + "' (expected .obj, .off, .ply, .stl or a .json scene file)");
   if (!s) return s;
+  s->read_files.push_back(path.string());
   if (options.require_emitter)
     if (auto st = check_emitter(*s, ext.substr(1) + " files carry no materials; give the mesh an 'emission' in a .json scene file"); !st)
       return st.error();

@@ -40,6 +40,10 @@ struct InputScene {
   std::vector<File> files;
   std::vector<std::uint32_t> face_file;
 
+  /// Every file read to build the scene (the scene file, MTL libraries, meshes of a scene file),
+  /// so that no output of the run can replace one of them.
+  std::vector<std::string> read_files;
+
   [[nodiscard]] std::size_t face_count() const { return face_offsets.size() - 1; }
   [[nodiscard]] std::size_t face_size(std::size_t f) const {
     return face_offsets[f + 1] - face_offsets[f];

@@ -16,4 +16,11 @@ struct Run {
 /// files under `folder`.
 [[nodiscard]] Run run_cellrad(const std::filesystem::path& folder, const std::string& args);
 
+/// The same with `env` (e.g. "A=1 B=2") set for the run.
+[[nodiscard]] Run run_cellrad_env(const std::filesystem::path& folder, const std::string& env, const std::string& args);
+
+/// The same on a disk that is full after `bytes` bytes of cellrad's temporary output files (an
+/// LD_PRELOAD seam failing write(2) with ENOSPC).
+[[nodiscard]] Run run_cellrad_disk_full_after(const std::filesystem::path& folder, long long bytes, const std::string& args);
+
 }  // namespace cellrad::testing

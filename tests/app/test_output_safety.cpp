@@ -1,0 +1,130 @@
+// Outputs never destroy anything: an output naming an input, a device or the other output is
+// refused before any work; a full disk leaves the previous output intact and no temporary file;
+// temporaries of killed runs are removed. Each case is a reproduction from issue 16.
+#include <boost/test/unit_test.hpp>
+
+#include <cellrad/testing/cli.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using ::cellrad::testing::data;
+using ::cellrad::testing::slurp;
+
+namespace {
+
+fs::path folder() {
+  static const fs::path d = [] {
+    auto p = fs::temp_directory_path() / ("cellrad_outputs_" + std::to_string(::getpid()));
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+/// A copy of the Cornell box (OBJ + MTL) in the scratch folder, so outputs can target it.
+fs::path scene_copy() {
+  const auto obj = folder() / "box.obj";
+  if (!fs::exists(obj)) {
+    auto text = slurp(data("cornell_box.obj"));
+    fs::copy_file(data("cornell_box.mtl"), folder() / "cornell_box.mtl", fs::copy_options::overwrite_existing);
+    std::ofstream(obj) << text;
+  }
+  return obj;
+}
+
+::cellrad::testing::Run run(const std::string& args) { return ::cellrad::testing::run_cellrad(folder(), args); }
+
+std::size_t temporaries() {
+  std::size_t n = 0;
+  for (const auto& e : fs::directory_iterator(folder()))
+    if (e.path().filename().string().find(".tmp.") != std::string::npos) ++n;
+  return n;
+}
+
+const std::string kFast = " --patch-size 0.2 --tolerance 1e-2 -q";
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(output_safety)
+
+BOOST_AUTO_TEST_CASE(outputs_onto_inputs_are_refused_and_the_inputs_kept) {
+  const auto obj = scene_copy();
+  const auto obj_before = slurp(obj), mtl_before = slurp(folder() / "cornell_box.mtl");
+  for (const std::string target : {"box.obj", "cornell_box.mtl"}) {
+    const auto r = run("solve " + obj.string() + " -o " + (folder() / target).string() + kFast);
+    BOOST_TEST(r.code == 2, target << ": " << r.err);
+    BOOST_TEST(r.err.find("input") != std::string::npos, r.err);
+    const auto r2 = run("solve " + obj.string() + " -o " + (folder() / "a.vtp").string() + " --report " +
+                        (folder() / target).string() + kFast);
+    BOOST_TEST(r2.code == 2, target << ": " << r2.err);
+  }
+  BOOST_TEST(slurp(obj) == obj_before);
+  BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
+  // viewfactors and check refuse the same way.
+  BOOST_TEST(run("viewfactors " + obj.string() + " -q -o " + obj.string()).code == 2);
+  BOOST_TEST(run("check " + obj.string() + " -q --report " + (folder() / "cornell_box.mtl").string()).code == 2);
+  BOOST_TEST(slurp(obj) == obj_before);
+  BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
+}
+
+BOOST_AUTO_TEST_CASE(one_file_named_twice_is_refused) {
+  const auto obj = scene_copy();
+  const auto x = (folder() / "x.vtp").string();
+  const auto r = run("solve " + obj.string() + " -o " + x + " --report " + x + kFast);
+  BOOST_TEST(r.code == 2, r.err);
+  BOOST_TEST(r.err.find("same file") != std::string::npos, r.err);
+  // A second name of the same folder entry is caught too.
+  const auto r2 = run("solve " + obj.string() + " -o " + x + " --report " + (folder() / "." / "x.vtp").string() + kFast);
+  BOOST_TEST(r2.code == 2, r2.err);
+}
+
+BOOST_AUTO_TEST_CASE(devices_directories_and_links_are_never_replaced) {
+  const auto obj = scene_copy();
+  BOOST_TEST(run("solve " + obj.string() + " -o /dev/null" + kFast).code == 2);
+  BOOST_TEST(fs::is_character_file("/dev/null"));
+  BOOST_TEST(run("solve " + obj.string() + " -o " + folder().string() + kFast).code == 2);
+  const auto link = folder() / "link.vtp";
+  fs::remove(link);
+  fs::create_symlink(folder() / "elsewhere.vtp", link);
+  BOOST_TEST(run("solve " + obj.string() + " -o " + link.string() + kFast).code == 2);
+  BOOST_TEST(fs::is_symlink(link));
+}
+
+BOOST_AUTO_TEST_CASE(a_full_disk_keeps_the_previous_output_and_leaves_no_temporary) {
+  const auto obj = scene_copy();
+  const auto vtp = folder() / "full.vtp", rep = folder() / "full.json";
+  BOOST_REQUIRE(run("solve " + obj.string() + " -o " + vtp.string() + " --report " + rep.string() + kFast).code == 0);
+  const auto vtp_before = slurp(vtp), rep_before = slurp(rep);
+  BOOST_REQUIRE(vtp_before.size() > 1000);
+  // Full at once, and full part-way through the .vtp.
+  for (long long after : {0LL, 1000LL}) {
+    const auto r = ::cellrad::testing::run_cellrad_disk_full_after(
+        folder(), after, "solve " + obj.string() + " -o " + vtp.string() + " --report " + rep.string() + kFast);
+    BOOST_TEST(r.code == 1, "after " << after << ": " << r.err);
+    BOOST_TEST(r.err.find("No space left on device") != std::string::npos, r.err);
+    BOOST_TEST(slurp(vtp) == vtp_before);
+    BOOST_TEST(slurp(rep) == rep_before);
+    BOOST_TEST(temporaries() == 0u);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(temporaries_of_killed_runs_are_removed) {
+  const auto obj = scene_copy();
+  const auto vtp = folder() / "stale.vtp";
+  // A pid far above any live process here (pid_max is at most 2^22).
+  const auto stale = folder() / "stale.vtp.tmp.999999999";
+  std::ofstream(stale) << "half a file";
+  // One of a live process (this test) is left alone.
+  const auto live = folder() / ("stale.vtp.tmp." + std::to_string(::getpid()));
+  std::ofstream(live) << "being written";
+  BOOST_REQUIRE(run("solve " + obj.string() + " -o " + vtp.string() + kFast).code == 0);
+  BOOST_TEST(!fs::exists(stale));
+  BOOST_TEST(fs::exists(live));
+  fs::remove(live);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
