@@ -1,0 +1,92 @@
+#pragma once
+// The exact occluded point-to-polygon form factor (issue 12): occluders between a point and a
+// convex polygon are removed as polygons, not sampled. What stays visible goes through the
+// analytic kernel (form_factor.h) as convex pieces. Doubles only; why that suffices is in
+// solver/src/shadow/shadow_tolerances.h.
+#include <cellrad/meshing/expected.h>
+#include <cellrad/meshing/vec3.h>
+#include <cellrad/solver/form_factor.h>
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace cellrad::solver {
+
+/// What one occluded point factor found.
+enum class ShadowOutcome : std::uint8_t {
+  Unoccluded,  // no occluder reaches the shaft (or the polygon is not seen at all): F is
+               // point_to_polygon's value, bit for bit, and no clipping was done
+  Covered,     // the shadows cover the visible polygon: F = 0 exactly, nothing was summed
+  Partial,     // some pieces stay visible: F is the sum of their analytic factors
+};
+
+/// Counters over many calls (one per thread; add them up). `last` is the latest call's outcome.
+struct ShadowStats {
+  std::uint64_t unoccluded = 0, covered = 0, partial = 0;
+  std::uint64_t occluders_tested = 0;   // occluders handed in
+  std::uint64_t occluders_in_shaft = 0; // of those, the ones left after clipping to the shaft
+  std::uint64_t pieces_summed = 0;      // visible convex pieces evaluated by the kernel
+  ShadowOutcome last = ShadowOutcome::Unoccluded;
+  ShadowStats& operator+=(const ShadowStats& o);
+};
+
+/// Working memory of occluded_point_to_polygon, reused across calls so the hot path does not
+/// allocate once the buffers have grown to the largest case seen (one per thread).
+struct ShadowScratch {
+  std::vector<Vec3> clip_a, clip_b;                // occluder being clipped, relative to x
+  std::vector<Vec3> planes;                        // shadow-cone side normals of one occluder
+  std::vector<double> plane_len;                   // their lengths
+  std::vector<Vec3> pieces, pieces_next;           // visible convex pieces, relative to x
+  std::vector<std::uint32_t> offs, offs_next;      // piece k is [offs[k], offs[k+1])
+  std::vector<Vec3> work_in, work_out;             // one piece while it is split
+  std::vector<double> side;                        // snapped plane values of a polygon's corners
+  std::vector<double> sx, sy, sz;                  // one visible piece as the kernel reads it
+  ShadowScratch();
+};
+
+/// F from the differential area at `x` (unit normal `n`) to the convex polygon `P` (corners
+/// counter-clockwise about its front normal), with the parts of P hidden by `occluders` removed
+/// exactly. Each occluder is a convex planar polygon of any orientation (both sides block); only
+/// its part strictly in front of x's tangent plane and between x and P's plane, inside the shaft
+/// (the pyramid from x over P), casts a shadow. The shadows — convex cones from x — are
+/// subtracted one after the other from the current set of convex visible pieces by splitting
+/// along their side planes, so overlapping shadows count once. The part of P behind x's tangent
+/// plane is clipped by the kernel as point_to_polygon does. Result in [0, point_to_polygon(x, n,
+/// P)]. Occluders with fewer than 3 corners, and an x that lies in an occluder's plane (edge-on:
+/// a neighbour on x's own wall), block nothing. Thread-safe with one scratch per thread.
+[[nodiscard]] double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView& P,
+                                               std::span<const PolygonView> occluders,
+                                               ShadowScratch& scratch, ShadowStats* stats = nullptr);
+
+/// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.
+struct GaussRule {
+  std::vector<double> node, weight;
+};
+[[nodiscard]] Expected<GaussRule> gauss_legendre(int order);
+
+struct OccludedAreaOptions {
+  int order = 8;  // Gauss points per direction of the tensor rule (1..64)
+};
+
+struct OccludedAreaResult {
+  double F = 0;                    // receiver-averaged occluded form factor (1/A_r) ∫ F(x) dA
+  double receiver_area_m2 = 0;
+  std::uint64_t evaluations = 0;   // point factors evaluated
+  ShadowStats stats;               // outcomes of those evaluations
+};
+
+/// The area-to-polygon factor of a convex receiver polygon (its front normal from its corner
+/// order) to `shooter`, integrating occluded_point_to_polygon with a tensor Gauss rule of
+/// `options.order` points per direction: over the bilinear map of a quadrilateral, or over the
+/// collapsed-square (Duffy) map of each fan triangle otherwise. A fixed rule: the integrand has
+/// kinks where a shadow edge crosses a shooter edge, so it converges only algebraically unless
+/// the receiver is split along those kink lines by the caller (adaptive splitting comes later).
+/// Errors: fewer than 3 receiver corners, zero receiver area, order outside 1..64.
+[[nodiscard]] Expected<OccludedAreaResult> occluded_area_to_polygon(const PolygonView& receiver,
+                                                                    const PolygonView& shooter,
+                                                                    std::span<const PolygonView> occluders,
+                                                                    const OccludedAreaOptions& options,
+                                                                    ShadowScratch& scratch);
+
+}  // namespace cellrad::solver

@@ -1,0 +1,68 @@
+#pragma once
+// Candidate occluders of a pair by shaft culling (Haines & Wallace 1991): a flat BVH over the
+// frozen patches' bounding boxes, and shafts — the convex hull of a receiver (a point or a
+// polygon) and a shooter polygon, cut by the two tangent planes — that reject a box only when it
+// lies wholly outside one of the shaft's planes. Conservative: every patch that can change the
+// occluded form factor is a candidate; some candidates change nothing (the exact clip decides).
+#include <cellrad/meshing/expected.h>
+#include <cellrad/meshing/vec3.h>
+#include <cellrad/partition/frozen_scene.h>
+#include <cellrad/solver/form_factor.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace cellrad::solver {
+
+/// A convex region as a box and half-spaces dot(normal[k], y) >= offset[k] (unit normals, m),
+/// with the slack (m) by which a box must lie outside to be rejected.
+struct Shaft {
+  Vec3 lo, hi;
+  std::vector<Vec3> normal;
+  std::vector<double> offset;
+  double slack_m = 0;
+};
+
+/// The shaft from the point `x` (unit normal `n`) to the polygon `P`: the pyramid over P (the
+/// planes through x and each edge of P, and P's plane) and x's tangent plane.
+[[nodiscard]] Shaft point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P);
+
+/// The shaft from the receiver polygon `R` (front normal from its corner order) to `P`: the
+/// supporting planes of the convex hull of R ∪ P, and R's and P's front half-spaces.
+[[nodiscard]] Shaft polygon_shaft(const PolygonView& R, const PolygonView& P);
+
+/// False when the box [lo, hi] lies wholly outside the shaft (its box or one of its planes).
+[[nodiscard]] bool box_may_meet_shaft(const Shaft& shaft, const Vec3& lo, const Vec3& hi);
+
+/// Patch ids i != exclude_a, exclude_b of `scene` whose bounding box may meet the shaft, in
+/// ascending order, by testing every patch (the reference for ShaftBvh).
+void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& shaft, std::uint32_t exclude_a,
+                            std::uint32_t exclude_b, std::vector<std::uint32_t>& out);
+
+/// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
+class ShaftBvh {
+ public:
+  /// Errors: an empty scene, inconsistent corner offsets, non-finite corners.
+  [[nodiscard]] static Expected<ShaftBvh> build(const partition::FrozenScene& scene);
+
+  /// The same set as shaft_candidates_brute (ascending ids), in O(log N + candidates) for a thin
+  /// shaft. `out` is cleared first; reuse it across queries to avoid allocation.
+  void candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint32_t exclude_b,
+                  std::vector<std::uint32_t>& out) const;
+
+  [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
+
+ private:
+  // Depth-first layout: an inner node's first child is the next node, its second `index`; a leaf
+  // holds items_[index, index + count).
+  struct Node {
+    double lo[3], hi[3];
+    std::uint32_t index = 0, count = 0;
+  };
+  std::vector<Node> nodes_;
+  std::vector<std::uint32_t> items_;
+  std::vector<double> lo_[3], hi_[3];  // per patch box
+  std::uint32_t build_node(std::uint32_t begin, std::uint32_t end, int depth);
+};
+
+}  // namespace cellrad::solver

@@ -1,0 +1,78 @@
+#pragma once
+// Every tolerance of the exact-shadow code (occluded_form_factor.h, shaft.h), each with its unit
+// and its reason.
+//
+// Why doubles suffice here (the solver has no CGAL by design). Every combinatorial decision of
+// the occluded point factor is one sign: on which side of a plane through the point x lies a
+// vertex (x's tangent plane, the plane through x and an edge of the shooter or of an occluder),
+// or on which side of the shooter's plane. Each is evaluated on coordinates taken relative to x,
+// so translation does not enter, and compared with a band that is a fixed *angle* (a fraction of
+// the vertex's distance from x), so scaling does not enter either: the whole problem is
+// projective from x and the form factor depends only on directions. Each decision is made once
+// per vertex and reused by both edges that meet there (Sutherland–Hodgman), so the output is
+// always a consistent set of polygons whatever a near-degenerate sign comes out as. A wrong sign
+// can only occur for a vertex within the band (or within rounding, ~10 ε / sin of the edge's
+// angle with the ray, of the plane); it moves a piece boundary by at most that angle, i.e. adds
+// or removes a sliver of angular width w along a boundary of angular length <= 2π, whose
+// cosine-weighted solid angle / π is <= 2w. So F changes continuously, by O(band) = O(1e-12),
+// never by a jump: the clipping needs no exact arithmetic. What exactness would buy is only
+// bit-stable topology of slivers, which no consumer of F can observe.
+//
+// Limits admitted: an occluder whose plane passes within kOnPlaneSine of x (relative to its
+// distance) is treated as seen edge-on (it blocks nothing): a point lying on an occluder's
+// surface is not shadowed by it. Occluder parts within kTangentSine of grazing from x's tangent
+// plane are dropped (their shadow falls where the cosine weight is below 1e-12).
+
+namespace cellrad::solver::shadow_tol {
+
+/// A vertex whose elevation seen from x above x's tangent plane is below this is taken to lie
+/// in that plane. Unit: 1 (sine of the elevation angle, |n·(v−x)| / |v−x|). Reason: an occluder
+/// coplanar with x's patch (a neighbour on the same wall) has vertices at ±ε·diag from the
+/// plane after freezing; with patches larger than 1e-6·diag that is below 1e-10 of their distance
+/// from x, so they clip away completely and do not block. A real occluder rising by less than
+/// this angle shadows only directions with cosine weight < 1e-10 (cosine-weighted measure
+/// < 1e-20).
+inline constexpr double kTangentSine = 1e-10;
+
+/// x is taken to lie in an occluder's plane (the occluder is seen edge-on and blocks nothing)
+/// when its distance to that plane is below this fraction of the occluder's largest vertex
+/// distance from x. Unit: 1 (relative to |v−x|, m/m). Reason: as kTangentSine — the frozen
+/// coplanarity noise ~ε·diag — and it decides the orientation sign of the occluder's shadow cone,
+/// which must not be taken from rounding noise.
+inline constexpr double kOnPlaneSine = 1e-10;
+
+/// A vertex closer to the shooter's plane than this fraction of its distance from x (or of x's
+/// distance to that plane, whichever is larger) lies in that plane. Unit: 1 (m/m). Reason: an
+/// occluder lying against the shooter (sharing its edge, standing on it) has corners in its plane
+/// up to rounding; they are kept (closed half-space), while an occluder with every corner in the
+/// plane (a coplanar neighbour, a coincident back face) is dropped: it cannot stand between x
+/// and the shooter.
+inline constexpr double kShooterPlaneRel = 1e-10;
+
+/// A vertex within this angle of a plane through x and an edge (of the shooter's pyramid or of a
+/// shadow cone) lies on that plane. Unit: 1 (sine of the angle, |m·v| / (|m||v|)). Reason: an
+/// occluder edge that coincides with a shooter edge (occluder touching P) or with another
+/// occluder's edge gives planes equal up to ~100 ε; snapping keeps such shadows from cutting
+/// slivers of width 1e-16, and a wrong side within the band changes F by <= 2e-12 (header note).
+inline constexpr double kConeSideSine = 1e-12;
+
+/// An edge whose two ends are seen from x within this angle of each other (the edge points at
+/// x, or is a near-duplicate vertex pair) defines no plane and is skipped. Unit: 1 (sine of the
+/// angle the edge subtends at x, |a×b| / (|a||b|)). Reason: the plane through x and such an edge
+/// is determined to ~ε / 1e-9 = 2e-7 rad only; the cone side it would bound has angular length
+/// < 1e-9, and the other sides of the convex cone bound it to within that length.
+inline constexpr double kEdgeSine = 1e-9;
+
+/// Shaft culling keeps a box unless it lies outside one of the shaft's planes by more than this
+/// fraction of the scale (shaft box diagonal + largest coordinate magnitude). Unit: 1 (m/m).
+/// Reason: culling must be conservative — a rejected box can never be reconsidered, an extra
+/// candidate only costs one clip. 1e-9 is far above the rounding of a plane evaluation (~1e-15)
+/// and far below any gap between patches the frozen scene keeps.
+inline constexpr double kShaftSlackRel = 1e-9;
+
+/// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
+/// (a node on [-1, 1]). Reason: 4 ulps of 1; Newton converges quadratically, so the step after
+/// that is at rounding level.
+inline constexpr double kGaussNodeStep = 1e-15;
+
+}  // namespace cellrad::solver::shadow_tol

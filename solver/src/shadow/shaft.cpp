@@ -1,0 +1,239 @@
+// Shaft culling over a flat BVH of the frozen patches' boxes.
+#include "shadow_tolerances.h"
+
+#include <cellrad/solver/shaft.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <span>
+#include <string>
+
+namespace cellrad::solver {
+namespace {
+
+namespace st = shadow_tol;
+
+std::vector<Vec3> corners_of(const PolygonView& p) {
+  std::vector<Vec3> v(p.count);
+  for (std::size_t k = 0; k < p.count; ++k) v[k] = {p.x[k], p.y[k], p.z[k]};
+  return v;
+}
+
+Vec3 newell(std::span<const Vec3> v) {
+  Vec3 N;
+  for (std::size_t k = 1; k + 1 < v.size(); ++k) N += cross(v[k] - v[0], v[k + 1] - v[0]);
+  return N;
+}
+
+/// The box of `a` ∪ `b` and its slack; then the supporting planes of conv(a ∪ b) among the
+/// planes through an edge of one set and a corner of the other, and through each polygon itself
+/// (these are all the hull's face planes for two convex polygons, or a point and a polygon).
+Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec3> b) {
+  Shaft s;
+  s.lo = s.hi = b[0];
+  auto grow = [&](const Vec3& p) {
+    s.lo = {std::min(s.lo.x, p.x), std::min(s.lo.y, p.y), std::min(s.lo.z, p.z)};
+    s.hi = {std::max(s.hi.x, p.x), std::max(s.hi.y, p.y), std::max(s.hi.z, p.z)};
+  };
+  for (const Vec3& p : a) grow(p);
+  for (const Vec3& p : b) grow(p);
+  s.slack_m = st::kShaftSlackRel * (length(s.hi - s.lo) + std::max(length(s.lo), length(s.hi)));
+
+  auto consider = [&](const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+    const Vec3 e1 = p1 - p0, e2 = p2 - p0;
+    const Vec3 m = cross(e1, e2);
+    const double l = length(m);
+    if (!(l > st::kEdgeSine * length(e1) * length(e2))) return;
+    const Vec3 u = m / l;
+    const double c = dot(u, p0);
+    double lo = 0, hi = 0;
+    for (auto set : {a, b})
+      for (const Vec3& p : set) {
+        const double v = dot(u, p) - c;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    if (lo >= -s.slack_m) {
+      s.normal.push_back(u);
+      s.offset.push_back(c);
+    } else if (hi <= s.slack_m) {
+      s.normal.push_back(u * -1.0);
+      s.offset.push_back(-c);
+    }
+  };
+  auto edges_with = [&](std::span<const Vec3> poly, std::span<const Vec3> pts) {
+    for (std::size_t k = 0; k < poly.size(); ++k)
+      for (const Vec3& p : pts) consider(poly[k], poly[k + 1 == poly.size() ? 0 : k + 1], p);
+  };
+  edges_with(b, a);
+  if (a_is_polygon) {
+    edges_with(a, b);
+    consider(a[0], a[1], a[2]);
+  }
+  consider(b[0], b[1], b[2]);
+  return s;
+}
+
+void add_front(Shaft& s, const Vec3& n, const Vec3& p) {
+  s.normal.push_back(n);
+  s.offset.push_back(dot(n, p));
+}
+
+bool patch_box(const partition::FrozenScene& sc, std::size_t i, Vec3& lo, Vec3& hi) {
+  const std::uint32_t b = sc.corner_offset[i], e = sc.corner_offset[i + 1];
+  if (e <= b) return false;
+  lo = hi = sc.corner(b);
+  for (std::uint32_t c = b + 1; c < e; ++c) {
+    const Vec3 p = sc.corner(c);
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  return is_finite(lo) && is_finite(hi);
+}
+
+}  // namespace
+
+Shaft point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P) {
+  const std::vector<Vec3> b = corners_of(P);
+  const std::array<Vec3, 1> a{x};
+  Shaft s = hull_shaft(a, false, b);
+  add_front(s, n, x);
+  return s;
+}
+
+Shaft polygon_shaft(const PolygonView& R, const PolygonView& P) {
+  const std::vector<Vec3> a = corners_of(R), b = corners_of(P);
+  Shaft s = hull_shaft(a, true, b);
+  // Occluders must be in front of the receiver (every receiver point's tangent plane is R's
+  // plane) and in front of the shooter.
+  for (const auto* v : {&a, &b}) {
+    const Vec3 N = newell(*v);
+    const double l = length(N);
+    if (l > 0) add_front(s, N / l, (*v)[0]);
+  }
+  return s;
+}
+
+bool box_may_meet_shaft(const Shaft& s, const Vec3& lo, const Vec3& hi) {
+  const double e = s.slack_m;
+  if (lo.x > s.hi.x + e || lo.y > s.hi.y + e || lo.z > s.hi.z + e) return false;
+  if (hi.x < s.lo.x - e || hi.y < s.lo.y - e || hi.z < s.lo.z - e) return false;
+  for (std::size_t k = 0; k < s.normal.size(); ++k) {
+    const Vec3& m = s.normal[k];
+    // The box corner farthest along m.
+    const double far = (m.x > 0 ? m.x * hi.x : m.x * lo.x) + (m.y > 0 ? m.y * hi.y : m.y * lo.y) +
+                       (m.z > 0 ? m.z * hi.z : m.z * lo.z);
+    if (far - s.offset[k] < -e) return false;
+  }
+  return true;
+}
+
+void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& shaft, std::uint32_t exclude_a,
+                            std::uint32_t exclude_b, std::vector<std::uint32_t>& out) {
+  out.clear();
+  for (std::size_t i = 0; i < scene.size(); ++i) {
+    if (i == exclude_a || i == exclude_b) continue;
+    Vec3 lo, hi;
+    if (patch_box(scene, i, lo, hi) && box_may_meet_shaft(shaft, lo, hi)) out.push_back(static_cast<std::uint32_t>(i));
+  }
+}
+
+Expected<ShaftBvh> ShaftBvh::build(const partition::FrozenScene& scene) {
+  const std::size_t N = scene.size();
+  if (N == 0) return bad_input("", 0, "shaft BVH: the scene has no patches");
+  if (scene.corner_offset.size() != N + 1 || scene.corner_offset.back() > scene.vx.size() ||
+      scene.vy.size() != scene.vx.size() || scene.vz.size() != scene.vx.size())
+    return bad_input("", 0, "shaft BVH: corner offsets do not match the corner arrays");
+  ShaftBvh t;
+  for (int a = 0; a < 3; ++a) {
+    t.lo_[a].resize(N);
+    t.hi_[a].resize(N);
+  }
+  for (std::size_t i = 0; i < N; ++i) {
+    if (scene.corner_offset[i + 1] < scene.corner_offset[i])
+      return bad_input("", 0, "shaft BVH: corner offsets decrease at patch " + std::to_string(i));
+    Vec3 lo, hi;
+    if (!patch_box(scene, i, lo, hi))
+      return bad_input("", 0, "shaft BVH: patch " + std::to_string(i) + " has no corners or non-finite ones");
+    for (int a = 0; a < 3; ++a) {
+      t.lo_[a][i] = lo[a];
+      t.hi_[a][i] = hi[a];
+    }
+  }
+  t.items_.resize(N);
+  std::iota(t.items_.begin(), t.items_.end(), 0u);
+  t.nodes_.reserve(2 * (N / 4 + 1));
+  t.build_node(0, static_cast<std::uint32_t>(N), 0);
+  return t;
+}
+
+std::uint32_t ShaftBvh::build_node(std::uint32_t begin, std::uint32_t end, int depth) {
+  constexpr std::uint32_t kLeafSize = 4;  // patches per leaf: 4 box tests beat one more node visit
+  const auto id = static_cast<std::uint32_t>(nodes_.size());
+  nodes_.emplace_back();
+  Node nd;
+  double clo[3], chi[3];
+  for (int a = 0; a < 3; ++a) {
+    nd.lo[a] = clo[a] = INFINITY;
+    nd.hi[a] = chi[a] = -INFINITY;
+  }
+  for (std::uint32_t k = begin; k < end; ++k)
+    for (int a = 0; a < 3; ++a) {
+      const std::uint32_t i = items_[k];
+      nd.lo[a] = std::min(nd.lo[a], lo_[a][i]);
+      nd.hi[a] = std::max(nd.hi[a], hi_[a][i]);
+      const double c = 0.5 * (lo_[a][i] + hi_[a][i]);
+      clo[a] = std::min(clo[a], c);
+      chi[a] = std::max(chi[a], c);
+    }
+  int axis = 0;
+  for (int a = 1; a < 3; ++a)
+    if (chi[a] - clo[a] > chi[axis] - clo[axis]) axis = a;
+  // Median splits keep the depth <= log2(N) + 1, far below the query stack's 64 levels.
+  if (end - begin <= kLeafSize || !(chi[axis] > clo[axis]) || depth >= 60) {
+    nd.index = begin;
+    nd.count = end - begin;
+    nodes_[id] = nd;
+    return id;
+  }
+  const std::uint32_t mid = begin + (end - begin) / 2;
+  std::nth_element(items_.begin() + begin, items_.begin() + mid, items_.begin() + end,
+                   [&](std::uint32_t p, std::uint32_t q) {
+                     const double cp = lo_[axis][p] + hi_[axis][p], cq = lo_[axis][q] + hi_[axis][q];
+                     return cp < cq || (cp == cq && p < q);
+                   });
+  build_node(begin, mid, depth + 1);
+  nd.index = build_node(mid, end, depth + 1);
+  nd.count = 0;
+  nodes_[id] = nd;
+  return id;
+}
+
+void ShaftBvh::candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint32_t exclude_b,
+                          std::vector<std::uint32_t>& out) const {
+  out.clear();
+  std::uint32_t stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Node& nd = nodes_[stack[--top]];
+    if (!box_may_meet_shaft(shaft, {nd.lo[0], nd.lo[1], nd.lo[2]}, {nd.hi[0], nd.hi[1], nd.hi[2]})) continue;
+    if (nd.count > 0) {
+      for (std::uint32_t k = nd.index; k < nd.index + nd.count; ++k) {
+        const std::uint32_t i = items_[k];
+        if (i == exclude_a || i == exclude_b) continue;
+        if (box_may_meet_shaft(shaft, {lo_[0][i], lo_[1][i], lo_[2][i]}, {hi_[0][i], hi_[1][i], hi_[2][i]}))
+          out.push_back(i);
+      }
+      continue;
+    }
+    const auto self = static_cast<std::uint32_t>(&nd - nodes_.data());
+    stack[top++] = self + 1;
+    stack[top++] = nd.index;
+  }
+  std::sort(out.begin(), out.end());
+}
+
+}  // namespace cellrad::solver
