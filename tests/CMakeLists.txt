@@ -38,3 +38,4 @@ option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see
 if(CELLRAD_FUZZ)
   add_subdirectory(fuzz)
 endif()
+target_sources(test_solver PRIVATE solver/test_shadows.cpp)

@@ -27,68 +27,54 @@ Vec3 newell(const PolygonView& p) {
 
 inline double snap(double v, double band) { return std::fabs(v) <= band ? 0.0 : v; }
 
-/// Sutherland–Hodgman on snapped plane values `s` (0: on the plane): the part with s >= 0 goes
-/// to `out`. Returns false (and `out` is meaningless) when no corner is strictly positive.
-bool keep_positive(const std::vector<Vec3>& in, const std::vector<double>& s, std::vector<Vec3>& out) {
-  const std::size_t m = in.size();
-  bool any_pos = false;
-  for (std::size_t k = 0; k < m && !any_pos; ++k) any_pos = s[k] > 0;
-  out.clear();
-  if (!any_pos) return false;
-  std::size_t prev = m - 1;
-  for (std::size_t k = 0; k < m; ++k) {
-    if ((s[prev] > 0 && s[k] < 0) || (s[prev] < 0 && s[k] > 0)) {
-      const double t = s[prev] / (s[prev] - s[k]);
-      out.push_back(in[prev] + (in[k] - in[prev]) * t);
-    }
-    if (s[k] >= 0) out.push_back(in[k]);
-    prev = k;
-  }
-  return out.size() >= 3;
+using Ring = ShadowScratch::Ring;
+
+inline void push(Ring& r, const Vec3& v, const Vec3& m, double len) {
+  r.v.push_back(v);
+  r.m.push_back(m);
+  r.r.push_back(len);
 }
 
-/// Splits `in` by snapped values `s`: s <= 0 to `neg`, s >= 0 to `pos`; the crossing points are
-/// computed once and shared by both, so the two parts tile `in` exactly.
-void split(const std::vector<Vec3>& in, const std::vector<double>& s, std::vector<Vec3>& neg,
-           std::vector<Vec3>& pos) {
-  neg.clear();
+/// Sutherland–Hodgman split of `in` by snapped plane values `s` (0: on the plane), labels kept:
+/// the part with s >= 0 to `pos` (its new edge along the plane labelled `lab_pos`), the part with
+/// s <= 0 to `neg` (if not null, new edge `lab_neg`). A crossing point is computed once by
+/// `at(prev, k)` and shared by both parts, so they tile `in` exactly. Each corner's sign is
+/// decided once, so the parts are consistent polygons whatever a near-zero sign comes out as.
+template <class At>
+void split(const Ring& in, const std::vector<double>& s, const Vec3& lab_pos, const Vec3& lab_neg, Ring* neg,
+           Ring& pos, At&& at) {
   pos.clear();
+  if (neg) neg->clear();
   const std::size_t m = in.size();
-  std::size_t prev = m - 1;
-  for (std::size_t k = 0; k < m; ++k) {
+  for (std::size_t k = 0, prev = m - 1; k < m; prev = k++) {
+    const std::size_t next = k + 1 == m ? 0 : k + 1;
     if ((s[prev] > 0 && s[k] < 0) || (s[prev] < 0 && s[k] > 0)) {
-      const double t = s[prev] / (s[prev] - s[k]);
-      const Vec3 c = in[prev] + (in[k] - in[prev]) * t;
-      neg.push_back(c);
-      pos.push_back(c);
+      const Vec3 c = at(prev, k);
+      const double len = length(c);
+      const bool exit_pos = s[prev] > 0;
+      push(pos, c, exit_pos ? lab_pos : in.m[prev], len);
+      if (neg) push(*neg, c, exit_pos ? in.m[prev] : lab_neg, len);
     }
-    if (s[k] <= 0) neg.push_back(in[k]);
-    if (s[k] >= 0) pos.push_back(in[k]);
-    prev = k;
+    if (s[k] >= 0) push(pos, in.v[k], s[k] == 0 && s[next] < 0 ? lab_pos : in.m[k], in.r[k]);
+    if (neg && s[k] <= 0) push(*neg, in.v[k], s[k] == 0 && s[next] > 0 ? lab_neg : in.m[k], in.r[k]);
   }
 }
 
-/// The side planes of the cone from x (the origin) over the polygon `v`, oriented so the cone's
-/// interior is >= 0: m = σ·(v_k × v_{k+1}), σ the sign of the polygon's normal · v_0 (see the
-/// header of this file). Edges seen end-on from x are skipped (kEdgeSine).
-void add_cone_plane(const Vec3& a, const Vec3& b, double sigma, std::vector<Vec3>& planes, std::vector<double>& len) {
-  const Vec3 c = cross(a, b - a) * sigma;  // = σ a×b, with the rounding of the short edge b − a
-  const double l = length(c);
-  if (!(l > st::kEdgeSine * length(a) * length(b))) return;
-  planes.push_back(c);
-  len.push_back(l);
+/// Interpolated crossing point of edge (a, b) with values sa, sb of opposite signs.
+inline Vec3 lerp(const Vec3& a, const Vec3& b, double sa, double sb) { return a + (b - a) * (sa / (sa - sb)); }
+
+/// The edge plane of (a, b) seen from x at the origin, σ·(a × b) (computed as a × (b − a), with
+/// the rounding of the short edge), or 0 when the edge is seen end-on (kEdgeSine).
+inline Vec3 edge_plane(const Vec3& a, const Vec3& b, double sigma) {
+  const Vec3 c = cross(a, b - a) * sigma;
+  return length(c) > st::kEdgeSine * length(a) * length(b) ? c : Vec3{0, 0, 0};
 }
 
-void cone_planes(const std::vector<Vec3>& v, double sigma, std::vector<Vec3>& planes, std::vector<double>& len) {
-  planes.clear();
-  len.clear();
-  const std::size_t m = v.size();
-  for (std::size_t k = 0; k < m; ++k) add_cone_plane(v[k], v[k + 1 == m ? 0 : k + 1], sigma, planes, len);
-}
-
-void emit(const std::vector<Vec3>& poly, std::vector<Vec3>& pieces, std::vector<std::uint32_t>& offs) {
+void emit(const Ring& poly, Ring& pieces, std::vector<std::uint32_t>& offs) {
   if (poly.size() < 3) return;
-  pieces.insert(pieces.end(), poly.begin(), poly.end());
+  pieces.v.insert(pieces.v.end(), poly.v.begin(), poly.v.end());
+  pieces.m.insert(pieces.m.end(), poly.m.begin(), poly.m.end());
+  pieces.r.insert(pieces.r.end(), poly.r.begin(), poly.r.end());
   offs.push_back(static_cast<std::uint32_t>(pieces.size()));
 }
 
@@ -116,11 +102,19 @@ ShadowStats& ShadowStats::operator+=(const ShadowStats& o) {
 ShadowScratch::ShadowScratch() {
   // Room for the common cases (quads, a few dozen pieces) so that even the first calls do not
   // grow them; larger cases grow them once and keep the capacity.
-  for (auto* v : {&clip_a, &clip_b, &planes, &work_in, &work_out}) v->reserve(64);
-  pieces.reserve(1024);
-  pieces_next.reserve(1024);
+  for (Ring* r : {&clip_a, &clip_b, &work_in, &work_out, &work_rest}) {
+    r->v.reserve(64);
+    r->m.reserve(64);
+    r->r.reserve(64);
+  }
+  for (Ring* r : {&pieces, &pieces_next}) {
+    r->v.reserve(1024);
+    r->m.reserve(1024);
+    r->r.reserve(1024);
+  }
   offs.reserve(256);
   offs_next.reserve(256);
+  planes.reserve(64);
   plane_len.reserve(64);
   side.reserve(64);
   sx.reserve(64);
@@ -136,26 +130,48 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
   if (!(F_un > 0) || occluders.empty()) return finish(stats, ShadowOutcome::Unoccluded, F_un);
 
   // The shooter relative to x: its plane at distance D from x (x sees its front when D > 0), and
-  // the side planes of its pyramid, kept at the front of `planes` (each occluder's cone follows).
+  // the side planes of its pyramid, which label P's edges and stay at the front of `planes`.
   const Vec3 NP = newell(P);
   const double NP_len = length(NP);
   if (!(NP_len > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
   const Vec3 nP = NP / NP_len;
-  std::vector<Vec3>& rel = S.work_in;
-  rel.clear();
+  Ring& start = S.work_in;
+  start.clear();
   Vec3 mean;
   for (std::size_t k = 0; k < P.count; ++k) {
-    rel.push_back({P.x[k] - x.x, P.y[k] - x.y, P.z[k] - x.z});
-    mean += rel.back();
+    const Vec3 v{P.x[k] - x.x, P.y[k] - x.y, P.z[k] - x.z};
+    push(start, v, {}, length(v));
+    mean += v;
   }
   const double D = -dot(nP, mean / static_cast<double>(P.count));
   if (!(D > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
-  cone_planes(rel, -1.0, S.planes, S.plane_len);
+  S.planes.clear();
+  S.plane_len.clear();
+  for (std::size_t k = 0; k < P.count; ++k) {
+    // σ = −1: x sees P's front, so its corners run clockwise about the direction from x to P.
+    start.m[k] = edge_plane(start.v[k], start.v[k + 1 == P.count ? 0 : k + 1], -1.0);
+    const double l = length(start.m[k]);
+    if (l > 0) {
+      S.planes.push_back(start.m[k]);
+      S.plane_len.push_back(l);
+    }
+  }
   const std::size_t n_pyr = S.planes.size();
-  // The visible set starts as P itself.
-  S.pieces.assign(rel.begin(), rel.end());
-  S.offs.assign({0u, static_cast<std::uint32_t>(rel.size())});
+  S.pieces.clear();
+  S.offs.assign(1, 0u);
+  emit(start, S.pieces, S.offs);
   bool cut = false;
+
+  // A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
+  // plane, scaled onto P's plane — accurate relative to its own distance from x however long the
+  // edge. Interpolation only when the two planes are nearly parallel (then both are equally bad).
+  auto piece_corner = [&](const Ring& in, std::size_t a, std::size_t b, const Vec3& cutm, double sa, double sb) {
+    const Vec3& me = in.m[a];
+    Vec3 d = cross(me, cutm);
+    const double g = -dot(nP, d);
+    if (!(std::fabs(g) > st::kEdgeSine * length(me) * length(cutm))) return lerp(in.v[a], in.v[b], sa, sb);
+    return d * (D / g);
+  };
 
   for (const PolygonView& Q : occluders) {
     if (Q.count < 3) continue;
@@ -163,72 +179,92 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     const double NQ_len = length(NQ);
     if (!(NQ_len > 0)) continue;
     const Vec3 nQ = NQ / NQ_len;
-    // Step 1: the occluder relative to x; edge-on when x lies in its plane.
-    std::vector<Vec3>& a = S.clip_a;
-    std::vector<Vec3>& b = S.clip_b;
+    // Step 1: the occluder relative to x, its edges labelled by their planes through x; it is
+    // seen edge-on (and blocks nothing) when x lies in its plane.
+    Ring& a = S.clip_a;
+    Ring& b = S.clip_b;
     a.clear();
     Vec3 qm;
     double far = 0;
     for (std::size_t k = 0; k < Q.count; ++k) {
-      a.push_back({Q.x[k] - x.x, Q.y[k] - x.y, Q.z[k] - x.z});
-      qm += a.back();
-      far = std::max(far, length(a.back()));
+      const Vec3 v{Q.x[k] - x.x, Q.y[k] - x.y, Q.z[k] - x.z};
+      const double l = length(v);
+      push(a, v, {}, l);
+      qm += v;
+      far = std::max(far, l);
     }
     const double dQ = dot(nQ, qm / static_cast<double>(Q.count));
     if (!(std::fabs(dQ) > st::kOnPlaneSine * far)) continue;
-    const double sigma = dQ > 0 ? 1.0 : -1.0;
+    const double sigma = dQ > 0 ? 1.0 : -1.0;  // the cone over Q is where σ·(v_k × v_{k+1})·y >= 0
+    for (std::size_t k = 0; k < Q.count; ++k) a.m[k] = edge_plane(a.v[k], a.v[k + 1 == Q.count ? 0 : k + 1], sigma);
 
     // Step 2: clip to the region that can block — strictly in front of x's tangent plane, on
-    // x's side of P's plane (a corner in that plane is kept), inside the pyramid over P.
-    auto clip = [&](auto&& value_and_band) {
+    // x's side of P's plane (a corner in that plane is kept), inside the pyramid over P. Each
+    // clip labels its new edge with the cone side it bounds.
+    auto clip = [&](const Vec3& label, auto&& value_and_band) {
       S.side.clear();
-      for (const Vec3& v : a) {
-        const auto [val, band] = value_and_band(v);
+      bool any_pos = false;
+      for (std::size_t k = 0; k < a.size(); ++k) {
+        const auto [val, band] = value_and_band(a.v[k], a.r[k]);
         S.side.push_back(snap(val, band));
+        any_pos |= S.side.back() > 0;
       }
-      const bool ok = keep_positive(a, S.side, b);
+      if (!any_pos) return false;
+      split(a, S.side, label, label, nullptr, b, [&](std::size_t i, std::size_t j) {
+        return lerp(a.v[i], a.v[j], S.side[i], S.side[j]);
+      });
       std::swap(a, b);
-      return ok;
+      return a.size() >= 3;
     };
-    if (!clip([&](const Vec3& v) { return std::pair{dot(n, v), st::kTangentSine * length(v)}; })) continue;
-    if (!clip([&](const Vec3& v) {
-          return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * std::max(length(v), D)};
+    if (!clip(n, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; })) continue;
+    // The cone side through x and the line where Q's plane meets P's plane: in the pencil of the
+    // two planes, dQ·nP + D·nQ passes through x, and σ orients it towards Q's part in front of P.
+    const Vec3 on_P = (nP * dQ + nQ * D) * sigma;
+    if (!clip(on_P, [&](const Vec3& v, double r) {
+          return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * std::max(r, D)};
         }))
       continue;
     bool inside = true;
     for (std::size_t j = 0; j < n_pyr && inside; ++j) {
       const Vec3 m = S.planes[j];
-      const double ml = S.plane_len[j];
-      inside = clip([&](const Vec3& v) { return std::pair{dot(m, v), st::kConeSideSine * ml * length(v)}; });
+      const double band = st::kConeSideSine * S.plane_len[j];
+      inside = clip(m, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; });
     }
     if (!inside) continue;
     if (stats) ++stats->occluders_in_shaft;
 
-    // Step 3: the shadow cone's side planes (appended after the pyramid's).
+    // Step 3: the shadow cone's side planes are the clipped occluder's edge labels (appended
+    // after the pyramid's).
     S.planes.resize(n_pyr);
     S.plane_len.resize(n_pyr);
-    {
-      const std::size_t m = a.size();
-      for (std::size_t k = 0; k < m; ++k) add_cone_plane(a[k], a[k + 1 == m ? 0 : k + 1], sigma, S.planes, S.plane_len);
+    for (const Vec3& m : a.m) {
+      const double l = length(m);
+      if (!(l > 0)) continue;  // an edge seen end-on
+      S.planes.push_back(m);
+      S.plane_len.push_back(l);
     }
     const std::size_t n_cone = S.planes.size() - n_pyr;
     if (n_cone < 3) continue;  // seen edge-on after clipping: a cone of no solid angle
 
     // Step 4: subtract the cone from every visible piece. A piece wholly outside one side plane
     // is kept as is; otherwise it is split side plane by side plane, the outer parts stay
-    // visible and what is left inside every side plane is in shadow.
+    // visible and what is left inside every side plane is in shadow and is dropped.
     S.pieces_next.clear();
     S.offs_next.assign(1, 0u);
     for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
-      std::vector<Vec3>& in = S.work_in;
-      in.assign(S.pieces.begin() + S.offs[p], S.pieces.begin() + S.offs[p + 1]);
+      Ring& in = S.work_in;
+      in.clear();
+      const auto lo = static_cast<std::ptrdiff_t>(S.offs[p]), hi = static_cast<std::ptrdiff_t>(S.offs[p + 1]);
+      in.v.assign(S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
+      in.m.assign(S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
+      in.r.assign(S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
       auto classify = [&](std::size_t j, bool& any_pos, bool& any_neg) {
         const Vec3 m = S.planes[j];
         const double band = st::kConeSideSine * S.plane_len[j];
         S.side.clear();
         any_pos = any_neg = false;
-        for (const Vec3& v : in) {
-          const double s = snap(dot(m, v), band * length(v));
+        for (std::size_t k = 0; k < in.size(); ++k) {
+          const double s = snap(dot(m, in.v[k]), band * in.r[k]);
           any_pos |= s > 0;
           any_neg |= s < 0;
           S.side.push_back(s);
@@ -245,7 +281,6 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
         continue;
       }
       cut = true;
-      // What is left inside every side plane is in shadow and is dropped.
       for (std::size_t j = n_pyr; j < S.planes.size(); ++j) {
         bool pos, neg;
         classify(j, pos, neg);
@@ -254,9 +289,12 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
           break;
         }
         if (!neg) continue;
-        split(in, S.side, S.work_out, S.clip_b);
+        const Vec3 cutm = S.planes[j];
+        split(in, S.side, cutm, cutm, &S.work_out, S.work_rest, [&](std::size_t i, std::size_t k) {
+          return piece_corner(in, i, k, cutm, S.side[i], S.side[k]);
+        });
         emit(S.work_out, S.pieces_next, S.offs_next);
-        std::swap(in, S.clip_b);
+        std::swap(in, S.work_rest);
         if (in.size() < 3) break;
       }
     }
@@ -268,25 +306,24 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
 
   // Step 5: the visible pieces through the analytic kernel (x at the origin), summed with
   // Neumaier's compensation, clamped to [0, F_un] against rounding.
-  double s = 0, comp = 0;
+  double sum = 0, comp = 0;
   const Vec3 origin{0, 0, 0};
   for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
     S.sx.clear();
     S.sy.clear();
     S.sz.clear();
     for (std::uint32_t k = S.offs[p]; k < S.offs[p + 1]; ++k) {
-      S.sx.push_back(S.pieces[k].x);
-      S.sy.push_back(S.pieces[k].y);
-      S.sz.push_back(S.pieces[k].z);
+      S.sx.push_back(S.pieces.v[k].x);
+      S.sy.push_back(S.pieces.v[k].y);
+      S.sz.push_back(S.pieces.v[k].z);
     }
     const double term = point_to_polygon(origin, n, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()});
-    const double t = s + term;
-    comp += std::fabs(s) >= std::fabs(term) ? (s - t) + term : (term - t) + s;
-    s = t;
+    const double t = sum + term;
+    comp += std::fabs(sum) >= std::fabs(term) ? (sum - t) + term : (term - t) + sum;
+    sum = t;
   }
   if (stats) stats->pieces_summed += S.offs.size() - 1;
-  const double F = std::clamp(s + comp, 0.0, F_un);
-  return finish(stats, ShadowOutcome::Partial, F);
+  return finish(stats, ShadowOutcome::Partial, std::clamp(sum + comp, 0.0, F_un));
 }
 
 }  // namespace cellrad::solver

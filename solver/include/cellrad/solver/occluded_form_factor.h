@@ -34,12 +34,22 @@ struct ShadowStats {
 /// Working memory of occluded_point_to_polygon, reused across calls so the hot path does not
 /// allocate once the buffers have grown to the largest case seen (one per thread).
 struct ShadowScratch {
-  std::vector<Vec3> clip_a, clip_b;                // occluder being clipped, relative to x
-  std::vector<Vec3> planes;                        // shadow-cone side normals of one occluder
-  std::vector<double> plane_len;                   // their lengths
-  std::vector<Vec3> pieces, pieces_next;           // visible convex pieces, relative to x
+  /// A convex polygon relative to x: corners, the plane through x carrying each edge (edge k runs
+  /// from corner k to k + 1; new corners are computed from two such planes, not by interpolating
+  /// along an edge, so they keep their precision relative to their distance from x), and each
+  /// corner's distance from x.
+  struct Ring {
+    std::vector<Vec3> v, m;
+    std::vector<double> r;
+    void clear() { v.clear(); m.clear(); r.clear(); }
+    [[nodiscard]] std::size_t size() const { return v.size(); }
+  };
+  Ring clip_a, clip_b;                             // the occluder being clipped
+  Ring work_in, work_out, work_rest;               // one piece while it is split
+  Ring pieces, pieces_next;                        // visible convex pieces, concatenated
   std::vector<std::uint32_t> offs, offs_next;      // piece k is [offs[k], offs[k+1])
-  std::vector<Vec3> work_in, work_out;             // one piece while it is split
+  std::vector<Vec3> planes;                        // pyramid sides, then one shadow cone's sides
+  std::vector<double> plane_len;                   // their lengths
   std::vector<double> side;                        // snapped plane values of a polygon's corners
   std::vector<double> sx, sy, sz;                  // one visible piece as the kernel reads it
   ShadowScratch();

@@ -1,0 +1,610 @@
+// Exact shadows (issue 12): the occluded point-to-polygon factor, its area integration and
+// shaft culling. Golden values come from the catalog formula (Howell B-3, point below a corner of
+// a parallel rectangle) by inclusion-exclusion, evaluated here. Part of test_solver
+// (BOOST_TEST_MODULE is defined in test_solver.cpp).
+#include "../view_factor_catalog.h"
+
+#include <cellrad/partition/frozen_scene.h>
+#include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/occluded_form_factor.h>
+#include <cellrad/solver/shaft.h>
+
+#include <boost/test/unit_test.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <numbers>
+#include <random>
+#include <vector>
+
+using namespace cellrad;
+using namespace cellrad::solver;
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+struct Pg {
+  std::vector<double> x, y, z;
+  Pg() = default;
+  Pg(std::initializer_list<Vec3> pts) : Pg(std::vector<Vec3>(pts)) {}
+  explicit Pg(const std::vector<Vec3>& pts) {
+    for (const auto& p : pts) add(p);
+  }
+  void add(const Vec3& p) { x.push_back(p.x); y.push_back(p.y); z.push_back(p.z); }
+  [[nodiscard]] PolygonView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
+  [[nodiscard]] Vec3 at(std::size_t k) const { return {x[k], y[k], z[k]}; }
+  [[nodiscard]] Pg mapped(const Vec3& t, double s) const {
+    Pg q;
+    for (std::size_t k = 0; k < x.size(); ++k) q.add(at(k) * s + t);
+    return q;
+  }
+};
+
+/// Rectangle [x0,x1]×[y0,y1] at height z; facing down (−z) when `down`, else up.
+Pg rect(double x0, double x1, double y0, double y1, double z, bool down) {
+  if (down) return {{x0, y0, z}, {x0, y1, z}, {x1, y1, z}, {x1, y0, z}};
+  return {{x0, y0, z}, {x1, y0, z}, {x1, y1, z}, {x0, y1, z}};
+}
+
+/// Howell B-3: element at distance c below a corner of a parallel a×b rectangle.
+double corner_factor(double a, double b, double c) {
+  const double X = a / c, Y = b / c;
+  const double sx = std::sqrt(1 + X * X), sy = std::sqrt(1 + Y * Y);
+  return (X / sx * std::atan(Y / sx) + Y / sy * std::atan(X / sy)) / (2 * pi);
+}
+/// The quadrant integral from the foot (0,0) to (a,b), signed.
+double G(double a, double b, double c) {
+  const double s = (a < 0 ? -1.0 : 1.0) * (b < 0 ? -1.0 : 1.0);
+  return s * corner_factor(std::fabs(a), std::fabs(b), c);
+}
+/// Element at the origin facing +z to the parallel rectangle [x0,x1]×[y0,y1] at height c, by
+/// inclusion-exclusion of corner rectangles (valid wherever the foot lies).
+double rect_factor(double x0, double x1, double y0, double y1, double c) {
+  return G(x1, y1, c) - G(x0, y1, c) - G(x1, y0, c) + G(x0, y0, c);
+}
+
+const Vec3 kOrigin{0, 0, 0}, kUp{0, 0, 1};
+
+double occ(const Vec3& x, const Vec3& n, const Pg& P, const std::vector<Pg>& occluders, ShadowStats* st = nullptr) {
+  static thread_local ShadowScratch scratch;
+  std::vector<PolygonView> v;
+  for (const auto& o : occluders) v.push_back(o.view());
+  return occluded_point_to_polygon(x, n, P.view(), v, scratch, st);
+}
+
+ShadowOutcome outcome(const Vec3& x, const Vec3& n, const Pg& P, const std::vector<Pg>& o) {
+  ShadowStats st;
+  (void)occ(x, n, P, o, &st);
+  return st.last;
+}
+
+/// The unit square [-0.5, 0.5]² at height 1, facing down, seen from the origin.
+const Pg kP = rect(-0.5, 0.5, -0.5, 0.5, 1, true);
+
+// A ray-cast reference for random configurations: cosine-weighted directions from x.
+bool ray_hits(const Vec3& o, const Vec3& d, const Pg& p, double& t_hit) {
+  const Vec3 a = p.at(0);
+  Vec3 N;
+  for (std::size_t k = 1; k + 1 < p.x.size(); ++k) N += cross(p.at(k) - a, p.at(k + 1) - a);
+  const double den = dot(N, d);
+  if (den == 0) return false;
+  const double t = dot(N, a - o) / den;
+  if (!(t > 0)) return false;
+  const Vec3 h = o + d * t;
+  const std::size_t m = p.x.size();
+  int sgn = 0;
+  for (std::size_t k = 0; k < m; ++k) {
+    const double s = dot(N, cross(p.at((k + 1) % m) - p.at(k), h - p.at(k)));
+    const int ss = s > 0 ? 1 : (s < 0 ? -1 : 0);
+    if (ss == 0) continue;
+    if (sgn == 0) sgn = ss;
+    else if (ss != sgn) return false;
+  }
+  t_hit = t;
+  return true;
+}
+
+double monte_carlo(const Vec3& x, const Vec3& n, const Pg& P, const std::vector<Pg>& occluders, int samples,
+                   std::mt19937_64& rng) {
+  const Vec3 t1 = normalize(std::fabs(n.x) < 0.9 ? cross(n, {1, 0, 0}) : cross(n, {0, 1, 0}));
+  const Vec3 t2 = cross(n, t1);
+  std::uniform_real_distribution<double> U(0, 1);
+  int hits = 0;
+  for (int s = 0; s < samples; ++s) {
+    const double r = U(rng), phi = 2 * pi * U(rng);
+    const double q = std::sqrt(r);
+    const Vec3 d = t1 * (q * std::cos(phi)) + t2 * (q * std::sin(phi)) + n * std::sqrt(1 - r);
+    double tP;
+    if (!ray_hits(x, d, P, tP)) continue;
+    // The ray must reach P's front.
+    bool blocked = false;
+    for (const auto& o : occluders) {
+      double t;
+      if (ray_hits(x, d, o, t) && t < tP) { blocked = true; break; }
+    }
+    hits += !blocked;
+  }
+  return static_cast<double>(hits) / samples;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(shadows)
+
+BOOST_AUTO_TEST_CASE(no_occluder_is_bitwise_the_kernel) {
+  const double F = point_to_polygon(kOrigin, kUp, kP.view());
+  BOOST_TEST(occ(kOrigin, kUp, kP, {}) == F);
+  BOOST_TEST(std::fabs(F - rect_factor(-0.5, 0.5, -0.5, 0.5, 1)) < 1e-15);
+  // Occluders beside the shaft, above x's level, below P... none reaches it.
+  const std::vector<Pg> aside{rect(0.6, 0.9, -0.2, 0.2, 0.5, false), rect(-0.2, 0.2, -0.2, 0.2, 1.5, true),
+                              rect(-0.2, 0.2, -0.2, 0.2, -0.5, true)};
+  BOOST_TEST(occ(kOrigin, kUp, kP, aside) == F);
+  BOOST_TEST((outcome(kOrigin, kUp, kP, aside) == ShadowOutcome::Unoccluded));
+}
+
+BOOST_AUTO_TEST_CASE(partial_square_occluder_matches_inclusion_exclusion) {
+  // Occluder [0, 0.25]² at height 0.5 casts [0, 0.5]² on P (central projection, factor 2).
+  const double F0 = rect_factor(-0.5, 0.5, -0.5, 0.5, 1);
+  const double F = occ(kOrigin, kUp, kP, {rect(0, 0.25, 0, 0.25, 0.5, false)});
+  BOOST_TEST(std::fabs(F - (F0 - rect_factor(0, 0.5, 0, 0.5, 1))) < 1e-14);
+  BOOST_TEST((outcome(kOrigin, kUp, kP, {rect(0, 0.25, 0, 0.25, 0.5, false)}) == ShadowOutcome::Partial));
+  // Partly outside the shaft: [0.1, 0.6]×[-0.1, 0.2] casts [0.2, 1.2]×[-0.2, 0.4], clipped to P.
+  const double F2 = occ(kOrigin, kUp, kP, {rect(0.1, 0.6, -0.1, 0.2, 0.5, true)});
+  BOOST_TEST(std::fabs(F2 - (F0 - rect_factor(0.2, 0.5, -0.2, 0.4, 1))) < 1e-14);
+  // Off-centre x: shift the point, keep the geometry (x at (0.3, -0.2, 0)).
+  const Vec3 x{0.3, -0.2, 0};
+  // Occluder [0, 0.2]×[0, 0.2] at 0.5 from x casts 2·y − x: [-0.3, 0.1]×[0.2, 0.6] → clipped y ≤ 0.5.
+  const double F3 = occ(x, kUp, kP, {rect(0, 0.2, 0, 0.2, 0.5, false)});
+  const double ref = rect_factor(-0.8, 0.2, -0.3, 0.7, 1) - rect_factor(-0.6, -0.2, 0.4, 0.7, 1);
+  BOOST_TEST(std::fabs(F3 - ref) < 1e-14);
+}
+
+BOOST_AUTO_TEST_CASE(overlapping_shadows_count_once) {
+  const double F0 = rect_factor(-0.5, 0.5, -0.5, 0.5, 1);
+  // Two overlapping occluders at one height whose union is the rectangle [0, 0.3]×[0, 0.2].
+  const Pg a = rect(0, 0.2, 0, 0.2, 0.5, false), b = rect(0.1, 0.3, 0, 0.2, 0.5, true);
+  const double Fab = occ(kOrigin, kUp, kP, {a, b});
+  const double Fu = occ(kOrigin, kUp, kP, {rect(0, 0.3, 0, 0.2, 0.5, false)});
+  BOOST_TEST(std::fabs(Fab - Fu) < 1e-15);
+  BOOST_TEST(std::fabs(Fab - (F0 - rect_factor(0, 0.5, 0, 0.4, 1))) < 1e-14);
+  BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, {b, a}) - Fab) < 1e-15);
+  // Overlapping shadows from different heights: [0,0.2]² at 0.5 → [0,0.4]²; [0.05,0.15]×[0,0.1]
+  // at 0.25 → [0.2,0.6]×[0,0.4]; union [0,0.6]×[0,0.4] clipped to P.
+  const double Fh = occ(kOrigin, kUp, kP, {a, rect(0.05, 0.15, 0, 0.1, 0.25, false)});
+  BOOST_TEST(std::fabs(Fh - (F0 - rect_factor(0, 0.5, 0, 0.4, 1))) < 1e-14);
+  // An L-shaped union by inclusion-exclusion: [0,0.4]² ∪ [0.2,0.5]×[0.2,0.5] (shadows).
+  const double FL = occ(kOrigin, kUp, kP, {a, rect(0.1, 0.25, 0.1, 0.25, 0.5, false)});
+  const double shadow = rect_factor(0, 0.4, 0, 0.4, 1) + rect_factor(0.2, 0.5, 0.2, 0.5, 1) -
+                        rect_factor(0.2, 0.4, 0.2, 0.4, 1);
+  BOOST_TEST(std::fabs(FL - (F0 - shadow)) < 1e-14);
+  // The same occluder twice changes nothing.
+  BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, {a, a}) - occ(kOrigin, kUp, kP, {a})) < 1e-15);
+}
+
+BOOST_AUTO_TEST_CASE(full_cover_is_exactly_zero) {
+  // Larger than P's shadow footprint, at several heights, both orientations.
+  for (double h : {0.1, 0.5, 0.999})
+    for (bool down : {false, true}) {
+      const std::vector<Pg> o{rect(-0.6, 0.6, -0.6, 0.6, h, down)};
+      BOOST_TEST(occ(kOrigin, kUp, kP, o) == 0.0);
+      BOOST_TEST((outcome(kOrigin, kUp, kP, o) == ShadowOutcome::Covered));
+    }
+  // Exactly P's shadow: [-0.25, 0.25]² at 0.5 (the shadow edges coincide with P's edges).
+  BOOST_TEST(occ(kOrigin, kUp, kP, {rect(-0.25, 0.25, -0.25, 0.25, 0.5, false)}) == 0.0);
+  // Two overlapping halves that together cover P.
+  const std::vector<Pg> halves{rect(-0.3, 0.05, -0.3, 0.3, 0.5, false), rect(-0.05, 0.3, -0.3, 0.3, 0.6, true)};
+  BOOST_TEST(occ(kOrigin, kUp, kP, halves) == 0.0);
+  BOOST_TEST((outcome(kOrigin, kUp, kP, halves) == ShadowOutcome::Covered));
+}
+
+BOOST_AUTO_TEST_CASE(coplanar_with_x_and_edge_on_occluders_do_not_block) {
+  const double F = point_to_polygon(kOrigin, kUp, kP.view());
+  // Neighbours on x's own wall: one containing x, one sharing an edge through x, both sides.
+  for (bool down : {false, true}) {
+    const std::vector<Pg> wall{rect(-0.2, 0.2, -0.2, 0.2, 0, down), rect(0, 1, -0.5, 0.5, 0, down)};
+    BOOST_TEST(occ(kOrigin, kUp, kP, wall) == F);
+    BOOST_TEST((outcome(kOrigin, kUp, kP, wall) == ShadowOutcome::Unoccluded));
+  }
+  // Rounding-level offsets from x's plane (1e-17 m, a frozen neighbour) do not block either.
+  BOOST_TEST(occ(kOrigin, kUp, kP, {rect(-0.3, 0.3, -0.3, 0.3, 1e-17, false)}) == F);
+  // Edge-on: an occluder inside the shaft whose plane contains x (X = Z / 4), and a wall
+  // through x (X = 0).
+  const Pg tilted{{0.025, -0.3, 0.1}, {0.1, -0.3, 0.4}, {0.1, 0.3, 0.4}, {0.025, 0.3, 0.1}};
+  const Pg wall{{0, -0.3, 0.1}, {0, 0.3, 0.1}, {0, 0.3, 0.9}, {0, -0.3, 0.9}};
+  BOOST_TEST(occ(kOrigin, kUp, kP, {tilted, wall}) == F);
+  // Nearly edge-on: the same occluder moved by 1e-6 in X (its plane X − Z/4 = 1e-6) hides the
+  // strip u − 1/4 in [1e-6 / 0.4, 1e-6 / 0.1] (the ray to (u, v, 1) meets it at height
+  // 1e-6 / (u − 1/4), which must be in [0.1, 0.4]), all of P's width.
+  const double e = 1e-6;
+  const Pg near{{0.025 + e, -0.3, 0.1}, {0.1 + e, -0.3, 0.4}, {0.1 + e, 0.3, 0.4}, {0.025 + e, 0.3, 0.1}};
+  const double Fn = occ(kOrigin, kUp, kP, {near});
+  const double strip = rect_factor(0.25 + e / 0.4, 0.25 + e / 0.1, -0.5, 0.5, 1);
+  BOOST_TEST(strip > 1e-7);
+  BOOST_TEST(std::fabs((F - Fn) - strip) < 1e-6 * strip);
+}
+
+BOOST_AUTO_TEST_CASE(occluders_touching_the_shooter) {
+  const double F = point_to_polygon(kOrigin, kUp, kP.view());
+  // A neighbour of P in P's plane sharing an edge, and one lying in P's plane over P's back.
+  const std::vector<Pg> flat{rect(0.5, 1.5, -0.5, 0.5, 1, true), rect(-0.5, 0.5, -0.5, 0.5, 1, false)};
+  BOOST_TEST(occ(kOrigin, kUp, kP, flat) == F);
+  // A wall standing on P's edge X = 0.5 (z in [0.5, 1]) lies outside the shaft from the origin...
+  const Pg wall{{0.5, -1, 0.5}, {0.5, 1, 0.5}, {0.5, 1, 1}, {0.5, -1, 1}};
+  BOOST_TEST(occ(kOrigin, kUp, kP, {wall}) == F);
+  // ...but from (0.8, 0, 0) it shadows u in [0.2, 0.5]: the ray to (u, v, 1) crosses X = 0.5 at
+  // height 0.3 / (0.8 − u), inside the wall for u in [0.2, 0.5].
+  const Vec3 x{0.8, 0, 0};
+  BOOST_TEST(std::fabs(occ(x, kUp, kP, {wall}) - rect_factor(-1.3, -0.6, -0.5, 0.5, 1)) < 1e-14);
+  // A box standing on P: its top at 0.75 over [-0.1, 0.1]² casts [-0.1333.., 0.1333..]², and its
+  // four side walls lie inside that shadow (x directly below).
+  const double t = 0.1 / 0.75;
+  std::vector<Pg> box{rect(-0.1, 0.1, -0.1, 0.1, 0.75, false),
+                      Pg{{-0.1, -0.1, 0.75}, {0.1, -0.1, 0.75}, {0.1, -0.1, 1}, {-0.1, -0.1, 1}},
+                      Pg{{0.1, -0.1, 0.75}, {0.1, 0.1, 0.75}, {0.1, 0.1, 1}, {0.1, -0.1, 1}},
+                      Pg{{0.1, 0.1, 0.75}, {-0.1, 0.1, 0.75}, {-0.1, 0.1, 1}, {0.1, 0.1, 1}},
+                      Pg{{-0.1, 0.1, 0.75}, {-0.1, -0.1, 0.75}, {-0.1, -0.1, 1}, {-0.1, 0.1, 1}}};
+  BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, box) - (F - rect_factor(-t, t, -t, t, 1))) < 1e-14);
+}
+
+BOOST_AUTO_TEST_CASE(occluders_crossing_the_tangent_plane_or_the_shooter_plane) {
+  const double F0 = rect_factor(-0.5, 0.5, -0.5, 0.5, 1);
+  // A wall X = 0.2 from z = -0.5 to 0.5 crosses x's tangent plane: the ray to (u, v, 1) crosses
+  // it at height 0.2 / u <= 0.5 for u >= 0.4.
+  const Pg w1{{0.2, -1, -0.5}, {0.2, 1, -0.5}, {0.2, 1, 0.5}, {0.2, -1, 0.5}};
+  BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, {w1}) - (F0 - rect_factor(0.4, 0.5, -0.5, 0.5, 1))) < 1e-14);
+  // A wall X = 0.2 from z = 0.75 to 1.5 crosses P's plane: heights 0.2 / u in [0.75, 1].
+  const Pg w2{{0.2, -1, 0.75}, {0.2, 1, 0.75}, {0.2, 1, 1.5}, {0.2, -1, 1.5}};
+  BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, {w2}) - (F0 - rect_factor(0.2, 0.2 / 0.75, -0.5, 0.5, 1))) < 1e-14);
+  // Both at once, and a tilted x normal, against the ray-cast reference.
+  const Vec3 n = normalize({0.3, -0.2, 1});
+  std::mt19937_64 rng(12);
+  const double Fe = occ(kOrigin, n, kP, {w1, w2});
+  const double mc = monte_carlo(kOrigin, n, kP, {w1, w2}, 400000, rng);
+  BOOST_TEST(std::fabs(Fe - mc) < 5 * std::sqrt(Fe * (1 - Fe) / 400000));
+}
+
+BOOST_AUTO_TEST_CASE(many_small_occluders) {
+  // 10×10 squares of side 0.04 at pitch 0.05 at height 0.5: disjoint shadows of side 0.08 at
+  // pitch 0.1, each subtracted by the closed form.
+  std::vector<Pg> grid;
+  double shadow = 0;
+  for (int i = 0; i < 10; ++i)
+    for (int j = 0; j < 10; ++j) {
+      const double x0 = -0.245 + 0.05 * i, y0 = -0.245 + 0.05 * j;
+      grid.push_back(rect(x0, x0 + 0.04, y0, y0 + 0.04, 0.5, (i + j) % 2 == 0));
+      shadow += rect_factor(2 * x0, 2 * x0 + 0.08, 2 * y0, 2 * y0 + 0.08, 1);
+    }
+  ShadowStats st;
+  const double F = occ(kOrigin, kUp, kP, grid, &st);
+  BOOST_TEST(std::fabs(F - (rect_factor(-0.5, 0.5, -0.5, 0.5, 1) - shadow)) < 1e-13);
+  BOOST_TEST(st.occluders_in_shaft == 100u);
+  BOOST_TEST_MESSAGE("100 occluders: " << st.pieces_summed << " visible pieces");
+}
+
+BOOST_AUTO_TEST_CASE(x_very_close_to_the_shooter) {
+  for (double h : {1e-6, 1e-9}) {
+    // P at height h facing down over x at the origin: [-0.6, 0.4]×[-0.3, 0.7].
+    const Pg P = rect(-0.6, 0.4, -0.3, 0.7, h, true);
+    const double F0 = rect_factor(-0.6, 0.4, -0.3, 0.7, h);
+    BOOST_TEST(std::fabs(point_to_polygon(kOrigin, kUp, P.view()) - F0) < 1e-14);
+    // A sheet in the gap at h/2 over [-h/2, h/2]² shadows [-h, h]².
+    const Pg sheet = rect(-h / 2, h / 2, -h / 2, h / 2, h / 2, false);
+    const double Fs = occ(kOrigin, kUp, P, {sheet});
+    BOOST_TEST(std::fabs(Fs - (F0 - rect_factor(-h, h, -h, h, h))) < 1e-13);
+    BOOST_TEST(F0 - Fs > 0.5);  // the shadow is the bulk of the factor: the test can fail
+    // A wall X = 0.25 through both planes hides u >= 0.25.
+    const Pg wall{{0.25, -1, -1}, {0.25, 1, -1}, {0.25, 1, 1}, {0.25, -1, 1}};
+    BOOST_TEST(std::fabs(occ(kOrigin, kUp, P, {wall}) - rect_factor(-0.6, 0.25, -0.3, 0.7, h)) < 1e-13);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(random_configurations_against_ray_casting_and_invariants) {
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (int c = 0; c < 6; ++c) {
+    // P: a random convex quad around height 1.5 facing roughly down; x near the origin.
+    const Vec3 x{0.2 * U(rng), 0.2 * U(rng), 0.1 * U(rng)};
+    const Vec3 n = normalize({0.4 * U(rng), 0.4 * U(rng), 1});
+    // A planar convex quad on the tilted plane z = 1.5 + αx + βy.
+    const double al = 0.2 * U(rng), be = 0.2 * U(rng);
+    Pg P;
+    for (const auto& [px, py] : {std::pair{-0.7 + 0.1 * U(rng), -0.7}, {-0.7, 0.7 + 0.1 * U(rng)},
+                                 {0.7 + 0.1 * U(rng), 0.7}, {0.7, -0.7 + 0.1 * U(rng)}})
+      P.add({px, py, 1.5 + al * px + be * py});
+    std::vector<Pg> occluders;
+    for (int k = 0; k < 8; ++k) {
+      const Vec3 c{0.5 * U(rng), 0.5 * U(rng), 0.75 + 0.6 * U(rng)};
+      occluders.push_back(Pg{c + Vec3{0.3 * U(rng), 0.3 * U(rng), 0.3 * U(rng)},
+                             c + Vec3{0.3 * U(rng), 0.3 * U(rng), 0.3 * U(rng)},
+                             c + Vec3{0.3 * U(rng), 0.3 * U(rng), 0.3 * U(rng)}});
+    }
+    const double F_un = point_to_polygon(x, n, P.view());
+    double prev = F_un;
+    for (std::size_t k = 1; k <= occluders.size(); ++k) {
+      const std::vector<Pg> first(occluders.begin(), occluders.begin() + static_cast<long>(k));
+      const double F = occ(x, n, P, first);
+      BOOST_TEST(F >= 0.0);
+      BOOST_TEST(F <= F_un);
+      // Adding an occluder never increases F (up to the rounding of the sum over pieces).
+      BOOST_TEST(F <= prev + 1e-15);
+      prev = F;
+    }
+    const int N = 200000;
+    const double mc = monte_carlo(x, n, P, occluders, N, rng);
+    BOOST_TEST_MESSAGE("config " << c << ": F_un " << F_un << " F_occ " << prev << " ray cast " << mc);
+    BOOST_TEST(std::fabs(prev - mc) < 5 * std::sqrt(std::max(prev * (1 - prev), 1e-4) / N));
+    BOOST_TEST(prev < F_un);  // the occluders do cast shadows here
+  }
+}
+
+BOOST_AUTO_TEST_CASE(translation_and_scaling_leave_F_unchanged) {
+  // Dyadic coordinates, so a translation by 1e7 is exact in the input and any change is ours.
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> I(-64, 64);
+  auto d = [&](double s) { return I(rng) / 128.0 * s; };
+  for (int c = 0; c < 5; ++c) {
+    const Vec3 x{d(0.5), d(0.5), d(0.25)};
+    const Vec3 n = normalize({d(0.5), d(0.5), 1});
+    const Pg P{{-0.5 + d(0.125), -0.5, 1.5}, {-0.5, 0.5 + d(0.125), 1.5}, {0.5, 0.5, 1.5}, {0.5, -0.5 + d(0.125), 1.5}};
+    std::vector<Pg> o;
+    for (int k = 0; k < 6; ++k) {
+      const Vec3 ctr{d(0.5), d(0.5), 0.75 + d(0.5)};
+      o.push_back(Pg{ctr + Vec3{d(0.25), d(0.25), d(0.25)}, ctr + Vec3{d(0.25), d(0.25), d(0.25)},
+                     ctr + Vec3{d(0.25), d(0.25), d(0.25)}});
+    }
+    o.push_back(rect(-0.125, 0.125, -0.125, 0.125, 0.75, false));
+    const double F = occ(x, n, P, o);
+    BOOST_TEST(F > 0.0);
+    auto moved = [&](const Vec3& t, double s) {
+      std::vector<Pg> om;
+      for (const auto& q : o) om.push_back(q.mapped(t, s));
+      return occ(x * s + t, n, P.mapped(t, s), om);
+    };
+    const double Ft = moved({1e7, -1e7, 1e7}, 1);
+    BOOST_TEST(std::fabs(Ft - F) <= 1e-9 * F);
+    for (double s : {1e-6, 1e-9}) {
+      const double Fs = moved({0, 0, 0}, s);
+      BOOST_TEST(std::fabs(Fs - F) <= 1e-9 * F);
+      BOOST_TEST_MESSAGE("scale " << s << ": relative change " << (Fs - F) / F);
+    }
+    BOOST_TEST_MESSAGE("translation 1e7: relative change " << (Ft - F) / F);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(scratch_does_not_grow_on_repeated_calls) {
+  ShadowScratch s;
+  const std::vector<Pg> o{rect(0, 0.25, 0, 0.25, 0.5, false), rect(-0.2, 0.1, -0.3, 0.0, 0.6, true)};
+  std::vector<PolygonView> v{o[0].view(), o[1].view()};
+  const double F1 = occluded_point_to_polygon(kOrigin, kUp, kP.view(), v, s);
+  const auto* p = s.pieces.v.data();
+  const auto cap = s.pieces.v.capacity() + s.pieces_next.v.capacity() + s.offs.capacity() + s.side.capacity();
+  const double F2 = occluded_point_to_polygon(kOrigin, kUp, kP.view(), v, s);
+  BOOST_TEST(F1 == F2);
+  BOOST_TEST((s.pieces.v.data() == p || s.pieces_next.v.data() == p));
+  BOOST_TEST(cap == s.pieces.v.capacity() + s.pieces_next.v.capacity() + s.offs.capacity() + s.side.capacity());
+}
+
+BOOST_AUTO_TEST_CASE(bad_inputs_are_errors) {
+  ShadowScratch s;
+  BOOST_TEST(!gauss_legendre(0).ok());
+  BOOST_TEST(!gauss_legendre(65).ok());
+  const Pg line{{0, 0, 0}, {1, 0, 0}};
+  BOOST_TEST(!occluded_area_to_polygon(line.view(), kP.view(), {}, {}, s).ok());
+  const Pg flat{{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
+  BOOST_TEST(!occluded_area_to_polygon(flat.view(), kP.view(), {}, {}, s).ok());
+  BOOST_TEST(!ShaftBvh::build(partition::FrozenScene{}).ok());
+  // Degenerate occluders (fewer than 3 corners, no area) block nothing.
+  const Pg seg{{0, 0, 0.5}, {0.1, 0, 0.5}};
+  const Pg zero{{0, 0, 0.5}, {0.1, 0, 0.5}, {0.2, 0, 0.5}};
+  BOOST_TEST(occ(kOrigin, kUp, kP, {seg, zero}) == point_to_polygon(kOrigin, kUp, kP.view()));
+}
+
+BOOST_AUTO_TEST_CASE(gauss_legendre_integrates_polynomials) {
+  for (int q : {1, 2, 5, 16, 64}) {
+    const auto r = gauss_legendre(q);
+    BOOST_REQUIRE(r.ok());
+    for (int deg = 0; deg <= 2 * q - 1; ++deg) {
+      double s = 0;
+      for (std::size_t k = 0; k < r->node.size(); ++k) s += r->weight[k] * std::pow(r->node[k], deg);
+      const double exact = deg % 2 ? 0.0 : 2.0 / (deg + 1);
+      BOOST_TEST(std::fabs(s - exact) < 1e-13);
+    }
+  }
+}
+
+namespace {
+
+/// Two unit squares 1 apart facing each other, a centred s×s occluder midway; the receiver is
+/// split at the given x and y lines (shadow kinks), each part integrated at `order`.
+double plates(double s, int order, const std::vector<double>& cuts) {
+  ShadowScratch scratch;
+  const Pg S = rect(-0.5, 0.5, -0.5, 0.5, 1, true);
+  const Pg O = rect(-s / 2, s / 2, -s / 2, s / 2, 0.5, false);
+  const std::vector<PolygonView> occ{O.view()};
+  std::vector<double> lines{-0.5};
+  lines.insert(lines.end(), cuts.begin(), cuts.end());
+  lines.push_back(0.5);
+  double total = 0;
+  for (std::size_t i = 0; i + 1 < lines.size(); ++i)
+    for (std::size_t j = 0; j + 1 < lines.size(); ++j) {
+      const Pg R = rect(lines[i], lines[i + 1], lines[j], lines[j + 1], 0, false);
+      const auto r = occluded_area_to_polygon(R.view(), S.view(), s > 0 ? occ : std::vector<PolygonView>{},
+                                              {.order = order}, scratch);
+      BOOST_REQUIRE(r.ok());
+      total += r->F * r->receiver_area_m2;
+    }
+  return total;  // the receiver's area is 1
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(plates_with_a_centred_occluder) {
+  // Unobstructed: the integrand is smooth, a fixed rule converges fast to Howell C-11.
+  const double C11 = cellrad::testing::catalog_parallel(1, 1, 1);
+  BOOST_TEST(std::fabs(plates(0, 16, {}) - C11) < 1e-12);
+  // The issue's reference values (a polygon-projection tool, 10 digits).
+  const struct { double s, F; std::vector<double> kinks; } cases[] = {{0.5, 0.0995062946, {0.0}},
+                                                                       {0.4, 0.1299157866, {-0.1, 0.1}}};
+  for (const auto& c : cases) {
+    // Whole receiver: the shadow edge 2·(±s/2) − x crosses a shooter edge at x = ±(0.5 − s)
+    // (and likewise in y), so the integrand has kinks there and a fixed tensor rule converges
+    // only algebraically (~q^-2 at best for a kink in the interior). It still converges.
+    double e_prev = 1;
+    for (int q : {4, 8, 16, 32, 64}) {
+      const double e = std::fabs(plates(c.s, q, {}) - c.F);
+      BOOST_TEST_MESSAGE("s " << c.s << " order " << q << " whole receiver: error " << e);
+      if (q >= 16) BOOST_TEST(e < e_prev);
+      e_prev = e;
+    }
+    BOOST_TEST(e_prev < 2e-5);
+    // Split at the kink lines each part is analytic: spectral convergence to the 10 digits given.
+    const double Fs = plates(c.s, 16, c.kinks);
+    BOOST_TEST_MESSAGE("s " << c.s << " split at kinks, order 16: " << Fs << " error " << Fs - c.F);
+    BOOST_TEST(std::fabs(Fs - c.F) < 1e-10);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(a_fully_shadowed_pair_is_exactly_zero) {
+  ShadowScratch s;
+  const Pg R = rect(-0.1, 0.1, -0.1, 0.1, 0, false), S = rect(-0.5, 0.5, -0.5, 0.5, 1, true);
+  const Pg O = rect(-0.4, 0.4, -0.4, 0.4, 0.5, true);
+  const std::vector<PolygonView> occ{O.view()};
+  for (const Pg& rec : {R, Pg{{-0.1, -0.1, 0}, {0.1, -0.1, 0}, {0, 0.1, 0}}}) {
+    const auto r = occluded_area_to_polygon(rec.view(), S.view(), occ, {.order = 6}, s);
+    BOOST_REQUIRE(r.ok());
+    BOOST_TEST(r->F == 0.0);
+    BOOST_TEST(r->stats.covered == r->evaluations);
+  }
+  // A triangle receiver (fan / collapsed-square rule) without occluders: its area factor equals
+  // the quad rule's on the same triangle split in two.
+  const Pg T{{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.5, 0.5, 0}};
+  const auto a = occluded_area_to_polygon(T.view(), S.view(), {}, {.order = 20}, s);
+  const Pg T1{{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.5, 0.5, 0}, {0, 0, 0}};
+  const auto b = occluded_area_to_polygon(T1.view(), S.view(), {}, {.order = 20}, s);
+  BOOST_REQUIRE((a.ok() && b.ok()));
+  BOOST_TEST(std::fabs(a->F - b->F) < 1e-12);
+}
+
+namespace {
+
+partition::FrozenScene scene_of(const std::vector<Pg>& polys) {
+  partition::FrozenScene sc;
+  sc.corner_offset.push_back(0);
+  for (const auto& p : polys) {
+    Vec3 N, C;
+    for (std::size_t k = 1; k + 1 < p.x.size(); ++k) N += cross(p.at(k) - p.at(0), p.at(k + 1) - p.at(0));
+    for (std::size_t k = 0; k < p.x.size(); ++k) C += p.at(k) / static_cast<double>(p.x.size());
+    const Vec3 n = normalize(N);
+    sc.cx.push_back(C.x); sc.cy.push_back(C.y); sc.cz.push_back(C.z);
+    sc.nx.push_back(n.x); sc.ny.push_back(n.y); sc.nz.push_back(n.z);
+    sc.area.push_back(0.5 * length(N));
+    for (std::size_t k = 0; k < p.x.size(); ++k) {
+      sc.vx.push_back(p.x[k]); sc.vy.push_back(p.y[k]); sc.vz.push_back(p.z[k]);
+    }
+    sc.corner_offset.push_back(static_cast<std::uint32_t>(sc.vx.size()));
+  }
+  return sc;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder) {
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> U(-1, 1);
+  std::vector<Pg> polys;
+  for (int i = 0; i < 400; ++i) {
+    const Vec3 c{U(rng), U(rng), U(rng)};
+    const double r = 0.15;
+    if (i % 2)
+      polys.push_back(Pg{c + Vec3{r * U(rng), r * U(rng), r * U(rng)}, c + Vec3{r * U(rng), r * U(rng), r * U(rng)},
+                         c + Vec3{r * U(rng), r * U(rng), r * U(rng)}});
+    else {  // an axis-aligned square, some on shared planes (coplanar neighbours)
+      const double z = std::round(c.z * 4) / 4;
+      polys.push_back(rect(c.x - r, c.x + r, c.y - r, c.y + r, z, i % 4 == 0));
+    }
+  }
+  const auto sc = scene_of(polys);
+  auto bvh = ShaftBvh::build(sc);
+  BOOST_REQUIRE(bvh.ok());
+  std::uniform_int_distribution<std::uint32_t> I(0, static_cast<std::uint32_t>(polys.size() - 1));
+  std::vector<std::uint32_t> a, b;
+  ShadowScratch scratch;
+  int shadowed_pairs = 0, pairs = 0;
+  std::size_t total_candidates = 0;
+  while (pairs < 60) {
+    const std::uint32_t i = I(rng), j = I(rng);
+    if (i == j) continue;
+    const Vec3 x = sc.centroid(i), n = sc.normal(i);
+    const PolygonView P = polys[j].view();
+    const double F_un = point_to_polygon(x, n, P);
+    if (!(F_un > 0)) continue;
+    ++pairs;
+    for (const Shaft& shaft : {point_shaft(x, n, P), polygon_shaft(polys[i].view(), P)}) {
+      shaft_candidates_brute(sc, shaft, i, j, a);
+      bvh->candidates(shaft, i, j, b);
+      BOOST_TEST(a == b);
+      BOOST_TEST(std::is_sorted(b.begin(), b.end()));
+    }
+    // Occluded F with every other patch vs with the candidates only: bit for bit, since every
+    // non-candidate is clipped away by the exact code.
+    std::vector<PolygonView> all, cand;
+    for (std::uint32_t k = 0; k < polys.size(); ++k)
+      if (k != i && k != j) all.push_back(polys[k].view());
+    bvh->candidates(point_shaft(x, n, P), i, j, b);
+    total_candidates += b.size();
+    for (std::uint32_t k : b) cand.push_back(polys[k].view());
+    const double F_all = occluded_point_to_polygon(x, n, P, all, scratch);
+    BOOST_TEST(occluded_point_to_polygon(x, n, P, cand, scratch) == F_all);
+    shadowed_pairs += F_all < F_un;
+    // Points of the receiver against the polygon shaft's candidates.
+    bvh->candidates(polygon_shaft(polys[i].view(), P), i, j, b);
+    cand.clear();
+    for (std::uint32_t k : b) cand.push_back(polys[k].view());
+    const Pg& R = polys[i];
+    for (int s = 0; s < 4; ++s) {
+      const double w0 = 0.5 + 0.5 * U(rng), w1 = (1 - w0) * (0.5 + 0.5 * U(rng));
+      const Vec3 y = R.at(0) * w0 + R.at(1) * w1 + R.at(2) * (1 - w0 - w1);
+      BOOST_TEST(occluded_point_to_polygon(y, n, P, cand, scratch) == occluded_point_to_polygon(y, n, P, all, scratch));
+    }
+  }
+  BOOST_TEST_MESSAGE("shaft culling: " << shadowed_pairs << " of " << pairs << " pairs shadowed, "
+                                       << total_candidates / static_cast<double>(pairs) << " candidates per pair of "
+                                       << polys.size() - 2 << ", " << bvh->node_count() << " BVH nodes");
+  BOOST_TEST(shadowed_pairs > 10);  // the equality above is not vacuous
+}
+
+BOOST_AUTO_TEST_CASE(timing) {
+  // Prints only when asked: CELLRAD_SHADOW_TIMING=1 ./build/tests/test_solver --run_test=shadows/timing
+  if (!std::getenv("CELLRAD_SHADOW_TIMING")) return;
+  // ns per occluded point factor, P the unit square, k random squares inside the shaft.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShadowScratch s;
+  for (int k : {0, 1, 4, 16, 64}) {
+    std::vector<Pg> o;
+    for (int i = 0; i < k; ++i) {
+      const double h = 0.5 + 0.3 * U(rng), w = 0.05 + 0.05 * U(rng);
+      const double cx = 0.35 * h * U(rng), cy = 0.35 * h * U(rng);
+      o.push_back(rect(cx - w, cx + w, cy - w, cy + w, h, i % 2 == 0));
+    }
+    std::vector<PolygonView> v;
+    for (const auto& q : o) v.push_back(q.view());
+    const int reps = 200000 / (k + 1);
+    double sink = 0;
+    ShadowStats st;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int r = 0; r < reps; ++r) {
+      const Vec3 x{0.01 * (r % 7), 0.01 * (r % 5), 0};
+      sink += occluded_point_to_polygon(x, kUp, kP.view(), v, s, &st);
+    }
+    const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / reps;
+    std::printf("k = %2d occluders: %8.0f ns per call (%.1f pieces per call, F ~ %.4f)\n", k, ns,
+                static_cast<double>(st.pieces_summed) / reps, sink / reps);
+  }
+}
+
+BOOST_AUTO_TEST_SUITE_END()
