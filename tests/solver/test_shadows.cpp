@@ -216,6 +216,9 @@ BOOST_AUTO_TEST_CASE(coplanar_with_x_and_edge_on_occluders_do_not_block) {
   const Pg tilted{{0.025, -0.3, 0.1}, {0.1, -0.3, 0.4}, {0.1, 0.3, 0.4}, {0.025, 0.3, 0.1}};
   const Pg wall{{0, -0.3, 0.1}, {0, 0.3, 0.1}, {0, 0.3, 0.9}, {0, -0.3, 0.9}};
   BOOST_TEST(occ(kOrigin, kUp, kP, {tilted, wall}) == F);
+  // x on an occluder (a wall X = 0 whose polygon contains x): edge-on too.
+  const Pg through{{0, -0.3, -0.5}, {0, 0.3, -0.5}, {0, 0.3, 0.5}, {0, -0.3, 0.5}};
+  BOOST_TEST(occ(kOrigin, kUp, kP, {through}) == F);
   // Nearly edge-on: the same occluder moved by 1e-6 in X (its plane X − Z/4 = 1e-6) hides the
   // strip u − 1/4 in [1e-6 / 0.4, 1e-6 / 0.1] (the ray to (u, v, 1) meets it at height
   // 1e-6 / (u − 1/4), which must be in [0.1, 0.4]), all of P's width.

@@ -107,13 +107,14 @@ ShadowScratch::ShadowScratch() {
     r->m.reserve(64);
     r->r.reserve(64);
   }
-  for (Ring* r : {&pieces, &pieces_next}) {
+  for (Ring* r : {&pieces, &pieces_next, &shadowed}) {
     r->v.reserve(1024);
     r->m.reserve(1024);
     r->r.reserve(1024);
   }
   offs.reserve(256);
   offs_next.reserve(256);
+  offs_shadowed.reserve(256);
   planes.reserve(64);
   plane_len.reserve(64);
   side.reserve(64);
@@ -160,6 +161,8 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
   S.pieces.clear();
   S.offs.assign(1, 0u);
   emit(start, S.pieces, S.offs);
+  S.shadowed.clear();
+  S.offs_shadowed.assign(1, 0u);
   bool cut = false;
 
   // A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
@@ -203,13 +206,15 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     // clip labels its new edge with the cone side it bounds.
     auto clip = [&](const Vec3& label, auto&& value_and_band) {
       S.side.clear();
-      bool any_pos = false;
+      bool any_pos = false, any_neg = false;
       for (std::size_t k = 0; k < a.size(); ++k) {
         const auto [val, band] = value_and_band(a.v[k], a.r[k]);
         S.side.push_back(snap(val, band));
         any_pos |= S.side.back() > 0;
+        any_neg |= S.side.back() < 0;
       }
       if (!any_pos) return false;
+      if (!any_neg) return true;  // wholly on the kept side: nothing to cut
       split(a, S.side, label, label, nullptr, b, [&](std::size_t i, std::size_t j) {
         return lerp(a.v[i], a.v[j], S.side[i], S.side[j]);
       });
@@ -252,9 +257,27 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     S.pieces_next.clear();
     S.offs_next.assign(1, 0u);
     for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
-      Ring& in = S.work_in;
-      in.clear();
       const auto lo = static_cast<std::ptrdiff_t>(S.offs[p]), hi = static_cast<std::ptrdiff_t>(S.offs[p + 1]);
+      // First, in place: a piece wholly outside one side plane is copied over untouched.
+      bool untouched = false;
+      for (std::size_t j = n_pyr; j < S.planes.size() && !untouched; ++j) {
+        const Vec3 m = S.planes[j];
+        const double band = st::kConeSideSine * S.plane_len[j];
+        bool any_pos = false;
+        for (auto k = lo; k < hi && !any_pos; ++k) {
+          const auto ku = static_cast<std::size_t>(k);
+          any_pos = snap(dot(m, S.pieces.v[ku]), band * S.pieces.r[ku]) > 0;
+        }
+        untouched = !any_pos;
+      }
+      if (untouched) {
+        S.pieces_next.v.insert(S.pieces_next.v.end(), S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
+        S.pieces_next.m.insert(S.pieces_next.m.end(), S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
+        S.pieces_next.r.insert(S.pieces_next.r.end(), S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
+        S.offs_next.push_back(static_cast<std::uint32_t>(S.pieces_next.size()));
+        continue;
+      }
+      Ring& in = S.work_in;
       in.v.assign(S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
       in.m.assign(S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
       in.r.assign(S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
@@ -270,22 +293,14 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
           S.side.push_back(s);
         }
       };
-      bool untouched = false;
-      for (std::size_t j = n_pyr; j < S.planes.size() && !untouched; ++j) {
-        bool pos, neg;
-        classify(j, pos, neg);
-        untouched = !pos;
-      }
-      if (untouched) {
-        emit(in, S.pieces_next, S.offs_next);
-        continue;
-      }
       cut = true;
-      for (std::size_t j = n_pyr; j < S.planes.size(); ++j) {
+      bool in_shadow = true;
+      for (std::size_t j = n_pyr; j < S.planes.size() && in_shadow; ++j) {
         bool pos, neg;
         classify(j, pos, neg);
         if (!pos) {  // the rest lies outside this side: visible after all
           emit(in, S.pieces_next, S.offs_next);
+          in_shadow = false;
           break;
         }
         if (!neg) continue;
@@ -295,8 +310,9 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
         });
         emit(S.work_out, S.pieces_next, S.offs_next);
         std::swap(in, S.work_rest);
-        if (in.size() < 3) break;
+        in_shadow = in.size() >= 3;
       }
+      if (in_shadow) emit(in, S.shadowed, S.offs_shadowed);
     }
     std::swap(S.pieces, S.pieces_next);
     std::swap(S.offs, S.offs_next);
@@ -304,26 +320,33 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
   }
   if (!cut) return finish(stats, ShadowOutcome::Unoccluded, F_un);
 
-  // Step 5: the visible pieces through the analytic kernel (x at the origin), summed with
-  // Neumaier's compensation, clamped to [0, F_un] against rounding.
-  double sum = 0, comp = 0;
-  const Vec3 origin{0, 0, 0};
-  for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
-    S.sx.clear();
-    S.sy.clear();
-    S.sz.clear();
-    for (std::uint32_t k = S.offs[p]; k < S.offs[p + 1]; ++k) {
-      S.sx.push_back(S.pieces.v[k].x);
-      S.sy.push_back(S.pieces.v[k].y);
-      S.sz.push_back(S.pieces.v[k].z);
+  // Step 5: the kernel (x at the origin) over whichever set of pieces is smaller, summed with
+  // Neumaier's compensation; the result is clamped to [0, F_un] against rounding.
+  auto sum_pieces = [&](const Ring& R, const std::vector<std::uint32_t>& offs) {
+    double sum = 0, comp = 0;
+    const Vec3 origin{0, 0, 0};
+    for (std::size_t p = 0; p + 1 < offs.size(); ++p) {
+      S.sx.clear();
+      S.sy.clear();
+      S.sz.clear();
+      for (std::uint32_t k = offs[p]; k < offs[p + 1]; ++k) {
+        S.sx.push_back(R.v[k].x);
+        S.sy.push_back(R.v[k].y);
+        S.sz.push_back(R.v[k].z);
+      }
+      const double term = point_to_polygon(origin, n, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()});
+      const double t = sum + term;
+      comp += std::fabs(sum) >= std::fabs(term) ? (sum - t) + term : (term - t) + sum;
+      sum = t;
     }
-    const double term = point_to_polygon(origin, n, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()});
-    const double t = sum + term;
-    comp += std::fabs(sum) >= std::fabs(term) ? (sum - t) + term : (term - t) + sum;
-    sum = t;
+    if (stats) stats->pieces_summed += offs.size() - 1;
+    return sum + comp;
+  };
+  if (S.offs_shadowed.size() < S.offs.size()) {
+    const double F = F_un - sum_pieces(S.shadowed, S.offs_shadowed);
+    if (F >= st::kComplementMinFraction * F_un) return finish(stats, ShadowOutcome::Partial, std::min(F, F_un));
   }
-  if (stats) stats->pieces_summed += S.offs.size() - 1;
-  return finish(stats, ShadowOutcome::Partial, std::clamp(sum + comp, 0.0, F_un));
+  return finish(stats, ShadowOutcome::Partial, std::clamp(sum_pieces(S.pieces, S.offs), 0.0, F_un));
 }
 
 }  // namespace cellrad::solver

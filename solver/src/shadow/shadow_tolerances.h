@@ -63,6 +63,13 @@ inline constexpr double kConeSideSine = 1e-12;
 /// < 1e-9, and the other sides of the convex cone bound it to within that length.
 inline constexpr double kEdgeSine = 1e-9;
 
+/// F is taken as F_un − (the kernel summed over the shadowed pieces) when there are fewer
+/// shadowed than visible pieces, unless that difference is below this fraction of F_un; then the
+/// visible pieces are summed instead. Unit: 1 (F / F_un). Reason: the difference carries an
+/// absolute rounding error of ~10 ε·F_un, so it keeps a relative error <= 1e-12 only while
+/// F >= 1e-3·F_un; below that the direct sum (relative error ~10 ε) is needed.
+inline constexpr double kComplementMinFraction = 1e-3;
+
 /// Shaft culling keeps a box unless it lies outside one of the shaft's planes by more than this
 /// fraction of the scale (shaft box diagonal + largest coordinate magnitude). Unit: 1 (m/m).
 /// Reason: culling must be conservative — a rejected box can never be reconsidered, an extra

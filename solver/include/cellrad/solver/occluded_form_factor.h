@@ -26,7 +26,8 @@ struct ShadowStats {
   std::uint64_t unoccluded = 0, covered = 0, partial = 0;
   std::uint64_t occluders_tested = 0;   // occluders handed in
   std::uint64_t occluders_in_shaft = 0; // of those, the ones left after clipping to the shaft
-  std::uint64_t pieces_summed = 0;      // visible convex pieces evaluated by the kernel
+  std::uint64_t pieces_summed = 0;      // convex pieces evaluated by the kernel (visible ones, or
+                                        // the shadowed ones when fewer: F = F_un − their sum)
   ShadowOutcome last = ShadowOutcome::Unoccluded;
   ShadowStats& operator+=(const ShadowStats& o);
 };
@@ -48,6 +49,8 @@ struct ShadowScratch {
   Ring work_in, work_out, work_rest;               // one piece while it is split
   Ring pieces, pieces_next;                        // visible convex pieces, concatenated
   std::vector<std::uint32_t> offs, offs_next;      // piece k is [offs[k], offs[k+1])
+  Ring shadowed;                                   // the pieces found in shadow, concatenated
+  std::vector<std::uint32_t> offs_shadowed;
   std::vector<Vec3> planes;                        // pyramid sides, then one shadow cone's sides
   std::vector<double> plane_len;                   // their lengths
   std::vector<double> side;                        // snapped plane values of a polygon's corners
@@ -61,7 +64,9 @@ struct ShadowScratch {
 /// its part strictly in front of x's tangent plane and between x and P's plane, inside the shaft
 /// (the pyramid from x over P), casts a shadow. The shadows — convex cones from x — are
 /// subtracted one after the other from the current set of convex visible pieces by splitting
-/// along their side planes, so overlapping shadows count once. The part of P behind x's tangent
+/// along their side planes, so overlapping shadows count once. F is the kernel summed over the
+/// visible pieces, or F_un minus its sum over the shadowed pieces when those are fewer and the
+/// difference keeps >= 1e-3 of F_un (kComplementMinFraction: relative error <= 1e-12). The part of P behind x's tangent
 /// plane is clipped by the kernel as point_to_polygon does. Result in [0, point_to_polygon(x, n,
 /// P)]. Occluders with fewer than 3 corners, and an x that lies in an occluder's plane (edge-on:
 /// a neighbour on x's own wall), block nothing. Thread-safe with one scratch per thread.
