@@ -302,6 +302,14 @@ BOOST_AUTO_TEST_CASE(x_very_close_to_the_shooter) {
     // A wall X = 0.25 through both planes hides u >= 0.25.
     const Pg wall{{0.25, -1, -1}, {0.25, 1, -1}, {0.25, 1, 1}, {0.25, -1, 1}};
     BOOST_TEST(std::fabs(occ(kOrigin, kUp, P, {wall}) - rect_factor(-0.6, 0.25, -0.3, 0.7, h)) < 1e-13);
+    // The same wall at X = 2h, next to the foot of x: its part in the shaft lies within ~h of x
+    // while its edges are 2 long (new corners must not be interpolated along them).
+    for (double w : {0.5, 2.0, 10.0, 300.0, -1.0, -30.0}) {
+      const Pg close{{w * h, -1, -1}, {w * h, 1, -1}, {w * h, 1, 1}, {w * h, -1, 1}};
+      const double ref = w > 0 ? rect_factor(-0.6, w * h, -0.3, 0.7, h) : rect_factor(w * h, 0.4, -0.3, 0.7, h);
+      BOOST_TEST_CONTEXT("h " << h << " wall at X = " << w << " h")
+      BOOST_TEST(std::fabs(occ(kOrigin, kUp, P, {close}) - ref) < 1e-14);
+    }
   }
 }
 

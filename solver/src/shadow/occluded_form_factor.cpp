@@ -167,12 +167,14 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
 
   // A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
   // plane, scaled onto P's plane — accurate relative to its own distance from x however long the
-  // edge. Interpolation only when the two planes are nearly parallel (then both are equally bad).
+  // edge. Interpolation only when the two planes are nearly parallel (then both are equally bad)
+  // or the ray grazes P's plane (kGrazingSine: its scale factor D / g would be rounding noise).
   auto piece_corner = [&](const Ring& in, std::size_t a, std::size_t b, const Vec3& cutm, double sa, double sb) {
     const Vec3& me = in.m[a];
-    Vec3 d = cross(me, cutm);
-    const double g = -dot(nP, d);
-    if (!(std::fabs(g) > st::kEdgeSine * length(me) * length(cutm))) return lerp(in.v[a], in.v[b], sa, sb);
+    const Vec3 d = cross(me, cutm);
+    const double g = -dot(nP, d), dl = length(d);
+    if (!(dl > st::kEdgeSine * length(me) * length(cutm)) || !(std::fabs(g) > st::kGrazingSine * dl))
+      return lerp(in.v[a], in.v[b], sa, sb);
     return d * (D / g);
   };
 
@@ -204,7 +206,19 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     // Step 2: clip to the region that can block — strictly in front of x's tangent plane, on
     // x's side of P's plane (a corner in that plane is kept), inside the pyramid over P. Each
     // clip labels its new edge with the cone side it bounds.
-    auto clip = [&](const Vec3& label, auto&& value_and_band) {
+    // A new corner of the occluder where the plane of edge (i, j) (through x) meets the clip
+    // plane cp·y = c: Cramer's rule on the three planes {Q's, the edge's, the clip's}, so its
+    // precision is relative to its distance from x, not to the edge's length; interpolation
+    // only when the three planes are nearly dependent (as for piece corners below).
+    auto occluder_corner = [&](std::size_t i, std::size_t j, const Vec3& cp, double c) {
+      const Vec3& me = a.m[i];
+      const Vec3 ec = cross(me, cp);
+      const double det = dot(nQ, ec), el = length(ec);
+      if (!(el > st::kEdgeSine * length(me) * length(cp)) || !(std::fabs(det) > st::kGrazingSine * el))
+        return lerp(a.v[i], a.v[j], S.side[i], S.side[j]);
+      return (ec * dQ + cross(nQ, me) * c) / det;
+    };
+    auto clip = [&](const Vec3& label, const Vec3& cp, double c, auto&& value_and_band) {
       S.side.clear();
       bool any_pos = false, any_neg = false;
       for (std::size_t k = 0; k < a.size(); ++k) {
@@ -215,17 +229,16 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
       }
       if (!any_pos) return false;
       if (!any_neg) return true;  // wholly on the kept side: nothing to cut
-      split(a, S.side, label, label, nullptr, b, [&](std::size_t i, std::size_t j) {
-        return lerp(a.v[i], a.v[j], S.side[i], S.side[j]);
-      });
+      split(a, S.side, label, label, nullptr, b,
+            [&](std::size_t i, std::size_t j) { return occluder_corner(i, j, cp, c); });
       std::swap(a, b);
       return a.size() >= 3;
     };
-    if (!clip(n, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; })) continue;
+    if (!clip(n, n, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; })) continue;
     // The cone side through x and the line where Q's plane meets P's plane: in the pencil of the
     // two planes, dQ·nP + D·nQ passes through x, and σ orients it towards Q's part in front of P.
     const Vec3 on_P = (nP * dQ + nQ * D) * sigma;
-    if (!clip(on_P, [&](const Vec3& v, double r) {
+    if (!clip(on_P, nP, -D, [&](const Vec3& v, double r) {
           return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * std::max(r, D)};
         }))
       continue;
@@ -233,7 +246,7 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     for (std::size_t j = 0; j < n_pyr && inside; ++j) {
       const Vec3 m = S.planes[j];
       const double band = st::kConeSideSine * S.plane_len[j];
-      inside = clip(m, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; });
+      inside = clip(m, m, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; });
     }
     if (!inside) continue;
     if (stats) ++stats->occluders_in_shaft;

@@ -70,6 +70,16 @@ inline constexpr double kEdgeSine = 1e-9;
 /// F >= 1e-3·F_un; below that the direct sum (relative error ~10 ε) is needed.
 inline constexpr double kComplementMinFraction = 1e-3;
 
+/// A new corner is computed from its two planes through x (direction d = m_edge × m_cut, then
+/// scaled onto the polygon's plane by D / (n·d)) unless the direction grazes that plane: |n·d|
+/// below this fraction of |d|. Unit: 1 (sine of the elevation of d above the plane). Reason: the
+/// form factor depends only on the corner's direction, which the cross product gives to ~ε / sin
+/// of the planes' angle; the scale D / (n·d) only needs the right sign, which needs |n·d| ≫ ε|d|.
+/// 1e-13 (~500 ε) leaves plane-based corners for every gap down to ~1e-12 of the polygon's size
+/// (corners of a polygon at gap D and size L have elevation >= D / L); below it, interpolation
+/// (absolute error ε·edge length).
+inline constexpr double kGrazingSine = 1e-13;
+
 /// Shaft culling keeps a box unless it lies outside one of the shaft's planes by more than this
 /// fraction of the scale (shaft box diagonal + largest coordinate magnitude). Unit: 1 (m/m).
 /// Reason: culling must be conservative — a rejected box can never be reconsidered, an extra
