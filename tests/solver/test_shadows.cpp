@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <numbers>
 #include <random>
+#include <thread>
 #include <vector>
 
 using namespace cellrad;
@@ -352,6 +353,32 @@ BOOST_AUTO_TEST_CASE(random_configurations_against_ray_casting_and_invariants) {
   }
 }
 
+BOOST_AUTO_TEST_CASE(order_of_occluders_and_splitting_an_occluder_do_not_matter) {
+  // The union is order-free, and an occluder cut in two along a line (the halves share an edge)
+  // casts the same shadow: both exercise the shared-edge and overlap handling.
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (int c = 0; c < 20; ++c) {
+    const Vec3 x{0.3 * U(rng), 0.3 * U(rng), 0};
+    const Vec3 n = normalize({0.3 * U(rng), 0.3 * U(rng), 1});
+    std::vector<Pg> o;
+    for (int k = 0; k < 6; ++k) {
+      const double h = 0.5 + 0.4 * U(rng), cx = 0.3 * U(rng), cy = 0.3 * U(rng), r = 0.1 + 0.1 * U(rng);
+      o.push_back(Pg{{cx - r, cy - r, h + 0.1 * U(rng)}, {cx + r, cy - r, h}, {cx, cy + r, h + 0.1 * U(rng)}});
+    }
+    const double F = occ(x, n, kP, o);
+    std::vector<Pg> shuffled = o;
+    std::shuffle(shuffled.begin(), shuffled.end(), rng);
+    BOOST_TEST(std::fabs(occ(x, n, kP, shuffled) - F) < 1e-14);
+    // Cut the first triangle through corner 2 and the midpoint of edge 0-1.
+    const Vec3 m = (o[0].at(0) + o[0].at(1)) * 0.5;
+    std::vector<Pg> cut(o.begin() + 1, o.end());
+    cut.push_back(Pg{o[0].at(0), m, o[0].at(2)});
+    cut.push_back(Pg{m, o[0].at(1), o[0].at(2)});
+    BOOST_TEST(std::fabs(occ(x, n, kP, cut) - F) < 1e-14);
+  }
+}
+
 BOOST_AUTO_TEST_CASE(translation_and_scaling_leave_F_unchanged) {
   // Dyadic coordinates, so a translation by 1e7 is exact in the input and any change is ours.
   std::mt19937_64 rng(7);
@@ -586,6 +613,35 @@ BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder
                                        << total_candidates / static_cast<double>(pairs) << " candidates per pair of "
                                        << polys.size() - 2 << ", " << bvh->node_count() << " BVH nodes");
   BOOST_TEST(shadowed_pairs > 10);  // the equality above is not vacuous
+}
+
+BOOST_AUTO_TEST_CASE(shaft_queries_are_thread_safe) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> U(-1, 1);
+  std::vector<Pg> polys;
+  for (int i = 0; i < 500; ++i) {
+    const Vec3 c{U(rng), U(rng), U(rng)};
+    polys.push_back(Pg{c, c + Vec3{0.1 * U(rng), 0.1 * U(rng), 0.1 * U(rng)}, c + Vec3{0.1 * U(rng), 0.1 * U(rng), 0.1 * U(rng)}});
+  }
+  const auto sc = scene_of(polys);
+  const auto bvh = ShaftBvh::build(sc);
+  BOOST_REQUIRE(bvh.ok());
+  std::vector<std::vector<std::uint32_t>> expect(64);
+  for (std::uint32_t q = 0; q < 64; ++q)
+    shaft_candidates_brute(sc, polygon_shaft(polys[q].view(), polys[q + 100].view()), q, q + 100, expect[q]);
+  std::vector<int> bad(4, 0);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      std::vector<std::uint32_t> got;
+      for (int rep = 0; rep < 20; ++rep)
+        for (std::uint32_t q = 0; q < 64; ++q) {
+          bvh->candidates(polygon_shaft(polys[q].view(), polys[q + 100].view()), q, q + 100, got);
+          bad[static_cast<std::size_t>(t)] += got != expect[q];
+        }
+    });
+  for (auto& th : threads) th.join();
+  for (int b : bad) BOOST_TEST(b == 0);
 }
 
 BOOST_AUTO_TEST_CASE(timing) {
