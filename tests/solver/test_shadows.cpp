@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iomanip>
 #include <numbers>
 #include <random>
 #include <thread>
@@ -490,7 +491,8 @@ BOOST_AUTO_TEST_CASE(plates_with_a_centred_occluder) {
   for (const auto& c : cases) {
     // Whole receiver: the shadow edge 2·(±s/2) − x crosses a shooter edge at x = ±(0.5 − s)
     // (and likewise in y), so the integrand has kinks there and a fixed tensor rule converges
-    // only algebraically (~q^-2 at best for a kink in the interior). It still converges.
+    // only algebraically: measured ~q^-2 (s = 0.5: 2.4e-3, 6.8e-4, 1.8e-4, 4.6e-5, 1.2e-5 at
+    // q = 4..64; s = 0.4: 6.5e-6 at q = 64). It still converges.
     double e_prev = 1;
     for (int q : {4, 8, 16, 32, 64}) {
       const double e = std::fabs(plates(c.s, q, {}) - c.F);
@@ -499,10 +501,13 @@ BOOST_AUTO_TEST_CASE(plates_with_a_centred_occluder) {
       e_prev = e;
     }
     BOOST_TEST(e_prev < 2e-5);
-    // Split at the kink lines each part is analytic: spectral convergence to the 10 digits given.
-    const double Fs = plates(c.s, 16, c.kinks);
-    BOOST_TEST_MESSAGE("s " << c.s << " split at kinks, order 16: " << Fs << " error " << Fs - c.F);
+    // Split at the kink lines each part is analytic: spectral convergence to the 10 digits given
+    // (measured 0.09950629459898 and 0.1299157866416 at q = 16, unchanged at q = 24).
+    const double Fs = plates(c.s, 16, c.kinks), Fs24 = plates(c.s, 24, c.kinks);
+    BOOST_TEST_MESSAGE("s " << c.s << " split at kinks: order 16 " << std::setprecision(13) << Fs << ", order 24 "
+                            << Fs24 << " (reference " << c.F << ")");
     BOOST_TEST(std::fabs(Fs - c.F) < 1e-10);
+    BOOST_TEST(std::fabs(Fs24 - Fs) < 1e-13);  // converged: what is left is the reference's rounding
   }
 }
 

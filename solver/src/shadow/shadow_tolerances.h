@@ -18,10 +18,18 @@
 // never by a jump: the clipping needs no exact arithmetic. What exactness would buy is only
 // bit-stable topology of slivers, which no consumer of F can observe.
 //
+// Constructions keep the same scale: every polygon edge carries the plane through x it lies on
+// (a shooter pyramid side, a shadow cone side, x's tangent plane), a new corner is the
+// intersection of two such planes (a cross product, accurate to ~ε / sin of their angle), and a
+// shadow cone's sides are those labels, never planes refitted through rounded corners. So a
+// corner 1e-9 from x is as accurate, relative to its distance, as one 1 away; interpolating along
+// a long edge instead (absolute error ε·length) cost 7.6e-10 in F at a gap of 1e-9 (tested).
+//
 // Limits admitted: an occluder whose plane passes within kOnPlaneSine of x (relative to its
 // distance) is treated as seen edge-on (it blocks nothing): a point lying on an occluder's
 // surface is not shadowed by it. Occluder parts within kTangentSine of grazing from x's tangent
-// plane are dropped (their shadow falls where the cosine weight is below 1e-12).
+// plane are dropped (their shadow falls where the cosine weight is below 1e-10). Gaps between x
+// and P below ~kGrazingSine of P's size fall back to interpolated corners (error ~ε·size/gap).
 
 namespace cellrad::solver::shadow_tol {
 
