@@ -255,6 +255,24 @@ BOOST_AUTO_TEST_CASE(occluders_touching_the_shooter) {
   BOOST_TEST(std::fabs(occ(kOrigin, kUp, kP, box) - (F - rect_factor(-t, t, -t, t, 1))) < 1e-14);
 }
 
+BOOST_AUTO_TEST_CASE(sheets_lying_on_the_shooter) {
+  // x at distance D = 0.01 below P = [-0.6, 0.4]×[-0.3, 0.7]; a sheet over [0.2, 0.3]×[0.1, 0.2]
+  // lying 1e-9·D in front of P blocks its footprint scaled by D / (D − δ) about the foot of x,
+  // while the same sheet in P's plane (a coincident face, either orientation) blocks nothing.
+  const double D = 0.01, dz = 1e-9 * D;
+  const Pg P = rect(-0.6, 0.4, -0.3, 0.7, D, true);
+  const double F = point_to_polygon(kOrigin, kUp, P.view());
+  const double k = D / (D - dz);
+  for (bool down : {false, true}) {
+    const double Fs = occ(kOrigin, kUp, P, {rect(0.2, 0.3, 0.1, 0.2, D - dz, down)});
+    const double shadow = rect_factor(0.2 * k, 0.3 * k, 0.1 * k, 0.2 * k, D);
+    BOOST_TEST(shadow > 1e-6);
+    BOOST_TEST(std::fabs((F - Fs) - shadow) < 1e-9 * shadow);
+    BOOST_TEST(occ(kOrigin, kUp, P, {rect(0.2, 0.3, 0.1, 0.2, D, down)}) == F);
+    BOOST_TEST(occ(kOrigin, kUp, P, {rect(-0.6, 0.4, -0.3, 0.7, D, down)}) == F);
+  }
+}
+
 BOOST_AUTO_TEST_CASE(occluders_crossing_the_tangent_plane_or_the_shooter_plane) {
   const double F0 = rect_factor(-0.5, 0.5, -0.5, 0.5, 1);
   // A wall X = 0.2 from z = -0.5 to 0.5 crosses x's tangent plane: the ray to (u, v, 1) crosses

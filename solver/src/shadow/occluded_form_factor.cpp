@@ -239,7 +239,7 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     // two planes, dQ·nP + D·nQ passes through x, and σ orients it towards Q's part in front of P.
     const Vec3 on_P = (nP * dQ + nQ * D) * sigma;
     if (!clip(on_P, nP, -D, [&](const Vec3& v, double r) {
-          return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * std::max(r, D)};
+          return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * D + st::kDotRoundingRel * r};
         }))
       continue;
     bool inside = true;

@@ -49,13 +49,20 @@ inline constexpr double kTangentSine = 1e-10;
 /// which must not be taken from rounding noise.
 inline constexpr double kOnPlaneSine = 1e-10;
 
-/// A vertex closer to the shooter's plane than this fraction of its distance from x (or of x's
-/// distance to that plane, whichever is larger) lies in that plane. Unit: 1 (m/m). Reason: an
-/// occluder lying against the shooter (sharing its edge, standing on it) has corners in its plane
-/// up to rounding; they are kept (closed half-space), while an occluder with every corner in the
-/// plane (a coplanar neighbour, a coincident back face) is dropped: it cannot stand between x
-/// and the shooter.
+/// A vertex closer to the shooter's plane than this fraction of x's distance D to that plane
+/// (plus kDotRoundingRel of its distance from x) lies in it. Unit: 1 (m/m). Reason: what a height
+/// δ above P changes is the shadow's scale about the foot of x, D / (D − δ), so the band is
+/// relative to D: snapping moves a shadow by <= 1e-10 of its size. Occluders lying against the
+/// shooter (sharing its edge, standing on it) have corners in its plane up to rounding; they are
+/// kept (closed half-space), while an occluder with every corner in the plane (a coplanar
+/// neighbour, a coincident back face: δ ~ ε·diag after freezing, inside the band whenever
+/// D >= 2e-6·diag) is dropped: it cannot stand between x and the shooter.
 inline constexpr double kShooterPlaneRel = 1e-10;
+
+/// The rounding of a plane test dot(m, v) + c on coordinates relative to x, as a fraction of
+/// |m||v|. Unit: 1. Reason: 16 ε — a dot product of 3 terms and a sum carry <= 4 ε|m||v|; the rest
+/// is margin, so that no band is below the noise of the value it classifies.
+inline constexpr double kDotRoundingRel = 16 * 2.220446049250313e-16;
 
 /// A vertex within this angle of a plane through x and an edge (of the shooter's pyramid or of a
 /// shadow cone) lies on that plane. Unit: 1 (sine of the angle, |m·v| / (|m||v|)). Reason: an
