@@ -674,13 +674,17 @@ BOOST_AUTO_TEST_CASE(timing) {
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> U(-1, 1);
   ShadowScratch s;
-  for (int k : {0, 1, 4, 16, 64}) {
+  // k = -1: one occluder beside the shaft (culled by the clip); k = -2: one covering P.
+  for (int k : {0, -1, -2, 1, 4, 16, 64}) {
     std::vector<Pg> o;
+    if (k == -1) o.push_back(rect(0.6, 0.8, -0.1, 0.1, 0.5, false));
+    if (k == -2) o.push_back(rect(-0.4, 0.4, -0.4, 0.4, 0.5, false));
     for (int i = 0; i < k; ++i) {
       const double h = 0.5 + 0.3 * U(rng), w = 0.05 + 0.05 * U(rng);
       const double cx = 0.35 * h * U(rng), cy = 0.35 * h * U(rng);
       o.push_back(rect(cx - w, cx + w, cy - w, cy + w, h, i % 2 == 0));
     }
+    k = std::max(k, 1);
     std::vector<PolygonView> v;
     for (const auto& q : o) v.push_back(q.view());
     const int reps = 200000 / (k + 1);
@@ -692,8 +696,10 @@ BOOST_AUTO_TEST_CASE(timing) {
       sink += occluded_point_to_polygon(x, kUp, kP.view(), v, s, &st);
     }
     const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / reps;
-    std::printf("k = %2d occluders: %8.0f ns per call (%.1f pieces per call, F ~ %.4f)\n", k, ns,
-                static_cast<double>(st.pieces_summed) / reps, sink / reps);
+    std::printf("%zu occluders%s: %8.0f ns per call (%.1f pieces summed per call, F ~ %.4f)\n", o.size(),
+                st.unoccluded == static_cast<unsigned>(reps) ? " (none in the shaft)"
+                : st.covered == static_cast<unsigned>(reps) ? " (covering P)" : "",
+                ns, static_cast<double>(st.pieces_summed) / reps, sink / reps);
   }
 }
 
