@@ -126,7 +126,8 @@ double monte_carlo(const Vec3& x, const Vec3& n, const Pg& P, const std::vector<
     bool blocked = false;
     for (const auto& o : occluders) {
       double t;
-      if (ray_hits(x, d, o, t) && t < tP) { blocked = true; break; }
+      // An occluder in P's plane does not block (the exact code's rule for coincident faces).
+      if (ray_hits(x, d, o, t) && t < tP * (1 - 1e-12)) { blocked = true; break; }
     }
     hits += !blocked;
   }
@@ -396,6 +397,56 @@ BOOST_AUTO_TEST_CASE(order_of_occluders_and_splitting_an_occluder_do_not_matter)
     cut.push_back(Pg{m, o[0].at(1), o[0].at(2)});
     BOOST_TEST(std::fabs(occ(x, n, kP, cut) - F) < 1e-14);
   }
+}
+
+BOOST_AUTO_TEST_CASE(degenerate_configurations_on_a_coarse_grid) {
+  // Every corner on a 1/4 grid (and x on it too): occluders share edges and corners with P and
+  // with each other, lie in P's plane or x's, contain x, are seen edge-on, have edges pointing at
+  // x. Whatever the near-zero signs decide, F must stay finite, in [0, F_un], not increase when
+  // an occluder is added, not depend on the occluders' order, and agree with ray casting.
+  std::mt19937_64 rng(4);
+  std::uniform_int_distribution<int> I(-4, 4);
+  auto g = [&] { return I(rng) / 4.0; };
+  int partial = 0, covered = 0;
+  for (int c = 0; c < 300; ++c) {
+    const Vec3 x{g() / 2, g() / 2, 0};
+    const Vec3 n = c % 3 ? kUp : normalize({g(), g(), 2});
+    std::vector<Pg> o;
+    for (int k = 0; k < 5; ++k) {
+      const int kind = I(rng) + 4;
+      const Vec3 a{g(), g(), std::fabs(g())}, b{g(), g(), std::fabs(g())};
+      if (kind % 3 == 0)  // axis-aligned rectangle at a grid height
+        o.push_back(rect(std::min(a.x, b.x), std::max(a.x, b.x) + 0.25, std::min(a.y, b.y), std::max(a.y, b.y) + 0.25,
+                         a.z, kind % 2 == 0));
+      else if (kind % 3 == 1)  // a vertical wall on a grid line
+        o.push_back(Pg{{a.x, a.y, 0}, {a.x, a.y + 0.5, 0}, {a.x, a.y + 0.5, b.z + 0.25}, {a.x, a.y, b.z + 0.25}});
+      else {
+        const Pg t{a, b, Vec3{g(), g(), std::fabs(g())}};
+        if (length(cross(t.at(1) - t.at(0), t.at(2) - t.at(0))) > 0) o.push_back(t);
+      }
+    }
+    const double F_un = point_to_polygon(x, n, kP.view());
+    double prev = F_un;
+    for (std::size_t k = 1; k <= o.size(); ++k) {
+      const double F = occ(x, n, kP, std::vector<Pg>(o.begin(), o.begin() + static_cast<long>(k)));
+      BOOST_REQUIRE(std::isfinite(F));
+      BOOST_TEST(F >= 0.0);
+      BOOST_TEST(F <= F_un);
+      BOOST_TEST(F <= prev + 1e-14);
+      prev = F;
+    }
+    std::vector<Pg> r(o.rbegin(), o.rend());
+    BOOST_TEST(std::fabs(occ(x, n, kP, r) - prev) < 1e-13);
+    partial += prev > 0 && prev < F_un;
+    covered += prev == 0 && F_un > 0;
+    if (c % 10 == 0) {
+      const int N = 100000;
+      const double mc = monte_carlo(x, n, kP, o, N, rng);
+      BOOST_TEST(std::fabs(prev - mc) < 5 * std::sqrt(std::max(prev * (1 - prev), 1e-4) / N));
+    }
+  }
+  BOOST_TEST_MESSAGE("grid configurations: " << partial << " partial, " << covered << " covered of 300");
+  BOOST_TEST(partial > 50);
 }
 
 BOOST_AUTO_TEST_CASE(translation_and_scaling_leave_F_unchanged) {
