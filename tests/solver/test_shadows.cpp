@@ -408,6 +408,7 @@ BOOST_AUTO_TEST_CASE(degenerate_configurations_on_a_coarse_grid) {
   std::uniform_int_distribution<int> I(-4, 4);
   auto g = [&] { return I(rng) / 4.0; };
   int partial = 0, covered = 0;
+  double worst_moved = 0;
   for (int c = 0; c < 300; ++c) {
     const Vec3 x{g() / 2, g() / 2, 0};
     const Vec3 n = c % 3 ? kUp : normalize({g(), g(), 2});
@@ -437,6 +438,15 @@ BOOST_AUTO_TEST_CASE(degenerate_configurations_on_a_coarse_grid) {
     }
     std::vector<Pg> r(o.rbegin(), o.rend());
     BOOST_TEST(std::fabs(occ(x, n, kP, r) - prev) < 1e-13);
+    // Degenerate signs may flip under an inexact scaling; F must move continuously (not at all,
+    // to 1e-9 of F_un), and an exact translation (dyadic grid) must not change it at all.
+    for (const auto& [t, sc] : {std::pair{Vec3{1e7, -1e7, 3e7}, 1.0}, {Vec3{0, 0, 0}, 1e-6}, {Vec3{0, 0, 0}, 1e-9}}) {
+      std::vector<Pg> om;
+      for (const auto& q : o) om.push_back(q.mapped(t, sc));
+      const double Fm = occ(x * sc + t, n, kP.mapped(t, sc), om);
+      BOOST_TEST(std::fabs(Fm - prev) <= 1e-9 * F_un);
+      if (F_un > 0) worst_moved = std::max(worst_moved, std::fabs(Fm - prev) / F_un);
+    }
     partial += prev > 0 && prev < F_un;
     covered += prev == 0 && F_un > 0;
     if (c % 10 == 0) {
@@ -445,7 +455,8 @@ BOOST_AUTO_TEST_CASE(degenerate_configurations_on_a_coarse_grid) {
       BOOST_TEST(std::fabs(prev - mc) < 5 * std::sqrt(std::max(prev * (1 - prev), 1e-4) / N));
     }
   }
-  BOOST_TEST_MESSAGE("grid configurations: " << partial << " partial, " << covered << " covered of 300");
+  BOOST_TEST_MESSAGE("grid configurations: " << partial << " partial, " << covered << " covered of 300; worst change "
+                                              "under translation / scaling " << worst_moved << " of F_un");
   BOOST_TEST(partial > 50);
 }
 
