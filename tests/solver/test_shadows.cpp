@@ -656,6 +656,7 @@ BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder
   std::uniform_int_distribution<std::uint32_t> I(0, static_cast<std::uint32_t>(polys.size() - 1));
   std::vector<std::uint32_t> a, b;
   ShadowScratch scratch;
+  PatchShadowScratch patch_scratch;
   int shadowed_pairs = 0, pairs = 0;
   std::size_t total_candidates = 0;
   while (pairs < 60) {
@@ -682,6 +683,8 @@ BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder
     for (std::uint32_t k : b) cand.push_back(polys[k].view());
     const double F_all = occluded_point_to_polygon(x, n, P, all, scratch);
     BOOST_TEST(occluded_point_to_polygon(x, n, P, cand, scratch) == F_all);
+    BOOST_TEST(occluded_point_to_patch(sc, *bvh, x, n, i, j, patch_scratch) == F_all);
+
     shadowed_pairs += F_all < F_un;
     // Points of the receiver against the polygon shaft's candidates.
     bvh->candidates(polygon_shaft(polys[i].view(), P), i, j, b);
@@ -763,6 +766,32 @@ BOOST_AUTO_TEST_CASE(timing) {
                 : st.covered == static_cast<unsigned>(reps) ? " (covering P)" : "",
                 ns, static_cast<double>(st.pieces_summed) / reps, sink / reps);
   }
+  // Through the shaft: a random 400-patch scene (as in the culling test), point to patch.
+  std::vector<Pg> polys;
+  for (int i = 0; i < 400; ++i) {
+    const Vec3 c{U(rng), U(rng), U(rng)};
+    const double r = 0.15;
+    polys.push_back(i % 2 ? Pg{c + Vec3{r * U(rng), r * U(rng), r * U(rng)}, c + Vec3{r * U(rng), r * U(rng), r * U(rng)},
+                               c + Vec3{r * U(rng), r * U(rng), r * U(rng)}}
+                          : rect(c.x - r, c.x + r, c.y - r, c.y + r, std::round(c.z * 4) / 4, i % 4 == 0));
+  }
+  const auto sc = scene_of(polys);
+  const auto bvh = ShaftBvh::build(sc);
+  PatchShadowScratch ps;
+  ShadowStats st;
+  double sink = 0;
+  const int reps = 200000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < reps; ++r) {
+    const auto i = static_cast<std::uint32_t>((r * 7919LL) % 400), j = static_cast<std::uint32_t>((r * 104729LL + 13) % 400);
+    if (i == j) continue;
+    sink += occluded_point_to_patch(sc, *bvh, sc.centroid(i), sc.normal(i), i, j, ps, &st);
+  }
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / reps;
+  std::printf("point to patch in a 400-patch scene: %.0f ns per call (%.2f occluders in the shaft per call; "
+              "unoccluded %llu, covered %llu, partial %llu; sum %.3f)\n", ns,
+              static_cast<double>(st.occluders_in_shaft) / reps, static_cast<unsigned long long>(st.unoccluded),
+              static_cast<unsigned long long>(st.covered), static_cast<unsigned long long>(st.partial), sink);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -15,7 +15,7 @@ namespace {
 
 namespace st = shadow_tol;
 
-std::vector<Vec3> corners_of(const PolygonView& p) {
+std::vector<Vec3> corners_of(const PolygonView& p) {  // shaft construction per pair, not per point
   std::vector<Vec3> v(p.count);
   for (std::size_t k = 0; k < p.count; ++k) v[k] = {p.x[k], p.y[k], p.z[k]};
   return v;
@@ -95,12 +95,66 @@ bool patch_box(const partition::FrozenScene& sc, std::size_t i, Vec3& lo, Vec3& 
 
 }  // namespace
 
-Shaft point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P) {
-  const std::vector<Vec3> b = corners_of(P);
-  const std::array<Vec3, 1> a{x};
-  Shaft s = hull_shaft(a, false, b);
+void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& s) {
+  s.normal.clear();
+  s.offset.clear();
+  s.lo = s.hi = x;
+  Vec3 c, N;
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const Vec3 p{P.x[k], P.y[k], P.z[k]};
+    s.lo = {std::min(s.lo.x, p.x), std::min(s.lo.y, p.y), std::min(s.lo.z, p.z)};
+    s.hi = {std::max(s.hi.x, p.x), std::max(s.hi.y, p.y), std::max(s.hi.z, p.z)};
+    c += p / static_cast<double>(P.count);
+  }
+  s.slack_m = st::kShaftSlackRel * (length(s.hi - s.lo) + std::max(length(s.lo), length(s.hi)));
+  if (P.count < 3) return;
+  auto corner = [&](std::size_t k) { return Vec3{P.x[k], P.y[k], P.z[k]}; };
+  for (std::size_t k = 1; k + 1 < P.count; ++k) N += cross(corner(k) - corner(0), corner(k + 1) - corner(0));
+  // A plane is kept only if every corner of P (and x) is inside it within the slack: a face of
+  // the pyramid conv({x} ∪ P). When x lies in P's plane none is, and only the box culls.
+  auto keep = [&](Vec3 u, double off, const Vec3& inner) {
+    if (dot(u, inner) - off < 0) {
+      u = u * -1.0;
+      off = -off;
+    }
+    if (dot(u, x) - off < -s.slack_m) return;
+    for (std::size_t k = 0; k < P.count; ++k)
+      if (dot(u, corner(k)) - off < -s.slack_m) return;
+    s.normal.push_back(u);
+    s.offset.push_back(off);
+  };
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const Vec3 a = corner(k) - x, e = corner(k + 1 == P.count ? 0 : k + 1) - corner(k);
+    const Vec3 m = cross(a, e);
+    const double l = length(m);
+    if (!(l > st::kEdgeSine * length(a) * length(e))) continue;
+    keep(m / l, dot(m / l, x), c);
+  }
+  const double Nl = length(N);
+  if (Nl > 0) keep(N / Nl, dot(N / Nl, corner(0)), x);
   add_front(s, n, x);
+}
+
+Shaft point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P) {
+  Shaft s;
+  point_shaft(x, n, P, s);
   return s;
+}
+
+double occluded_point_to_patch(const partition::FrozenScene& scene, const ShaftBvh& bvh, const Vec3& x,
+                               const Vec3& n, std::uint32_t receiver, std::uint32_t shooter,
+                               PatchShadowScratch& S, ShadowStats* stats) {
+  auto view = [&](std::uint32_t i) {
+    const std::uint32_t b = scene.corner_offset[i];
+    return PolygonView{scene.vx.data() + b, scene.vy.data() + b, scene.vz.data() + b,
+                       scene.corner_offset[i + 1] - b};
+  };
+  const PolygonView P = view(shooter);
+  point_shaft(x, n, P, S.shaft);
+  bvh.candidates(S.shaft, receiver, shooter, S.candidates);
+  S.occluders.clear();
+  for (const std::uint32_t i : S.candidates) S.occluders.push_back(view(i));
+  return occluded_point_to_polygon(x, n, P, S.occluders, S.shadow, stats);
 }
 
 Shaft polygon_shaft(const PolygonView& R, const PolygonView& P) {

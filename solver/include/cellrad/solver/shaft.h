@@ -8,6 +8,7 @@
 #include <cellrad/meshing/vec3.h>
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/occluded_form_factor.h>
 
 #include <cstdint>
 #include <vector>
@@ -26,6 +27,8 @@ struct Shaft {
 /// The shaft from the point `x` (unit normal `n`) to the polygon `P`: the pyramid over P (the
 /// planes through x and each edge of P, and P's plane) and x's tangent plane.
 [[nodiscard]] Shaft point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P);
+/// The same into `out`, reusing its storage (no allocation once it has grown: the per-point path).
+void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& out);
 
 /// The shaft from the receiver polygon `R` (front normal from its corner order) to `P`: the
 /// supporting planes of the convex hull of R ∪ P, and R's and P's front half-spaces.
@@ -64,5 +67,22 @@ class ShaftBvh {
   std::vector<double> lo_[3], hi_[3];  // per patch box
   std::uint32_t build_node(std::uint32_t begin, std::uint32_t end, int depth);
 };
+
+/// Working memory of occluded_point_to_patch (one per thread).
+struct PatchShadowScratch {
+  Shaft shaft;
+  std::vector<std::uint32_t> candidates;
+  std::vector<PolygonView> occluders;
+  ShadowScratch shadow;
+};
+
+/// The exact occluded factor from the point `x` (unit normal `n`) on patch `receiver` to patch
+/// `shooter` of `scene`, every other patch in the point shaft an occluder (candidates from
+/// `bvh`, ascending ids, so the result does not depend on the BVH's layout). Equal, bit for
+/// bit, to occluded_point_to_polygon over all patches but the two (tested). A pair seen from
+/// behind still pays one shaft query (the kernel decides F = 0 afterwards).
+[[nodiscard]] double occluded_point_to_patch(const partition::FrozenScene& scene, const ShaftBvh& bvh, const Vec3& x,
+                                             const Vec3& n, std::uint32_t receiver, std::uint32_t shooter,
+                                             PatchShadowScratch& scratch, ShadowStats* stats = nullptr);
 
 }  // namespace cellrad::solver
