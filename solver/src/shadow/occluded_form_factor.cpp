@@ -1,0 +1,365 @@
+// The exact occluded point-to-polygon form factor. Everything is computed relative to the
+// receiver point x: the shooter's pyramid, the occluders' shadow cones and the visible pieces
+// are polygons on planes through x, and every decision is the sign of a plane through x
+// evaluated at a vertex (why doubles suffice: shadow_tolerances.h).
+#include "shadow_tolerances.h"
+
+#include <cellrad/solver/occluded_form_factor.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace cellrad::solver {
+namespace {
+
+namespace st = shadow_tol;
+
+Vec3 newell(const PolygonView& p) {
+  // From differences to corner 0, so a translated polygon gives the same normal.
+  Vec3 N;
+  for (std::size_t k = 1; k + 1 < p.count; ++k) {
+    const Vec3 a{p.x[k] - p.x[0], p.y[k] - p.y[0], p.z[k] - p.z[0]};
+    const Vec3 b{p.x[k + 1] - p.x[0], p.y[k + 1] - p.y[0], p.z[k + 1] - p.z[0]};
+    N += cross(a, b);
+  }
+  return N;
+}
+
+inline double snap(double v, double band) { return std::fabs(v) <= band ? 0.0 : v; }
+
+using Ring = ShadowScratch::Ring;
+
+inline void push(Ring& r, const Vec3& v, const Vec3& m, double len) {
+  r.v.push_back(v);
+  r.m.push_back(m);
+  r.r.push_back(len);
+}
+
+/// Sutherland–Hodgman split of `in` by snapped plane values `s` (0: on the plane), labels kept:
+/// the part with s >= 0 to `pos` (its new edge along the plane labelled `lab_pos`), the part with
+/// s <= 0 to `neg` (if not null, new edge `lab_neg`). A crossing point is computed once by
+/// `at(prev, k)` and shared by both parts, so they tile `in` exactly. Each corner's sign is
+/// decided once, so the parts are consistent polygons whatever a near-zero sign comes out as.
+template <class At>
+void split(const Ring& in, const std::vector<double>& s, const Vec3& lab_pos, const Vec3& lab_neg, Ring* neg,
+           Ring& pos, At&& at) {
+  pos.clear();
+  if (neg) neg->clear();
+  const std::size_t m = in.size();
+  for (std::size_t k = 0, prev = m - 1; k < m; prev = k++) {
+    const std::size_t next = k + 1 == m ? 0 : k + 1;
+    if ((s[prev] > 0 && s[k] < 0) || (s[prev] < 0 && s[k] > 0)) {
+      const Vec3 c = at(prev, k);
+      const double len = length(c);
+      const bool exit_pos = s[prev] > 0;
+      push(pos, c, exit_pos ? lab_pos : in.m[prev], len);
+      if (neg) push(*neg, c, exit_pos ? in.m[prev] : lab_neg, len);
+    }
+    if (s[k] >= 0) push(pos, in.v[k], s[k] == 0 && s[next] < 0 ? lab_pos : in.m[k], in.r[k]);
+    if (neg && s[k] <= 0) push(*neg, in.v[k], s[k] == 0 && s[next] > 0 ? lab_neg : in.m[k], in.r[k]);
+  }
+}
+
+/// Interpolated crossing point of edge (a, b) with values sa, sb of opposite signs.
+inline Vec3 lerp(const Vec3& a, const Vec3& b, double sa, double sb) { return a + (b - a) * (sa / (sa - sb)); }
+
+/// The edge plane of (a, b) seen from x at the origin, σ·(a × b) (computed as a × (b − a), with
+/// the rounding of the short edge), or 0 when the edge is seen end-on (kEdgeSine).
+inline Vec3 edge_plane(const Vec3& a, const Vec3& b, double sigma) {
+  const Vec3 c = cross(a, b - a) * sigma;
+  return length(c) > st::kEdgeSine * length(a) * length(b) ? c : Vec3{0, 0, 0};
+}
+
+void emit(const Ring& poly, Ring& pieces, std::vector<std::uint32_t>& offs) {
+  if (poly.size() < 3) return;
+  pieces.v.insert(pieces.v.end(), poly.v.begin(), poly.v.end());
+  pieces.m.insert(pieces.m.end(), poly.m.begin(), poly.m.end());
+  pieces.r.insert(pieces.r.end(), poly.r.begin(), poly.r.end());
+  offs.push_back(static_cast<std::uint32_t>(pieces.size()));
+}
+
+double finish(ShadowStats* stats, ShadowOutcome o, double F) {
+  if (stats) {
+    stats->last = o;
+    (o == ShadowOutcome::Unoccluded ? stats->unoccluded : o == ShadowOutcome::Covered ? stats->covered : stats->partial)++;
+  }
+  return F;
+}
+
+}  // namespace
+
+ShadowStats& ShadowStats::operator+=(const ShadowStats& o) {
+  unoccluded += o.unoccluded;
+  covered += o.covered;
+  partial += o.partial;
+  occluders_tested += o.occluders_tested;
+  occluders_in_shaft += o.occluders_in_shaft;
+  pieces_summed += o.pieces_summed;
+  last = o.last;
+  return *this;
+}
+
+ShadowScratch::ShadowScratch() {
+  // Room for the common cases (quads, a few dozen pieces) so that even the first calls do not
+  // grow them; larger cases grow them once and keep the capacity.
+  for (Ring* r : {&clip_a, &clip_b, &work_in, &work_out, &work_rest}) {
+    r->v.reserve(64);
+    r->m.reserve(64);
+    r->r.reserve(64);
+  }
+  for (Ring* r : {&pieces, &pieces_next, &shadowed}) {
+    r->v.reserve(1024);
+    r->m.reserve(1024);
+    r->r.reserve(1024);
+  }
+  offs.reserve(256);
+  offs_next.reserve(256);
+  offs_shadowed.reserve(256);
+  planes.reserve(64);
+  plane_len.reserve(64);
+  side.reserve(64);
+  sx.reserve(64);
+  sy.reserve(64);
+  sz.reserve(64);
+}
+
+double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView& P,
+                                 std::span<const PolygonView> occluders, ShadowScratch& S,
+                                 ShadowStats* stats) {
+  const double F_un = point_to_polygon(x, n, P);
+  if (stats) stats->occluders_tested += occluders.size();
+  if (!(F_un > 0) || occluders.empty()) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+
+  // The shooter relative to x: its plane at distance D from x (x sees its front when D > 0), and
+  // the side planes of its pyramid, which label P's edges and stay at the front of `planes`.
+  const Vec3 NP = newell(P);
+  const double NP_len = length(NP);
+  if (!(NP_len > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+  const Vec3 nP = NP / NP_len;
+  Ring& start = S.work_in;
+  start.clear();
+  Vec3 mean;
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const Vec3 v{P.x[k] - x.x, P.y[k] - x.y, P.z[k] - x.z};
+    push(start, v, {}, length(v));
+    mean += v;
+  }
+  const double D = -dot(nP, mean / static_cast<double>(P.count));
+  if (!(D > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+  S.planes.clear();
+  S.plane_len.clear();
+  for (std::size_t k = 0; k < P.count; ++k) {
+    // σ = −1: x sees P's front, so its corners run clockwise about the direction from x to P.
+    start.m[k] = edge_plane(start.v[k], start.v[k + 1 == P.count ? 0 : k + 1], -1.0);
+    const double l = length(start.m[k]);
+    if (l > 0) {
+      S.planes.push_back(start.m[k]);
+      S.plane_len.push_back(l);
+    }
+  }
+  const std::size_t n_pyr = S.planes.size();
+  S.pieces.clear();
+  S.offs.assign(1, 0u);
+  emit(start, S.pieces, S.offs);
+  S.shadowed.clear();
+  S.offs_shadowed.assign(1, 0u);
+  bool cut = false;
+
+  // A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
+  // plane, scaled onto P's plane — accurate relative to its own distance from x however long the
+  // edge. Interpolation only when the two planes are nearly parallel (then both are equally bad)
+  // or the ray grazes P's plane (kGrazingSine: its scale factor D / g would be rounding noise).
+  auto piece_corner = [&](const Ring& in, std::size_t a, std::size_t b, const Vec3& cutm, double sa, double sb) {
+    const Vec3& me = in.m[a];
+    const Vec3 d = cross(me, cutm);
+    const double g = -dot(nP, d), dl = length(d);
+    if (!(dl > st::kEdgeSine * length(me) * length(cutm)) || !(std::fabs(g) > st::kGrazingSine * dl))
+      return lerp(in.v[a], in.v[b], sa, sb);
+    return d * (D / g);
+  };
+
+  for (const PolygonView& Q : occluders) {
+    if (Q.count < 3) continue;
+    const Vec3 NQ = newell(Q);
+    const double NQ_len = length(NQ);
+    if (!(NQ_len > 0)) continue;
+    const Vec3 nQ = NQ / NQ_len;
+    // Step 1: the occluder relative to x, its edges labelled by their planes through x; it is
+    // seen edge-on (and blocks nothing) when x lies in its plane.
+    Ring& a = S.clip_a;
+    Ring& b = S.clip_b;
+    a.clear();
+    Vec3 qm;
+    double far = 0;
+    for (std::size_t k = 0; k < Q.count; ++k) {
+      const Vec3 v{Q.x[k] - x.x, Q.y[k] - x.y, Q.z[k] - x.z};
+      const double l = length(v);
+      push(a, v, {}, l);
+      qm += v;
+      far = std::max(far, l);
+    }
+    const double dQ = dot(nQ, qm / static_cast<double>(Q.count));
+    if (!(std::fabs(dQ) > st::kOnPlaneSine * far)) continue;
+    const double sigma = dQ > 0 ? 1.0 : -1.0;  // the cone over Q is where σ·(v_k × v_{k+1})·y >= 0
+    for (std::size_t k = 0; k < Q.count; ++k) a.m[k] = edge_plane(a.v[k], a.v[k + 1 == Q.count ? 0 : k + 1], sigma);
+
+    // Step 2: clip to the region that can block — strictly in front of x's tangent plane, on
+    // x's side of P's plane (a corner in that plane is kept), inside the pyramid over P. Each
+    // clip labels its new edge with the cone side it bounds.
+    // A new corner of the occluder where the plane of edge (i, j) (through x) meets the clip
+    // plane cp·y = c: Cramer's rule on the three planes {Q's, the edge's, the clip's}, so its
+    // precision is relative to its distance from x, not to the edge's length; interpolation
+    // only when the three planes are nearly dependent (as for piece corners below).
+    auto occluder_corner = [&](std::size_t i, std::size_t j, const Vec3& cp, double c) {
+      const Vec3& me = a.m[i];
+      const Vec3 ec = cross(me, cp);
+      const double det = dot(nQ, ec), el = length(ec);
+      if (!(el > st::kEdgeSine * length(me) * length(cp)) || !(std::fabs(det) > st::kGrazingSine * el))
+        return lerp(a.v[i], a.v[j], S.side[i], S.side[j]);
+      return (ec * dQ + cross(nQ, me) * c) / det;
+    };
+    auto clip = [&](const Vec3& label, const Vec3& cp, double c, auto&& value_and_band) {
+      S.side.clear();
+      bool any_pos = false, any_neg = false;
+      for (std::size_t k = 0; k < a.size(); ++k) {
+        const auto [val, band] = value_and_band(a.v[k], a.r[k]);
+        S.side.push_back(snap(val, band));
+        any_pos |= S.side.back() > 0;
+        any_neg |= S.side.back() < 0;
+      }
+      if (!any_pos) return false;
+      if (!any_neg) return true;  // wholly on the kept side: nothing to cut
+      split(a, S.side, label, label, nullptr, b,
+            [&](std::size_t i, std::size_t j) { return occluder_corner(i, j, cp, c); });
+      std::swap(a, b);
+      return a.size() >= 3;
+    };
+    if (!clip(n, n, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; })) continue;
+    // The cone side through x and the line where Q's plane meets P's plane: in the pencil of the
+    // two planes, dQ·nP + D·nQ passes through x, and σ orients it towards Q's part in front of P.
+    const Vec3 on_P = (nP * dQ + nQ * D) * sigma;
+    if (!clip(on_P, nP, -D, [&](const Vec3& v, double r) {
+          return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * D + st::kDotRoundingRel * r};
+        }))
+      continue;
+    bool inside = true;
+    for (std::size_t j = 0; j < n_pyr && inside; ++j) {
+      const Vec3 m = S.planes[j];
+      const double band = st::kConeSideSine * S.plane_len[j];
+      inside = clip(m, m, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; });
+    }
+    if (!inside) continue;
+    if (stats) ++stats->occluders_in_shaft;
+
+    // Step 3: the shadow cone's side planes are the clipped occluder's edge labels (appended
+    // after the pyramid's).
+    S.planes.resize(n_pyr);
+    S.plane_len.resize(n_pyr);
+    for (const Vec3& m : a.m) {
+      const double l = length(m);
+      if (!(l > 0)) continue;  // an edge seen end-on
+      S.planes.push_back(m);
+      S.plane_len.push_back(l);
+    }
+    const std::size_t n_cone = S.planes.size() - n_pyr;
+    if (n_cone < 3) continue;  // seen edge-on after clipping: a cone of no solid angle
+
+    // Step 4: subtract the cone from every visible piece. A piece wholly outside one side plane
+    // is kept as is; otherwise it is split side plane by side plane, the outer parts stay
+    // visible and what is left inside every side plane is in shadow and is dropped.
+    S.pieces_next.clear();
+    S.offs_next.assign(1, 0u);
+    for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
+      const auto lo = static_cast<std::ptrdiff_t>(S.offs[p]), hi = static_cast<std::ptrdiff_t>(S.offs[p + 1]);
+      // First, in place: a piece wholly outside one side plane is copied over untouched.
+      bool untouched = false;
+      for (std::size_t j = n_pyr; j < S.planes.size() && !untouched; ++j) {
+        const Vec3 m = S.planes[j];
+        const double band = st::kConeSideSine * S.plane_len[j];
+        bool any_pos = false;
+        for (auto k = lo; k < hi && !any_pos; ++k) {
+          const auto ku = static_cast<std::size_t>(k);
+          any_pos = snap(dot(m, S.pieces.v[ku]), band * S.pieces.r[ku]) > 0;
+        }
+        untouched = !any_pos;
+      }
+      if (untouched) {
+        S.pieces_next.v.insert(S.pieces_next.v.end(), S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
+        S.pieces_next.m.insert(S.pieces_next.m.end(), S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
+        S.pieces_next.r.insert(S.pieces_next.r.end(), S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
+        S.offs_next.push_back(static_cast<std::uint32_t>(S.pieces_next.size()));
+        continue;
+      }
+      Ring& in = S.work_in;
+      in.v.assign(S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
+      in.m.assign(S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
+      in.r.assign(S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
+      auto classify = [&](std::size_t j, bool& any_pos, bool& any_neg) {
+        const Vec3 m = S.planes[j];
+        const double band = st::kConeSideSine * S.plane_len[j];
+        S.side.clear();
+        any_pos = any_neg = false;
+        for (std::size_t k = 0; k < in.size(); ++k) {
+          const double s = snap(dot(m, in.v[k]), band * in.r[k]);
+          any_pos |= s > 0;
+          any_neg |= s < 0;
+          S.side.push_back(s);
+        }
+      };
+      cut = true;
+      bool in_shadow = true;
+      for (std::size_t j = n_pyr; j < S.planes.size() && in_shadow; ++j) {
+        bool pos, neg;
+        classify(j, pos, neg);
+        if (!pos) {  // the rest lies outside this side: visible after all
+          emit(in, S.pieces_next, S.offs_next);
+          in_shadow = false;
+          break;
+        }
+        if (!neg) continue;
+        const Vec3 cutm = S.planes[j];
+        split(in, S.side, cutm, cutm, &S.work_out, S.work_rest, [&](std::size_t i, std::size_t k) {
+          return piece_corner(in, i, k, cutm, S.side[i], S.side[k]);
+        });
+        emit(S.work_out, S.pieces_next, S.offs_next);
+        std::swap(in, S.work_rest);
+        in_shadow = in.size() >= 3;
+      }
+      if (in_shadow) emit(in, S.shadowed, S.offs_shadowed);
+    }
+    std::swap(S.pieces, S.pieces_next);
+    std::swap(S.offs, S.offs_next);
+    if (S.offs.size() == 1) return finish(stats, ShadowOutcome::Covered, 0.0);
+  }
+  if (!cut) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+
+  // Step 5: the kernel (x at the origin) over whichever set of pieces is smaller, summed with
+  // Neumaier's compensation; the result is clamped to [0, F_un] against rounding.
+  auto sum_pieces = [&](const Ring& R, const std::vector<std::uint32_t>& offs) {
+    double sum = 0, comp = 0;
+    const Vec3 origin{0, 0, 0};
+    for (std::size_t p = 0; p + 1 < offs.size(); ++p) {
+      S.sx.clear();
+      S.sy.clear();
+      S.sz.clear();
+      for (std::uint32_t k = offs[p]; k < offs[p + 1]; ++k) {
+        S.sx.push_back(R.v[k].x);
+        S.sy.push_back(R.v[k].y);
+        S.sz.push_back(R.v[k].z);
+      }
+      const double term = point_to_polygon(origin, n, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()});
+      const double t = sum + term;
+      comp += std::fabs(sum) >= std::fabs(term) ? (sum - t) + term : (term - t) + sum;
+      sum = t;
+    }
+    if (stats) stats->pieces_summed += offs.size() - 1;
+    return sum + comp;
+  };
+  if (S.offs_shadowed.size() < S.offs.size()) {
+    const double F = F_un - sum_pieces(S.shadowed, S.offs_shadowed);
+    if (F >= st::kComplementMinFraction * F_un) return finish(stats, ShadowOutcome::Partial, std::min(F, F_un));
+  }
+  return finish(stats, ShadowOutcome::Partial, std::clamp(sum_pieces(S.pieces, S.offs), 0.0, F_un));
+}
+
+}  // namespace cellrad::solver
