@@ -250,7 +250,7 @@ Command add_bench(CLI::App& app) {
                   "longest patch edge in metres; 0 keeps input faces whole (default: bbox diagonal / 40)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--tolerance", args->tolerance, "stop when unshot / emitted power < this")
-      ->default_val(1e-3)->check(CLI::NonNegativeNumber);
+      ->default_val(1e-3)->check(finite_in(0, 1, true));
   sub->add_option("--max-shots", args->max_shots, "stop after this many shots")
       ->default_val(10'000'000)->check(CLI::PositiveNumber);
   sub->add_option("--residual", args->residual,

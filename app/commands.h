@@ -38,6 +38,10 @@ struct TriageArgs {
 };
 void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix = "");
 
+/// A CLI check that the number is finite and in [lo, hi] (hi excluded when `hi_open`): NaN, inf
+/// and values that would silently overflow later (a budget in MiB cast to bytes) are refused.
+[[nodiscard]] CLI::Validator finite_in(double lo, double hi, bool hi_open = false);
+
 /// Options shared by every command that prepares a scene (patch size, partition).
 struct SceneArgs {
   std::string scene;

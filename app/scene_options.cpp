@@ -1,6 +1,9 @@
 #include "commands.h"
 
+#include <cmath>
 #include <iostream>
+#include <sstream>
+#include <string>
 
 namespace cellrad::app {
 
@@ -9,12 +12,35 @@ int fail(const Error& e) {
   return e.kind == ErrorKind::BadInput ? kExitBadInput : kExitFailure;
 }
 
+CLI::Validator finite_in(double lo, double hi, bool hi_open) {
+  return CLI::Validator(
+      [lo, hi, hi_open](std::string& text) -> std::string {
+        double v = 0;
+        try {
+          std::size_t used = 0;
+          v = std::stod(text, &used);
+          if (used != text.size()) return "'" + text + "' is not a number";
+        } catch (const std::exception&) {
+          return "'" + text + "' is not a number";
+        }
+        if (!std::isfinite(v)) return "'" + text + "' is not a finite number";
+        if (v < lo || v > hi || (hi_open && v == hi)) {
+          std::ostringstream m;
+          m.precision(6);
+          m << text << " is outside [" << lo << ", " << hi << (hi_open ? ")" : "]");
+          return m.str();
+        }
+        return {};
+      },
+      "FINITE");
+}
+
 void add_scene_options(CLI::App& sub, SceneArgs& a) {
   sub.add_option("scene", a.scene, "scene: OBJ (+MTL: Kd = reflectance, Ke = emission W/m²), OFF, PLY, STL, or a JSON scene file")
       ->required();
   sub.add_option("--patch-size", a.patch_size,
                  "longest patch edge in metres; 0 keeps input faces whole (default: bbox diagonal / 40)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_in(0, 1e12));
   sub.add_option("--partitions", a.partitions,
                  "P equal cells (P >= 1), or 'auto' (one cell's solver data in half the L2 cache)")
       ->default_val("1");
@@ -53,7 +79,7 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_flag("--no-mask-refine", a.mask_no_refine,
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");
   sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of physical memory)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_in(0, 1e9));
   sub.add_flag("--no-ray-reuse", a.no_ray_reuse,
                "cast a ray for both directions of every pair (default: the reverse pair re-uses it)");
 }

@@ -246,7 +246,7 @@ Command add_solve(CLI::App& app) {
   sub->add_option("-o,--output", args->vtp, "VTK PolyData output (default: out/<scene>.vtp)");
   sub->add_option("--report", args->report, "JSON report (default: the output path with .json)");
   sub->add_option("--tolerance", args->tolerance, "stop when unshot / emitted power < this")
-      ->default_val(1e-3)->check(CLI::NonNegativeNumber);
+      ->default_val(1e-3)->check(finite_in(0, 1, true));
   sub->add_option("--max-shots", args->max_shots, "stop after this many shots")
       ->default_val(10'000'000)->check(CLI::PositiveNumber);
   sub->add_option("--solver", args->solver, "standard (paper Fig. 1) or blocked (Fig. 3; default when there is more than one cell)")

@@ -127,4 +127,18 @@ BOOST_AUTO_TEST_CASE(temporaries_of_killed_runs_are_removed) {
   fs::remove(live);
 }
 
+BOOST_AUTO_TEST_CASE(numbers_that_would_silently_do_nothing_are_refused) {
+  const auto obj = scene_copy();
+  const auto out = " -q -o " + (folder() / "num.vtp").string();
+  // --tolerance >= 1 shot nothing and said "converged"; NaN budgets turned the cache off.
+  for (const std::string bad : {"--tolerance 2", "--tolerance 1", "--tolerance -1", "--tolerance nan", "--tolerance inf",
+                                "--cache-mb nan", "--cache-mb 1e30", "--cache-mb -3", "--patch-size inf", "--patch-size nan"}) {
+    const auto r = run("solve " + obj.string() + " " + bad + out);
+    BOOST_TEST(r.code == 2, bad << ": exit " << r.code << " " << r.err);
+    BOOST_TEST(r.err.size() < 400u, bad << ": a short message, got " << r.err.size() << " bytes");
+  }
+  BOOST_TEST(!fs::exists(folder() / "num.vtp"));
+  BOOST_TEST(run("solve " + obj.string() + " --tolerance 0.5" + out).code == 0);
+}
+
 BOOST_AUTO_TEST_SUITE_END()
