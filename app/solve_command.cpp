@@ -28,6 +28,7 @@ struct SolveArgs {
   double tolerance = 1e-3;
   std::int64_t max_shots = 10'000'000;
   std::string solver;            // "", "standard" or "blocked"
+  std::string shadows = "ray";   // "ray" or "exact"
   BlockedArgs blocked;
   bool residual = false;
   bool quiet = false;
@@ -113,7 +114,8 @@ int run(const SolveArgs& a) {
                 : a.solver == "blocked" ? solver::Method::Blocked
                                         : solver::Method::Auto,
       .shooting = {.tolerance = a.tolerance, .max_shots = a.max_shots, .cache_mb = a.blocked.cache_mb,
-                   .reuse_rays = !a.blocked.no_ray_reuse},
+                   .reuse_rays = !a.blocked.no_ray_reuse,
+                   .shadows = a.shadows == "exact" ? solver::Shadows::Exact : solver::Shadows::Ray},
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
   auto sol = solver::solve(scene, so);
@@ -153,6 +155,11 @@ int run(const SolveArgs& a) {
       j["mask_refine"] = a.blocked.mask_kind == "portal" && !a.blocked.mask_no_refine;
     }
   }
+  j["shadows"] = a.shadows;
+  if (a.shadows == "exact")
+    j["shadow_stats"] = {{"pairs_empty_shaft", ss.shadow_empty_shaft}, {"pairs_unoccluded", ss.shadow_unoccluded},
+                         {"pairs_covered", ss.shadow_covered}, {"pairs_partial", ss.shadow_partial},
+                         {"candidate_occluders", ss.shadow_occluders}, {"rays_saved", ss.shadow_empty_shaft}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j.update(partition_report(p));
   j["timings_s"] = t;
@@ -221,6 +228,10 @@ int run(const SolveArgs& a) {
       std::printf("  copies           %llu forwarded, %llu stopped by empty masks, %llu left the scene\n",
                   static_cast<unsigned long long>(ss.copies_forwarded), static_cast<unsigned long long>(ss.copies_stopped),
                   static_cast<unsigned long long>(ss.copies_left_scene));
+    if (a.shadows == "exact")
+      std::printf("  exact shadows    pairs: %llu empty shaft, %llu unoccluded, %llu covered, %llu partial\n",
+                  static_cast<unsigned long long>(ss.shadow_empty_shaft), static_cast<unsigned long long>(ss.shadow_unoccluded),
+                  static_cast<unsigned long long>(ss.shadow_covered), static_cast<unsigned long long>(ss.shadow_partial));
     if (residual) std::printf("  mean residual    %.6g  (%.3f s)\n", residual->mean_residual, residual->seconds);
     std::printf("  row cache        %llu hits, %llu misses, %.1f MiB; peak RSS %.1f MiB\n",
                 static_cast<unsigned long long>(ss.cache_hits), static_cast<unsigned long long>(ss.cache_misses),
@@ -251,6 +262,10 @@ Command add_solve(CLI::App& app) {
       ->default_val(10'000'000)->check(CLI::PositiveNumber);
   sub->add_option("--solver", args->solver, "standard (paper Fig. 1) or blocked (Fig. 3; default when there is more than one cell)")
       ->check(CLI::IsMember({"standard", "blocked"}));
+  sub->add_option("--shadows", args->shadows,
+                  "ray: one centroid ray per pair (V in {0,1}); exact: occluders clipped out of the shooter as "
+                  "seen from each receiver centroid (standard solver)")
+      ->default_val("ray")->check(CLI::IsMember({"ray", "exact"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
   add_triage_options(*sub, args->triage, "triage: ");

@@ -46,7 +46,7 @@ option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see
 if(CELLRAD_FUZZ)
   add_subdirectory(fuzz)
 endif()
-target_sources(test_solver PRIVATE solver/test_shadows.cpp)
+target_sources(test_solver PRIVATE solver/test_shadows.cpp solver/test_exact_shadows_solve.cpp)
 
 # Includes go one way and third-party headers stay in their module (docs/architecture.md).
 add_test(NAME layering COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layering.sh)

@@ -6,6 +6,7 @@
 #include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>
+#include <cellrad/solver/shaft.h>
 
 #include "facing.h"
 
@@ -222,7 +223,9 @@ class PairVisibility {
 /// skipped when it does not fit) lets the reverse pair of every symmetric ray skip its ray.
 class RowBuilder {
  public:
-  RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true);
+  /// `shadows`: when set, exact shadows (occluded point factors over this BVH) instead of rays.
+  RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true,
+             const ShaftBvh* shadows = nullptr);
   void build(std::size_t shooter, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
              SolveStats& stats);
   /// The rows of `count` shooters at once, in parallel over (receiver block, row): one parallel
@@ -258,6 +261,7 @@ class RowBuilder {
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
+  const ShaftBvh* shadows_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<std::uint32_t> task_recv_;  // a batch's entries, 256 slots per (row, block) task
   std::vector<double> task_fv_;

@@ -1,4 +1,5 @@
 // Interaction lists (LOOP2): the row builds, their budget and arena, and the reverse-pair table.
+#include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/visibility.h>
 #include <cellrad/solver/tolerances.h>
@@ -45,10 +46,48 @@ PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m)
 
 void PairVisibility::Free::operator()(std::uint64_t* p) const { ::munmap(p, bytes); }
 
-RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays)
+RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays, const ShaftBvh* shadows)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
-      reuse_rays_(reuse_rays) {}
+      reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
+
+namespace {
+/// F·V of receiver j (centroid, normal) towards shooter i with exact shadows: the kernel's F when
+/// the shaft holds no candidate occluder, else the occluded point factor. Counts the outcome.
+double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+  const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
+  point_shaft(cj, nj, poly, sc.shaft);
+  bvh.candidates(sc.shaft, j, i, sc.candidates);
+  // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
+  // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
+  // (the patches beside the receiver on its own wall, beside the shooter on its own): dropped.
+  sc.occluders.clear();
+  for (const auto k : sc.candidates) {
+    const PolygonView q = polygon_of(s, k);
+    bool front_r = false, front_s = false;
+    for (std::size_t c = 0; c < q.count; ++c) {
+      const Vec3 v{q.x[c], q.y[c], q.z[c]};
+      front_r = front_r || dot(nj, v - cj) > plane_eps;
+      front_s = front_s || dot(ni, v - ci) > plane_eps;
+    }
+    if (front_r && front_s) sc.occluders.push_back(q);
+  }
+  if (sc.occluders.empty()) {
+    ++st.shadow_empty_shaft;
+    return F;
+  }
+  ShadowStats one;
+  const double fv = occluded_point_to_polygon(cj, nj, poly, sc.occluders, sc.shadow, &one);
+  st.shadow_occluders += sc.occluders.size();
+  switch (one.last) {
+    case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; return F;  // nothing hidden: the kernel's value
+    case ShadowOutcome::Covered: ++st.shadow_covered; return 0.0;
+    case ShadowOutcome::Partial: ++st.shadow_partial; return fv;
+  }
+  return fv;
+}
+}  // namespace
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
   if (!reuse_rays_) return nullptr;
@@ -149,6 +188,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   }
   std::vector<std::uint32_t> task_count(tasks, 0);
   std::vector<std::uint64_t> rays_per_task(tasks, 0), reused_per_task(tasks, 0);
+  std::vector<SolveStats> shadow_per_task(shadows_ ? tasks : 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
   const auto& bounds = bounds_for(begin, end);
   // Only rows built by earlier batches hold answers (the rows of this batch are being written,
@@ -187,7 +227,13 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     double hit_F[256];
     bool symmetric[256];
     std::uint64_t reused = 0;
-    for (std::size_t k = 0; k < m; ++k) {
+    if (shadows_) {
+      static thread_local PatchShadowScratch shadow_scratch;
+      SolveStats& st = shadow_per_task[task];
+      for (std::size_t k = 0; k < m; ++k)
+        if (F[k] > 0) row_fv[idx[k] - b0] = exact_shadow_fv(s_, *shadows_, idx[k], si, poly, F[k], plane_eps_, shadow_scratch, st);
+    }
+    for (std::size_t k = 0; k < (shadows_ ? 0 : m); ++k) {
       if (!(F[k] > 0)) continue;
       const std::uint32_t j = idx[k];
       const Vec3 cj = s_.centroid(j), nj = s_.normal(j);
@@ -230,6 +276,14 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     stats.rays += rays_per_task[task];
     stats.rays_reused += reused_per_task[task];
     stats.pairs_tested += rays_per_task[task] + reused_per_task[task];
+  }
+  for (const auto& t : shadow_per_task) {
+    stats.shadow_empty_shaft += t.shadow_empty_shaft;
+    stats.shadow_unoccluded += t.shadow_unoccluded;
+    stats.shadow_covered += t.shadow_covered;
+    stats.shadow_partial += t.shadow_partial;
+    stats.shadow_occluders += t.shadow_occluders;
+    stats.pairs_tested += t.shadow_empty_shaft + t.shadow_unoccluded + t.shadow_covered + t.shadow_partial;
   }
   if (pv)
     for (std::size_t r = 0; r < count; ++r) recorded_[shooters[r]] = 1;

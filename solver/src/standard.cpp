@@ -6,6 +6,7 @@
 #include <tbb/task_group.h>
 
 #include <algorithm>
+#include <optional>
 #include <chrono>
 
 #include "coupling.h"
@@ -22,8 +23,8 @@ namespace {
 class BatchedRows {
  public:
   BatchedRows(const partition::FrozenScene& s, const ShootingOptions& opt, const RayCaster& rays,
-              const std::vector<double>& power)
-      : n_(s.size()), opt_(opt), rays_(rays), power_(power), builder_(s, opt.cache_mb, opt.reuse_rays), rows_(n_),
+              const std::vector<double>& power, const ShaftBvh* shadows)
+      : n_(s.size()), opt_(opt), rays_(rays), power_(power), builder_(s, opt.cache_mb, opt.reuse_rays, shadows), rows_(n_),
         phase_(n_, kNone), batch_size_(static_cast<std::size_t>(std::max(1, opt.row_batch))) {}
 
   /// The row `best` shoots through (LOOP2): built the first time it shoots, or every time when
@@ -115,6 +116,11 @@ class BatchedRows {
     st.interaction_lists += bg_stats_.interaction_lists;
     st.interactions += bg_stats_.interactions;
     st.cache_rows_unstored += bg_stats_.cache_rows_unstored;
+    st.shadow_empty_shaft += bg_stats_.shadow_empty_shaft;
+    st.shadow_unoccluded += bg_stats_.shadow_unoccluded;
+    st.shadow_covered += bg_stats_.shadow_covered;
+    st.shadow_partial += bg_stats_.shadow_partial;
+    st.shadow_occluders += bg_stats_.shadow_occluders;
     st.cache_bytes = std::max(st.cache_bytes, bg_stats_.cache_bytes);
     st.pair_table_bytes = std::max(st.pair_table_bytes, bg_stats_.pair_table_bytes);
     for (const auto i : bg_batch_) {
@@ -147,7 +153,14 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   const std::size_t n = s.size();
   detail::ShootingRun run(s);
   auto& sol = run.sol;
-  BatchedRows rows(s, opt, *rays, run.power);
+  // Exact shadows: candidate occluders come from a BVH over the patches' boxes (shaft culling).
+  std::optional<ShaftBvh> bvh;
+  if (opt.shadows == Shadows::Exact) {
+    auto b = ShaftBvh::build(s);
+    if (!b) return b.error();
+    bvh.emplace(std::move(*b));
+  }
+  BatchedRows rows(s, opt, *rays, run.power, bvh ? &*bvh : nullptr);
   const auto t_start = std::chrono::steady_clock::now();
   double build_s = 0;
   while (true) {

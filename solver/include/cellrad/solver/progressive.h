@@ -9,6 +9,13 @@
 
 namespace cellrad::solver {
 
+/// How a receiver point's visibility of a shooter is decided.
+enum class Shadows {
+  Ray,    // one Embree ray between the (offset) centroids: V in {0, 1} (the paper's method)
+  Exact,  // the occluders in the shaft clipped out of the shooter's polygon as seen from the
+          // receiver's centroid (solver/occluded_form_factor.h): F·V computed, not sampled
+};
+
 struct ShootingOptions {
   double tolerance = 1e-3;             // stop when unshot power / emitted power < this
   std::int64_t max_shots = 10'000'000; // hard stop; the result then says converged = false
@@ -17,6 +24,7 @@ struct ShootingOptions {
   int row_batch = 8;                   // rows built together at a shooter's first shot (it and the
                                        // next-strongest patches without a row); 1: only its own
   bool speculate = true;               // build the next batch while shooting (same results)
+  Shadows shadows = Shadows::Ray;      // visibility of each (receiver centroid, shooter) pair
 };
 
 /// The default row-cache budget: a quarter of the machine's physical memory, MiB.
@@ -44,6 +52,12 @@ struct SolveStats {
   std::uint64_t cache_bytes = 0;        // bytes held by stored rows at the end
   std::uint64_t pair_table_bytes = 0;   // bytes reserved for reverse-pair answers (in the budget)
   std::uint64_t cache_rows_unstored = 0;  // row builds not kept because the budget was full
+  // Exact shadows only: facing pairs by outcome (they sum to pairs_tested).
+  std::uint64_t shadow_empty_shaft = 0; // no candidate occluder in the shaft: the kernel's F as is
+  std::uint64_t shadow_unoccluded = 0;  // candidates, none of which hides any of the shooter
+  std::uint64_t shadow_covered = 0;     // the shooter wholly hidden: exactly 0
+  std::uint64_t shadow_partial = 0;     // part hidden: the visible pieces through the kernel
+  std::uint64_t shadow_occluders = 0;   // candidate occluders clipped, summed over pairs
   // Blocked solver only.
   std::uint64_t copies_forwarded = 0;   // copies sent to a neighbour cell
   std::uint64_t copies_stopped = 0;     // copies whose mask became all zero in a cell: not forwarded

@@ -1,0 +1,141 @@
+// `solve --shadows exact`: the standard solver with exact shadows, against closed forms built from
+// the analytic kernel, and against ray shadows where nothing occludes.
+#include <cellrad/pipeline/prepare.h>
+#include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/solve.h>
+#include <cellrad/testing/files.h>
+
+#include <boost/test/unit_test.hpp>
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+using namespace cellrad;
+
+namespace {
+
+/// Emitter (E = 1, facing down) at z = 1 over a receiver (ρ = 0.5, facing up) at z = 0, both
+/// unit squares centred on the z axis; with `occluder` > 0, a black double-sided square of that
+/// side midway, centred. Whole faces as patches.
+std::string plates(double occluder) {
+  std::ostringstream o;
+  o.precision(17);
+  o << "mtllib plates.mtl\n"
+    << "v -0.5 -0.5 0\nv 0.5 -0.5 0\nv 0.5 0.5 0\nv -0.5 0.5 0\n"
+    << "v -0.5 -0.5 1\nv 0.5 -0.5 1\nv 0.5 0.5 1\nv -0.5 0.5 1\n"
+    << "usemtl receiver\nf 1 2 3 4\nusemtl light\nf 8 7 6 5\n";
+  if (occluder > 0) {
+    const double h = occluder / 2;
+    o << "v " << -h << " " << -h << " 0.5\nv " << h << " " << -h << " 0.5\nv " << h << " " << h << " 0.5\nv " << -h << " " << h
+      << " 0.5\n"
+      << "usemtl black\nf 9 10 11 12\nf 12 11 10 9\n";
+  }
+  return o.str();
+}
+
+const char* kPlatesMtl = "newmtl receiver\nKd 0.5 0.5 0.5\nnewmtl light\nKd 0 0 0\nKe 1 1 1\nnewmtl black\nKd 0 0 0\n";
+
+partition::FrozenScene prepared(const std::string& name, const std::string& obj) {
+  testing::write_file("plates.mtl", kPlatesMtl);
+  const auto path = testing::write_file(name, obj);
+  auto p = pipeline::prepare(path, {.patch_size = 0, .partitions = 1});
+  BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
+  return std::move(p->scene);
+}
+
+solver::Solution solved(const partition::FrozenScene& s, solver::Shadows shadows, double tol = 1e-12) {
+  auto sol = solver::solve(s, {.method = solver::Method::Standard, .shooting = {.tolerance = tol, .shadows = shadows}});
+  BOOST_REQUIRE_MESSAGE(sol.ok(), (sol.ok() ? std::string() : sol.error().to_string()));
+  return std::move(*sol);
+}
+
+/// The receiver's patch: the one whose centroid is at z = 0.
+std::size_t receiver(const partition::FrozenScene& s) {
+  for (std::size_t i = 0; i < s.size(); ++i)
+    if (std::fabs(s.cz[i] + s.origin.z) < 1e-12) return i;
+  BOOST_FAIL("no receiver");
+  return 0;
+}
+
+/// The square of side a centred on the axis at z = 1 (counter-clockwise seen from below: its
+/// front faces the receiver), recentred like the frozen scene.
+double point_to_square(const partition::FrozenScene& s, double a) {
+  const double h = a / 2;
+  double x[4] = {-h, -h, h, h}, y[4] = {-h, h, h, -h}, z[4] = {1, 1, 1, 1};
+  for (int k = 0; k < 4; ++k) {
+    x[k] -= s.origin.x;
+    y[k] -= s.origin.y;
+    z[k] -= s.origin.z;
+  }
+  return solver::point_to_polygon(Vec3{0, 0, 0} - s.origin, {0, 0, 1}, {x, y, z, 4});
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(exact_shadows_solve)
+
+BOOST_AUTO_TEST_CASE(a_centred_occluder_removes_its_shadow_exactly) {
+  // A 0.25 square midway casts, from the receiver's centre, a 0.5 square on the emitter: the
+  // receiver gets ρ E (F(unit square) − F(0.5 square)). One centroid ray says 0.
+  const auto s = prepared("plates_occ.obj", plates(0.25));
+  const auto r = receiver(s);
+  const double expect = 0.5 * (point_to_square(s, 1.0) - point_to_square(s, 0.5));
+  BOOST_REQUIRE(expect > 0.05);
+  const auto exact = solved(s, solver::Shadows::Exact);
+  const auto ray = solved(s, solver::Shadows::Ray);
+  BOOST_TEST(std::fabs(exact.radiosity[0][r] - expect) <= 1e-12 * expect,
+             exact.radiosity[0][r] << " vs " << expect);
+  BOOST_TEST(ray.radiosity[0][r] == 0.0);  // the sampled answer this replaces
+  BOOST_TEST(exact.stats.shadow_partial >= 1u);
+}
+
+BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_whole_shooter_gives_exactly_zero) {
+  // A 0.6 square midway hides the unit emitter from the receiver's centre (its shadow is 1.2).
+  const auto s = prepared("plates_cover.obj", plates(0.6));
+  const auto exact = solved(s, solver::Shadows::Exact);
+  BOOST_TEST(exact.radiosity[0][receiver(s)] == 0.0);
+  BOOST_TEST(exact.stats.shadow_covered >= 1u);
+}
+
+BOOST_AUTO_TEST_CASE(without_occluders_exact_and_ray_shadows_agree) {
+  const auto s = prepared("plates_free.obj", plates(0));
+  const auto exact = solved(s, solver::Shadows::Exact), ray = solved(s, solver::Shadows::Ray);
+  const double expect = 0.5 * point_to_square(s, 1.0);
+  BOOST_TEST(std::fabs(exact.radiosity[0][receiver(s)] - expect) <= 1e-12 * expect);
+  for (std::size_t i = 0; i < s.size(); ++i)
+    BOOST_TEST(std::fabs(exact.radiosity[0][i] - ray.radiosity[0][i]) <= 1e-12 * (1 + ray.radiosity[0][i]));
+  BOOST_TEST(exact.stats.rays == 0u);
+}
+
+BOOST_AUTO_TEST_CASE(exact_shadows_do_not_depend_on_thread_count_and_balance) {
+  auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.1, .partitions = 1});
+  BOOST_REQUIRE(p.ok());
+  const auto& s = p->scene;
+  solver::Solution one, two;
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+    one = solved(s, solver::Shadows::Exact, 1e-3);
+  }
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+    two = solved(s, solver::Shadows::Exact, 1e-3);
+  }
+  for (int b = 0; b < 3; ++b) BOOST_TEST((one.radiosity[b] == two.radiosity[b]));
+  BOOST_TEST(one.stats.shadow_covered + one.stats.shadow_partial > 0u);
+  BOOST_TEST(std::fabs(one.energy.imbalance()) <= 1e-9 * one.energy.emitted);
+  for (int b = 0; b < 3; ++b)
+    for (double v : one.radiosity[b]) BOOST_TEST((std::isfinite(v) && v >= 0));
+}
+
+BOOST_AUTO_TEST_CASE(the_blocked_solver_refuses_exact_shadows_with_a_reason) {
+  auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.2, .partitions = 2});
+  BOOST_REQUIRE(p.ok());
+  auto sol = solver::solve(p->scene, {.shooting = {.shadows = solver::Shadows::Exact}});
+  BOOST_TEST(!sol.ok());
+  if (!sol.ok()) BOOST_TEST(sol.error().message.find("blocked") != std::string::npos);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
