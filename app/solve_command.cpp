@@ -4,6 +4,7 @@
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/residual.h>
+#include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/solve.h>
 
 #include <tbb/global_control.h>
@@ -175,7 +176,8 @@ int run(const SolveArgs& a) {
                    {"in_flight", sol->energy.in_flight}, {"imbalance", sol->energy.imbalance()}};
   j["solver_stats"] = {{"interaction_lists", ss.interaction_lists}, {"pairs_tested", ss.pairs_tested},
                        {"rays", ss.rays}, {"rays_reused", ss.rays_reused}, {"interactions", ss.interactions},
-                       {"receiver_updates", ss.receiver_updates}};
+                       {"receiver_updates", ss.receiver_updates},
+                       {"pairs_below_ray_resolution", ss.pairs_below_ray_resolution}};
   j["row_cache"] = {{"budget_MiB", a.blocked.cache_mb < 0 ? solver::default_cache_mb() : a.blocked.cache_mb},
                     {"hits", ss.cache_hits}, {"misses", ss.cache_misses}, {"bytes", ss.cache_bytes}, {"pair_table_bytes", ss.pair_table_bytes},
                     {"rows_not_stored", ss.cache_rows_unstored}};
@@ -245,6 +247,11 @@ int run(const SolveArgs& a) {
   }
   if (!sol->converged)
     std::fprintf(stderr, "cellrad: warning: stopped at --max-shots before reaching the tolerance\n");
+  if (ss.pairs_below_ray_resolution > 0)
+    std::fprintf(stderr,
+                 "cellrad: warning: %llu facing patch pairs are closer than the ray caster resolves (gap below "
+                 "%.1e of the scene's size); their visibility is unreliable: use --shadows exact\n",
+                 static_cast<unsigned long long>(ss.pairs_below_ray_resolution), 4 * tol::kRayResolutionRel);
   return kExitOk;
 }
 

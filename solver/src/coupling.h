@@ -7,6 +7,7 @@
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/shaft.h>
+#include <cellrad/solver/tolerances.h>
 
 #include "facing.h"
 
@@ -26,9 +27,20 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
                           bool sees_centroid, double ray_offset, Vec3& from, Vec3& to) {
   Vec3 target = ci;
   if (!sees_centroid && !clipped_centroid(cj, nj, poly, target)) return false;
-  from = cj + nj * ray_offset;
-  to = target + ni * ray_offset;
+  // Near contact the scene-wide offset would push the ends past each other's planes (facing
+  // plates 1e-6·diag apart came out black): at most a quarter of the pair's own separation,
+  // the same value from both ends (the two heights swap with the roles).
+  const double gap = std::min(dot(nj, target - cj), dot(ni, cj - target));
+  const double off = std::min(ray_offset, tol::kRayOffsetGapFraction * gap);
+  from = cj + nj * off;
+  to = target + ni * off;
   return true;
+}
+
+/// Whether a pair is closer than the ray caster resolves (its rays' answers are then not trusted).
+inline bool below_ray_resolution(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, double diagonal) {
+  const double gap = std::min(dot(nj, ci - cj), dot(ni, cj - ci));
+  return tol::kRayOffsetGapFraction * gap < tol::kRayResolutionRel * diagonal;
 }
 
 /// The ray that decides V for receiver j and shooter i, in the direction it is cast. When j sees

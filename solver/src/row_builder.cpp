@@ -187,7 +187,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     task_fv_.resize(tasks * 256);
   }
   std::vector<std::uint32_t> task_count(tasks, 0);
-  std::vector<std::uint64_t> rays_per_task(tasks, 0), reused_per_task(tasks, 0);
+  std::vector<std::uint64_t> rays_per_task(tasks, 0), reused_per_task(tasks, 0), near_per_task(tasks, 0);
   std::vector<SolveStats> shadow_per_task(shadows_ ? tasks : 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
   const auto& bounds = bounds_for(begin, end);
@@ -226,7 +226,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     std::uint32_t hit_idx[256];
     double hit_F[256];
     bool symmetric[256];
-    std::uint64_t reused = 0;
+    std::uint64_t reused = 0, near_contact = 0;
     if (shadows_) {
       static thread_local PatchShadowScratch shadow_scratch;
       SolveStats& st = shadow_per_task[task];
@@ -249,6 +249,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
         }
       }
       if (!pair_ray(cj, nj, j, ci, ni, si, poly, sym, ray_offset_, from[cast], to[cast])) continue;
+      if (sym && below_ray_resolution(cj, nj, ci, ni, s_.diagonal)) ++near_contact;
       hit_idx[cast] = j;
       hit_F[cast] = F[k];
       symmetric[cast] = sym;
@@ -261,6 +262,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
       if (symmetric[k] && pv) pv->record(si, hit_idx[k], open[k]);  // for the reverse pair
     }
     rays_per_task[task] = cast;
+    near_per_task[task] = near_contact;
     reused_per_task[task] = reused;
     std::uint32_t* out_r = task_recv_.data() + task * 256;
     double* out_f = task_fv_.data() + task * 256;
@@ -276,6 +278,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     stats.rays += rays_per_task[task];
     stats.rays_reused += reused_per_task[task];
     stats.pairs_tested += rays_per_task[task] + reused_per_task[task];
+    stats.pairs_below_ray_resolution += near_per_task[task];
   }
   for (const auto& t : shadow_per_task) {
     stats.shadow_empty_shaft += t.shadow_empty_shaft;

@@ -116,6 +116,7 @@ class BatchedRows {
     st.interaction_lists += bg_stats_.interaction_lists;
     st.interactions += bg_stats_.interactions;
     st.cache_rows_unstored += bg_stats_.cache_rows_unstored;
+    st.pairs_below_ray_resolution += bg_stats_.pairs_below_ray_resolution;
     st.shadow_empty_shaft += bg_stats_.shadow_empty_shaft;
     st.shadow_unoccluded += bg_stats_.shadow_unoccluded;
     st.shadow_covered += bg_stats_.shadow_covered;

@@ -130,6 +130,30 @@ BOOST_AUTO_TEST_CASE(exact_shadows_do_not_depend_on_thread_count_and_balance) {
     for (double v : one.radiosity[b]) BOOST_TEST((std::isfinite(v) && v >= 0));
 }
 
+BOOST_AUTO_TEST_CASE(facing_plates_in_near_contact_exchange_what_the_kernel_says) {
+  // Two unit plates 1e-5 and 1e-6 apart (the scene's diagonal is ~1.4): the scene-wide ray
+  // offset (1e-5 diag) used to push both ray ends past the other plate, and the receiver came out
+  // black. Ray and exact shadows now give rho E F(centroid -> emitter) from the kernel.
+  for (const double gap : {1e-5, 1e-6}) {
+    std::ostringstream o;
+    o.precision(17);
+    o << "mtllib plates.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 " << gap << "\nv 1 0 " << gap << "\nv 1 1 " << gap
+      << "\nv 0 1 " << gap << "\nusemtl light\nf 1 2 3 4\nusemtl receiver\nf 8 7 6 5\n";
+    const auto s = prepared("near.obj", o.str());
+    BOOST_REQUIRE(s.size() == 2u);
+    const std::size_t up = s.cz[0] > s.cz[1] ? 0 : 1, down = 1 - up;
+    const std::size_t c = s.corner_offset[down];
+    const double F = solver::point_to_polygon(s.centroid(up), s.normal(up),
+                                              {s.vx.data() + c, s.vy.data() + c, s.vz.data() + c, s.corners(down)});
+    BOOST_REQUIRE(F > 0.99);
+    for (const auto mode : {solver::Shadows::Ray, solver::Shadows::Exact}) {
+      const auto sol = solved(s, mode);
+      BOOST_TEST(std::fabs(sol.radiosity[0][up] - 0.5 * F) <= 1e-12, "gap " << gap << ": " << sol.radiosity[0][up]);
+      BOOST_TEST(sol.stats.pairs_below_ray_resolution == 0u);
+    }
+  }
+}
+
 BOOST_AUTO_TEST_CASE(the_blocked_solver_refuses_exact_shadows_with_a_reason) {
   auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.2, .partitions = 2});
   BOOST_REQUIRE(p.ok());

@@ -52,6 +52,7 @@ struct SolveStats {
   std::uint64_t cache_bytes = 0;        // bytes held by stored rows at the end
   std::uint64_t pair_table_bytes = 0;   // bytes reserved for reverse-pair answers (in the budget)
   std::uint64_t cache_rows_unstored = 0;  // row builds not kept because the budget was full
+  std::uint64_t pairs_below_ray_resolution = 0;  // ray pairs closer than Embree resolves (warned)
   // Exact shadows only: facing pairs by outcome (they sum to pairs_tested).
   std::uint64_t shadow_empty_shaft = 0; // no candidate occluder in the shaft: the kernel's F as is
   std::uint64_t shadow_unoccluded = 0;  // candidates, none of which hides any of the shooter

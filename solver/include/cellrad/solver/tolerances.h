@@ -18,6 +18,18 @@ inline constexpr double kPlaneSideRel = 1e-10;
 /// 1e-5·diag is ~300 float ulps of the largest coordinate. Occluders thinner than this are missed.
 inline constexpr double kRayOffsetRel = 1e-5;
 
+/// A pair's ray offset is at most this fraction of the pair's separation (the smaller of the two
+/// centroids' heights over each other's planes), so facing patches closer than 2·kRayOffsetRel·diag
+/// are not pushed past each other. Unit: 1 (relative to the separation, m). Reason: a quarter
+/// keeps both offset ends strictly between the two planes with the middle half of the gap free.
+inline constexpr double kRayOffsetGapFraction = 0.25;
+
+/// Pairs whose shrunk offset falls below this fraction of diag are closer than Embree's float
+/// geometry resolves (relative precision 6e-8 of coordinates up to diag/2, so ~3e-8·diag): their
+/// ray answers are not trusted and `solve` warns, pointing to --shadows exact (no rays). Unit: 1
+/// (relative to diag, m). Reason: 1e-7·diag is ~3 float ulps of the largest coordinate.
+inline constexpr double kRayResolutionRel = 1e-7;
+
 /// The point-to-polygon kernel drops an edge's term when |R_k × R_{k+1}| is below this fraction
 /// of |R_k|·|R_{k+1}|. Unit: 1 (sine of the angle the edge subtends). Reason: the point is then
 /// on the edge's line, the term's direction is undefined and its weight γ_k·sin → 0, so dropping
