@@ -58,9 +58,11 @@ Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec
     if (lo >= -s.slack_m) {
       s.normal.push_back(u);
       s.offset.push_back(c);
+      s.strict.push_back(0);
     } else if (hi <= s.slack_m) {
       s.normal.push_back(u * -1.0);
       s.offset.push_back(-c);
+      s.strict.push_back(0);
     }
   };
   auto edges_with = [&](std::span<const Vec3> poly, std::span<const Vec3> pts) {
@@ -79,6 +81,7 @@ Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec
 void add_front(Shaft& s, const Vec3& n, const Vec3& p) {
   s.normal.push_back(n);
   s.offset.push_back(dot(n, p));
+  s.strict.push_back(1);
 }
 
 bool patch_box(const partition::FrozenScene& sc, std::size_t i, Vec3& lo, Vec3& hi) {
@@ -98,6 +101,7 @@ bool patch_box(const partition::FrozenScene& sc, std::size_t i, Vec3& lo, Vec3& 
 void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& s) {
   s.normal.clear();
   s.offset.clear();
+  s.strict.clear();
   s.lo = s.hi = x;
   Vec3 c, N;
   for (std::size_t k = 0; k < P.count; ++k) {
@@ -112,7 +116,7 @@ void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& s) {
   for (std::size_t k = 1; k + 1 < P.count; ++k) N += cross(corner(k) - corner(0), corner(k + 1) - corner(0));
   // A plane is kept only if every corner of P (and x) is inside it within the slack: a face of
   // the pyramid conv({x} ∪ P). When x lies in P's plane none is, and only the box culls.
-  auto keep = [&](Vec3 u, double off, const Vec3& inner) {
+  auto keep = [&](Vec3 u, double off, const Vec3& inner, char strict) {
     if (dot(u, inner) - off < 0) {
       u = u * -1.0;
       off = -off;
@@ -122,16 +126,17 @@ void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& s) {
       if (dot(u, corner(k)) - off < -s.slack_m) return;
     s.normal.push_back(u);
     s.offset.push_back(off);
+    s.strict.push_back(strict);
   };
   for (std::size_t k = 0; k < P.count; ++k) {
     const Vec3 a = corner(k) - x, e = corner(k + 1 == P.count ? 0 : k + 1) - corner(k);
     const Vec3 m = cross(a, e);
     const double l = length(m);
     if (!(l > st::kEdgeSine * length(a) * length(e))) continue;
-    keep(m / l, dot(m / l, x), c);
+    keep(m / l, dot(m / l, x), c, 0);
   }
   const double Nl = length(N);
-  if (Nl > 0) keep(N / Nl, dot(N / Nl, corner(0)), x);
+  if (Nl > 0) keep(N / Nl, dot(N / Nl, corner(0)), x, 1);
   add_front(s, n, x);
 }
 
@@ -179,7 +184,7 @@ bool box_may_meet_shaft(const Shaft& s, const Vec3& lo, const Vec3& hi) {
     // The box corner farthest along m.
     const double far = (m.x > 0 ? m.x * hi.x : m.x * lo.x) + (m.y > 0 ? m.y * hi.y : m.y * lo.y) +
                        (m.z > 0 ? m.z * hi.z : m.z * lo.z);
-    if (far - s.offset[k] < -e) return false;
+    if (far - s.offset[k] < (s.strict[k] ? e : -e)) return false;
   }
   return true;
 }

@@ -21,6 +21,10 @@ struct Shaft {
   Vec3 lo, hi;
   std::vector<Vec3> normal;
   std::vector<double> offset;
+  /// Per plane: 1 when a blocker must reach strictly inside (by more than the slack): x's (or
+  /// R's) tangent plane and P's plane. A box that only touches such a plane (the patches of the
+  /// receiver's or the shooter's own wall) cannot block and is culled with its whole subtree.
+  std::vector<char> strict;
   double slack_m = 0;
 };
 
