@@ -33,6 +33,7 @@ struct ViewFactorArgs {
   int order = 3;
   double tolerance = 1e-6;
   int vis_samples = 16;
+  std::string shadows = "sampled";
   double patch_size = 0;
   int threads = 0;
   CLI::Option* order_opt = nullptr;
@@ -78,6 +79,7 @@ int run(const ViewFactorArgs& a) {
   opt.pair.order = a.order;
   opt.pair.tolerance = (a.order_opt->count() > 0 && a.tol_opt->count() == 0) ? 0.0 : a.tolerance;
   opt.pair.vis_samples = a.vis_samples;
+  opt.pair.exact_shadows = a.shadows == "exact";
   opt.pair_methods = !a.pair_report.empty();
 
   auto prepared = pipeline::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
@@ -143,6 +145,7 @@ int run(const ViewFactorArgs& a) {
                  {"ff_order", opt.pair.order},
                  {"ff_tol", opt.pair.tolerance},
                  {"vis_samples", opt.pair.vis_samples},
+                 {"shadows", a.shadows},
                  {"patch_size_m", a.patch_size}};
   j["pair_stats"] = {{"patch_pairs", S.patch_pairs},
                      {"facing_pairs", S.facing_pairs},
@@ -185,10 +188,11 @@ int run(const ViewFactorArgs& a) {
     std::printf("  rows             %zu %s%s  (%zu patches, enclosure: %s)\n", st.rows_used,
                 a.by == "group" ? "groups" : "faces", "", p.scene.size(), enclosure ? "yes" : "no");
     if (opt.pair.tolerance > 0)
-      std::printf("  method           adaptive, EPS %.1e, order %d, %d visibility samples\n", opt.pair.tolerance,
-                  opt.pair.order, opt.pair.vis_samples);
+      std::printf("  method           adaptive, EPS %.1e, order %d, %s\n", opt.pair.tolerance, opt.pair.order,
+                  a.shadows == "exact" ? "exact shadows" : (std::to_string(opt.pair.vis_samples) + " visibility samples").c_str());
     else
-      std::printf("  method           fixed order %d, %d visibility samples\n", opt.pair.order, opt.pair.vis_samples);
+      std::printf("  method           fixed order %d, %s\n", opt.pair.order,
+                  a.shadows == "exact" ? "exact shadows" : (std::to_string(opt.pair.vis_samples) + " visibility samples").c_str());
     std::printf("  row sums         [%.9f, %.9f]%s\n", st.row_sum_min, st.row_sum_max,
                 closure ? "  (after --enforce-closure)" : "");
     if (closure)
@@ -236,6 +240,10 @@ Command add_viewfactors(CLI::App& app) {
                   "rays from each receiver point to S stratified shooter points, for pairs something may occlude "
                   "(0: ignore occluders)")
       ->default_val(16)->check(CLI::Range(0, 4096));
+  sub->add_option("--shadows", a->shadows,
+                  "sampled: --vis-samples rays per receiver point; exact: the occluders clipped out of the shooter at "
+                  "each receiver point (fully shadowed pairs exactly 0)")
+      ->default_val("sampled")->check(CLI::IsMember({"sampled", "exact"}));
   sub->add_flag("--enforce-closure", a->enforce_closure,
                 "closed scenes only: rescale the (symmetrised) matrix so rows sum to 1, report the largest change");
   sub->add_option("--patch-size", a->patch_size, "pre-split faces into patches of this size, m (default 0: whole faces)")

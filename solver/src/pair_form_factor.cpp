@@ -3,6 +3,8 @@
 // that something may occlude.
 #include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/pair_form_factor.h>
+#include <cellrad/solver/occluded_form_factor.h>
+#include <cellrad/solver/shaft.h>
 #include <cellrad/solver/visibility.h>
 
 #include "clip.h"
@@ -121,6 +123,7 @@ struct PairContext {
   bool shadow = false;       // visibility is sampled
   std::uint64_t pair_seed = 0;
   double vis_var = 0;        // variance of the shadowed integral from visibility sampling
+  double shadow_err = 0;     // exact shadows: Σ |fine − coarse| of the shadowed leaves
 };
 
 /// Step 1: each patch clipped to the other's closed front half-space (the receiver's points behind
@@ -164,6 +167,15 @@ bool clip_pair(PairContext& c) {
 double shadowed_sum(PairContext& c, std::size_t first_point_index) {
   Scratch& s = c.s;
   double sum = 0;
+  if (c.vis.shadows) {  // exact: each point's factor to the part of the shooter it sees
+    static thread_local PatchShadowScratch exact;
+    for (std::size_t q = 0; q < s.batch.size(); ++q) {
+      if (!(s.K[q] > 0)) continue;
+      const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
+      sum += s.w[q] * occluded_point_to_patch(*c.vis.scene, *c.vis.shadows, x, c.nr, c.R.id, c.S.id, exact);
+    }
+    return sum;
+  }
   for (std::size_t q = 0; q < s.batch.size(); ++q) {
     if (!(s.K[q] > 0)) continue;
     double var = 0;
@@ -180,7 +192,7 @@ double shadowed_sum(PairContext& c, std::size_t first_point_index) {
 void fixed_order_pair(PairContext& c) {
   Scratch& s = c.s;
   int Q = c.o.order;
-  if (c.shadow) {
+  if (c.shadow && !c.vis.shadows) {
     const int qs = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(c.o.vis_samples)) - 1e-9));
     Q = std::min(kMaxFormFactorOrder, std::max(Q, qs));
   }
@@ -330,8 +342,23 @@ double shadowed_leaves(PairContext& c) {
       s.Kabs.resize(s.batch.size());
       eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
       c.out.method.evaluations += s.batch.size();
-      value += shadowed_sum(c, index);
+      const double fine = shadowed_sum(c, index);
+      value += fine;
       index += s.batch.size();
+      if (c.vis.shadows) {
+        // Exact shadows: the leaf's own rule shadowed too; their disagreement estimates the error
+        // the shadow's kinks add (the kernel-only refinement did not see them).
+        s.batch.clear();
+        s.w.clear();
+        s.pts.clear();
+        cell_rule(L.cell, c.o.order, s.pts, s.w);
+        for (const auto& p : s.pts) s.batch.push(p, c.nr);
+        s.K.resize(s.batch.size());
+        s.Kabs.resize(s.batch.size());
+        eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+        c.out.method.evaluations += s.batch.size();
+        c.shadow_err += std::fabs(fine - shadowed_sum(c, 0));
+      }
     }
   return value;
 }
@@ -350,7 +377,7 @@ void adaptive_pair(PairContext& c) {
   // Rounding: each kernel value's (`round`), each leaf's sum of 4 rules (compensated across
   // leaves), and the visibility sampling's twice standard error.
   const double sum_rounding = gamma_n(4.0 * static_cast<double>(rule_size(s.roots[0], c.o.order)) + 8) * std::fabs(value);
-  const double err = E + round + sum_rounding + (c.shadow ? 2 * std::sqrt(c.vis_var) : 0.0);
+  const double err = E + round + sum_rounding + (c.shadow ? 2 * std::sqrt(c.vis_var) + c.shadow_err : 0.0);
   c.out.F = std::min(1.0, value / c.R.area);
   c.out.error_estimate = err / c.R.area;
 }
@@ -367,9 +394,9 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
   if (R.polygon.count < 3 || S.polygon.count < 3 || !(R.area > 0)) return out;
   PairContext c(R, S, o, eps, vis, s, out);
   if (!clip_pair(c)) return out;
-  c.shadow = vis.rays != nullptr && o.vis_samples > 0;
+  c.shadow = (vis.rays != nullptr && o.vis_samples > 0) || vis.shadows != nullptr;
   out.method.shadowed = c.shadow;
-  if (c.shadow) s.sampler.set(s.S);
+  if (c.shadow && !vis.shadows) s.sampler.set(s.S);
   c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
   if (adaptive) adaptive_pair(c);
   else fixed_order_pair(c);

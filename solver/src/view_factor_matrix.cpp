@@ -3,6 +3,7 @@
 // shadow rays batched through the point kernel straight from precomputed receiver rules.
 #include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/view_factor_matrix.h>
+#include <cellrad/solver/shaft.h>
 #include <cellrad/solver/visibility.h>
 
 #include "cubature.h"
@@ -145,6 +146,7 @@ class MatrixBuilder {
   std::vector<std::uint32_t> occluders_;
   bool sample_vis_ = false, cull_ = true;
   std::optional<RayCaster> caster_;
+  std::optional<ShaftBvh> shadows_;
   PairVisibility vis_;
 
   tbb::enumerable_thread_specific<ShooterScratch> scratch_;
@@ -237,15 +239,20 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   else fixed_order_rules();
   find_occluders();
   stats.possible_occluders = occluders_.size();
-  sample_vis_ = o_.vis_samples > 0 && !occluders_.empty();
+  sample_vis_ = (o_.vis_samples > 0 || o_.exact_shadows) && !occluders_.empty();
   cull_ = occluders_.size() <= kMaxCulledOccluders;
   stats.occluders_culled_per_pair = cull_;
-  if (sample_vis_) {
+  if (sample_vis_ && o_.exact_shadows) {
+    auto b = ShaftBvh::build(scene_);
+    if (!b) return b.error();
+    shadows_.emplace(std::move(b.value()));
+  } else if (sample_vis_) {
     auto rc = RayCaster::build(scene_);
     if (!rc) return rc.error();
     caster_.emplace(std::move(rc.value()));
   }
-  vis_ = PairVisibility{caster_ ? &*caster_ : nullptr, tol::kRayOffsetRel * scene_.diagonal};
+  vis_ = PairVisibility{caster_ ? &*caster_ : nullptr, tol::kRayOffsetRel * scene_.diagonal, &scene_,
+                        shadows_ ? &*shadows_ : nullptr};
   return {};
 }
 

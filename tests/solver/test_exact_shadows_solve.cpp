@@ -3,6 +3,7 @@
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/solve.h>
+#include <cellrad/solver/view_factor_matrix.h>
 #include <cellrad/testing/files.h>
 
 #include <boost/test/unit_test.hpp>
@@ -12,6 +13,7 @@
 #include <cmath>
 #include <sstream>
 #include <string>
+#include <vector>
 
 using namespace cellrad;
 
@@ -160,6 +162,79 @@ BOOST_AUTO_TEST_CASE(the_blocked_solver_refuses_exact_shadows_with_a_reason) {
   auto sol = solver::solve(p->scene, {.shooting = {.shadows = solver::Shadows::Exact}});
   BOOST_TEST(!sol.ok());
   if (!sol.ok()) BOOST_TEST(sol.error().message.find("blocked") != std::string::npos);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+namespace {
+
+/// Two unit squares 1 apart facing each other, each split n × n, and a centred double-sided
+/// square occluder of side a midway (the issue's benchmark scene).
+std::string split_plates(int n, double a) {
+  std::ostringstream o;
+  o.precision(17);
+  o << "mtllib plates.mtl\nusemtl light\n";
+  int v = 0;
+  auto quad = [&](double x0, double y0, double x1, double y1, double z, bool up) {
+    if (up) o << "v " << x0 << " " << y0 << " " << z << "\nv " << x1 << " " << y0 << " " << z << "\nv " << x1 << " " << y1 << " " << z
+              << "\nv " << x0 << " " << y1 << " " << z << "\n";
+    else o << "v " << x0 << " " << y1 << " " << z << "\nv " << x1 << " " << y1 << " " << z << "\nv " << x1 << " " << y0 << " " << z
+           << "\nv " << x0 << " " << y0 << " " << z << "\n";
+    o << "f " << v + 1 << " " << v + 2 << " " << v + 3 << " " << v + 4 << "\n";
+    v += 4;
+  };
+  for (const bool up : {true, false})
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) quad(double(i) / n, double(j) / n, double(i + 1) / n, double(j + 1) / n, up ? 0.0 : 1.0, up);
+  const double h = a / 2;
+  quad(0.5 - h, 0.5 - h, 0.5 + h, 0.5 + h, 0.5, true);
+  quad(0.5 - h, 0.5 - h, 0.5 + h, 0.5 + h, 0.5, false);
+  return o.str();
+}
+
+struct PlateTotal {
+  double F = 0, error = 0;            // Σ_{I in A, J in B} A_I F_IJ (A = 1: the plate-to-plate F)
+  std::size_t zero_pairs = 0, pairs = 0;
+};
+
+PlateTotal plate_total(int n, double a, bool exact) {
+  const auto s = prepared("split_plates.obj", split_plates(n, a));
+  BOOST_REQUIRE(s.size() == std::size_t(2 * n * n + 2));
+  std::vector<std::uint32_t> rows(s.size());
+  for (std::size_t k = 0; k < s.size(); ++k) rows[k] = static_cast<std::uint32_t>(s.source_face[k]);
+  solver::ViewFactorOptions o;
+  o.pair = {.order = 3, .tolerance = 1e-9, .vis_samples = exact ? 0 : 16, .exact_shadows = exact};
+  auto m = solver::view_factor_matrix(s, rows, s.size(), o);
+  BOOST_REQUIRE(m.ok());
+  PlateTotal t;
+  const std::size_t N = s.size(), P = std::size_t(n * n);
+  for (std::size_t I = 0; I < P; ++I)
+    for (std::size_t J = P; J < 2 * P; ++J) {
+      const double x = m->exchange[J * N + I];
+      t.F += x;
+      t.error += m->error[J * N + I];
+      t.zero_pairs += x == 0.0;
+      ++t.pairs;
+    }
+  return t;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(exact_shadows_viewfactors)
+
+BOOST_AUTO_TEST_CASE(obstructed_plates_match_the_closed_form_and_shadowed_pairs_are_zero) {
+  // Closed forms of the issue (plates 1 apart, centred occluder midway): 0.5 × 0.5 -> 0.0995062946,
+  // 0.4 × 0.4 -> 0.1299157866 (ten digits given). Sampled visibility gave 0.0996291, F > 0 for
+  // all 9 800 fully shadowed pairs.
+  const auto half = plate_total(10, 0.5, true);
+  BOOST_TEST(std::fabs(half.F - 0.0995062946) <= 1e-9, half.F);
+  BOOST_TEST(half.error >= std::fabs(half.F - 0.0995062946) - 5e-11);  // the estimate bounds the error
+  BOOST_TEST(half.zero_pairs == 4900u);  // receivers wholly in the umbra of every shooter patch: exactly 0
+  const auto four = plate_total(10, 0.4, true);
+  BOOST_TEST(std::fabs(four.F - 0.1299157866) <= 1e-9, four.F);
+  const auto sampled = plate_total(10, 0.5, false);
+  BOOST_TEST(sampled.zero_pairs == 0u);  // what exact shadows replace
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -25,6 +25,7 @@
 //                  needs it (see tolerance above); the visibility of a shadowed pair is sampled
 //                  at every final receiver point.
 #include <cellrad/solver/tolerances.h>
+#include <cellrad/partition/frozen_scene.h>
 #include <cellrad/solver/form_factor.h>
 
 #include <cstdint>
@@ -34,6 +35,7 @@
 namespace cellrad::solver {
 
 class RayCaster;
+class ShaftBvh;
 
 /// Highest receiver order Q accepted (Gauss–Legendre tables are built up to this).
 inline constexpr int kMaxFormFactorOrder = 16;
@@ -42,6 +44,8 @@ struct FormFactorOptions {
   int order = 1;             // Q in [1, kMaxFormFactorOrder]: receiver points per direction
   double tolerance = 0;      // EPS > 0: adaptive subdivision to this relative error; 0: fixed order
   int vis_samples = 0;       // S >= 0: rays per receiver point for pairs that may be occluded
+  bool exact_shadows = false;  // view-factor matrices: occluders clipped out of the shooter at each
+                               // receiver point (occluded_form_factor.h) instead of S rays
   int max_depth = tol::kAreaFFMaxDepth;                      // adaptive: subdivision levels
   long long max_evaluations = tol::kAreaFFMaxEvaluations;   // adaptive: kernel calls per pair
   double length_scale_m = 0; // plane-side decisions use tol::kPlaneSideRel × this (0: the pair's size)
@@ -81,6 +85,10 @@ struct PatchRef {
 struct PairVisibility {
   const RayCaster* rays = nullptr;
   double ray_offset_m = 0;
+  /// Exact shadows (when set, instead of rays): the scene the patch ids index and a shaft BVH over
+  /// it; the receiver's and shooter's PatchRef::id must be their patch indices.
+  const partition::FrozenScene* scene = nullptr;
+  const ShaftBvh* shadows = nullptr;
 };
 
 /// F_{receiver→shooter}. Thread-safe.
