@@ -131,6 +131,29 @@ BOOST_AUTO_TEST_CASE(ray_reuse_counters_and_timings_in_the_report) {
   BOOST_TEST(!all["timings_s"].contains("residual"));
 }
 
+BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
+  const std::string scene = ::cellrad::testing::data("cornell_box.obj").string() + " --patch-size 0.15 --tolerance 1e-2";
+  const auto vtp = dir() / "exact.vtp";
+  const auto r = run_cli("solve " + scene + " -q --shadows exact -o " + vtp.string());
+  BOOST_TEST_INFO(r.err);
+  BOOST_REQUIRE(r.code == 0);
+  const auto j = nlohmann::json::parse(slurp(dir() / "exact.json"));
+  BOOST_TEST(j["shadows"].get<std::string>() == "exact");
+  const auto& st = j["shadow_stats"];
+  const auto total = st["pairs_empty_shaft"].get<std::uint64_t>() + st["pairs_unoccluded"].get<std::uint64_t>() +
+                     st["pairs_covered"].get<std::uint64_t>() + st["pairs_partial"].get<std::uint64_t>();
+  BOOST_TEST(total == j["solver_stats"]["pairs_tested"].get<std::uint64_t>());
+  BOOST_TEST(st["pairs_covered"].get<std::uint64_t>() > 0u);  // the blocks hide shooters
+  BOOST_TEST(j["solver_stats"]["rays"].get<std::uint64_t>() == 0u);
+  BOOST_TEST(run_cli("solve " + scene + " -q --shadows maybe -o " + vtp.string()).code == 2);
+  BOOST_TEST(run_cli("solve " + scene + " -q --shadows exact --partitions 2 -o " + vtp.string()).code == 2);
+  const auto csv = dir() / "exact_vf.csv";
+  BOOST_TEST(run_cli("viewfactors " + ::cellrad::testing::data("cornell_box.obj").string() + " -q --ff-order 2 --shadows exact -o " +
+                     csv.string()).code == 0);
+  const auto vf = nlohmann::json::parse(slurp(dir() / "exact_vf.json"));
+  BOOST_TEST(vf["method"]["shadows"].get<std::string>() == "exact");
+}
+
 BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   // Howell C-14 (perpendicular unit squares sharing an edge) and C-11 (parallel, opposite).
   const double adjacent = 0.20004377607540316, opposite = 0.19982489569838731;
