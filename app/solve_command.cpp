@@ -110,7 +110,7 @@ int run(const SolveArgs& a) {
     clock = now;
     return s;
   };
-  const solver::SolveOptions so{
+  solver::SolveOptions so{
       .method = a.solver == "standard"  ? solver::Method::Standard
                 : a.solver == "blocked" ? solver::Method::Blocked
                                         : solver::Method::Auto,
@@ -118,6 +118,7 @@ int run(const SolveArgs& a) {
                    .reuse_rays = !a.blocked.no_ray_reuse,
                    .shadows = a.shadows == "exact" ? solver::Shadows::Exact : solver::Shadows::Ray},
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
+  so.blocked.shadows = so.shooting.shadows;
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
   auto sol = solver::solve(scene, so);
   if (!sol) return fail(sol.error());
@@ -271,7 +272,7 @@ Command add_solve(CLI::App& app) {
       ->check(CLI::IsMember({"standard", "blocked"}));
   sub->add_option("--shadows", args->shadows,
                   "ray: one centroid ray per pair (V in {0,1}); exact: occluders clipped out of the shooter as "
-                  "seen from each receiver centroid (standard solver)")
+                  "seen from each receiver centroid (standard solver, or blocked with --visibility exact)")
       ->default_val("ray")->check(CLI::IsMember({"ray", "exact"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");

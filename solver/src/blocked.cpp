@@ -71,9 +71,11 @@ struct CellState {
 template <CellVisibilityStrategy V>
 class Schedule {
  public:
-  Schedule(const partition::FrozenScene& s, const BlockedOptions& o, const std::vector<RayCaster>& cell_rays, V& vis)
+  Schedule(const partition::FrozenScene& s, const BlockedOptions& o, const std::vector<RayCaster>& cell_rays, V& vis,
+           const ShaftBvh* shadows)
       : s_(s), o_(o), cell_rays_(cell_rays), vis_(vis), plane_eps_(tol::kPlaneSideRel * s.diagonal),
-        off_(tol::kRayOffsetRel * s.diagonal), run_(s), builder_(s, o.cache_mb, o.reuse_rays) {
+        off_(tol::kRayOffsetRel * s.diagonal), run_(s), builder_(s, o.cache_mb, o.reuse_rays, shadows),
+        shadows_(shadows) {
     cells_.resize(s_.cells.size());
     for (std::size_t l = 0; l < s_.cells.size(); ++l) {
       cells_[l].local.resize(s_.cells[l].size());
@@ -143,6 +145,7 @@ class Schedule {
     std::vector<double> val(range.size(), 0.0);
     const std::size_t blocks = (range.size() + 255) / 256;
     std::vector<std::uint64_t> cast(blocks, 0);
+    std::vector<SolveStats> shadow_stats(shadows_ ? blocks : 0);
     tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t blk) {
       const std::uint32_t b0 = range.begin + static_cast<std::uint32_t>(blk * 256);
       const std::uint32_t b1 = std::min<std::uint32_t>(range.end, b0 + 256);
@@ -160,6 +163,15 @@ class Schedule {
       std::uint32_t hit[256];
       bool open[256];
       std::size_t n_rays = 0;
+      if (shadows_) {  // exact shadows: the pair's F·V exactly as the standard solver's row has it
+        static thread_local PatchShadowScratch shadow_scratch;
+        SolveStats& st = shadow_stats[blk];
+        for (std::size_t k = 0; k < m; ++k)
+          if (F[k] > 0)
+            val[idx[k] - range.begin] =
+                detail::exact_shadow_fv(s_, *shadows_, idx[k], g.id, poly, F[k], plane_eps_, shadow_scratch, st);
+        return;
+      }
       for (std::size_t k = 0; k < m; ++k) {
         if (!(F[k] > 0)) continue;
         const std::uint32_t j = idx[k];
@@ -182,6 +194,13 @@ class Schedule {
     });
     auto& stats = run_.sol.stats;
     for (auto c : cast) stats.rays += c;
+    for (const auto& t : shadow_stats) {
+      stats.shadow_empty_shaft += t.shadow_empty_shaft;
+      stats.shadow_unoccluded += t.shadow_unoccluded;
+      stats.shadow_covered += t.shadow_covered;
+      stats.shadow_partial += t.shadow_partial;
+      stats.shadow_occluders += t.shadow_occluders;
+    }
     for (std::size_t k = 0; k < val.size(); ++k)
       if (val[k] > 0) {
         recv.push_back(static_cast<std::uint32_t>(range.begin + k));
@@ -328,6 +347,7 @@ class Schedule {
   double plane_eps_, off_;
   detail::ShootingRun run_;
   detail::RowBuilder builder_;
+  const ShaftBvh* shadows_;  // exact shadows (with exact visibility): copies' F·V as the rows'
   std::vector<CellState<V>> cells_;
   std::vector<Shot<V>> shots_;
   double in_flight_ = 0;  // Σ over bands, W
@@ -336,8 +356,8 @@ class Schedule {
 
 template <class V>
 Expected<Solution> run_schedule(const partition::FrozenScene& s, const BlockedOptions& o,
-                                const std::vector<RayCaster>& cell_rays, V vis) {
-  return Schedule<V>(s, o, cell_rays, vis).run();
+                                const std::vector<RayCaster>& cell_rays, V vis, const ShaftBvh* shadows = nullptr) {
+  return Schedule<V>(s, o, cell_rays, vis, shadows).run();
 }
 
 }  // namespace
@@ -354,10 +374,20 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
     cell_rays.push_back(std::move(r.value()));
   }
   const detail::CellContext ctx{scene, cell_rays, tol::kRayOffsetRel * scene.diagonal};
+  if (options.shadows == Shadows::Exact && options.visibility != CellVisibility::Exact)
+    return bad_input("", 0,
+                     "exact shadows need the blocked solver's exact visibility (--visibility exact): a cell's "
+                     "masks see only its own geometry");
   if (options.visibility == CellVisibility::Exact) {
     auto exact = detail::ExactVisibility::make(ctx);
     if (!exact) return exact.error();
-    return run_schedule(scene, options, cell_rays, std::move(exact.value()));
+    std::optional<ShaftBvh> bvh;
+    if (options.shadows == Shadows::Exact) {
+      auto b = ShaftBvh::build(scene);
+      if (!b) return b.error();
+      bvh.emplace(std::move(b.value()));
+    }
+    return run_schedule(scene, options, cell_rays, std::move(exact.value()), bvh ? &*bvh : nullptr);
   }
   if (options.mask_kind == MaskKind::Portal)
     return run_schedule(scene, options, cell_rays, detail::PortalMasks(ctx, options.mask_res, options.mask_refine));

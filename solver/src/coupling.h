@@ -37,6 +37,12 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
   return true;
 }
 
+/// F·V of receiver j (centroid, normal) towards shooter i (polygon `poly`) with exact shadows:
+/// `F` (the kernel's value) when the shaft holds no candidate occluder, else the occluded point
+/// factor; counts the outcome in `st`. Shared by the rows and the blocked solver's copies.
+double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st);
+
 /// Whether a pair is closer than the ray caster resolves (its rays' answers are then not trusted).
 inline bool below_ray_resolution(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, double diagonal) {
   const double gap = std::min(dot(nj, ci - cj), dot(ni, cj - ci));

@@ -51,9 +51,6 @@ RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool re
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
       reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
-namespace {
-/// F·V of receiver j (centroid, normal) towards shooter i with exact shadows: the kernel's F when
-/// the shaft holds no candidate occluder, else the occluded point factor. Counts the outcome.
 double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
@@ -87,7 +84,6 @@ double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std
   }
   return fv;
 }
-}  // namespace
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
   if (!reuse_rays_) return nullptr;

@@ -8,10 +8,6 @@ Method chosen_method(const partition::FrozenScene& scene, const SolveOptions& op
 }
 
 Expected<Solution> solve(const partition::FrozenScene& scene, const SolveOptions& options) {
-  if (chosen_method(scene, options) == Method::Blocked && options.shooting.shadows == Shadows::Exact)
-    return bad_input("", 0,
-                     "exact shadows are not yet available in the blocked solver (its cells see only their own "
-                     "geometry); use --solver standard, or one cell");
   return chosen_method(scene, options) == Method::Blocked ? solve_blocked(scene, options.blocked)
                                                           : solve_standard(scene, options.shooting);
 }

@@ -146,7 +146,8 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
   BOOST_TEST(st["pairs_covered"].get<std::uint64_t>() > 0u);  // the blocks hide shooters
   BOOST_TEST(j["solver_stats"]["rays"].get<std::uint64_t>() == 0u);
   BOOST_TEST(run_cli("solve " + scene + " -q --shadows maybe -o " + vtp.string()).code == 2);
-  BOOST_TEST(run_cli("solve " + scene + " -q --shadows exact --partitions 2 -o " + vtp.string()).code == 2);
+  BOOST_TEST(run_cli("solve " + scene + " -q --shadows exact --partitions 2 -o " + vtp.string()).code == 2);  // masks
+  BOOST_TEST(run_cli("solve " + scene + " -q --shadows exact --partitions 2 --visibility exact -o " + vtp.string()).code == 0);
   const auto csv = dir() / "exact_vf.csv";
   BOOST_TEST(run_cli("viewfactors " + ::cellrad::testing::data("cornell_box.obj").string() + " -q --ff-order 2 --shadows exact -o " +
                      csv.string()).code == 0);

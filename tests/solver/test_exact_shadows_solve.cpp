@@ -10,6 +10,7 @@
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -156,12 +157,40 @@ BOOST_AUTO_TEST_CASE(facing_plates_in_near_contact_exchange_what_the_kernel_says
   }
 }
 
-BOOST_AUTO_TEST_CASE(the_blocked_solver_refuses_exact_shadows_with_a_reason) {
-  auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.2, .partitions = 2});
+BOOST_AUTO_TEST_CASE(blocked_masks_refuse_exact_shadows_and_exact_visibility_takes_them) {
+  auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.1, .partitions = 2});
   BOOST_REQUIRE(p.ok());
-  auto sol = solver::solve(p->scene, {.shooting = {.shadows = solver::Shadows::Exact}});
-  BOOST_TEST(!sol.ok());
-  if (!sol.ok()) BOOST_TEST(sol.error().message.find("blocked") != std::string::npos);
+  solver::SolveOptions o;
+  o.blocked.shadows = solver::Shadows::Exact;
+  auto masks = solver::solve(p->scene, o);
+  BOOST_TEST(!masks.ok());
+  if (!masks.ok()) BOOST_TEST(masks.error().message.find("visibility") != std::string::npos);
+  // With exact visibility every copy takes the standard solver's exact F·V, so the blocked
+  // schedule converges to the same radiosity (to the tolerance; one cell: bitwise, below).
+  o.blocked.visibility = solver::CellVisibility::Exact;
+  o.blocked.tolerance = 1e-9;
+  auto blocked = solver::solve(p->scene, o);
+  BOOST_REQUIRE(blocked.ok());
+  const auto standard = solved(p->scene, solver::Shadows::Exact, 1e-9);
+  double worst = 0;
+  for (std::size_t i = 0; i < p->scene.size(); ++i)
+    worst = std::max(worst, std::fabs(blocked->radiosity[0][i] - standard.radiosity[0][i]) / (standard.radiosity[0][i] + 1e-3));
+  BOOST_TEST(worst <= 1e-6, worst);
+}
+
+BOOST_AUTO_TEST_CASE(one_cell_blocked_exact_shadows_are_bitwise_the_standard_solver) {
+  auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.1, .partitions = 1});
+  BOOST_REQUIRE(p.ok());
+  solver::SolveOptions o;
+  o.method = solver::Method::Blocked;
+  o.blocked.shadows = solver::Shadows::Exact;
+  o.blocked.visibility = solver::CellVisibility::Exact;
+  o.blocked.tolerance = 1e-4;
+  auto blocked = solver::solve(p->scene, o);
+  BOOST_REQUIRE(blocked.ok());
+  const auto standard = solved(p->scene, solver::Shadows::Exact, 1e-4);
+  for (int b = 0; b < 3; ++b) BOOST_TEST((blocked->radiosity[b] == standard.radiosity[b]));
+  BOOST_TEST(blocked->shots == standard.shots);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

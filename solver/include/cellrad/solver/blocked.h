@@ -26,6 +26,8 @@ struct BlockedOptions {
   bool mask_refine = true;              // portal masks: refine texels on a mask edge into 8×8
   double cache_mb = -1;                 // row cache budget in MiB; < 0: a quarter of physical RAM
   bool reuse_rays = true;               // in-cell rows: one ray for both directions of a pair
+  Shadows shadows = Shadows::Ray;       // Exact needs visibility = Exact (global geometry): rows
+                                        // and copies then take the standard solver's exact F·V
 };
 
 /// Each iteration visits the cells in order. In cell l: first the queued copies from other
