@@ -194,13 +194,7 @@ class Schedule {
     });
     auto& stats = run_.sol.stats;
     for (auto c : cast) stats.rays += c;
-    for (const auto& t : shadow_stats) {
-      stats.shadow_empty_shaft += t.shadow_empty_shaft;
-      stats.shadow_unoccluded += t.shadow_unoccluded;
-      stats.shadow_covered += t.shadow_covered;
-      stats.shadow_partial += t.shadow_partial;
-      stats.shadow_occluders += t.shadow_occluders;
-    }
+    for (const auto& t : shadow_stats) detail::add_shadow_counts(stats, t);
     for (std::size_t k = 0; k < val.size(); ++k)
       if (val[k] > 0) {
         recv.push_back(static_cast<std::uint32_t>(range.begin + k));

@@ -43,6 +43,15 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
 double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st);
 
+/// Adds the exact-shadow outcome counters of `from` into `into`.
+inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
+  into.shadow_empty_shaft += from.shadow_empty_shaft;
+  into.shadow_unoccluded += from.shadow_unoccluded;
+  into.shadow_covered += from.shadow_covered;
+  into.shadow_partial += from.shadow_partial;
+  into.shadow_occluders += from.shadow_occluders;
+}
+
 /// Whether a pair is closer than the ray caster resolves (its rays' answers are then not trusted).
 inline bool below_ray_resolution(const Vec3& cj, const Vec3& nj, const Vec3& ci, const Vec3& ni, double diagonal) {
   const double gap = std::min(dot(nj, ci - cj), dot(ni, cj - ci));

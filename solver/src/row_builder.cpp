@@ -277,11 +277,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     stats.pairs_below_ray_resolution += near_per_task[task];
   }
   for (const auto& t : shadow_per_task) {
-    stats.shadow_empty_shaft += t.shadow_empty_shaft;
-    stats.shadow_unoccluded += t.shadow_unoccluded;
-    stats.shadow_covered += t.shadow_covered;
-    stats.shadow_partial += t.shadow_partial;
-    stats.shadow_occluders += t.shadow_occluders;
+    add_shadow_counts(stats, t);
     stats.pairs_tested += t.shadow_empty_shaft + t.shadow_unoccluded + t.shadow_covered + t.shadow_partial;
   }
   if (pv)

@@ -117,11 +117,7 @@ class BatchedRows {
     st.interactions += bg_stats_.interactions;
     st.cache_rows_unstored += bg_stats_.cache_rows_unstored;
     st.pairs_below_ray_resolution += bg_stats_.pairs_below_ray_resolution;
-    st.shadow_empty_shaft += bg_stats_.shadow_empty_shaft;
-    st.shadow_unoccluded += bg_stats_.shadow_unoccluded;
-    st.shadow_covered += bg_stats_.shadow_covered;
-    st.shadow_partial += bg_stats_.shadow_partial;
-    st.shadow_occluders += bg_stats_.shadow_occluders;
+    detail::add_shadow_counts(st, bg_stats_);
     st.cache_bytes = std::max(st.cache_bytes, bg_stats_.cache_bytes);
     st.pair_table_bytes = std::max(st.pair_table_bytes, bg_stats_.pair_table_bytes);
     for (const auto i : bg_batch_) {
