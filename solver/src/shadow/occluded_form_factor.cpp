@@ -4,6 +4,8 @@
 // evaluated at a vertex (why doubles suffice: shadow_tolerances.h).
 #include "shadow_tolerances.h"
 
+#include <cellrad/core/compensated_sum.h>
+
 #include <cellrad/solver/occluded_form_factor.h>
 
 #include <algorithm>
@@ -123,66 +125,61 @@ ShadowScratch::ShadowScratch() {
   sz.reserve(64);
 }
 
-double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView& P,
-                                 std::span<const PolygonView> occluders, ShadowScratch& S,
-                                 ShadowStats* stats) {
-  const double F_un = point_to_polygon(x, n, P);
-  if (stats) stats->occluders_tested += occluders.size();
-  if (!(F_un > 0) || occluders.empty()) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+namespace {
 
-  // The shooter relative to x: its plane at distance D from x (x sees its front when D > 0), and
-  // the side planes of its pyramid, which label P's edges and stay at the front of `planes`.
-  const Vec3 NP = newell(P);
-  const double NP_len = length(NP);
-  if (!(NP_len > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
-  const Vec3 nP = NP / NP_len;
-  Ring& start = S.work_in;
-  start.clear();
-  Vec3 mean;
-  for (std::size_t k = 0; k < P.count; ++k) {
-    const Vec3 v{P.x[k] - x.x, P.y[k] - x.y, P.z[k] - x.z};
-    push(start, v, {}, length(v));
-    mean += v;
-  }
-  const double D = -dot(nP, mean / static_cast<double>(P.count));
-  if (!(D > 0)) return finish(stats, ShadowOutcome::Unoccluded, F_un);
-  S.planes.clear();
-  S.plane_len.clear();
-  for (std::size_t k = 0; k < P.count; ++k) {
-    // σ = −1: x sees P's front, so its corners run clockwise about the direction from x to P.
-    start.m[k] = edge_plane(start.v[k], start.v[k + 1 == P.count ? 0 : k + 1], -1.0);
-    const double l = length(start.m[k]);
-    if (l > 0) {
-      S.planes.push_back(start.m[k]);
-      S.plane_len.push_back(l);
+/// One call of occluded_point_to_polygon, step by step: the shooter's pyramid from x, then per
+/// occluder its clip to the blocking region and the subtraction of its shadow cone from the
+/// visible pieces, then the kernel over the smaller of the visible or shadowed piece sets.
+class ShadowClipper {
+ public:
+  ShadowClipper(const Vec3& x, const Vec3& n, const PolygonView& P, ShadowScratch& S, ShadowStats* stats)
+      : x_(x), n_(n), P_(P), S(S), stats_(stats) {}
+
+  /// The shooter relative to x: its plane at distance D from x (x sees its front when D > 0), and
+  /// the side planes of its pyramid, which label P's edges and stay at the front of `planes`.
+  /// False when x does not see P's front (nothing to occlude).
+  bool pyramid() {
+    const Vec3 NP = newell(P_);
+    const double NP_len = length(NP);
+    if (!(NP_len > 0)) return false;
+    nP_ = NP / NP_len;
+    Ring& start = S.work_in;
+    start.clear();
+    Vec3 mean;
+    for (std::size_t k = 0; k < P_.count; ++k) {
+      const Vec3 v{P_.x[k] - x_.x, P_.y[k] - x_.y, P_.z[k] - x_.z};
+      push(start, v, {}, length(v));
+      mean += v;
     }
+    D_ = -dot(nP_, mean / static_cast<double>(P_.count));
+    if (!(D_ > 0)) return false;
+    S.planes.clear();
+    S.plane_len.clear();
+    for (std::size_t k = 0; k < P_.count; ++k) {
+      // σ = −1: x sees P's front, so its corners run clockwise about the direction from x to P.
+      start.m[k] = edge_plane(start.v[k], start.v[k + 1 == P_.count ? 0 : k + 1], -1.0);
+      const double l = length(start.m[k]);
+      if (l > 0) {
+        S.planes.push_back(start.m[k]);
+        S.plane_len.push_back(l);
+      }
+    }
+    n_pyr_ = S.planes.size();
+    S.pieces.clear();
+    S.offs.assign(1, 0u);
+    emit(start, S.pieces, S.offs);
+    S.shadowed.clear();
+    S.offs_shadowed.assign(1, 0u);
+    return true;
   }
-  const std::size_t n_pyr = S.planes.size();
-  S.pieces.clear();
-  S.offs.assign(1, 0u);
-  emit(start, S.pieces, S.offs);
-  S.shadowed.clear();
-  S.offs_shadowed.assign(1, 0u);
-  bool cut = false;
 
-  // A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
-  // plane, scaled onto P's plane — accurate relative to its own distance from x however long the
-  // edge. Interpolation only when the two planes are nearly parallel (then both are equally bad)
-  // or the ray grazes P's plane (kGrazingSine: its scale factor D / g would be rounding noise).
-  auto piece_corner = [&](const Ring& in, std::size_t a, std::size_t b, const Vec3& cutm, double sa, double sb) {
-    const Vec3& me = in.m[a];
-    const Vec3 d = cross(me, cutm);
-    const double g = -dot(nP, d), dl = length(d);
-    if (!(dl > st::kEdgeSine * length(me) * length(cutm)) || !(std::fabs(g) > st::kGrazingSine * dl))
-      return lerp(in.v[a], in.v[b], sa, sb);
-    return d * (D / g);
-  };
-
-  for (const PolygonView& Q : occluders) {
-    if (Q.count < 3) continue;
+  /// Steps 1-2: occluder Q relative to x, clipped to the region that can block, in S.clip_a.
+  /// False when nothing of it can block (edge-on, behind x's plane, beyond P's, outside the pyramid).
+  bool clip_occluder(const PolygonView& Q) {
+    if (Q.count < 3) return false;
     const Vec3 NQ = newell(Q);
     const double NQ_len = length(NQ);
-    if (!(NQ_len > 0)) continue;
+    if (!(NQ_len > 0)) return false;
     const Vec3 nQ = NQ / NQ_len;
     // Step 1: the occluder relative to x, its edges labelled by their planes through x; it is
     // seen edge-on (and blocks nothing) when x lies in its plane.
@@ -192,14 +189,14 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
     Vec3 qm;
     double far = 0;
     for (std::size_t k = 0; k < Q.count; ++k) {
-      const Vec3 v{Q.x[k] - x.x, Q.y[k] - x.y, Q.z[k] - x.z};
+      const Vec3 v{Q.x[k] - x_.x, Q.y[k] - x_.y, Q.z[k] - x_.z};
       const double l = length(v);
       push(a, v, {}, l);
       qm += v;
       far = std::max(far, l);
     }
     const double dQ = dot(nQ, qm / static_cast<double>(Q.count));
-    if (!(std::fabs(dQ) > st::kOnPlaneSine * far)) continue;
+    if (!(std::fabs(dQ) > st::kOnPlaneSine * far)) return false;
     const double sigma = dQ > 0 ? 1.0 : -1.0;  // the cone over Q is where σ·(v_k × v_{k+1})·y >= 0
     for (std::size_t k = 0; k < Q.count; ++k) a.m[k] = edge_plane(a.v[k], a.v[k + 1 == Q.count ? 0 : k + 1], sigma);
 
@@ -234,109 +231,140 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
       std::swap(a, b);
       return a.size() >= 3;
     };
-    if (!clip(n, n, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; })) continue;
+    const Vec3& n = n_;
+    if (!clip(n, n, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(n, v), st::kTangentSine * r}; }))
+      return false;
     // The cone side through x and the line where Q's plane meets P's plane: in the pencil of the
     // two planes, dQ·nP + D·nQ passes through x, and σ orients it towards Q's part in front of P.
+    const Vec3 nP = nP_;
+    const double D = D_;
     const Vec3 on_P = (nP * dQ + nQ * D) * sigma;
     if (!clip(on_P, nP, -D, [&](const Vec3& v, double r) {
           return std::pair{dot(nP, v) + D, st::kShooterPlaneRel * D + st::kDotRoundingRel * r};
         }))
-      continue;
-    bool inside = true;
-    for (std::size_t j = 0; j < n_pyr && inside; ++j) {
+      return false;
+    for (std::size_t j = 0; j < n_pyr_; ++j) {
       const Vec3 m = S.planes[j];
       const double band = st::kConeSideSine * S.plane_len[j];
-      inside = clip(m, m, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; });
+      if (!clip(m, m, 0.0, [&](const Vec3& v, double r) { return std::pair{dot(m, v), band * r}; })) return false;
     }
-    if (!inside) continue;
-    if (stats) ++stats->occluders_in_shaft;
+    return true;
+  }
 
-    // Step 3: the shadow cone's side planes are the clipped occluder's edge labels (appended
-    // after the pyramid's).
-    S.planes.resize(n_pyr);
-    S.plane_len.resize(n_pyr);
-    for (const Vec3& m : a.m) {
+  /// Step 3: the shadow cone's side planes are the clipped occluder's edge labels (appended
+  /// after the pyramid's). False when it is seen edge-on after clipping (no solid angle).
+  bool cone() {
+    S.planes.resize(n_pyr_);
+    S.plane_len.resize(n_pyr_);
+    for (const Vec3& m : S.clip_a.m) {
       const double l = length(m);
       if (!(l > 0)) continue;  // an edge seen end-on
       S.planes.push_back(m);
       S.plane_len.push_back(l);
     }
-    const std::size_t n_cone = S.planes.size() - n_pyr;
-    if (n_cone < 3) continue;  // seen edge-on after clipping: a cone of no solid angle
+    return S.planes.size() - n_pyr_ >= 3;
+  }
 
-    // Step 4: subtract the cone from every visible piece. A piece wholly outside one side plane
-    // is kept as is; otherwise it is split side plane by side plane, the outer parts stay
-    // visible and what is left inside every side plane is in shadow and is dropped.
+  /// Step 4: subtract the cone from every visible piece. A piece wholly outside one side plane
+  /// is kept as is; otherwise it is split side plane by side plane, the outer parts stay
+  /// visible and what is left inside every side plane is in shadow. False when nothing is left.
+  bool subtract_cone() {
     S.pieces_next.clear();
     S.offs_next.assign(1, 0u);
     for (std::size_t p = 0; p + 1 < S.offs.size(); ++p) {
       const auto lo = static_cast<std::ptrdiff_t>(S.offs[p]), hi = static_cast<std::ptrdiff_t>(S.offs[p + 1]);
-      // First, in place: a piece wholly outside one side plane is copied over untouched.
-      bool untouched = false;
-      for (std::size_t j = n_pyr; j < S.planes.size() && !untouched; ++j) {
-        const Vec3 m = S.planes[j];
-        const double band = st::kConeSideSine * S.plane_len[j];
-        bool any_pos = false;
-        for (auto k = lo; k < hi && !any_pos; ++k) {
-          const auto ku = static_cast<std::size_t>(k);
-          any_pos = snap(dot(m, S.pieces.v[ku]), band * S.pieces.r[ku]) > 0;
-        }
-        untouched = !any_pos;
-      }
-      if (untouched) {
+      if (outside_cone(lo, hi)) {  // copied over untouched
         S.pieces_next.v.insert(S.pieces_next.v.end(), S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
         S.pieces_next.m.insert(S.pieces_next.m.end(), S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
         S.pieces_next.r.insert(S.pieces_next.r.end(), S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
         S.offs_next.push_back(static_cast<std::uint32_t>(S.pieces_next.size()));
         continue;
       }
-      Ring& in = S.work_in;
-      in.v.assign(S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
-      in.m.assign(S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
-      in.r.assign(S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
-      auto classify = [&](std::size_t j, bool& any_pos, bool& any_neg) {
-        const Vec3 m = S.planes[j];
-        const double band = st::kConeSideSine * S.plane_len[j];
-        S.side.clear();
-        any_pos = any_neg = false;
-        for (std::size_t k = 0; k < in.size(); ++k) {
-          const double s = snap(dot(m, in.v[k]), band * in.r[k]);
-          any_pos |= s > 0;
-          any_neg |= s < 0;
-          S.side.push_back(s);
-        }
-      };
-      cut = true;
-      bool in_shadow = true;
-      for (std::size_t j = n_pyr; j < S.planes.size() && in_shadow; ++j) {
-        bool pos, neg;
-        classify(j, pos, neg);
-        if (!pos) {  // the rest lies outside this side: visible after all
-          emit(in, S.pieces_next, S.offs_next);
-          in_shadow = false;
-          break;
-        }
-        if (!neg) continue;
-        const Vec3 cutm = S.planes[j];
-        split(in, S.side, cutm, cutm, &S.work_out, S.work_rest, [&](std::size_t i, std::size_t k) {
-          return piece_corner(in, i, k, cutm, S.side[i], S.side[k]);
-        });
-        emit(S.work_out, S.pieces_next, S.offs_next);
-        std::swap(in, S.work_rest);
-        in_shadow = in.size() >= 3;
-      }
-      if (in_shadow) emit(in, S.shadowed, S.offs_shadowed);
+      split_piece(lo, hi);
     }
     std::swap(S.pieces, S.pieces_next);
     std::swap(S.offs, S.offs_next);
-    if (S.offs.size() == 1) return finish(stats, ShadowOutcome::Covered, 0.0);
+    return S.offs.size() > 1;
   }
-  if (!cut) return finish(stats, ShadowOutcome::Unoccluded, F_un);
 
-  // Step 5: the kernel (x at the origin) over whichever set of pieces is smaller, summed with
-  // Neumaier's compensation; the result is clamped to [0, F_un] against rounding.
-  auto sum_pieces = [&](const Ring& R, const std::vector<std::uint32_t>& offs) {
-    double sum = 0, comp = 0;
+  /// Step 5: the kernel (x at the origin) over whichever set of pieces is smaller; the result is
+  /// clamped to [0, F_un] against rounding.
+  double visible_factor(double F_un) {
+    if (S.offs_shadowed.size() < S.offs.size()) {
+      const double F = F_un - sum_pieces(S.shadowed, S.offs_shadowed);
+      if (F >= st::kComplementMinFraction * F_un) return std::min(F, F_un);
+    }
+    return std::clamp(sum_pieces(S.pieces, S.offs), 0.0, F_un);
+  }
+
+  bool cut = false;  // some piece was split
+
+ private:
+  /// Whether piece [lo, hi) lies wholly outside one of the cone's side planes.
+  bool outside_cone(std::ptrdiff_t lo, std::ptrdiff_t hi) const {
+    for (std::size_t j = n_pyr_; j < S.planes.size(); ++j) {
+      const Vec3 m = S.planes[j];
+      const double band = st::kConeSideSine * S.plane_len[j];
+      bool any_pos = false;
+      for (auto k = lo; k < hi && !any_pos; ++k) {
+        const auto ku = static_cast<std::size_t>(k);
+        any_pos = snap(dot(m, S.pieces.v[ku]), band * S.pieces.r[ku]) > 0;
+      }
+      if (!any_pos) return true;
+    }
+    return false;
+  }
+
+  /// A new corner of a piece: the ray where the plane of the edge it lies on meets the cutting
+  /// plane, scaled onto P's plane — accurate relative to its own distance from x however long the
+  /// edge. Interpolation only when the two planes are nearly parallel (then both are equally bad)
+  /// or the ray grazes P's plane (kGrazingSine: its scale factor D / g would be rounding noise).
+  Vec3 piece_corner(const Ring& in, std::size_t a, std::size_t b, const Vec3& cutm, double sa, double sb) const {
+    const Vec3& me = in.m[a];
+    const Vec3 d = cross(me, cutm);
+    const double g = -dot(nP_, d), dl = length(d);
+    if (!(dl > st::kEdgeSine * length(me) * length(cutm)) || !(std::fabs(g) > st::kGrazingSine * dl))
+      return lerp(in.v[a], in.v[b], sa, sb);
+    return d * (D_ / g);
+  }
+
+  /// Piece [lo, hi) cut side plane by side plane: the outer parts to pieces_next, the rest (if
+  /// any) to the shadowed set.
+  void split_piece(std::ptrdiff_t lo, std::ptrdiff_t hi) {
+    Ring& in = S.work_in;
+    in.v.assign(S.pieces.v.begin() + lo, S.pieces.v.begin() + hi);
+    in.m.assign(S.pieces.m.begin() + lo, S.pieces.m.begin() + hi);
+    in.r.assign(S.pieces.r.begin() + lo, S.pieces.r.begin() + hi);
+    cut = true;
+    for (std::size_t j = n_pyr_; j < S.planes.size(); ++j) {
+      const Vec3 m = S.planes[j];
+      const double band = st::kConeSideSine * S.plane_len[j];
+      S.side.clear();
+      bool pos = false, neg = false;
+      for (std::size_t k = 0; k < in.size(); ++k) {
+        const double s = snap(dot(m, in.v[k]), band * in.r[k]);
+        pos |= s > 0;
+        neg |= s < 0;
+        S.side.push_back(s);
+      }
+      if (!pos) {  // the rest lies outside this side: visible after all
+        emit(in, S.pieces_next, S.offs_next);
+        return;
+      }
+      if (!neg) continue;
+      split(in, S.side, m, m, &S.work_out, S.work_rest, [&](std::size_t i, std::size_t k) {
+        return piece_corner(in, i, k, m, S.side[i], S.side[k]);
+      });
+      emit(S.work_out, S.pieces_next, S.offs_next);
+      std::swap(in, S.work_rest);
+      if (in.size() < 3) return;
+    }
+    emit(in, S.shadowed, S.offs_shadowed);
+  }
+
+  /// Σ of the kernel over the pieces, compensated (core's CompensatedSum).
+  double sum_pieces(const Ring& R, const std::vector<std::uint32_t>& offs) {
+    CompensatedSum sum;
     const Vec3 origin{0, 0, 0};
     for (std::size_t p = 0; p + 1 < offs.size(); ++p) {
       S.sx.clear();
@@ -347,19 +375,40 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
         S.sy.push_back(R.v[k].y);
         S.sz.push_back(R.v[k].z);
       }
-      const double term = point_to_polygon(origin, n, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()});
-      const double t = sum + term;
-      comp += std::fabs(sum) >= std::fabs(term) ? (sum - t) + term : (term - t) + sum;
-      sum = t;
+      sum.add(point_to_polygon(origin, n_, {S.sx.data(), S.sy.data(), S.sz.data(), S.sx.size()}));
     }
-    if (stats) stats->pieces_summed += offs.size() - 1;
-    return sum + comp;
-  };
-  if (S.offs_shadowed.size() < S.offs.size()) {
-    const double F = F_un - sum_pieces(S.shadowed, S.offs_shadowed);
-    if (F >= st::kComplementMinFraction * F_un) return finish(stats, ShadowOutcome::Partial, std::min(F, F_un));
+    if (stats_) stats_->pieces_summed += offs.size() - 1;
+    return sum.value();
   }
-  return finish(stats, ShadowOutcome::Partial, std::clamp(sum_pieces(S.pieces, S.offs), 0.0, F_un));
+
+  const Vec3& x_;
+  const Vec3& n_;
+  const PolygonView& P_;
+  ShadowScratch& S;
+  ShadowStats* stats_;
+  Vec3 nP_;
+  double D_ = 0;
+  std::size_t n_pyr_ = 0;
+};
+
+}  // namespace
+
+double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView& P,
+                                 std::span<const PolygonView> occluders, ShadowScratch& S,
+                                 ShadowStats* stats) {
+  const double F_un = point_to_polygon(x, n, P);
+  if (stats) stats->occluders_tested += occluders.size();
+  if (!(F_un > 0) || occluders.empty()) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+  ShadowClipper c(x, n, P, S, stats);
+  if (!c.pyramid()) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+  for (const PolygonView& Q : occluders) {
+    if (!c.clip_occluder(Q)) continue;
+    if (stats) ++stats->occluders_in_shaft;
+    if (!c.cone()) continue;
+    if (!c.subtract_cone()) return finish(stats, ShadowOutcome::Covered, 0.0);
+  }
+  if (!c.cut) return finish(stats, ShadowOutcome::Unoccluded, F_un);
+  return finish(stats, ShadowOutcome::Partial, c.visible_factor(F_un));
 }
 
 }  // namespace cellrad::solver
