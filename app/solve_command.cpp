@@ -161,7 +161,7 @@ int run(const SolveArgs& a) {
   if (a.shadows == "exact")
     j["shadow_stats"] = {{"pairs_empty_shaft", ss.shadow_empty_shaft}, {"pairs_unoccluded", ss.shadow_unoccluded},
                          {"pairs_covered", ss.shadow_covered}, {"pairs_partial", ss.shadow_partial},
-                         {"candidate_occluders", ss.shadow_occluders}, {"rays_saved", ss.shadow_empty_shaft}};
+                         {"candidate_occluders", ss.shadow_occluders}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j.update(partition_report(p));
   j["timings_s"] = t;
@@ -252,7 +252,8 @@ int run(const SolveArgs& a) {
     std::fprintf(stderr,
                  "cellrad: warning: %llu facing patch pairs are closer than the ray caster resolves (gap below "
                  "%.1e of the scene's size); their visibility is unreliable: use --shadows exact\n",
-                 static_cast<unsigned long long>(ss.pairs_below_ray_resolution), 4 * tol::kRayResolutionRel);
+                 static_cast<unsigned long long>(ss.pairs_below_ray_resolution),
+                 tol::kRayResolutionRel / tol::kRayOffsetGapFraction);
   return kExitOk;
 }
 

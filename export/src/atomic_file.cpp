@@ -37,12 +37,15 @@ void remove_stale_temporaries(const fs::path& path) {
 
 Status fsync_path(const fs::path& p, int flags) {
   const int fd = ::open(p.c_str(), flags | O_CLOEXEC);
-  if (fd < 0) return io_error("cannot open to sync", p, errno);
+  if (fd < 0) {
+    const int err = errno;  // before any allocation below can change it
+    return io_error("cannot open to sync", p, err);
+  }
   const int rc = ::fsync(fd);
   const int err = errno;
   ::close(fd);
-  // A folder on a file system that cannot sync directories (EINVAL) is not a write failure.
-  if (rc != 0 && !(flags == O_RDONLY && err == EINVAL)) return io_error("cannot sync", p, err);
+  // A folder on a file system that cannot sync directories (EINVAL) is not a write failure; a file is.
+  if (rc != 0 && !((flags & O_DIRECTORY) && err == EINVAL)) return io_error("cannot sync", p, err);
   return {};
 }
 
@@ -74,15 +77,18 @@ Status check_output_targets(std::span<const OutputTarget> outputs, std::span<con
       }
     }
     for (std::size_t j = 0; j < k; ++j) {
-      std::error_code e2;
-      const bool same = fs::weakly_canonical(o.path, e2) == fs::weakly_canonical(outputs[j].path, e2) ||
-                        fs::equivalent(o.path, outputs[j].path, e2);
+      // Each lookup its own error code: a path that cannot be resolved is not "the same".
+      std::error_code ea, eb, ee;
+      const auto ca = fs::weakly_canonical(o.path, ea), cb = fs::weakly_canonical(outputs[j].path, eb);
+      const bool same = (!ea && !eb && ca == cb) || fs::equivalent(o.path, outputs[j].path, ee);
       if (same) return bad_input(o.path.string(), 0, o.option + " and " + outputs[j].option + " name the same file");
     }
     const fs::path dir = o.path.has_parent_path() ? o.path.parent_path() : fs::path(".");
     std::error_code e3;
-    if (fs::is_directory(dir, e3) && ::access(dir.c_str(), W_OK) != 0)
-      return bad_input(o.path.string(), 0, o.option + ": cannot write in " + dir.string() + ": " + std::strerror(errno));
+    if (fs::is_directory(dir, e3) && ::access(dir.c_str(), W_OK) != 0) {
+      const int err = errno;
+      return bad_input(o.path.string(), 0, o.option + ": cannot write in " + dir.string() + ": " + std::strerror(err));
+    }
     if (fs::exists(dir, e3) && !fs::is_directory(dir, e3))
       return bad_input(o.path.string(), 0, o.option + ": " + dir.string() + " is not a directory");
   }
@@ -112,14 +118,17 @@ Status write_atomically(const fs::path& path, const std::function<Status(const f
     fs::remove(tmp, ec);
     return io_error("cannot replace the file", path, err);
   }
-  return fsync_path(path.has_parent_path() ? path.parent_path() : fs::path("."), O_RDONLY);
+  return fsync_path(path.has_parent_path() ? path.parent_path() : fs::path("."), O_RDONLY | O_DIRECTORY);
 }
 
 Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
   return write_atomically(path, [&](const fs::path& tmp) -> Status {
     // Messages name the target: the temporary is removed, `path` is what the user asked for.
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) return io_error("cannot create a temporary file beside it", path, errno);
+    if (fd < 0) {
+      const int err = errno;
+      return io_error("cannot create a temporary file beside it", path, err);
+    }
     const char* p = bytes.data();
     std::size_t left = bytes.size();
     while (left > 0) {
@@ -133,7 +142,10 @@ Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
       p += n;
       left -= static_cast<std::size_t>(n);
     }
-    if (::close(fd) != 0) return io_error("cannot write", path, errno);
+    if (::close(fd) != 0) {
+      const int err = errno;
+      return io_error("cannot write", path, err);
+    }
     return {};
   });
 }

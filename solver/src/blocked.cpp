@@ -194,14 +194,20 @@ class Schedule {
     });
     auto& stats = run_.sol.stats;
     for (auto c : cast) stats.rays += c;
-    for (const auto& t : shadow_stats) detail::add_shadow_counts(stats, t);
+    std::uint64_t exact_pairs = 0;
+    for (const auto& t : shadow_stats) {
+      detail::add_shadow_counts(stats, t);
+      exact_pairs += t.shadow_empty_shaft + t.shadow_unoccluded + t.shadow_covered + t.shadow_partial;
+    }
     for (std::size_t k = 0; k < val.size(); ++k)
       if (val[k] > 0) {
         recv.push_back(static_cast<std::uint32_t>(range.begin + k));
         fv.push_back(val[k]);
       }
     stats.interactions += recv.size();
-    stats.pairs_tested += recv.size();
+    // Exact shadows: every facing pair tested (as the rows count them); rays: the open ones
+    // (the meaning this counter has had for copies).
+    stats.pairs_tested += shadows_ ? exact_pairs : recv.size();
   }
 
   std::shared_ptr<const ShooterGeometry> geometry_of(std::uint32_t l, std::size_t i) const {

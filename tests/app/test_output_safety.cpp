@@ -61,12 +61,17 @@ BOOST_AUTO_TEST_CASE(outputs_onto_inputs_are_refused_and_the_inputs_kept) {
     const auto r2 = run("solve " + obj.string() + " -o " + (folder() / "a.vtp").string() + " --report " +
                         (folder() / target).string() + kFast);
     BOOST_TEST(r2.code == 2, target << ": " << r2.err);
+    BOOST_TEST(r2.err.find("--report names an input") != std::string::npos, r2.err);
   }
   BOOST_TEST(slurp(obj) == obj_before);
   BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
   // viewfactors and check refuse the same way.
-  BOOST_TEST(run("viewfactors " + obj.string() + " -q -o " + obj.string()).code == 2);
-  BOOST_TEST(run("check " + obj.string() + " -q --report " + (folder() / "cornell_box.mtl").string()).code == 2);
+  const auto vf = run("viewfactors " + obj.string() + " -q -o " + obj.string());
+  BOOST_TEST(vf.code == 2);
+  BOOST_TEST(vf.err.find("-o names an input") != std::string::npos, vf.err);
+  const auto ck = run("check " + obj.string() + " -q --report " + (folder() / "cornell_box.mtl").string());
+  BOOST_TEST(ck.code == 2);
+  BOOST_TEST(ck.err.find("--report names an input") != std::string::npos, ck.err);
   BOOST_TEST(slurp(obj) == obj_before);
   BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
 }
@@ -84,13 +89,22 @@ BOOST_AUTO_TEST_CASE(one_file_named_twice_is_refused) {
 
 BOOST_AUTO_TEST_CASE(devices_directories_and_links_are_never_replaced) {
   const auto obj = scene_copy();
-  BOOST_TEST(run("solve " + obj.string() + " -o /dev/null" + kFast).code == 2);
+  const auto dev = run("solve " + obj.string() + " -o /dev/null" + kFast);
+  BOOST_TEST(dev.code == 2);
+  BOOST_TEST(dev.err.find("names a device") != std::string::npos, dev.err);
   BOOST_TEST(fs::is_character_file("/dev/null"));
-  BOOST_TEST(run("solve " + obj.string() + " -o " + folder().string() + kFast).code == 2);
+  const auto dir = run("solve " + obj.string() + " -o " + folder().string() + kFast);
+  BOOST_TEST(dir.code == 2);
+  BOOST_TEST(dir.err.find("names a directory") != std::string::npos, dir.err);
   const auto link = folder() / "link.vtp";
   fs::remove(link);
   fs::create_symlink(folder() / "elsewhere.vtp", link);
-  BOOST_TEST(run("solve " + obj.string() + " -o " + link.string() + kFast).code == 2);
+  const auto ln = run("solve " + obj.string() + " -o " + link.string() + kFast);
+  BOOST_TEST(ln.code == 2);
+  BOOST_TEST(ln.err.find("names a symbolic link") != std::string::npos, ln.err);
+  // Two different, not yet existing outputs are not "the same file".
+  BOOST_TEST(run("solve " + obj.string() + " -o " + (folder() / "new_a.vtp").string() + " --report " +
+                 (folder() / "new_b.json").string() + kFast).code == 0);
   BOOST_TEST(fs::is_symlink(link));
 }
 

@@ -128,6 +128,8 @@ BOOST_AUTO_TEST_CASE(exact_shadows_do_not_depend_on_thread_count_and_balance) {
   }
   for (int b = 0; b < 3; ++b) BOOST_TEST((one.radiosity[b] == two.radiosity[b]));
   BOOST_TEST(one.stats.shadow_covered + one.stats.shadow_partial > 0u);
+  BOOST_TEST(one.stats.pairs_tested == one.stats.shadow_empty_shaft + one.stats.shadow_unoccluded +
+                                           one.stats.shadow_covered + one.stats.shadow_partial);
   BOOST_TEST(std::fabs(one.energy.imbalance()) <= 1e-9 * one.energy.emitted);
   for (int b = 0; b < 3; ++b)
     for (double v : one.radiosity[b]) BOOST_TEST((std::isfinite(v) && v >= 0));
@@ -171,6 +173,9 @@ BOOST_AUTO_TEST_CASE(blocked_masks_refuse_exact_shadows_and_exact_visibility_tak
   o.blocked.tolerance = 1e-9;
   auto blocked = solver::solve(p->scene, o);
   BOOST_REQUIRE(blocked.ok());
+  const auto& bs = blocked->stats;
+  BOOST_TEST(bs.pairs_tested == bs.shadow_empty_shaft + bs.shadow_unoccluded + bs.shadow_covered + bs.shadow_partial);
+  BOOST_TEST(bs.rays == 0u);
   const auto standard = solved(p->scene, solver::Shadows::Exact, 1e-9);
   double worst = 0;
   for (std::size_t i = 0; i < p->scene.size(); ++i)
