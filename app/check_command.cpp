@@ -83,10 +83,12 @@ int run(const CheckArgs& a) {
                     {"group", f.face < scene->face_group.size() ? scene->groups[scene->face_group[f.face]] : std::string()}});
   j["findings"] = std::move(list);
 
+  exporting::OutputGroup outputs;  // report and .vtp: together or not at all
   if (!a.report.empty())
     if (auto st = exporting::write_text_atomically(a.report, j.dump(2) + "\n"); !st) return fail(st.error());
   if (!a.vtk.empty())
     if (auto st = exporting::write_findings_vtp(a.vtk, *scene, findings); !st) return fail(st.error());
+  if (auto st = outputs.commit(); !st) return fail(st.error());
 
   if (!a.quiet) {
     std::printf("cellrad check: %s  (%zu faces, %zu vertices)\n", a.scene.c_str(), scene->face_count(), scene->vertices.size());

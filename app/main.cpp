@@ -2,6 +2,7 @@
 #include "commands.h"
 
 #include <iostream>
+#include <new>
 #include <vector>
 
 using namespace cellrad::app;
@@ -22,6 +23,11 @@ int main(int argc, char** argv) {
   try {
     for (const auto& c : commands)
       if (c.sub->parsed()) return c.run();
+  } catch (const std::bad_alloc&) {
+    std::cerr << "cellrad: error: out of memory: the work needs more memory than this process may "
+                 "allocate (RAM, ulimit -v or a cgroup limit); a larger --patch-size, fewer "
+                 "--partitions or a smaller --cache-mb need less\n";
+    return kExitFailure;
   } catch (const std::exception& e) {
     std::cerr << "cellrad: internal error: " << e.what() << "\n";
     return kExitFailure;

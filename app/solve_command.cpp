@@ -130,6 +130,8 @@ int run(const SolveArgs& a) {
     residual = *r;
   }
   lap();  // the residual pass is reported on its own, outside `total`
+  // The .vtp and its report are replaced together or not at all (export/atomic_file.h).
+  exporting::OutputGroup outputs;
   if (auto st = exporting::write_vtp(vtp, scene, *sol); !st) return fail(st.error());
   const double export_s = lap();
 
@@ -210,6 +212,7 @@ int run(const SolveArgs& a) {
   }
   j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()}};
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
+  if (auto st = outputs.commit(); !st) return fail(st.error());
 
   if (!a.quiet) {
     std::printf("cellrad solve: %s\n", scene_path.c_str());

@@ -117,6 +117,7 @@ int run(const ViewFactorArgs& a) {
   const solver::ViewFactorRowStats st = solver::row_stats(m);
 
   t0 = std::chrono::steady_clock::now();
+  exporting::OutputGroup outputs;  // matrix, .vtp, pair report and report: together or not at all
   if (auto s = a.dense ? exporting::write_view_factor_npy(out, m) : exporting::write_view_factor_csv(out, m); !s)
     return fail(s.error());
   if (!a.vtk.empty())
@@ -182,6 +183,7 @@ int run(const ViewFactorArgs& a) {
   if (!a.pair_report.empty()) outs["pair_report"] = a.pair_report;
   j["outputs"] = outs;
   if (auto s = exporting::write_text_atomically(report, j.dump(2) + "\n"); !s) return fail(s.error());
+  if (auto s = outputs.commit(); !s) return fail(s.error());
 
   if (!a.quiet) {
     std::printf("cellrad viewfactors: %s\n", scene_path.c_str());

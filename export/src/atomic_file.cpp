@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <csignal>
 #include <cstring>
+#include <fstream>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -16,6 +17,8 @@ Error io_error(const std::string& what, const fs::path& p, int err) {
   return Error{ErrorKind::Io, what + ": " + std::strerror(err), p.string(), 0};
 }
 
+bool pid_is_dead(const std::string& text);
+
 /// Removes NAME.tmp.PID beside `path` whose PID is not a running process (a killed run's).
 void remove_stale_temporaries(const fs::path& path) {
   std::error_code ec;
@@ -24,15 +27,21 @@ void remove_stale_temporaries(const fs::path& path) {
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
     if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
-    const std::string pid_text = name.substr(prefix.size());
-    if (pid_text.find_first_not_of("0123456789") != std::string::npos || pid_text.size() > 9) continue;
-    const pid_t pid = static_cast<pid_t>(std::stol(pid_text));
-    if (pid == ::getpid()) continue;
-    if (::kill(pid, 0) != 0 && errno == ESRCH) {
+    if (pid_is_dead(name.substr(prefix.size()))) {
       std::error_code rm;
       fs::remove(it->path(), rm);
     }
   }
+}
+
+thread_local OutputGroup* t_group = nullptr;
+
+constexpr std::string_view kJournalPrefix = ".cellrad-commit.";
+
+bool pid_is_dead(const std::string& text) {
+  if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos) return false;
+  const pid_t pid = static_cast<pid_t>(std::stol(text));
+  return pid != ::getpid() && ::kill(pid, 0) != 0 && errno == ESRCH;
 }
 
 Status fsync_path(const fs::path& p, int flags) {
@@ -99,6 +108,8 @@ Status write_atomically(const fs::path& path, const std::function<Status(const f
   std::error_code ec;
   if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
   if (ec) return Error{ErrorKind::Io, "cannot create directory: " + ec.message(), path.string(), 0};
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  recover_interrupted_commits(dir);  // before the stale temporaries go: a journal may name them
   remove_stale_temporaries(path);
   auto tmp = path;
   tmp += ".tmp." + std::to_string(::getpid());
@@ -112,6 +123,10 @@ Status write_atomically(const fs::path& path, const std::function<Status(const f
   if (!st) {
     fs::remove(tmp, ec);
     return st;
+  }
+  if (t_group) {
+    t_group->add({tmp, path});
+    return {};
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     const int err = errno;
@@ -151,5 +166,122 @@ Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
 }
 
 Status write_text_atomically(const fs::path& path, const std::string& text) { return write_bytes_atomically(path, text); }
+
+namespace {
+
+fs::path dir_of(const fs::path& p) { return p.has_parent_path() ? p.parent_path() : fs::path("."); }
+
+/// The journal: one "tmp\ttarget\n" line per staged file, absolute paths, written with write(2)
+/// to a temporary, fsynced and renamed (a journal is complete or absent).
+Status write_journal(const fs::path& journal, const std::vector<OutputGroup::Staged>& staged) {
+  std::string text;
+  for (const auto& s : staged) text += fs::absolute(s.tmp).string() + "\t" + fs::absolute(s.target).string() + "\n";
+  auto tmp = journal;
+  tmp += ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    const int err = errno;
+    return io_error("cannot create the commit journal", journal, err);
+  }
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : EIO;
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return io_error("cannot write the commit journal", journal, err);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  const int rc = ::fsync(fd), err = errno;
+  ::close(fd);
+  if (rc != 0 || ::rename(tmp.c_str(), journal.c_str()) != 0) {
+    const int e = rc != 0 ? err : errno;
+    ::unlink(tmp.c_str());
+    return io_error("cannot write the commit journal", journal, e);
+  }
+  return fsync_path(dir_of(journal), O_RDONLY | O_DIRECTORY);
+}
+
+/// Renames every staged file whose temporary still exists (a re-run after a partial commit
+/// finds the done ones gone), then syncs the folders.
+Status apply_journal(const std::vector<OutputGroup::Staged>& staged) {
+  Status result;
+  for (const auto& s : staged) {
+    std::error_code ec;
+    if (!fs::exists(s.tmp, ec)) continue;
+    if (::rename(s.tmp.c_str(), s.target.c_str()) != 0 && result) {
+      const int err = errno;
+      result = io_error("cannot replace the file", s.target, err);
+    }
+  }
+  for (const auto& s : staged)
+    if (auto st = fsync_path(dir_of(s.target), O_RDONLY | O_DIRECTORY); !st && result) result = st;
+  return result;
+}
+
+}  // namespace
+
+OutputGroup::OutputGroup() : outer_(t_group) { t_group = this; }
+
+OutputGroup::~OutputGroup() {
+  t_group = outer_;
+  if (committed_) return;
+  for (const auto& s : staged_) {
+    std::error_code ec;
+    fs::remove(s.tmp, ec);
+  }
+}
+
+void OutputGroup::add(Staged s) { staged_.push_back(std::move(s)); }
+
+Status OutputGroup::commit() {
+  t_group = outer_;  // from here on, writes rename at once again
+  if (staged_.empty()) return {};
+  const fs::path journal = dir_of(staged_.front().target) / (std::string(kJournalPrefix) + std::to_string(::getpid()));
+  if (auto st = write_journal(journal, staged_); !st) return st;  // nothing renamed; ~ removes the temporaries
+  committed_ = true;  // the journal names the temporaries now: they must survive a failure below
+  if (auto st = apply_journal(staged_); !st) return st;
+  ::unlink(journal.c_str());
+  return fsync_path(dir_of(journal), O_RDONLY | O_DIRECTORY);
+}
+
+std::size_t recover_interrupted_commits(const fs::path& dir) {
+  std::size_t completed = 0;
+  std::error_code ec;
+  std::vector<fs::path> journals;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.compare(0, kJournalPrefix.size(), kJournalPrefix) != 0) continue;
+    std::string rest = name.substr(kJournalPrefix.size());
+    const bool is_tmp = rest.size() > 4 && rest.compare(rest.size() - 4, 4, ".tmp") == 0;
+    if (is_tmp) rest.resize(rest.size() - 4);
+    if (!pid_is_dead(rest)) continue;
+    if (is_tmp) {  // a journal never completed: its commit never started
+      std::error_code rm;
+      fs::remove(it->path(), rm);
+    } else {
+      journals.push_back(it->path());
+    }
+  }
+  for (const auto& j : journals) {
+    std::ifstream in(j);
+    std::vector<OutputGroup::Staged> staged;
+    std::string line;
+    while (std::getline(in, line)) {
+      const auto tab = line.find('\t');
+      if (tab == std::string::npos) continue;
+      staged.push_back({line.substr(0, tab), line.substr(tab + 1)});
+    }
+    if (in.bad()) continue;
+    if (apply_journal(staged)) {
+      ::unlink(j.c_str());
+      ++completed;
+    }
+  }
+  return completed;
+}
 
 }  // namespace cellrad::exporting

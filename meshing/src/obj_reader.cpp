@@ -1,5 +1,7 @@
 #include <cellrad/meshing/obj_reader.h>
 
+#include "reader_util.h"
+
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -9,34 +11,13 @@
 namespace cellrad::meshing {
 namespace {
 
+using namespace detail;
+
 
 // Splits on blanks; a '#' starts a comment.
 std::vector<std::string_view> tokens(std::string_view line) {
   if (auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
-  std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
-    std::size_t j = i;
-    while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
-    if (j > i) out.push_back(line.substr(i, j - i));
-    i = j;
-  }
-  return out;
-}
-
-bool parse_double(std::string_view s, double& out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, out);
-  return ec == std::errc() && ptr == end;
-}
-
-bool parse_long(std::string_view s, long& out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, out);
-  return ec == std::errc() && ptr == end;
+  return detail::split(line);
 }
 
 class Reader {
@@ -53,6 +34,7 @@ class Reader {
     int no = 0;
     while (std::getline(in, line)) {
       ++no;
+      if (no == 1) line = std::string(skip_bom(line));
       if (auto st = obj_line(line, no); !st) return st.error();
     }
     if (in.bad()) return bad_input(path_.string(), no, "read error");
@@ -82,14 +64,14 @@ class Reader {
       double c[3];
       for (int k = 0; k < 3; ++k) {
         if (!parse_double(t[1 + k], c[k]))
-          return bad_input(file, no, "cannot parse vertex coordinate '" + std::string(t[1 + k]) + "'");
-        if (!std::isfinite(c[k]))
-          return bad_input(file, no, "vertex coordinate is not finite ('" + std::string(t[1 + k]) + "')");
+          return bad_input(file, no, "cannot parse vertex coordinate " + quote(t[1 + k]));
+        if (auto why = coordinate_problem(c[k]); !why.empty())
+          return bad_input(file, no, "vertex coordinate " + quote(t[1 + k]) + " " + why);
       }
       for (std::size_t k = 4; k <= n; ++k) {
         double d;
         if (!parse_double(t[k], d) || !std::isfinite(d))
-          return bad_input(file, no, "cannot parse vertex value '" + std::string(t[k]) + "'");
+          return bad_input(file, no, "cannot parse vertex value " + quote(t[k]));
       }
       scene_.vertices.push_back({c[0], c[1], c[2]});
       return {};
@@ -102,8 +84,8 @@ class Reader {
         const auto slash = t[k].find('/');
         const auto idx_text = t[k].substr(0, slash);
         long idx = 0;
-        if (!parse_long(idx_text, idx))
-          return bad_input(file, no, "cannot parse face index '" + std::string(t[k]) + "'");
+        if (!parse_int(idx_text, idx))
+          return bad_input(file, no, "cannot parse face index " + quote(t[k]));
         const long resolved = idx > 0 ? idx - 1 : nv + idx;  // negative: relative to the end
         if (idx == 0 || resolved < 0 || resolved >= nv)
           return bad_input(file, no, "face index " + std::to_string(idx) + " out of range (" +
@@ -134,7 +116,7 @@ class Reader {
       if (t.size() != 2) return bad_input(file, no, "usemtl needs exactly one material name");
       auto it = material_index_.find(std::string(t[1]));
       if (it == material_index_.end())
-        return bad_input(file, no, "unknown material '" + std::string(t[1]) +
+        return bad_input(file, no, "unknown material " + quote(t[1]) +
                                        "' (not defined by any mtllib read so far)");
       current_material_ = it->second;
       return {};
@@ -155,7 +137,7 @@ class Reader {
                                                    "lod", "shadow_obj", "trace_obj", "mg"};
     for (auto k : ignored)
       if (kw == k) return {};
-    return bad_input(file, no, "unknown statement '" + std::string(kw) + "'");
+    return bad_input(file, no, "unknown statement " + quote(kw));
   }
 
   Status read_mtl(const std::filesystem::path& mtl, const std::string& obj_file, int obj_line) {
@@ -171,6 +153,7 @@ class Reader {
     Material* cur = nullptr;
     while (std::getline(in, raw)) {
       ++no;
+      if (no == 1) raw = std::string(skip_bom(raw));
       const auto t = tokens(raw);
       if (t.empty()) continue;
       if (t[0] == "newmtl") {
@@ -190,26 +173,26 @@ class Reader {
         continue;
       }
       if (t[0] == "Kd" || t[0] == "Ke") {
-        if (!cur) return bad_input(file, no, std::string(t[0]) + " before any newmtl");
+        if (!cur) return bad_input(file, no, quote(t[0]) + " before any newmtl");
         if (t.size() != 2 && t.size() != 4)
-          return bad_input(file, no, std::string(t[0]) + " needs 1 or 3 numbers (r g b)");
+          return bad_input(file, no, quote(t[0]) + " needs 1 or 3 numbers (r g b)");
         Rgb v{};
         for (std::size_t k = 0; k < 3; ++k) {
           const auto& tok = t[t.size() == 2 ? 1 : 1 + k];
           if (!parse_double(tok, v[k]) || !std::isfinite(v[k]))
-            return bad_input(file, no, "cannot parse " + std::string(t[0]) + " value '" + std::string(tok) + "'");
+            return bad_input(file, no, "cannot parse " + quote(t[0]) + " value " + quote(tok));
         }
         if (t[0] == "Kd") {
           for (double x : v)
             if (!(x >= 0.0 && x < 1.0))
               return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " +
-                                             std::to_string(x) + " in material '" + cur->name + "'");
+                                             short_number(x) + " in material " + quote(cur->name));
           cur->reflectance = v;
         } else {
           for (double x : v)
-            if (!(x >= 0.0))
-              return bad_input(file, no, "emission Ke must be >= 0, got " + std::to_string(x) +
-                                             " in material '" + cur->name + "'");
+            if (!(x >= 0.0 && x <= limits::kMaxEmission))
+              return bad_input(file, no, "emission Ke must be in [0, 1e30] W/m² (larger overflows the energy sums), got " + short_number(x) +
+                                             " in material " + quote(cur->name));
           cur->emission = v;
         }
         continue;

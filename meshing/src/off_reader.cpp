@@ -11,7 +11,7 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
   const std::string file = path.string();
   auto bytes = read_bytes(path);
   if (!bytes) return bytes.error();
-  const std::string_view text = *bytes;
+  const std::string_view text = skip_bom(*bytes);
   LineCursor cur(text, '#');
   std::vector<std::string_view> t;
   if (!cur.next(t)) return bad_input(file, 0, "empty file: expected an OFF header");
@@ -26,8 +26,8 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
   if (!k.empty() && k.front() == 'C') { colour = true; k.remove_prefix(1); }
   if (!k.empty() && k.front() == 'N') { extra_normal = 3; k.remove_prefix(1); }
   if (!k.empty() && (k.front() == '4' || k.front() == 'n'))
-    return bad_input(file, cur.line(), "only 3D OFF is supported (got " + quoted(kw) + ")");
-  if (k != "OFF") return bad_input(file, cur.line(), "not an OFF file: expected 'OFF' header, got " + quoted(kw));
+    return bad_input(file, cur.line(), "only 3D OFF is supported (got " + quote(kw) + ")");
+  if (k != "OFF") return bad_input(file, cur.line(), "not an OFF file: expected 'OFF' header, got " + quote(kw));
   if (binary)
     return bad_input(file, cur.line(), "binary OFF is not supported: convert it to ASCII OFF or PLY");
   (void)colour;  // colours follow the coordinates (and normals/texture coordinates) and are skipped
@@ -63,13 +63,13 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
                                              " values, got " + std::to_string(t.size()));
     double c[3];
     for (int a = 0; a < 3; ++a) {
-      if (!parse_double(t[a], c[a])) return bad_input(file, cur.line(), "cannot parse vertex coordinate " + quoted(t[a]));
-      if (!std::isfinite(c[a])) return bad_input(file, cur.line(), "vertex coordinate is not finite (" + quoted(t[a]) + ")");
+      if (!parse_double(t[a], c[a])) return bad_input(file, cur.line(), "cannot parse vertex coordinate " + quote(t[a]));
+      if (auto why = coordinate_problem(c[a]); !why.empty()) return bad_input(file, cur.line(), "vertex coordinate " + quote(t[a]) + " " + why);
     }
     for (std::size_t a = 3; a < t.size(); ++a) {
       double d;
       if (!parse_double(t[a], d) || !std::isfinite(d))
-        return bad_input(file, cur.line(), "cannot parse vertex value " + quoted(t[a]));
+        return bad_input(file, cur.line(), "cannot parse vertex value " + quote(t[a]));
     }
     s.vertices.push_back({c[0], c[1], c[2]});
   }
@@ -78,7 +78,7 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
     if (!cur.next(t))
       return bad_input(file, cur.line(), "file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
     std::uint64_t n = 0;
-    if (!parse_int(t[0], n)) return bad_input(file, cur.line(), "cannot parse the face's vertex count " + quoted(t[0]));
+    if (!parse_int(t[0], n)) return bad_input(file, cur.line(), "cannot parse the face's vertex count " + quote(t[0]));
     if (n < 3) return bad_input(file, cur.line(), "face needs at least 3 vertices, got " + std::to_string(n));
     if (t.size() < 1 + n)
       return bad_input(file, cur.line(), "face declares " + std::to_string(n) + " vertices but lists " +
@@ -87,7 +87,7 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
     for (std::uint64_t k2 = 0; k2 < n; ++k2) {
       std::int64_t idx = 0;
       const auto tok = t[1 + k2];
-      if (!parse_int(tok, idx)) return bad_input(file, cur.line(), "cannot parse face index " + quoted(tok));
+      if (!parse_int(tok, idx)) return bad_input(file, cur.line(), "cannot parse face index " + quote(tok));
       if (idx < 0 || static_cast<std::uint64_t>(idx) >= nv)
         return bad_input(file, cur.line(), "face index " + std::to_string(idx) + " out of range (" +
                                                std::to_string(nv) + " vertices, 0-based)");
@@ -96,7 +96,7 @@ Expected<InputScene> read_off(const std::filesystem::path& path) {
     for (std::size_t a = 1 + n; a < t.size(); ++a) {  // face colour
       double d;
       if (!parse_double(t[a], d) || !std::isfinite(d))
-        return bad_input(file, cur.line(), "cannot parse face colour value " + quoted(t[a]));
+        return bad_input(file, cur.line(), "cannot parse face colour value " + quote(t[a]));
     }
     add_face(s, ids, static_cast<std::uint32_t>(cur.line()));
   }

@@ -98,7 +98,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
   const std::string file = path.string();
   auto bytes = read_bytes(path);
   if (!bytes) return bytes.error();
-  const std::string_view text = *bytes;
+  const std::string_view text = skip_bom(*bytes);
 
   // Header: lines up to "end_header".
   LineCursor cur(text, 0);
@@ -116,7 +116,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
       if (t[1] == "ascii") format = Format::Ascii;
       else if (t[1] == "binary_little_endian") format = Format::Le;
       else if (t[1] == "binary_big_endian") format = Format::Be;
-      else return bad_input(file, no, "unknown PLY format " + quoted(t[1]));
+      else return bad_input(file, no, "unknown PLY format " + quote(t[1]));
       continue;
     }
     if (kw == "element") {
@@ -133,14 +133,14 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
       Property p;
       if (t.size() == 5 && t[1] == "list") {
         auto ct = type_of(t[2]), it = type_of(t[3]);
-        if (!ct || !it || !is_integer(*ct)) return bad_input(file, no, "bad list property types " + quoted(t[2]) + " " + quoted(t[3]));
+        if (!ct || !it || !is_integer(*ct)) return bad_input(file, no, "bad list property types " + quote(t[2]) + " " + quote(t[3]));
         p.list = true;
         p.count_type = *ct;
         p.type = *it;
         p.name = std::string(t[4]);
       } else if (t.size() == 3) {
         auto ty = type_of(t[1]);
-        if (!ty) return bad_input(file, no, "unknown property type " + quoted(t[1]));
+        if (!ty) return bad_input(file, no, "unknown property type " + quote(t[1]));
         p.type = *ty;
         p.name = std::string(t[2]);
       } else {
@@ -150,7 +150,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
       continue;
     }
     if (kw == "end_header") { ended = true; break; }
-    return bad_input(file, no, "unknown PLY header line " + quoted(kw));
+    return bad_input(file, no, "unknown PLY header line " + quote(kw));
   }
   if (!ended) return bad_input(file, cur.line(), "missing 'end_header'");
   if (format == Format::None) return bad_input(file, cur.line(), "missing 'format' line");
@@ -196,15 +196,15 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
     for (const auto& p : e.props) {
       double v = 0;
       if (!p.list) {
-        if (!read_value(p.type, v)) return fail(e, k, "missing or unparsable value for property '" + p.name + "'");
+        if (!read_value(p.type, v)) return fail(e, k, "missing or unparsable value for property " + quote(p.name));
         values.push_back(v);
         continue;
       }
       std::uint64_t n = 0;
-      if (!read_value(p.count_type, v) || !as_index(v, n)) return fail(e, k, "bad list count for property '" + p.name + "'");
+      if (!read_value(p.count_type, v) || !as_index(v, n)) return fail(e, k, "bad list count for property " + quote(p.name));
       values.push_back(double(n));
       for (std::uint64_t i = 0; i < n; ++i) {
-        if (!read_value(p.type, v)) return fail(e, k, "list '" + p.name + "' ends after " + std::to_string(i) + " of " + std::to_string(n) + " values");
+        if (!read_value(p.type, v)) return fail(e, k, "list " + quote(p.name) + " ends after " + std::to_string(i) + " of " + std::to_string(n) + " values");
         values.push_back(v);
       }
     }
@@ -221,7 +221,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
       double c[3];
       for (int a = 0; a < 3; ++a) {
         c[a] = values[value_index(e, xyz[a])];
-        if (!std::isfinite(c[a])) return fail(e, k, std::string("vertex coordinate ") + char('x' + a) + " is not finite");
+        if (auto why = coordinate_problem(c[a]); !why.empty()) return fail(e, k, std::string("vertex coordinate ") + char('x' + a) + " " + why);
       }
       s.vertices.push_back({c[0], c[1], c[2]});
     } else if (&e == ef) {
@@ -252,7 +252,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
     for (const auto& e : elements) {
       for (std::uint64_t k = 0; k < e.count; ++k) {
         if (!cur.next(t))
-          return bad_input(file, cur.line(), "file ends after " + std::to_string(k) + " of " + std::to_string(e.count) + " '" + e.name + "' elements");
+          return bad_input(file, cur.line(), "file ends after " + std::to_string(k) + " of " + std::to_string(e.count) + " " + quote(e.name) + " elements");
         std::size_t next = 0;
         auto read_value = [&](Type ty, double& v) {
           if (next >= t.size()) return false;
@@ -267,7 +267,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
         };
         auto fail = [&](const Element&, std::uint64_t, const std::string& m) -> Status { return bad_input(file, cur.line(), m); };
         if (auto st = consume(e, k, read_value, fail); !st) return st.error();
-        if (next != t.size()) return bad_input(file, cur.line(), "unexpected extra values in '" + e.name + "' element");
+        if (next != t.size()) return bad_input(file, cur.line(), "unexpected extra values in " + quote(e.name) + " element");
         if (auto st = store(e, k, fail, static_cast<std::uint32_t>(cur.line())); !st) return st.error();
       }
     }
@@ -279,7 +279,7 @@ Expected<InputScene> read_ply(const std::filesystem::path& path) {
       std::size_t min_size = 0;
       for (const auto& p : e.props) min_size += p.list ? size_of(p.count_type) : size_of(p.type);
       if (min_size > 0 && e.count > bin.left() / min_size)
-        return bad_input(file, e.line, "element '" + e.name + "' declares " + std::to_string(e.count) +
+        return bad_input(file, e.line, "element " + quote(e.name) + " declares " + std::to_string(e.count) +
                                            " instances but only " + std::to_string(bin.left()) + " bytes are left");
       if (min_size == 0) continue;
       for (std::uint64_t k = 0; k < e.count; ++k) {

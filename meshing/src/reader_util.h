@@ -2,6 +2,8 @@
 // Shared by the mesh readers (internal): whole-file reads, strict number parsing, and a line
 // cursor that hands out blank-separated tokens with their 1-based line numbers.
 #include <cellrad/core/expected.h>
+#include <cellrad/core/quote.h>
+#include <cellrad/meshing/tolerances.h>
 #include <cellrad/meshing/scene.h>
 
 #include <charconv>
@@ -17,17 +19,49 @@
 
 namespace cellrad::meshing::detail {
 
-/// The whole file, or an Error naming it. Refuses directories and missing files.
+/// The whole file, or an Error naming it. Refuses directories and missing files. The size is
+/// taken first and the buffer allocated once, so a file too large for the process's memory is
+/// refused with its size (the stream copy it replaces dropped an allocation failure silently
+/// and returned the part read so far: a truncated scene that could pass as valid).
 inline Expected<std::string> read_bytes(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec))
     return bad_input(path.string(), 0, "no such file (or not a regular file)");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return bad_input(path.string(), 0, "cannot read the file's size: " + ec.message());
   std::ifstream in(path, std::ios::binary);
   if (!in) return bad_input(path.string(), 0, "cannot open file for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return bad_input(path.string(), 0, "read error");
-  return ss.str();
+  std::string bytes;
+  try {
+    bytes.resize(size);
+  } catch (const std::bad_alloc&) {
+    return Error{ErrorKind::OutOfMemory,
+                 "out of memory: reading the file needs " + std::to_string(size >> 20) +
+                     " MiB and the process cannot allocate it (a memory limit?)",
+                 path.string(), 0};
+  } catch (const std::length_error&) {
+    return bad_input(path.string(), 0, "file too large to read (" + std::to_string(size) + " bytes)");
+  }
+  in.read(bytes.data(), static_cast<std::streamsize>(size));
+  if (static_cast<std::uintmax_t>(in.gcount()) != size || in.bad())
+    return bad_input(path.string(), 0, "read error: got " + std::to_string(in.gcount()) + " of " +
+                                           std::to_string(size) + " bytes (was the file changed while read?)");
+  return bytes;
+}
+
+/// `text` without a leading UTF-8 byte-order mark (editors on Windows write one; it is not
+/// content). Only for text formats: a binary STL header may begin with those bytes.
+inline std::string_view skip_bom(std::string_view text) {
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  return text;
+}
+
+/// Why a vertex coordinate cannot be used, or "" (see limits::kMaxCoordinateAbs).
+inline std::string coordinate_problem(double c) {
+  if (!std::isfinite(c)) return "is not finite";
+  if (std::abs(c) > limits::kMaxCoordinateAbs)
+    return "is beyond the supported magnitude 1e15 m (the solver's powers of distances must stay finite)";
+  return {};
 }
 
 /// A decimal floating-point number, the whole token (no trailing garbage). "nan"/"inf" parse,
@@ -106,11 +140,6 @@ class LineCursor {
   int line_ = 0;
 };
 
-inline std::string quoted(std::string_view s) {
-  std::string t(s.substr(0, 40));
-  if (s.size() > 40) t += "...";
-  return "'" + t + "'";
-}
 
 /// A bare mesh: vertices and polygons, default material, one group named after the file.
 inline InputScene bare_scene(const std::filesystem::path& path, bool binary) {

@@ -88,8 +88,9 @@ Expected<Rgb> rgb(const json& v, const EntryError& err, const char* key, bool re
   for (double x : out) {
     if (!std::isfinite(x)) return err(std::string(key) + " is not finite");
     if (reflectance && !(x >= 0.0 && x < 1.0))
-      return err("reflectance must be in [0, 1) for every band, got " + std::to_string(x));
-    if (!reflectance && !(x >= 0.0)) return err("emission must be >= 0, got " + std::to_string(x));
+      return err("reflectance must be in [0, 1) for every band, got " + short_number(x));
+    if (!reflectance && !(x >= 0.0 && x <= limits::kMaxEmission))
+      return err("emission must be in [0, 1e30] W/m² (larger overflows the energy sums), got " + short_number(x));
   }
   return out;
 }
@@ -154,6 +155,10 @@ bool is_identity(const Affine& m) {
 
 Expected<InputScene> read_scene_file(const std::filesystem::path& path, const ReadOptions& options) {
   const std::string file = path.string();
+  std::error_code size_ec;
+  if (const auto size = std::filesystem::file_size(path, size_ec); !size_ec && size > limits::kMaxSceneFileBytes)
+    return bad_input(file, 0, "a JSON scene file of " + std::to_string(size >> 20) +
+                                  " MiB is over the 64 MiB limit: it lists meshes and materials; put the geometry in mesh files (.obj, .ply, .stl, .off)");
   auto bytes = read_bytes(path);
   if (!bytes) return bytes.error();
   json doc;
@@ -169,7 +174,7 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
   }
   if (!doc.is_object()) return bad_input(file, 1, "a scene file is a JSON object with a 'meshes' list");
   for (const auto& [k, v] : doc.items())
-    if (k != "meshes" && k != "comment") return bad_input(file, 1, "unknown key '" + k + "' (expected 'meshes', 'comment')");
+    if (k != "meshes" && k != "comment") return bad_input(file, 1, "unknown key " + quote(k) + " (expected 'meshes', 'comment')");
   if (!doc.contains("meshes") || !doc["meshes"].is_array())
     return bad_input(file, 1, "a scene file needs a 'meshes' list");
   const json& meshes = doc["meshes"];
@@ -185,7 +190,7 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     if (!e.is_object()) return err("must be an object with at least 'file'");
     static constexpr std::string_view known[] = {"file", "name", "reflectance", "emission", "transform", "translate", "scale", "comment"};
     for (const auto& [k, v] : e.items())
-      if (std::find(std::begin(known), std::end(known), k) == std::end(known)) return err("unknown key '" + k + "'");
+      if (std::find(std::begin(known), std::end(known), k) == std::end(known)) return err("unknown key " + quote(k));
     if (!e.contains("file") || !e["file"].is_string() || e["file"].get<std::string>().empty()) return err("'file' must be a file name");
     const std::filesystem::path mesh_path = path.parent_path() / e["file"].get<std::string>();
     const std::string ext = lower_extension(mesh_path);
@@ -194,7 +199,7 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     else if (ext == ".off") part = read_off(mesh_path);
     else if (ext == ".ply") part = read_ply(mesh_path);
     else if (ext == ".stl") part = read_stl(mesh_path);
-    else return err("unsupported mesh format '" + ext + "' (expected .obj, .off, .ply or .stl)");
+    else return err("unsupported mesh format " + quote(ext) + " (expected .obj, .off, .ply or .stl)");
     if (!part) return part.error();
     InputScene& m = *part;
     std::optional<Rgb> rho, emission;
@@ -250,7 +255,8 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
       Vec3 q{M[0][0] * p.x + M[0][1] * p.y + M[0][2] * p.z + M[0][3],
              M[1][0] * p.x + M[1][1] * p.y + M[1][2] * p.z + M[1][3],
              M[2][0] * p.x + M[2][1] * p.y + M[2][2] * p.z + M[2][3]};
-      if (!is_finite(q)) return err("the transform takes a vertex of " + mesh_path.string() + " to a non-finite coordinate");
+      if (!is_finite(q) || std::max({std::abs(q.x), std::abs(q.y), std::abs(q.z)}) > limits::kMaxCoordinateAbs)
+        return err("the transform takes a vertex of " + mesh_path.string() + " to a coordinate that " + coordinate_problem(!is_finite(q) ? q.x + q.y + q.z : std::max({std::abs(q.x), std::abs(q.y), std::abs(q.z)})));
       out.vertices.push_back(q);
     }
     const double det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
@@ -287,7 +293,7 @@ Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOpt
   else if (ext == ".ply") s = read_ply(path);
   else if (ext == ".stl") s = read_stl(path);
   else
-    return bad_input(path.string(), 0, "unknown scene format '" + ext + "' (expected .obj, .off, .ply, .stl or a .json scene file)");
+    return bad_input(path.string(), 0, "unknown scene format " + quote(ext) + " (expected .obj, .off, .ply, .stl or a .json scene file)");
   if (!s) return s;
   s->read_files.push_back(path.string());
   if (options.require_emitter)

@@ -55,7 +55,9 @@ Expected<InputScene> read_binary(const std::filesystem::path& path, std::string_
     for (int k = 0; k < 3; ++k) {
       const char* p = rec + 12 + 12 * k;  // after the facet normal, which is ignored
       const Vec3 v{le_float(p), le_float(p + 4), le_float(p + 8)};
-      if (!is_finite(v)) return bad_input(path.string(), 0, "facet #" + std::to_string(f) + ": vertex coordinate is not finite");
+      for (double c : {v.x, v.y, v.z})
+        if (auto why = coordinate_problem(c); !why.empty())
+          return bad_input(path.string(), 0, "facet #" + std::to_string(f) + ": vertex coordinate " + short_number(c) + " " + why);
       ids[k] = pool.id(v);
     }
     add_face(s, ids, f);
@@ -75,7 +77,7 @@ Expected<InputScene> read_ascii(const std::filesystem::path& path, std::string_v
   int facet_line = 0;
   std::uint32_t group = 0;
   auto expect = [&](const char* what) {
-    return bad_input(file, cur.line(), std::string("expected ") + what + ", got " + quoted(t[0]));
+    return bad_input(file, cur.line(), std::string("expected ") + what + ", got " + quote(t[0]));
   };
   while (cur.next(t)) {
     const auto kw = t[0];
@@ -98,7 +100,7 @@ Expected<InputScene> read_ascii(const std::filesystem::path& path, std::string_v
         if (t.size() != 5 || !iequals(t[1], "normal")) return bad_input(file, cur.line(), "expected 'facet normal nx ny nz'");
         for (int k = 2; k < 5; ++k) {
           double v;
-          if (!parse_double(t[k], v)) return bad_input(file, cur.line(), "cannot parse facet normal " + quoted(t[k]));
+          if (!parse_double(t[k], v)) return bad_input(file, cur.line(), "cannot parse facet normal " + quote(t[k]));
         }
         facet_line = cur.line();
         st = State::Facet;
@@ -113,8 +115,8 @@ Expected<InputScene> read_ascii(const std::filesystem::path& path, std::string_v
           if (t.size() != 4) return bad_input(file, cur.line(), "expected 'vertex x y z'");
           double c[3];
           for (int a = 0; a < 3; ++a) {
-            if (!parse_double(t[1 + a], c[a])) return bad_input(file, cur.line(), "cannot parse vertex coordinate " + quoted(t[1 + a]));
-            if (!std::isfinite(c[a])) return bad_input(file, cur.line(), "vertex coordinate is not finite (" + quoted(t[1 + a]) + ")");
+            if (!parse_double(t[1 + a], c[a])) return bad_input(file, cur.line(), "cannot parse vertex coordinate " + quote(t[1 + a]));
+            if (auto why = coordinate_problem(c[a]); !why.empty()) return bad_input(file, cur.line(), "vertex coordinate " + quote(t[1 + a]) + " " + why);
           }
           ids.push_back(pool.id({c[0], c[1], c[2]}));
           break;
@@ -152,9 +154,10 @@ Expected<InputScene> read_stl(const std::filesystem::path& path) {
     }
   }
   // ASCII STL starts with "solid"; so do some binary headers, which the size test caught above.
+  const std::string_view text = skip_bom(d);
   std::size_t i = 0;
-  while (i < d.size() && (is_blank(d[i]) || d[i] == '\n')) ++i;
-  if (d.size() - i >= 5 && iequals(d.substr(i, 5), "solid")) return read_ascii(path, d);
+  while (i < text.size() && (is_blank(text[i]) || text[i] == '\n')) ++i;
+  if (text.size() - i >= 5 && iequals(text.substr(i, 5), "solid")) return read_ascii(path, text);
   if (d.size() >= 84)
     return bad_input(path.string(), 0, "not an STL file: a binary STL with " + std::to_string([&] {
                                          std::uint32_t n; std::memcpy(&n, d.data() + 80, 4); return n; }()) +

@@ -439,7 +439,7 @@ BOOST_AUTO_TEST_CASE(malformed_files_are_errors_with_file_and_line) {
       {"bad.json", "{\n  \"meshes\": [\n    {\"file\": \"sq.off\", }\n  ]\n}\n", 3, "invalid JSON"},
       {"key.json", "{\n  \"meshes\": [\n    {\"file\": \"sq.off\"},\n    {\"file\": \"sq.off\", \"colour\": 1}\n  ]\n}\n", 4, "unknown key 'colour'"},
       {"rho.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"reflectance\": [0.5, 1.0, 0.5]}]}\n", 2, "[0, 1)"},
-      {"neg.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"emission\": -1}]}\n", 2, ">= 0"},
+      {"neg.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"emission\": -1}]}\n", 2, "[0, 1e30]"},
       {"sing.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"scale\": [1, 0, 1]}]}\n", 2, "singular"},
       {"both.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"scale\": 2, \"transform\": [1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1]}]}\n", 2, "not both"},
       {"proj.json", "{\"meshes\": [\n{\"file\": \"sq.off\", \"transform\": [1,0,0,0,0,1,0,0,0,0,1,0,0,0,1,1]}]}\n", 2, "affine"},
@@ -505,6 +505,111 @@ BOOST_AUTO_TEST_CASE(scene_file_combines_meshes_with_materials_and_transforms) {
   BOOST_REQUIRE(!t.error);
   for (std::size_t i = 0; i < t.mesh.patches.size(); ++i)
     if (t.mesh.patches.source_face[i] == 2) BOOST_TEST(newell(t.mesh.patches, i).z > 0);
+}
+
+// Issue 16: what a reader echoes of a bad file is short and inert; a UTF-8 byte-order mark is
+// not content; magnitudes the solver's arithmetic would overflow on are refused at file:line.
+BOOST_AUTO_TEST_CASE(bad_tokens_are_echoed_capped_and_escaped) {
+  // A 10 000-byte token with a NUL, an escape sequence and a non-ASCII byte in it.
+  std::string token = "1\x1b[31mred";
+  token += std::string(1, '\0');
+  token += "\xff" + std::string(10000, 'x');
+  const std::string obj = "v 0 0 0\nv 1 0 " + token + "\n";
+  write_binary("echo.obj", obj);
+  const std::string off = "OFF\n3 1 0\n0 0 0\n1 " + token + " 0\n0 1 0\n3 0 1 2\n";
+  write_binary("echo.off", off);
+  write_binary("echo_mtl.obj", "mtllib echo.mtl\n");
+  write_binary("echo.mtl", "newmtl a\nKd " + token + "\n");
+  for (const auto& [name, line] : {std::pair{"echo.obj", 2}, {"echo.off", 4}, {"echo_mtl.obj", 2}}) {
+    auto s = read_scene(cellrad::testing::scratch() / name, {.require_emitter = false});
+    BOOST_REQUIRE(!s.ok());
+    const std::string m = s.error().to_string();
+    BOOST_TEST_INFO(name << ": " << m);
+    BOOST_TEST(s.error().line == line);
+    BOOST_TEST(m.size() < 400u);  // the path, the reason and 40 escaped bytes, not 10 kB
+    BOOST_TEST(m.find("\\x1b[31mred\\x00\\xff") != std::string::npos);
+    BOOST_TEST(m.find("(10011 bytes)") != std::string::npos);
+    for (unsigned char c : m) BOOST_TEST((c >= 0x20 && c < 0x7f));
+  }
+}
+
+BOOST_AUTO_TEST_CASE(a_utf8_byte_order_mark_is_not_content) {
+  const std::string bom = "\xEF\xBB\xBF";
+  const std::string off = "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n";
+  const std::string ply = "ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\n"
+                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n";
+  const std::string stl = "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 1 1 0\nendloop\nendfacet\nendsolid s\n";
+  const std::string obj = "mtllib bom.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl lamp\nf 1 2 3\n";
+  write_binary("bom.mtl", bom + "newmtl lamp\nKe 1 1 1\n");
+  write_binary("plain.off", off);
+  write_binary("bom.json", bom + "{\"meshes\": [{\"file\": \"plain.off\", \"emission\": 1}]}\n");
+  const std::pair<std::string, std::string> files[] = {
+      {"bom.off", bom + off}, {"bom.ply", bom + ply}, {"bom.stl", bom + stl}, {"bom.obj", bom + obj}};
+  for (const auto& [name, text] : files) write_binary(name, text);
+  for (const char* name : {"bom.off", "bom.ply", "bom.stl", "bom.obj", "bom.json"}) {
+    auto s = read_scene(cellrad::testing::scratch() / name, {.require_emitter = false});
+    BOOST_TEST_INFO(name << ": " << (s.ok() ? std::string("accepted") : s.error().to_string()));
+    BOOST_REQUIRE(s.ok());
+    BOOST_TEST(s->face_count() == 1u);
+    BOOST_TEST(s->vertices[1].x == 1.0);
+  }
+  auto lit = read_scene(cellrad::testing::scratch() / "bom.obj", {.require_emitter = true});
+  BOOST_REQUIRE(lit.ok());  // the MTL's first line, after its BOM, was read as newmtl
+  BOOST_TEST(lit->materials.back().emission[0] == 1.0);
+}
+
+BOOST_AUTO_TEST_CASE(magnitudes_that_would_overflow_are_refused_where_they_are) {
+  const std::string ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty double x\nproperty double y\nproperty double z\n"
+                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  struct Case { const char* name; std::string text; int line; };
+  write_binary("sq1.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+  const Case cases[] = {
+      {"huge.obj", "v 0 0 0\nv 1e100 0 0\nv 0 1 0\nf 1 2 3\n", 2},
+      {"huge.off", "OFF\n3 1 0\n0 0 0\n-2e15 0 0\n0 1 0\n3 0 1 2\n", 4},
+      {"huge.ply", ply + "0 0 0\n1 1e308 0\n0 1 0\n3 0 1 2\n", 11},
+      {"huge.stl", "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 1e200\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid\n", 4},
+      {"huge.json", "{\"meshes\": [\n{\"file\": \"sq1.off\", \"scale\": 1e16}]}\n", 2},
+  };
+  for (const auto& c : cases) {
+    write_binary(c.name, c.text);
+    auto s = read_scene(cellrad::testing::scratch() / c.name, {.require_emitter = false});
+    BOOST_TEST_INFO(c.name << ": " << (s.ok() ? std::string("accepted") : s.error().to_string()));
+    BOOST_REQUIRE(!s.ok());
+    BOOST_TEST(s.error().line == c.line);
+    BOOST_TEST(s.error().message.find("1e15 m") != std::string::npos);
+  }
+  // 1e15 itself is accepted: the limit is inclusive.
+  write_binary("edge.obj", "v 0 0 0\nv 1e15 0 0\nv 0 1 0\nf 1 2 3\n");
+  BOOST_TEST(read_scene(cellrad::testing::scratch() / "edge.obj", {.require_emitter = false}).ok());
+  // Binary STL: the facet names the place.
+  write_binary("huge_bin.stl", stl_binary({{0, 0, 0, 1e20f, 0, 0, 0, 1, 0}}, 1));
+  auto b = read_scene(cellrad::testing::scratch() / "huge_bin.stl", {.require_emitter = false});
+  BOOST_REQUIRE(!b.ok());
+  BOOST_TEST(b.error().message.find("facet #0") != std::string::npos);
+  BOOST_TEST(b.error().message.find("1e+20") != std::string::npos);
+
+  // Emission: 1e308 overflowed the energy sums (0 shots, "converged", energies null).
+  write_binary("hot.json", "{\"meshes\": [\n{\"file\": \"sq1.off\", \"emission\": 1e308}]}\n");
+  auto hot = read_scene(cellrad::testing::scratch() / "hot.json", {.require_emitter = false});
+  BOOST_REQUIRE(!hot.ok());
+  BOOST_TEST(hot.error().line == 2);
+  BOOST_TEST(hot.error().message.find("1e+308") != std::string::npos);
+  write_binary("hot.obj", "mtllib hot.mtl\n");
+  write_binary("hot.mtl", "newmtl a\nKe 1e31 0 0\n");
+  auto hot2 = read_scene(cellrad::testing::scratch() / "hot.obj", {.require_emitter = false});
+  BOOST_REQUIRE(!hot2.ok());
+  BOOST_TEST(hot2.error().line == 2);
+  BOOST_TEST(hot2.error().message.find("1e+31") != std::string::npos);
+}
+
+BOOST_AUTO_TEST_CASE(an_oversized_json_scene_is_refused_before_parsing) {
+  // Sparse: 65 MiB by its size, no disk used. Parsing it would build a tree of ~1 GiB.
+  const auto p = cellrad::testing::scratch() / "big.json";
+  write_binary("big.json", "{\"meshes\": []}");
+  std::filesystem::resize_file(p, (65ull << 20));
+  auto s = read_scene(p, {.require_emitter = false});
+  BOOST_REQUIRE(!s.ok());
+  BOOST_TEST(s.error().message.find("64 MiB limit") != std::string::npos);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -99,7 +99,7 @@ BOOST_AUTO_TEST_CASE(errors_name_file_and_line) {
       {"v 0 0 0\nv 1 0 0\nv 0 1 0\nfoo 1 2\n", nullptr, 4, "unknown statement"},
       {"v 0 0 0\nv 1 0 0\nf 1 2\n", nullptr, 3, "at least 3"},
       {"mtllib bad.mtl\n", "newmtl a\nKd 1.0 0.5 0.5\n", 2, "[0, 1)"},
-      {"mtllib bad.mtl\n", "newmtl a\nKe 1 -1 0\n", 2, ">= 0"},
+      {"mtllib bad.mtl\n", "newmtl a\nKe 1 -1 0\n", 2, "[0, 1e30]"},
       {"v 0 0 0\nusemtl nothere\n", nullptr, 2, "unknown material"},
   };
   int n = 0;

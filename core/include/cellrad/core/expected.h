@@ -13,6 +13,7 @@ enum class ErrorKind {
   BadInput,      // the user's file or options are wrong: CLI exit code 2
   SolverFailure, // the computation failed on valid input: CLI exit code 1
   Io,            // reading or writing failed: CLI exit code 2 for input, 1 for output
+  OutOfMemory,   // the work needs more memory than the process may allocate: CLI exit code 1
 };
 
 struct Error {

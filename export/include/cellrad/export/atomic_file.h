@@ -5,6 +5,10 @@
 //   2. write_atomically: the content goes to a temporary sibling (same folder, so the rename is
 //      atomic on one file system), is checked (non-empty), fsynced, renamed over the target, and
 //      the folder is fsynced. Any failure removes the temporary and names the OS reason.
+//   3. OutputGroup: outputs that belong together (a .vtp and its .json report) are all staged
+//      first and renamed only when every one was written, so a failure of any leaves all the
+//      previous files; the renames follow a journal (`.cellrad-commit.PID` in the first output's
+//      folder), so a run killed between them is completed by the next cellrad write there.
 // Temporaries left by killed runs (`NAME.tmp.PID` whose PID no longer runs) are removed by the
 // next write of NAME.
 #include <cellrad/core/expected.h>
@@ -14,6 +18,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace cellrad::exporting {
 
@@ -30,7 +35,8 @@ struct OutputTarget {
                                           std::span<const std::string> inputs);
 
 /// Calls `write(tmp_path)`; if it succeeds and left a non-empty file, fsyncs it and renames it
-/// to `path` (creating the parent directory). On failure the temporary file is removed.
+/// to `path` (creating the parent directory). On failure the temporary file is removed. While an
+/// OutputGroup is open on this thread, the rename waits for the group's commit().
 [[nodiscard]] Status write_atomically(const std::filesystem::path& path,
                                       const std::function<Status(const std::filesystem::path&)>& write);
 
@@ -39,5 +45,36 @@ struct OutputTarget {
 
 /// Writes `text` to `path` atomically (write_bytes_atomically).
 [[nodiscard]] Status write_text_atomically(const std::filesystem::path& path, const std::string& text);
+
+/// Outputs replaced together or not at all. While a group is open (one per thread), every
+/// write_atomically on this thread stages its file (written, checked, fsynced) instead of
+/// renaming it; commit() renames them all, in the order written. A group destroyed without a
+/// successful commit removes what it staged, and the previous files stay as they were.
+class OutputGroup {
+ public:
+  OutputGroup();
+  ~OutputGroup();
+  OutputGroup(const OutputGroup&) = delete;
+  OutputGroup& operator=(const OutputGroup&) = delete;
+
+  /// Writes the journal (atomically: it is the commit point), renames every staged file over
+  /// its target, syncs the folders and removes the journal. After a failure here the journal
+  /// stays and the next write in that folder completes the renames.
+  [[nodiscard]] Status commit();
+
+  struct Staged {
+    std::filesystem::path tmp, target;
+  };
+  void add(Staged s);
+
+ private:
+  std::vector<Staged> staged_;
+  OutputGroup* outer_;
+  bool committed_ = false;
+};
+
+/// Completes the renames of commits that a killed run left journalled in `dir` (called by every
+/// write; public for tests and for tools that read outputs). Returns how many it completed.
+std::size_t recover_interrupted_commits(const std::filesystem::path& dir);
 
 }  // namespace cellrad::exporting

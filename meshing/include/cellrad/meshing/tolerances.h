@@ -28,3 +28,28 @@ inline constexpr double kMergeRel = 1e-9;
 inline constexpr double kNeedleAspect = 1e-6;
 
 }  // namespace cellrad::tol
+
+// Input limits: values a reader refuses (with file and line) because the solver's arithmetic
+// would overflow on them, not because they are physically impossible.
+namespace cellrad::limits {
+
+/// Largest coordinate magnitude a scene may have. Unit: m. Reason: the solver forms squared and
+/// fourth powers of distances (form factors) and squared areas (triage); with |x| <= 1e15 the
+/// largest, (2e15)^4 = 1.6e61, is far inside a double's range, and 1e15 m (6700 au) is beyond
+/// any scene a radiosity tool meets. Above it a scene used to fail later as "zero extent".
+inline constexpr double kMaxCoordinateAbs = 1e15;
+
+/// Largest emission (per band) a material may have. Unit: W/m². Reason: total power is
+/// emission x area summed over up to 2^31 patches of up to (2e15 m)^2 each: 1e30 keeps it below
+/// 1e71 W, finite with room for the energy ledger's sums (the sun's surface emits 6.3e7 W/m²).
+/// A larger value used to overflow to infinity: 0 shots, "converged", energies null.
+inline constexpr double kMaxEmission = 1e30;
+
+/// Largest JSON scene file. Unit: byte. Reason: a scene file lists meshes, materials and
+/// transforms (a few hundred bytes each); geometry belongs in the mesh files. A JSON document
+/// is held as a tree of ~10-20x its size, and freeing a partly built tree after an allocation
+/// failure allocates again (the library's destructor uses a heap stack), which terminates the
+/// process; 64 MiB bounds that tree to about 1 GiB.
+inline constexpr unsigned long long kMaxSceneFileBytes = 64ull << 20;
+
+}  // namespace cellrad::limits
