@@ -6,9 +6,15 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <string>
 #include <new>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include "coupling.h"
@@ -16,10 +22,48 @@
 
 namespace cellrad::solver {
 
-double default_cache_mb() {
-  const double bytes = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGESIZE));
-  return bytes > 0 ? bytes / 4 / (1024.0 * 1024.0) : 1024.0;
+namespace {
+
+/// A cgroup's memory limit in bytes (v2 `memory.max`, v1 `memory.limit_in_bytes` of the
+/// process's own group), or 0 when there is none or it cannot be read.
+double cgroup_memory_limit() {
+  std::ifstream self("/proc/self/cgroup");
+  std::string line;
+  while (std::getline(self, line)) {
+    // "0::/path" (v2) or "N:memory:/path" (v1).
+    const auto a = line.find(':'), b = line.find(':', a + 1);
+    if (a == std::string::npos || b == std::string::npos) continue;
+    const std::string controllers = line.substr(a + 1, b - a - 1), path = line.substr(b + 1);
+    const char* file = controllers.empty() ? "/sys/fs/cgroup%s/memory.max"
+                       : controllers.find("memory") != std::string::npos ? "/sys/fs/cgroup/memory%s/memory.limit_in_bytes"
+                                                                          : nullptr;
+    if (!file) continue;
+    char name[4096];
+    std::snprintf(name, sizeof name, file, path == "/" ? "" : path.c_str());
+    std::ifstream in(name);
+    std::string v;
+    if (in >> v && v != "max") {
+      const double x = std::strtod(v.c_str(), nullptr);
+      if (x > 0 && x < 1e18) return x;  // v1 writes ~2^63 for "no limit"
+    }
+  }
+  return 0;
 }
+
+}  // namespace
+
+double memory_limit_bytes() {
+  double limit = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGESIZE));
+  if (!(limit > 0)) limit = 4.0 * (1u << 30);
+  for (int which : {RLIMIT_AS, RLIMIT_DATA}) {
+    rlimit rl{};
+    if (::getrlimit(which, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) limit = std::min(limit, double(rl.rlim_cur));
+  }
+  if (const double cg = cgroup_memory_limit(); cg > 0) limit = std::min(limit, cg);
+  return limit;
+}
+
+double default_cache_mb() { return memory_limit_bytes() / 4 / (1024.0 * 1024.0); }
 
 namespace detail {
 
@@ -306,9 +350,18 @@ void RowBuilder::store_rows(Row* const* rows, std::size_t count, std::size_t blo
     row.count = nonzero[r];
     row.stored = reserve(nonzero[r] * (sizeof(std::uint32_t) + sizeof(double)), stats);
     if (row.stored) {
-      out_receiver[r] = static_cast<std::uint32_t*>(arena_.allocate(nonzero[r] * sizeof(std::uint32_t)));
-      out_fv[r] = static_cast<double*>(arena_.allocate(nonzero[r] * sizeof(double)));
-    } else {
+      try {
+        out_receiver[r] = static_cast<std::uint32_t*>(arena_.allocate(nonzero[r] * sizeof(std::uint32_t)));
+        out_fv[r] = static_cast<double*>(arena_.allocate(nonzero[r] * sizeof(double)));
+      } catch (const std::bad_alloc&) {
+        // The budget said yes, the system no (a limit the budget did not see): keep what is
+        // cached, store nothing more, and rebuild the rest at every shot instead of failing.
+        row.stored = false;
+        budget_bytes_ = used_bytes_;
+        ++stats.cache_rows_unstored;
+      }
+    }
+    if (!row.stored) {
       row.scratch_receiver.resize(nonzero[r]);
       row.scratch_fv.resize(nonzero[r]);
       out_receiver[r] = row.scratch_receiver.data();

@@ -141,6 +141,86 @@ BOOST_AUTO_TEST_CASE(temporaries_of_killed_runs_are_removed) {
   fs::remove(live);
 }
 
+// The .vtp and its report are one result: a failure writing either keeps both previous files;
+// a kill between the two renames is completed by the next cellrad write in that folder.
+BOOST_AUTO_TEST_CASE(the_vtp_and_its_report_are_replaced_together) {
+  const auto obj = scene_copy();
+  const auto vtp = folder() / "pair.vtp", json = folder() / "pair.json";
+  const std::string base = "solve " + obj.string() + " -o " + vtp.string() + " --patch-size 0.2 -q";
+  BOOST_REQUIRE(run(base + " --max-shots 1").code == 0);  // the previous result: one shot
+  const auto vtp_before = slurp(vtp), json_before = slurp(json);
+  BOOST_REQUIRE(json_before.find("\"shots\": 1,") != std::string::npos);
+
+  // Disk full on the report only: before, the new .vtp stayed beside the old report (exit 1).
+  auto r = ::cellrad::testing::run_cellrad_seam(folder(), "CELLRAD_FAIL_WRITES_AFTER=0 CELLRAD_FAIL_WRITES_MATCHING=pair.json.tmp.",
+                                               base + " --tolerance 1e-2");
+  BOOST_TEST(r.code == 1, r.err);
+  BOOST_TEST(r.err.find("No space left on device") != std::string::npos, r.err);
+  BOOST_TEST(slurp(vtp) == vtp_before);
+  BOOST_TEST(slurp(json) == json_before);
+  BOOST_TEST(temporaries() == 0u);
+
+  // Killed (SIGKILL) right after the first rename: the new .vtp is in place, the old report not yet.
+  r = ::cellrad::testing::run_cellrad_seam(folder(), "CELLRAD_KILL_AFTER_RENAMES=1", base + " --tolerance 1e-2");
+  BOOST_TEST((r.code == 137 || r.code == -1), "killed by SIGKILL: " << r.code);
+  BOOST_TEST(slurp(vtp) != vtp_before);
+  BOOST_TEST(slurp(json) == json_before);
+  std::size_t journals = 0;
+  for (const auto& e : fs::directory_iterator(folder()))
+    journals += e.path().filename().string().rfind(".cellrad-commit.", 0) == 0;
+  BOOST_TEST(journals == 1u);
+  const auto vtp_killed = slurp(vtp);
+
+  // The next write in the folder (here another output of another scene run) completes the commit:
+  // the report of the killed run, which describes the .vtp now in place, not the one-shot report.
+  r = run("check " + obj.string() + " --report " + (folder() / "other.json").string() + " -q");
+  BOOST_TEST(r.code == 0, r.err);
+  BOOST_TEST(slurp(vtp) == vtp_killed);
+  const auto json_after = slurp(json);
+  BOOST_TEST(json_after != json_before);
+  BOOST_TEST(json_after.find("\"converged\": true") != std::string::npos);
+  journals = 0;
+  for (const auto& e : fs::directory_iterator(folder()))
+    journals += e.path().filename().string().rfind(".cellrad-commit.", 0) == 0;
+  BOOST_TEST(journals == 0u);
+  BOOST_TEST(temporaries() == 0u);
+}
+
+// Memory limits the process runs under (ulimit -v here; a cgroup's memory.max is read the same
+// way) size the row cache, and a cache the system cannot back degrades to rebuilding rows.
+// AddressSanitizer reserves terabytes of address space, so the limits cannot apply under it.
+BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
+#if defined(__SANITIZE_ADDRESS__)
+  BOOST_TEST_MESSAGE("skipped under AddressSanitizer");
+#else
+  if (std::system("prlimit --version >/dev/null 2>&1") != 0) {
+    BOOST_TEST_MESSAGE("prlimit not installed: skipped");
+    return;
+  }
+  // A closed unit cube lit from one face: 6912 patches at 0.06 m, 478 MB of rows when all cached.
+  std::ofstream(folder() / "cube.mtl") << "newmtl wall\nKd 0.5 0.5 0.5\nnewmtl lamp\nKe 1 1 1\nKd 0.5 0.5 0.5\n";
+  std::ofstream(folder() / "cube.obj")
+      << "mtllib cube.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\nusemtl wall\n"
+         "f 1 2 3\nf 1 3 4\nf 5 7 6\nf 5 8 7\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 3 7 8\nf 3 8 4\nusemtl lamp\nf 4 8 5\nf 4 5 1\n";
+  const std::string solve = "solve " + (folder() / "cube.obj").string() + " -q --patch-size 0.06 -o ";
+  auto r = run(solve + (folder() / "free.vtp").string());
+  BOOST_REQUIRE(r.code == 0);
+  // Under 1 GiB of address space the default budget is a quarter of it, not of the machine's RAM
+  // (before: 6 GiB on this 24 GiB machine, and std::bad_alloc on a 12-triangle cube under 2 GiB).
+  r = ::cellrad::testing::run_cellrad_limited(folder(), 1ll << 30, solve + (folder() / "limited.vtp").string());
+  BOOST_TEST(r.code == 0, r.err);
+  BOOST_TEST(slurp(folder() / "limited.json").find("\"budget_MiB\": 256.0") != std::string::npos);
+  BOOST_TEST(slurp(folder() / "limited.vtp") == slurp(folder() / "free.vtp"));
+  // A budget far beyond the limit: rows that cannot be allocated are rebuilt, same result.
+  r = ::cellrad::testing::run_cellrad_limited(folder(), 550ll << 20, solve + (folder() / "degraded.vtp").string() + " --cache-mb 100000");
+  BOOST_TEST(r.code == 0, r.err);
+  const auto report = slurp(folder() / "degraded.json");
+  BOOST_TEST(report.find("\"rows_not_stored\": 0") == std::string::npos);
+  BOOST_TEST(report.find("\"converged\": true") != std::string::npos);
+  BOOST_TEST(slurp(folder() / "degraded.vtp") == slurp(folder() / "free.vtp"));
+#endif
+}
+
 BOOST_AUTO_TEST_CASE(numbers_that_would_silently_do_nothing_are_refused) {
   const auto obj = scene_copy();
   const auto out = " -q -o " + (folder() / "num.vtp").string();

@@ -1,9 +1,13 @@
-// LD_PRELOAD seam for the disk-full tests: write(2) to a cellrad temporary file (a path with
-// ".tmp.") fails with ENOSPC once CELLRAD_FAIL_WRITES_AFTER bytes have gone to such files in this
-// process, as on a file system that fills up part-way through an output. Other writes pass.
+// LD_PRELOAD seam for the disk-full and kill tests:
+// - write(2) to a cellrad temporary file (a path with ".tmp.", or with CELLRAD_FAIL_WRITES_MATCHING
+//   when set) fails with ENOSPC once CELLRAD_FAIL_WRITES_AFTER bytes have gone to such files in
+//   this process, as on a file system that fills up part-way through an output. Other writes pass.
+// - CELLRAD_KILL_AFTER_RENAMES=N: the process kills itself (SIGKILL, as `kill -9` or the OOM
+//   killer would) right after its N-th rename(2) of a cellrad temporary file over its target.
 #include <dlfcn.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -20,8 +24,10 @@ bool is_temporary(int fd) {
   const ssize_t n = ::readlink(link, target, sizeof target - 1);
   if (n <= 0) return false;
   target[n] = '\0';
-  return std::strstr(target, ".tmp.") != nullptr;
+  static const char* match = std::getenv("CELLRAD_FAIL_WRITES_MATCHING");
+  return std::strstr(target, match ? match : ".tmp.") != nullptr;
 }
+int g_renames = 0;
 }  // namespace
 
 extern "C" ssize_t write(int fd, const void* buf, size_t count) {
@@ -36,4 +42,15 @@ extern "C" ssize_t write(int fd, const void* buf, size_t count) {
     g_written += static_cast<long long>(count);
   }
   return real(fd, buf, count);
+}
+
+
+extern "C" int rename(const char* from, const char* to) {
+  using RenameFn = int (*)(const char*, const char*);
+  static const auto real = reinterpret_cast<RenameFn>(::dlsym(RTLD_NEXT, "rename"));
+  static const char* kill_text = std::getenv("CELLRAD_KILL_AFTER_RENAMES");
+  const int rc = real(from, to);
+  if (rc == 0 && kill_text && std::strstr(from, ".tmp.") != nullptr && ++g_renames == std::atoi(kill_text))
+    ::kill(::getpid(), SIGKILL);
+  return rc;
 }

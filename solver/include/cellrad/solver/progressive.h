@@ -27,7 +27,12 @@ struct ShootingOptions {
   Shadows shadows = Shadows::Ray;      // visibility of each (receiver centroid, shooter) pair
 };
 
-/// The default row-cache budget: a quarter of the machine's physical memory, MiB.
+/// The memory this process may use, bytes: the smallest of physical memory, RLIMIT_AS,
+/// RLIMIT_DATA and its cgroup's memory limit (v2 memory.max or v1 memory.limit_in_bytes).
+[[nodiscard]] double memory_limit_bytes();
+
+/// The default row-cache budget: a quarter of memory_limit_bytes(), MiB. A row the budget
+/// admits but the system cannot allocate is rebuilt at every shot instead (no failure).
 [[nodiscard]] double default_cache_mb();
 
 /// Power bookkeeping, W, averaged over the bands (so a grey scene reads the same whether it is

@@ -23,4 +23,11 @@ struct Run {
 /// LD_PRELOAD seam failing write(2) with ENOSPC).
 [[nodiscard]] Run run_cellrad_disk_full_after(const std::filesystem::path& folder, long long bytes, const std::string& args);
 
+/// The same with the LD_PRELOAD seam of tests/support/src/fail_writes.cpp loaded and `env` (its
+/// CELLRAD_FAIL_WRITES_* and CELLRAD_KILL_AFTER_RENAMES settings) set.
+[[nodiscard]] Run run_cellrad_seam(const std::filesystem::path& folder, const std::string& env, const std::string& args);
+
+/// The same under `prlimit --as=BYTES` (an address-space limit, as `ulimit -v`).
+[[nodiscard]] Run run_cellrad_limited(const std::filesystem::path& folder, long long address_space_bytes, const std::string& args);
+
 }  // namespace cellrad::testing
