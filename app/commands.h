@@ -28,6 +28,9 @@ Command add_viewfactors(CLI::App& app);
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);
 
+/// Prints prepare()'s notes (a very large mesh, ...) on stderr as warnings.
+void warn_notes(const std::vector<std::string>& notes);
+
 /// The triage's policies, as `check` and `solve` take them: --policy kind=action (repeatable)
 /// and --fix-orientation.
 struct TriageArgs {

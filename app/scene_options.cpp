@@ -3,6 +3,7 @@
 #include <cmath>
 #include <iostream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
 namespace cellrad::app {
@@ -10,6 +11,10 @@ namespace cellrad::app {
 int fail(const Error& e) {
   std::cerr << "cellrad: error: " << e.to_string() << "\n";
   return e.kind == ErrorKind::BadInput ? kExitBadInput : kExitFailure;
+}
+
+void warn_notes(const std::vector<std::string>& notes) {
+  for (const auto& n : notes) std::cerr << "cellrad: warning: " << n << "\n";
 }
 
 CLI::Validator finite_in(double lo, double hi, bool hi_open) {
@@ -20,6 +25,8 @@ CLI::Validator finite_in(double lo, double hi, bool hi_open) {
           std::size_t used = 0;
           v = std::stod(text, &used);
           if (used != text.size()) return "'" + text + "' is not a number";
+        } catch (const std::out_of_range&) {
+          return "'" + text + "' is beyond the range of a double (subnormal or overflowing)";
         } catch (const std::exception&) {
           return "'" + text + "' is not a number";
         }

@@ -96,6 +96,7 @@ int run(const SolveArgs& a) {
   auto prepared = pipeline::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  warn_notes(p.notes);
   const auto& scene = p.scene;
   // Before the solve: no output may replace an input, a device or the other output.
   {
@@ -144,6 +145,7 @@ int run(const SolveArgs& a) {
   j["input"] = scene_path.string();
   j["input_faces"] = p.input.face_count();
   j["patches"] = scene.size();
+  j["patches_estimated"] = p.estimated_patches;  // before meshing, from which the size checks decide
   j["patch_size_m"] = ms.patch_size_m;
   j["shots"] = sol->shots;
   j["converged"] = sol->converged;

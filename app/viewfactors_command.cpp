@@ -86,6 +86,7 @@ int run(const ViewFactorArgs& a) {
                                                   .require_emitter = false, .triage = {}});
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  warn_notes(p.notes);
   {
     std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});

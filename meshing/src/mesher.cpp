@@ -574,6 +574,34 @@ Expected<MeshResult> convex_pieces(const InputScene& scene, const TriageOptions&
   return std::move(t.mesh);
 }
 
+double estimate_patch_count(const PolygonSoup& pieces, double L) {
+  if (!(L > 0)) return double(pieces.size());
+  auto div = [&](double len) { return std::max(1.0, std::ceil(len / L)); };  // as PatchMaker, in doubles
+  double total = 0;
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const std::uint32_t* r = pieces.indices.data() + pieces.offsets[i];
+    const std::size_t n = pieces.polygon_size(i);
+    auto len = [&](std::size_t a, std::size_t b) { return length(pieces.vertices[r[b]] - pieces.vertices[r[a]]); };
+    if (n == 3) {
+      const double d = div(std::max({len(0, 1), len(1, 2), len(2, 0)}));
+      total += d * d;
+    } else if (n == 4) {
+      total += div(std::max(len(0, 1), len(3, 2))) * div(std::max(len(0, 3), len(1, 2)));
+    } else {
+      // The refined triangulation: about two triangles per L x L square of area, plus the
+      // boundary's subdivisions.
+      Vec3 nw{0, 0, 0};
+      double perimeter = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        nw = nw + cross(pieces.vertices[r[k]], pieces.vertices[r[(k + 1) % n]]);
+        perimeter += len(k, (k + 1) % n);
+      }
+      total += std::max(1.0, 2.0 * 0.5 * length(nw) / (L * L) + perimeter / L);
+    }
+  }
+  return total;
+}
+
 MeshResult mesh_pieces(const PolygonSoup& pieces, double patch_size_m, MeshStats stats) {
   MeshResult r;
   r.patches = PatchMaker(pieces, patch_size_m).run();

@@ -1,7 +1,10 @@
 #include <cellrad/partition/grid.h>
 
+#include <cellrad/core/quote.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <sstream>
 #include <unistd.h>
 
@@ -52,8 +55,11 @@ Expected<Grid> grid_from_string(const meshing::Bounds& box, const std::string& s
   std::istringstream in(spec);
   in >> g.dims[0] >> x1 >> g.dims[1] >> x2 >> g.dims[2];
   if (!in || x1 != 'x' || x2 != 'x' || !in.eof() || g.dims[0] < 1 || g.dims[1] < 1 || g.dims[2] < 1)
-    return bad_input("", 0, "--grid must look like 2x2x1 (three positive integers), got '" + spec + "'");
-  if (g.count() > 4096) return bad_input("", 0, "--grid: at most 4096 cells");
+    return bad_input("", 0, "--grid must look like 2x2x1 (three positive integers), got " + quote(spec));
+  // In 64 bits: 100000x100000x100000 overflowed int and passed, then spun until killed.
+  const std::int64_t cells = std::int64_t{g.dims[0]} * g.dims[1] * g.dims[2];
+  if (cells > 4096)
+    return bad_input("", 0, "--grid " + quote(spec) + " makes " + std::to_string(cells) + " cells; at most 4096 (each cell is a sub-scene with its own tables)");
   for (int a = 0; a < 3; ++a)
     if (g.dims[a] > 1 && !(box.hi[a] > box.lo[a]))
       return bad_input("", 0, "--grid splits an axis along which the scene has no extent");

@@ -1,7 +1,9 @@
 #include <cellrad/pipeline/prepare.h>
 
 #include <cellrad/meshing/scene_reader.h>
+#include <cellrad/core/quote.h>
 #include <cellrad/solver/footprint.h>
+#include <cellrad/solver/progressive.h>
 
 #include <chrono>
 
@@ -14,6 +16,19 @@ double since(std::chrono::steady_clock::time_point& t) {
   return s;
 }
 }  // namespace
+
+Expected<std::vector<std::string>> size_check(double patches, double patch_size_m, double memory_bytes) {
+  const double need = patches * double(solver::bytes_per_patch(4.0));
+  if (!(patches <= kMaxPatches) || !(need <= memory_bytes))
+    return bad_input("", 0, "--patch-size " + short_number(patch_size_m) + " m would make about " + short_number(patches) +
+                                " patches (" + short_number(need / (1 << 20)) + " MiB of patch data; this process may use " +
+                                short_number(memory_bytes / (1 << 20)) + " MiB, and at most 2^31 patches): use a larger --patch-size");
+  std::vector<std::string> notes;
+  if (patches > kLargePatchCount)
+    notes.push_back("about " + short_number(patches) + " patches (--patch-size " + short_number(patch_size_m) +
+                    " m): the solve is O(N^2) in time and in its row cache; expect a long run");
+  return notes;
+}
 
 Expected<PreparedScene> prepare(const std::filesystem::path& path, const PrepareOptions& opt) {
   PreparedScene out;
@@ -29,6 +44,13 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   const double L = opt.patch_size < 0 ? meshing::default_patch_size(out.input) : opt.patch_size;
   const auto box = meshing::face_bounds(out.input);
   double mesh_s = since(t);
+
+  // Before anything is allocated: how many patches, and whether their frozen arrays fit the
+  // memory this process may use (`--patch-size 1e-9` used to allocate until std::bad_alloc).
+  out.estimated_patches = meshing::estimate_patch_count(pieces->patches, L);
+  auto notes = size_check(out.estimated_patches, L, solver::memory_limit_bytes());
+  if (!notes) return notes.error();
+  out.notes = std::move(*notes);
 
   partition::Grid grid;
   if (!opt.grid.empty()) {

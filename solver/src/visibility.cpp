@@ -6,6 +6,19 @@
 
 namespace cellrad::solver {
 
+namespace {
+
+/// One Embree device for the process, shared by every RayCaster (the whole scene's and each
+/// cell's). A device owns thread pools and per-thread state; one per cell made
+/// `--partitions 1024` fail with "cannot create a device". Devices are thread-safe.
+RTCDevice shared_device() {
+  static RTCDevice device = rtcNewDevice(nullptr);  // kept for the process's life
+  if (device) rtcRetainDevice(device);
+  return device;
+}
+
+}  // namespace
+
 struct RayCaster::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
@@ -33,7 +46,7 @@ Expected<RayCaster> RayCaster::build(const partition::FrozenScene& s, std::uint3
   auto& im = *rc.impl_;
   im.inv_scale = s.diagonal > 0 ? 1.0 / s.diagonal : 1.0;
   const double k = im.inv_scale;
-  im.device = rtcNewDevice(nullptr);
+  im.device = shared_device();
   if (!im.device) return Error{ErrorKind::SolverFailure, "Embree: cannot create a device", "", 0};
   im.scene = rtcNewScene(im.device);
   rtcSetSceneBuildQuality(im.scene, RTC_BUILD_QUALITY_HIGH);

@@ -9,8 +9,10 @@
 #include <cellrad/partition/freeze.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/progressive.h>
+#include <cellrad/solver/visibility.h>
 
 #include <cmath>
+#include <limits>
 #include <map>
 #include <vector>
 
@@ -114,6 +116,56 @@ BOOST_AUTO_TEST_CASE(freeze_refuses_a_cell_list_of_the_wrong_size) {
   auto pieces = meshing::convex_pieces(*in);
   BOOST_REQUIRE(pieces.ok());
   for (auto p : m->patches.piece) BOOST_TEST(p < pieces->patches.size());
+}
+
+// Issue 16: sizes are known before anything is allocated. The estimate is exact for the
+// triangles and quads every shipped scene is made of, a tiny --patch-size is refused with its
+// estimate (it used to allocate until std::bad_alloc), and a large mesh is announced.
+BOOST_AUTO_TEST_CASE(the_patch_count_is_known_before_meshing) {
+  for (const char* name : {"cornell_box.obj", "room_model.obj", "bunny_room.obj"}) {
+    for (double ps : {-1.0, 0.0, 0.1}) {
+      auto pr = pipeline::prepare(data(name), {.patch_size = ps, .partitions = 1});
+      BOOST_REQUIRE(pr.ok());
+      BOOST_TEST_INFO(name << " at " << ps);
+      BOOST_TEST(pr->estimated_patches == double(pr->scene.size()));
+      BOOST_TEST(pr->notes.empty());
+    }
+  }
+  for (double ps : {1e-9, 1e-300}) {
+    auto pr = pipeline::prepare(data("cornell_box.obj"), {.patch_size = ps, .partitions = 1});
+    BOOST_REQUIRE(!pr.ok());
+    BOOST_TEST(pr.error().message.find("would make about") != std::string::npos, pr.error().message);
+    BOOST_TEST(pr.error().message.find("use a larger --patch-size") != std::string::npos);
+  }
+  // The decision itself, on counts too large to mesh in a test.
+  BOOST_TEST(pipeline::size_check(1e6, 0.01, 1e12)->empty());
+  auto big = pipeline::size_check(2e6, 0.01, 1e12);
+  BOOST_REQUIRE(big.ok());
+  BOOST_REQUIRE(big->size() == 1u);
+  BOOST_TEST((*big)[0].find("about 2e+06 patches") != std::string::npos, (*big)[0]);
+  BOOST_TEST(!pipeline::size_check(3e9, 0.01, 1e15).ok());          // beyond 32-bit indices
+  BOOST_TEST(!pipeline::size_check(1e7, 0.01, 1e9).ok());           // 1e7 x ~300 B > 1 GB
+  BOOST_TEST(!pipeline::size_check(std::numeric_limits<double>::infinity(), 1e-320, 1e15).ok());
+}
+
+BOOST_AUTO_TEST_CASE(a_grid_beyond_4096_cells_is_refused_at_once) {
+  // 100000^3 overflowed a 32-bit cell count, passed the check and spun until killed.
+  for (const char* g : {"100000x100000x100000", "4097x1x1", "65536x65536x1"}) {
+    auto pr = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.2, .grid = g});
+    BOOST_REQUIRE(!pr.ok());
+    BOOST_TEST(pr.error().message.find("at most 4096") != std::string::npos, pr.error().message);
+  }
+  auto pr = pipeline::prepare(data("cornell_box.obj"), {.patch_size = 0.2, .grid = "16x16x16"});
+  BOOST_REQUIRE(pr.ok());
+  // Every cell's ray caster, as the blocked solver builds them: one Embree device per cell made
+  // `--partitions 1024` fail with "Embree: cannot create a device"; they share one now.
+  std::vector<solver::RayCaster> casters;
+  for (const auto& c : pr->scene.cells) {
+    auto rc = solver::RayCaster::build(pr->scene, c.begin, c.end);
+    if (!rc.ok()) BOOST_FAIL("cell " << casters.size() << ": " << rc.error().to_string());
+    casters.push_back(std::move(*rc));
+  }
+  BOOST_TEST(casters.size() == 4096u);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

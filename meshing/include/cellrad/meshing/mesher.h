@@ -66,6 +66,11 @@ struct TriageResult {
 /// Runs the triage (triage.h) first with `options`: findings are in the result.
 [[nodiscard]] Expected<MeshResult> convex_pieces(const InputScene& scene, const TriageOptions& options = {});
 
+/// How many patches mesh_pieces(pieces, L) makes, before making them: exact for triangles and
+/// quads (the same divisions), an estimate for larger convex pieces; finite or +inf, never an
+/// overflow, for any L (so a tiny --patch-size is refused with its estimate, not attempted).
+[[nodiscard]] double estimate_patch_count(const PolygonSoup& pieces, double patch_size_m);
+
 /// Step 2: every convex piece meshed into patches with longest edge <= `patch_size_m` (> 0;
 /// 0 keeps the pieces): triangles by uniform subdivision, convex quads by a bilinear grid, other
 /// convex polygons by CGAL's Delaunay mesher. Points on an edge shared by two pieces are computed

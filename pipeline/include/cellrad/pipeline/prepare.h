@@ -13,8 +13,15 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace cellrad::pipeline {
+
+/// Patch counts prepare() refuses or warns about before it meshes. Unit: patches. Reason: patch
+/// indices are 32-bit (2^31 leaves room for the clip's extra pieces); the solve is O(N^2) in time
+/// and its rows O(N^2) in memory, so past 10^6 patches a run takes hours: say so before it starts.
+inline constexpr double kMaxPatches = 2147483648.0;
+inline constexpr double kLargePatchCount = 1e6;
 
 struct PrepareOptions {
   double patch_size = -1;  // m; 0 keeps pieces whole; < 0: bounding-box diagonal / 40
@@ -32,8 +39,15 @@ struct PreparedScene {
   partition::ClipStats clip;
   partition::FreezeStats freeze;
   std::optional<partition::AutoPartition> auto_choice;  // set when partitions = auto
+  double estimated_patches = 0;        // before meshing (meshing::estimate_patch_count)
+  std::vector<std::string> notes;      // warnings for the user (a very large mesh), printed by the app
   double load_s = 0, mesh_s = 0, partition_s = 0;
 };
+
+/// The decision on a mesh's size, from its estimated patch count: refused (with the estimate and
+/// what to do) when it exceeds kMaxPatches or its patch data exceeds `memory_bytes`; a note when
+/// it exceeds kLargePatchCount.
+[[nodiscard]] Expected<std::vector<std::string>> size_check(double patches, double patch_size_m, double memory_bytes);
 
 [[nodiscard]] Expected<PreparedScene> prepare(const std::filesystem::path& path,
                                               const PrepareOptions& options);
