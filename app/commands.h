@@ -24,6 +24,11 @@ Command add_solve(CLI::App& app);
 Command add_check(CLI::App& app);
 Command add_bench(CLI::App& app);
 Command add_viewfactors(CLI::App& app);
+Command add_render(CLI::App& app);
+
+/// The command line as typed: main stores it before parsing; outputs record it (provenance).
+void set_command_line(int argc, char** argv);
+[[nodiscard]] const std::string& command_line();
 
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);

@@ -9,8 +9,10 @@ using namespace cellrad::app;
 int main(int argc, char** argv) {
   CLI::App app{"cellrad: progressive radiosity on CAD polygon meshes, with VTK output for ParaView"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "cellrad 0.1.0");
-  const std::vector<Command> commands{add_solve(app), add_check(app), add_bench(app), add_viewfactors(app)};
+  app.set_version_flag("--version", "cellrad " CELLRAD_VERSION);
+  set_command_line(argc, argv);
+  const std::vector<Command> commands{add_solve(app), add_check(app), add_bench(app), add_viewfactors(app),
+                                      add_render(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -7,6 +7,27 @@
 
 namespace cellrad::app {
 
+namespace {
+std::string& typed_command() {
+  static std::string line;
+  return line;
+}
+}  // namespace
+
+void set_command_line(int argc, char** argv) {
+  auto& line = typed_command();
+  line.clear();
+  for (int k = 0; k < argc; ++k) {
+    const std::string arg = argv[k];
+    const bool quote = arg.empty() || arg.find_first_of(" \t'\"$\\") != std::string::npos;
+    std::string quoted = "'";
+    for (char c : arg) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    line += (k ? " " : "") + (quote ? quoted + "'" : arg);
+  }
+}
+
+const std::string& command_line() { return typed_command(); }
+
 int fail(const Error& e) {
   std::cerr << "cellrad: error: " << e.to_string() << "\n";
   return e.kind == ErrorKind::BadInput ? kExitBadInput : kExitFailure;

@@ -1,6 +1,8 @@
 #include "commands.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/face_table.h>
+#include <cellrad/export/paraview_script.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/residual.h>
@@ -34,6 +36,8 @@ struct SolveArgs {
   bool residual = false;
   bool quiet = false;
   TriageArgs triage;
+  double crease_angle = exporting::tol::kCreaseAngleDeg;  // degrees
+  std::string faces;  // --faces-output, "" for none
 };
 
 double peak_rss_mib() {
@@ -81,12 +85,51 @@ nlohmann::json partition_report(const pipeline::PreparedScene& p) {
   return j;
 }
 
+/// The .vtp's provenance: the version, the command as typed and every setting as used.
+exporting::SolveVtpOptions vtp_options(const SolveArgs& a, const fs::path& vtp, const pipeline::PreparedScene& p,
+                                       const std::string& method) {
+  exporting::SolveVtpOptions o{.crease_angle_deg = a.crease_angle, .paraview_script = exporting::paraview_script_path(vtp)};
+  o.provenance.version = CELLRAD_VERSION;
+  o.provenance.command_line = command_line();
+  auto num = [](double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", x);
+    return std::string(buf);
+  };
+  o.provenance.settings = {{"scene", a.scene.scene},
+                           {"patch_size_m", num(p.mesh.patch_size_m)},
+                           {"tolerance", num(a.tolerance)},
+                           {"max_shots", std::to_string(a.max_shots)},
+                           {"solver", method},
+                           {"shadows", a.shadows},
+                           {"grid", std::to_string(p.scene.grid[0]) + "x" + std::to_string(p.scene.grid[1]) + "x" +
+                                        std::to_string(p.scene.grid[2])},
+                           {"threads", std::to_string(a.scene.threads > 0 ? a.scene.threads
+                                                                          : tbb::info::default_concurrency())},
+                           {"crease_angle_deg", num(a.crease_angle)}};
+  if (method == "blocked") o.provenance.settings.emplace_back("blocked", a.blocked.describe());
+  return o;
+}
+
+/// --faces-output, after the solve.
+Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p,
+                    const solver::Solution& sol) {
+  if (!a.faces.empty()) {
+    auto table = exporting::face_table(p.input, p.scene, sol);
+    if (!table) return table.error();
+    return exporting::write_face_table(a.faces, p.input, *table);
+  }
+  return {};
+}
+
 int run(const SolveArgs& a) {
   std::optional<tbb::global_control> threads;
   if (a.scene.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.scene.threads);
   const fs::path scene_path(a.scene.scene);
   const fs::path vtp = a.vtp.empty() ? fs::path("out") / (scene_path.stem().string() + ".vtp") : fs::path(a.vtp);
   const fs::path report = a.report.empty() ? fs::path(vtp).replace_extension(".json") : fs::path(a.report);
+  if (!a.faces.empty())
+    if (auto f = exporting::table_format(a.faces, "--faces-output"); !f) return fail(f.error());
 
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
@@ -99,7 +142,9 @@ int run(const SolveArgs& a) {
   const auto& scene = p.scene;
   // Before the solve: no output may replace an input, a device or the other output.
   {
-    const exporting::OutputTarget outs[] = {{vtp, "-o"}, {report, "--report"}};
+    std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"},
+                                              {exporting::paraview_script_path(vtp), "-o (its ParaView script)"}};
+    if (!a.faces.empty()) outs.push_back({a.faces, "--faces-output"});
     if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
   }
 
@@ -130,7 +175,8 @@ int run(const SolveArgs& a) {
     residual = *r;
   }
   lap();  // the residual pass is reported on its own, outside `total`
-  if (auto st = exporting::write_vtp(vtp, scene, *sol); !st) return fail(st.error());
+  if (auto st = exporting::write_vtp(vtp, p.input, scene, *sol, vtp_options(a, vtp, p, method)); !st) return fail(st.error());
+  if (auto st = write_faces(a, p, *sol); !st) return fail(st.error());
   const double export_s = lap();
 
   nlohmann::json t = {{"load", p.load_s}, {"mesh", p.mesh_s}, {"partition", p.partition_s},
@@ -208,7 +254,9 @@ int run(const SolveArgs& a) {
     finding_line += (finding_line.empty() ? "" : ", ") + std::string(meshing::name(kind)) + " " + std::to_string(total) +
                     " (" + std::string(meshing::action_name(popt->triage[kind])) + ")";
   }
-  j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()}};
+  j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()},
+                  {"paraview_script", exporting::paraview_script_path(vtp).string()}};
+  if (!a.faces.empty()) j["outputs"]["faces"] = a.faces;
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
 
   if (!a.quiet) {
@@ -245,6 +293,10 @@ int run(const SolveArgs& a) {
     std::printf("  time [s]         load %.3f  mesh %.3f  partition %.3f  solve %.3f  export %.3f  total %.3f\n",
                 p.load_s, p.mesh_s, p.partition_s, solve_s, export_s, t["total"].get<double>());
     std::printf("  wrote            %s\n                   %s\n", vtp.c_str(), report.c_str());
+    std::printf("                   %s  (pvpython %s, or paraview --script=%s)\n",
+                exporting::paraview_script_path(vtp).c_str(), exporting::paraview_script_path(vtp).c_str(),
+                exporting::paraview_script_path(vtp).c_str());
+    if (!a.faces.empty()) std::printf("                   %s\n", a.faces.c_str());
   }
   if (!sol->converged)
     std::fprintf(stderr, "cellrad: warning: stopped at --max-shots before reaching the tolerance\n");
@@ -279,6 +331,13 @@ Command add_solve(CLI::App& app) {
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
   add_triage_options(*sub, args->triage, "triage: ");
   sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
+  sub->add_option("--crease-angle", args->crease_angle,
+                  "point data: average over cells sharing a vertex only where their normals differ by less than "
+                  "this (degrees) and their material is one; 0: flat, each cell its own points")
+      ->default_val(exporting::tol::kCreaseAngleDeg)->check(finite_in(0, 180));
+  sub->add_option("--faces-output", args->faces,
+                  "per input face and per group: area-weighted radiosity and irradiance (W/m²), absorbed power (W), "
+                  "area, names; F.csv or F.vtp (the extension picks the format)");
   return {sub, [args] { return run(*args); }};
 }
 

@@ -13,6 +13,7 @@
 #include <vtkPolyData.h>
 #include <vtkSmartPointer.h>
 #include <vtkStringArray.h>
+#include <vtkUnsignedCharArray.h>
 #include <vtkXMLPolyDataWriter.h>
 
 namespace cellrad::exporting {
@@ -30,7 +31,15 @@ vtkSmartPointer<vtkAbstractArray> make_array(const DataArray& a, const std::vect
 
 vtkSmartPointer<vtkAbstractArray> make_array(const DataArray& a) {
   if (const auto* d = std::get_if<std::vector<double>>(&a.values)) return make_array<vtkDoubleArray>(a, *d);
+  if (const auto* c = std::get_if<std::vector<std::uint8_t>>(&a.values)) return make_array<vtkUnsignedCharArray>(a, *c);
   return make_array<vtkIntArray>(a, std::get<std::vector<std::int32_t>>(a.values));
+}
+
+vtkSmartPointer<vtkAbstractArray> make_array(const StringArray& s) {
+  auto v = vtkSmartPointer<vtkStringArray>::New();
+  v->SetName(s.name.c_str());
+  for (const auto& x : s.values) v->InsertNextValue(x);
+  return v;
 }
 
 Status check_arrays(const std::vector<DataArray>& arrays, std::size_t tuples, const char* what,
@@ -54,6 +63,11 @@ Status check_mesh(const PolyMesh& m, const std::filesystem::path& path) {
   for (auto c : m.corners)
     if (c < 0 || c >= points) return bad("a polygon corner names no point");
   if (auto st = check_arrays(m.cell_arrays, m.polygon_count(), "cell", path); !st) return st;
+  for (const auto& a : m.field_arrays)
+    if (a.components < 1 || a.size() % static_cast<std::size_t>(a.components) != 0)
+      return bad("field array '" + a.name + "' is not whole tuples");
+  for (const auto& c : m.cell_strings)
+    if (c.values.size() != m.polygon_count()) return bad("cell string array '" + c.name + "' is not one per cell");
   return check_arrays(m.point_arrays, m.point_count(), "point", path);
 }
 
@@ -80,12 +94,9 @@ Status write_polydata(const std::filesystem::path& path, const PolyMesh& m) {
   if (!m.cell_arrays.empty()) pd->GetCellData()->SetActiveScalars(m.cell_arrays.front().name.c_str());
   for (const auto& a : m.point_arrays) pd->GetPointData()->AddArray(make_array(a));
   if (!m.point_arrays.empty()) pd->GetPointData()->SetActiveScalars(m.point_arrays.front().name.c_str());
-  for (const auto& s : m.field_strings) {
-    vtkNew<vtkStringArray> v;
-    v->SetName(s.name.c_str());
-    for (const auto& x : s.values) v->InsertNextValue(x);
-    pd->GetFieldData()->AddArray(v);
-  }
+  for (const auto& s : m.cell_strings) pd->GetCellData()->AddArray(make_array(s));
+  for (const auto& s : m.field_strings) pd->GetFieldData()->AddArray(make_array(s));
+  for (const auto& a : m.field_arrays) pd->GetFieldData()->AddArray(make_array(a));
 
   // VTK writes into memory; the bytes reach the disk through write_bytes_atomically, which checks
   // every write (VTK's own file output ignores a full disk and can crash part-way through).

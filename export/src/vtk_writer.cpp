@@ -1,97 +1,11 @@
 #include <cellrad/export/poly_data.h>
 #include <cellrad/export/vtk_writer.h>
 
-#include <array>
-#include <cmath>
-#include <map>
 #include <string>
-#include <tuple>
+
+#include "input_mesh.h"
 
 namespace cellrad::exporting {
-namespace {
-
-DataArray rgb_array(const char* name, const std::array<std::vector<double>, 3>& v, std::size_t n) {
-  std::vector<double> x(3 * n);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int b = 0; b < 3; ++b) x[3 * i + static_cast<std::size_t>(b)] = v[b][i];
-  return {name, 3, std::move(x)};
-}
-
-/// The input's vertices as the mesh's points (faces index them directly).
-PolyMesh input_points(const meshing::InputScene& in) {
-  PolyMesh mesh;
-  mesh.points.reserve(3 * in.vertices.size());
-  for (const auto& v : in.vertices) mesh.points.insert(mesh.points.end(), {v.x, v.y, v.z});
-  return mesh;
-}
-
-std::span<const std::uint32_t> face_corners(const meshing::InputScene& in, std::size_t f) {
-  return std::span<const std::uint32_t>(in.face_indices).subspan(in.face_offsets[f], in.face_size(f));
-}
-
-}  // namespace
-
-Status write_vtp(const std::filesystem::path& path, const partition::FrozenScene& s, const solver::Solution& sol) {
-  const std::size_t n = s.size();
-  for (int b = 0; b < 3; ++b)
-    if (sol.radiosity[b].size() != n)
-      return Error{ErrorKind::SolverFailure, "solution does not match the scene", path.string(), 0};
-  for (int b = 0; b < 3; ++b)
-    for (double x : sol.radiosity[b])
-      if (!std::isfinite(x))
-        return Error{ErrorKind::SolverFailure, "refusing to write a non-finite radiosity", path.string(), 0};
-
-  // Points are shared between patches of one smooth surface only: a corner is split where the
-  // normal turns (a crease) or where emitters meet non-emitters, so the smoothed point radiosity
-  // never bleeds across an edge of the geometry or from a light into its surroundings.
-  std::map<std::tuple<std::uint32_t, std::int64_t, std::int64_t, std::int64_t, bool>, std::int64_t> point_id;
-  std::vector<std::int64_t> corner_id(s.corner_point.size());
-  std::vector<std::uint32_t> point_src;
-  auto q = [](double x) { return static_cast<std::int64_t>(std::llround(x * 1e6)); };  // 1e-6 rad creases
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool emits = s.emission[0][i] > 0 || s.emission[1][i] > 0 || s.emission[2][i] > 0;
-    for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
-      const auto key = std::make_tuple(s.corner_point[c], q(s.nx[i]), q(s.ny[i]), q(s.nz[i]), emits);
-      auto it = point_id.find(key);
-      if (it == point_id.end()) {
-        it = point_id.emplace(key, static_cast<std::int64_t>(point_src.size())).first;
-        point_src.push_back(s.corner_point[c]);
-      }
-      corner_id[c] = it->second;
-    }
-  }
-  PolyMesh mesh;
-  mesh.points.reserve(3 * point_src.size());
-  for (const auto p : point_src)
-    mesh.points.insert(mesh.points.end(), {s.px[p] + s.origin.x, s.py[p] + s.origin.y, s.pz[p] + s.origin.z});
-  mesh.corners = corner_id;
-  mesh.offsets.assign(s.corner_offset.begin(), s.corner_offset.begin() + static_cast<std::ptrdiff_t>(n + 1));
-
-  std::vector<double> area(s.area.begin(), s.area.begin() + static_cast<std::ptrdiff_t>(n));
-  std::vector<std::int32_t> face(n), cell(n);
-  for (std::size_t i = 0; i < n; ++i) face[i] = static_cast<std::int32_t>(s.source_face[i]);
-  for (std::size_t l = 0; l < s.cells.size(); ++l)
-    for (auto i = s.cells[l].begin; i < s.cells[l].end; ++i) cell[i] = static_cast<std::int32_t>(l);
-  mesh.cell_arrays = {rgb_array("radiosity", sol.radiosity, n), rgb_array("emission", s.emission, n),
-                      rgb_array("reflectance", s.reflectance, n), {"area", 1, std::move(area)},
-                      {"source_face", 1, std::move(face)}, {"subscene", 1, std::move(cell)}};
-
-  // Point radiosity: area-weighted mean over the patches that use the point (smooth shading).
-  std::array<std::vector<double>, 3> pr;
-  std::vector<double> w(point_src.size(), 0.0);
-  for (auto& v : pr) v.assign(point_src.size(), 0.0);
-  for (std::size_t i = 0; i < n; ++i)
-    for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
-      const auto p = static_cast<std::size_t>(corner_id[c]);
-      w[p] += s.area[i];
-      for (int b = 0; b < 3; ++b) pr[b][p] += s.area[i] * sol.radiosity[b][i];
-    }
-  for (std::size_t p = 0; p < w.size(); ++p)
-    for (int b = 0; b < 3; ++b) pr[b][p] = w[p] > 0 ? pr[b][p] / w[p] : 0.0;
-  mesh.point_arrays = {rgb_array("radiosity", pr, w.size())};
-
-  return write_polydata(path, mesh);
-}
 
 Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::InputScene& in,
                              const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,

@@ -177,6 +177,7 @@ struct ShotState {
   const partition::FrozenScene& s;
   std::array<std::vector<double>, 3>& unshot;
   std::array<std::vector<double>, 3>& shot;
+  std::array<std::vector<double>, 3>& irradiance;  // Σ of ΔB_i F·V received so far, W/m²
   std::vector<double>& power;  // Σ_b ΔB_b · A per patch: what the shooter selection scans
   int bands;
 };
@@ -185,7 +186,7 @@ struct ShotState {
 /// and zeroes its unshot radiosity and power.
 std::array<double, 3> take_unshot(ShotState& st, std::size_t i);
 
-/// ΔB_j += ρ_j dB F V for every receiver of the row; returns the power they received per band
+/// H_j += dB F V and ΔB_j += ρ_j dB F V for every receiver of the row; returns the power they received per band
 /// (W, from the row's sums) and adds what they absorbed to `absorbed`.
 std::array<double, 3> shoot_row(ShotState& st, const std::array<double, 3>& dB, const std::uint32_t* recv,
                                 const double* fv, std::size_t count, const RowSums& sums,

@@ -43,12 +43,16 @@ void update_range(ShotState& st, const std::array<double, 3>& dB, const std::uin
   const double* rho[3] = {st.s.reflectance[0].data(), st.s.reflectance[Bands > 1 ? 1 : 0].data(),
                           st.s.reflectance[Bands > 2 ? 2 : 0].data()};
   double* u[3] = {st.unshot[0].data(), st.unshot[Bands > 1 ? 1 : 0].data(), st.unshot[Bands > 2 ? 2 : 0].data()};
+  double* h[3] = {st.irradiance[0].data(), st.irradiance[Bands > 1 ? 1 : 0].data(),
+                  st.irradiance[Bands > 2 ? 2 : 0].data()};
   double* power = st.power.data();
   for (std::size_t k = k0; k < k1; ++k) {
     const std::uint32_t j = recv[k];
     double sum = 0;
     for (int b = 0; b < Bands; ++b) {
-      const double v = u[b][j] + rho[b][j] * (dB[b] * fv[k]);
+      const double got = dB[b] * fv[k];
+      h[b][j] += got;
+      const double v = u[b][j] + rho[b][j] * got;
       u[b][j] = v;
       sum += v;
     }

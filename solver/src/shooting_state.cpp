@@ -19,6 +19,7 @@ Status finish_solution(const partition::FrozenScene& s, Solution& sol, const std
   for (int b = bands; b < 3; ++b) {  // grey: copy band 0 so consumers always see RGB
     sol.radiosity[b] = sol.radiosity[0];
     sol.unshot[b] = sol.unshot[0];
+    sol.irradiance[b] = sol.irradiance[0];
   }
   for (int b = 0; b < bands; ++b) {
     CompensatedSum unshot;
@@ -46,13 +47,14 @@ Status check_tolerance(double tolerance) {
 }
 
 ShootingRun::ShootingRun(const partition::FrozenScene& scene)
-    : s(scene), shots{scene, sol.unshot, sol.radiosity, power, scene.bands} {
+    : s(scene), shots{scene, sol.unshot, sol.radiosity, sol.irradiance, power, scene.bands} {
   const std::size_t n = s.size();
   const int bands = s.bands;
   sol.bands = bands;
   for (int b = 0; b < bands; ++b) {
     sol.radiosity[b].assign(n, 0.0);  // shot so far (see ShotState)
     sol.unshot[b] = s.emission[b];
+    sol.irradiance[b].assign(n, 0.0);
   }
   for (int b = 0; b < bands; ++b) {
     for (std::size_t i = 0; i < n; ++i) emitted[b].add(s.emission[b][i] * s.area[i]);

@@ -12,18 +12,19 @@
 namespace cellrad::exporting {
 
 /// One named array: `components` values per tuple, tuples one after the other
-/// (x0 y0 z0 x1 y1 z1 ... for a 3-component array). Written as Float64 or Int32.
+/// (x0 y0 z0 x1 y1 z1 ... for a 3-component array). Written as Float64, Int32 or UInt8 (colours
+/// for direct display).
 struct DataArray {
   std::string name;
   int components = 1;
-  std::variant<std::vector<double>, std::vector<std::int32_t>> values;
+  std::variant<std::vector<double>, std::vector<std::int32_t>, std::vector<std::uint8_t>> values;
 
   [[nodiscard]] std::size_t size() const {
     return std::visit([](const auto& v) { return v.size(); }, values);
   }
 };
 
-/// A named list of strings (VTK field data: one value for the whole file, not per cell).
+/// A named list of strings: field data (values for the whole file) or one string per cell.
 struct StringArray {
   std::string name;
   std::vector<std::string> values;
@@ -31,12 +32,13 @@ struct StringArray {
 
 /// Polygon k has the corners `corners[offsets[k] .. offsets[k+1])`, each an index into the
 /// points (x, y, z per point). The first cell array and the first point array are the active
-/// scalars ParaView colours by.
+/// scalars ParaView colours by. Field arrays hold any number of tuples.
 struct PolyMesh {
   std::vector<double> points;
   std::vector<std::int64_t> offsets{0};
   std::vector<std::int64_t> corners;
-  std::vector<DataArray> cell_arrays, point_arrays;
+  std::vector<DataArray> cell_arrays, point_arrays, field_arrays;
+  std::vector<StringArray> cell_strings;  // one value per polygon (ParaView colours them as categories)
   std::vector<StringArray> field_strings;
 
   [[nodiscard]] std::size_t point_count() const { return points.size() / 3; }

@@ -75,6 +75,8 @@ struct Solution {
   int bands = 3;  // bands actually solved; radiosity always has three (copies for grey)
   std::array<std::vector<double>, 3> radiosity;  // B per patch, W/m²
   std::array<std::vector<double>, 3> unshot;     // ΔB per patch, W/m²
+  std::array<std::vector<double>, 3> irradiance; // H per patch, W/m²: incident flux density
+                                                 // delivered by the shots (B = E + ρ H)
   std::int64_t shots = 0;
   bool converged = false;
   double unshot_fraction = 1.0;  // unshot power / emitted power at the end
