@@ -1,6 +1,8 @@
 #define BOOST_TEST_MODULE export
 #include <cellrad/testing/scene.h>
 
+#include "read_vtp.h"
+
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/matrix_writer.h>
 #include <cellrad/export/poly_data.h>
@@ -32,6 +34,7 @@
 
 using namespace cellrad;
 using cellrad::testing::data;
+using cellrad::testing::read_vtp;
 using cellrad::testing::scratch;
 
 namespace {
@@ -39,17 +42,6 @@ bool no_temporaries_left() {
   for (const auto& e : std::filesystem::directory_iterator(scratch()))
     if (e.path().string().find(".tmp.") != std::string::npos) return false;
   return true;
-}
-
-/// Reads a .vtp back; BOOST_REQUIREs that it parsed.
-vtkSmartPointer<vtkPolyData> read_vtp(const std::filesystem::path& path) {
-  vtkNew<vtkXMLPolyDataReader> reader;
-  reader->SetFileName(path.c_str());
-  reader->Update();
-  BOOST_REQUIRE(reader->GetErrorCode() == 0);
-  vtkSmartPointer<vtkPolyData> pd = reader->GetOutput();
-  BOOST_REQUIRE(pd != nullptr);
-  return pd;
 }
 
 /// Every value of cell or point array `name` in `pd`, tuple after tuple; NaN compares equal to NaN.
@@ -100,11 +92,12 @@ std::filesystem::path unwritable(const std::string& name) {
 BOOST_AUTO_TEST_SUITE(vtk)
 
 BOOST_AUTO_TEST_CASE(vtp_reads_back_with_one_cell_per_patch) {
-  const auto s = cellrad::testing::frozen(data("cornell_box.obj"), 0.08);
+  const auto loaded = cellrad::testing::load(data("cornell_box.obj"), 0.08);
+  const auto& s = loaded.scene;
   auto sol = solver::solve_standard(s, {.tolerance = 1e-3});
   BOOST_REQUIRE(sol.ok());
   const auto path = scratch() / "cornell.vtp";
-  BOOST_REQUIRE(exporting::write_vtp(path, s, *sol).ok());
+  BOOST_REQUIRE(exporting::write_vtp(path, loaded.input, s, *sol).ok());
   BOOST_TEST(no_temporaries_left());
 
   vtkNew<vtkXMLPolyDataReader> reader;
@@ -142,12 +135,16 @@ BOOST_AUTO_TEST_CASE(vtp_reads_back_with_one_cell_per_patch) {
 }
 
 BOOST_AUTO_TEST_CASE(non_finite_radiosity_writes_nothing) {
-  const auto s = cellrad::testing::frozen(data("tests/parallel_squares.obj"), 0);
-  auto sol = solver::solve_standard(s, {.tolerance = 1e-3});
+  const auto loaded = cellrad::testing::load(data("tests/parallel_squares.obj"), 0);
+  auto sol = solver::solve_standard(loaded.scene, {.tolerance = 1e-3});
   BOOST_REQUIRE(sol.ok());
-  sol->radiosity[1][0] = std::numeric_limits<double>::quiet_NaN();
   const auto path = scratch() / "nan.vtp";
-  BOOST_TEST(!exporting::write_vtp(path, s, *sol).ok());
+  for (auto* band : {&sol->radiosity[1], &sol->irradiance[2], &sol->unshot[0]}) {
+    const double keep = (*band)[0];
+    (*band)[0] = std::numeric_limits<double>::quiet_NaN();
+    BOOST_TEST(!exporting::write_vtp(path, loaded.input, loaded.scene, *sol).ok());
+    (*band)[0] = keep;
+  }
   BOOST_TEST(!std::filesystem::exists(path));
   BOOST_TEST(no_temporaries_left());
 }

@@ -10,14 +10,24 @@
 
 namespace cellrad::testing {
 
-inline partition::FrozenScene frozen(const std::filesystem::path& path, double patch_size) {
+/// The scene as read and as frozen (the writers need the input's names).
+struct Loaded {
+  meshing::InputScene input;
+  partition::FrozenScene scene;
+};
+
+inline Loaded load(const std::filesystem::path& path, double patch_size) {
   auto in = meshing::read_obj(path, {.require_emitter = false});
   BOOST_REQUIRE_MESSAGE(in.ok(), (in.ok() ? std::string() : in.error().to_string()));
   auto m = meshing::mesh_scene(*in, {.patch_size = patch_size});
   BOOST_REQUIRE(m.ok());
   auto f = partition::freeze(*in, m->patches);
   BOOST_REQUIRE(f.ok());
-  return std::move(f->scene);
+  return {std::move(*in), std::move(f->scene)};
+}
+
+inline partition::FrozenScene frozen(const std::filesystem::path& path, double patch_size) {
+  return load(path, patch_size).scene;
 }
 
 }  // namespace cellrad::testing
