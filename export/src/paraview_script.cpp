@@ -84,8 +84,9 @@ if '--luminance' in args:
     # The range: from 1/30 to 30x the log-average luminance of the lit walls (key / exposure).
     exposure = reader.FieldData['color_exposure'].GetRange()[0]
     mid = 0.18 / exposure
-    lut.UseLogScale = 1
+    lut.AutomaticRescaleRangeMode = 'Never'
     lut.RescaleTransferFunction(mid / 30.0, mid * 30.0)
+    lut.UseLogScale = 1
     display.SetScalarBarVisibility(view, True)
 else:
     ColorBy(display, ('POINTS', 'color'))

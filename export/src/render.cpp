@@ -2,6 +2,7 @@
 #include <cellrad/core/vec3.h>
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/render.h>
+#include <cellrad/export/tolerances.h>
 #include <cellrad/export/tone_map.h>
 
 #include <vtkCellArray.h>
@@ -26,7 +27,7 @@ namespace cellrad::exporting {
 namespace {
 
 constexpr int kSupersample = 3;                          // per axis: 9 samples per pixel
-constexpr std::array<double, 3> kBackground{0.12, 0.12, 0.14};  // linear-ish display value
+constexpr std::array<double, 3> kBackground{0.12, 0.12, 0.14};  // display values in [0, 1], as written
 constexpr std::array<double, 3> kBackFace{0.22, 0.22, 0.25};    // the unlit back of a polygon
 
 Vec3 point(const PolyMesh& m, std::int64_t k) {
@@ -75,7 +76,7 @@ std::optional<std::size_t> first_hit(const PolyMesh& m, const Vec3& o, const Vec
       const Vec3 e2 = point(m, m.corners[static_cast<std::size_t>(c + 1)]) - p0;
       const Vec3 pv = cross(d, e2);
       const double det = dot(e1, pv);
-      if (std::fabs(det) < 1e-300) continue;
+      if (det == 0) continue;  // parallel to the triangle (a tiny det only makes u or v out of range)
       const Vec3 tv = o - p0;
       const double u = dot(tv, pv) / det;
       if (u < 0 || u > 1) continue;
@@ -314,7 +315,7 @@ Status render_png(const std::filesystem::path& vtp, const std::filesystem::path&
   const Camera cam = auto_camera(m, opt.camera);
   const Box box = bounds(m);
   const int W = opt.width * kSupersample, H = opt.height * kSupersample;
-  Raster raster(W, H, cam, 1e-4 * std::max(length(box.hi - box.lo), 1e-9));
+  Raster raster(W, H, cam, tol::kRenderNearRel * std::max(length(box.hi - box.lo), 1e-9));
   std::vector<Vertex> poly;
   for (std::size_t k = 0; k < m.polygon_count(); ++k) {
     poly.clear();

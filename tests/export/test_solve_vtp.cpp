@@ -29,6 +29,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <numbers>
 #include <set>
 #include <sstream>
 #include <string>
@@ -80,11 +81,11 @@ double worst_identity_error(vtkPolyData* pd) {
   return worst;
 }
 
-/// Two unit quads of material `m1` and `m2` meeting at the edge x = 0, y = 0 (z from 0 to 1):
-/// a floor (y = 0, normal +y) and a wall tilted `angle_deg` up from the floor's plane on the
-/// other side (angle 90: the wall x = 0, normal +x... here the wall rises from the edge).
+/// Two lit unit squares sharing the edge x = y = 0 (z from 0 to 1): the floor y = 0, x in [0, 1]
+/// (normal +y, material `lit`), and a second square of material `m2` continuing it into x < 0,
+/// folded up by `fold_deg` about the edge (0: coplanar; 90: the wall x = 0, normal +x).
 std::filesystem::path two_quads(const std::string& name, double fold_deg, const std::string& m2) {
-  const double a = fold_deg * M_PI / 180.0;
+  const double a = fold_deg * std::numbers::pi / 180.0;
   // The second quad continues the floor past x = 0 into x < 0, folded up by `fold_deg`.
   const double cx = -std::cos(a), cy = std::sin(a);
   std::ostringstream obj;
@@ -135,7 +136,7 @@ vtkIdType check_smoothing(const Written& w, double crease_deg) {
   auto* area = pd->GetCellData()->GetArray("area");
   auto* mat = pd->GetCellData()->GetArray("material_id");
   const auto& s = w.loaded.scene;
-  const double cos_crease = std::cos(crease_deg * M_PI / 180.0);
+  const double cos_crease = std::cos(crease_deg * std::numbers::pi / 180.0);
   for (std::size_t p = 0; p < cells.size(); ++p) {
     double num[3] = {0, 0, 0}, den = 0;
     for (auto c : cells[p]) {

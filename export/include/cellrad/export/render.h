@@ -36,7 +36,8 @@ struct RenderOptions {
   CameraMode camera = CameraMode::Auto;
   /// "color": the tone-mapped uint8 `color` array as is (point data when present: smooth);
   /// any other array name: that array through a colour map (3 components: their Rec.709
-  /// luminance) between its 2nd and 98th percentile over the cells, so a lamp does not set it.
+  /// luminance) between its 2nd and 98th percentile (over its points or cells), so a lamp does
+  /// not set the range.
   std::string color = "color";
   bool log_scale = false;  // colour map on log10 (values <= 0 take the lowest colour)
 };

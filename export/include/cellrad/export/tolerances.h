@@ -14,4 +14,9 @@ inline constexpr double kCreaseAngleDeg = 30.0;
 /// below the brightest wall, darker than an 8-bit sRGB display can show once exposed.
 inline constexpr double kToneMapLogFloorRel = 1e-4;
 
+/// `render`'s near clipping plane, relative to the bounding-box diagonal (unit 1). The inside
+/// camera sits 8 % of the room from each wall and must see the walls beside it; 1e-4 of the scene
+/// clips nothing visible while 1/z (double) keeps far more depth resolution than 16k pixels need.
+inline constexpr double kRenderNearRel = 1e-4;
+
 }  // namespace cellrad::exporting::tol
