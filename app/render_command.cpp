@@ -53,9 +53,9 @@ Command add_render(CLI::App& app) {
   sub->add_option("--size", args->size, "image size WxH in pixels")->default_val("1024x768");
   sub->add_option("--color", args->color,
                   "color: the tone-mapped 'color' array as is; or an array name (luminance, radiosity, irradiance, "
-                  "...) through a colour map over its 2nd..98th percentile")
+                  "...) through a colour map over its area-weighted 2nd..98th percentile")
       ->default_val("color");
-  sub->add_flag("--log", args->log, "colour map on a log10 scale (with --color ARRAY)");
+  sub->add_flag("--log", args->log, "colour map on a log10 scale, at most 2 decades (with --color ARRAY)");
   return {sub, [args] { return run(*args); }};
 }
 

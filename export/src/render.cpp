@@ -26,6 +26,7 @@
 namespace cellrad::exporting {
 namespace {
 
+constexpr double kLogDecades = 2;  // --log: the colour map spans at most 100:1
 constexpr int kSupersample = 3;                          // per axis: 9 samples per pixel
 constexpr std::array<double, 3> kBackground{0.12, 0.12, 0.14};  // display values in [0, 1], as written
 constexpr std::array<double, 3> kBackFace{0.22, 0.22, 0.25};    // the unlit back of a polygon
@@ -189,6 +190,20 @@ std::array<double, 3> colormap(double t) {
           k[i][2] + f * (k[i + 1][2] - k[i][2])};
 }
 
+/// One scalar per tuple of `a`: the value, or the Rec.709 luminance of the first three components;
+/// on log10 when `log` (values <= 0 give -inf: the lowest colour). Non-finite values read as 0.
+std::vector<double> scalars(vtkDataArray* a, bool log) {
+  const int nc = a->GetNumberOfComponents();
+  std::vector<double> s(static_cast<std::size_t>(a->GetNumberOfTuples()));
+  for (vtkIdType i = 0; i < a->GetNumberOfTuples(); ++i) {
+    double v = nc >= 3 ? luminance(a->GetComponent(i, 0), a->GetComponent(i, 1), a->GetComponent(i, 2))
+                       : a->GetComponent(i, 0);
+    if (!std::isfinite(v)) v = 0;
+    s[static_cast<std::size_t>(i)] = log ? (v > 0 ? std::log10(v) : -std::numeric_limits<double>::infinity()) : v;
+  }
+  return s;
+}
+
 /// Display colours (0..1, as shown) per point or per cell of `pd`, by `opt.color`.
 struct Colors {
   std::vector<std::array<double, 3>> value;
@@ -210,19 +225,36 @@ Expected<Colors> colors(vtkPolyData* pd, const RenderOptions& opt, const std::fi
       for (int b = 0; b < 3; ++b) out.value[static_cast<std::size_t>(i)][b] = a->GetComponent(i, b) / 255.0;
     return out;
   }
-  std::vector<double> s(static_cast<std::size_t>(n));
-  for (vtkIdType i = 0; i < n; ++i) {
-    double v = nc >= 3 ? luminance(a->GetComponent(i, 0), a->GetComponent(i, 1), a->GetComponent(i, 2))
-                       : a->GetComponent(i, 0);
-    if (!std::isfinite(v)) v = 0;
-    s[static_cast<std::size_t>(i)] = opt.log_scale ? (v > 0 ? std::log10(v) : -std::numeric_limits<double>::infinity()) : v;
+  const auto s = scalars(a, opt.log_scale);
+  // The range from the cells, weighted by their area when the file has one: the surfaces the
+  // picture shows, not the many small patches of furniture or a lamp.
+  vtkDataArray* cells = pd->GetCellData()->GetArray(opt.color.c_str());
+  vtkDataArray* area = pd->GetCellData()->GetArray("area");
+  std::vector<std::pair<double, double>> weighted;  // value, weight
+  if (cells) {
+    const auto cs = scalars(cells, opt.log_scale);
+    const bool by_area = area && area->GetNumberOfTuples() == cells->GetNumberOfTuples();
+    for (std::size_t i = 0; i < cs.size(); ++i)
+      if (std::isfinite(cs[i]))
+        weighted.emplace_back(cs[i], by_area ? std::max(area->GetComponent(static_cast<vtkIdType>(i), 0), 0.0) : 1.0);
   }
-  std::vector<double> sorted;
-  for (double v : s)
-    if (std::isfinite(v)) sorted.push_back(v);
-  if (sorted.empty()) return bad_input(path.string(), 0, "array '" + opt.color + "' has no value to colour by");
-  std::sort(sorted.begin(), sorted.end());
-  const double lo = sorted[sorted.size() * 2 / 100], hi = sorted[std::min(sorted.size() - 1, sorted.size() * 98 / 100)];
+  if (weighted.empty())
+    for (double v : s)
+      if (std::isfinite(v)) weighted.emplace_back(v, 1.0);
+  if (weighted.empty()) return bad_input(path.string(), 0, "array '" + opt.color + "' has no value to colour by");
+  std::sort(weighted.begin(), weighted.end());
+  double total = 0;
+  for (const auto& [v, w] : weighted) total += w;
+  auto percentile = [&](double q) {
+    double sum = 0;
+    for (const auto& [v, w] : weighted)
+      if ((sum += w) >= q * total) return v;
+    return weighted.back().first;
+  };
+  const double hi = percentile(0.98);
+  // On log10, at most kLogDecades below the top: unlit corners (1e-6 of the walls) would
+  // otherwise squeeze every lit surface into the top colour.
+  const double lo = opt.log_scale ? std::max(percentile(0.02), hi - kLogDecades) : percentile(0.02);
   for (std::size_t i = 0; i < s.size(); ++i)
     out.value[i] = colormap(hi > lo ? (s[i] - lo) / (hi - lo) : 0.5);
   return out;

@@ -36,10 +36,11 @@ struct RenderOptions {
   CameraMode camera = CameraMode::Auto;
   /// "color": the tone-mapped uint8 `color` array as is (point data when present: smooth);
   /// any other array name: that array through a colour map (3 components: their Rec.709
-  /// luminance) between its 2nd and 98th percentile (over its points or cells), so a lamp does
-  /// not set the range.
+  /// luminance) between its 2nd and 98th percentile over the cells, weighted by the cell array
+  /// `area` when there is one, so neither a lamp nor many small dark patches set the range.
   std::string color = "color";
-  bool log_scale = false;  // colour map on log10 (values <= 0 take the lowest colour)
+  bool log_scale = false;  // colour map on log10, at most 2 decades below the top (values
+                           // below, and <= 0, take the lowest colour)
 };
 
 /// Renders `vtp` to `png` (atomically). A file that does not read, has no polygons or no array
