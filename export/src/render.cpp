@@ -215,7 +215,17 @@ Expected<Colors> colors(vtkPolyData* pd, const RenderOptions& opt, const std::fi
   Colors out;
   out.per_point = a != nullptr;
   if (!a) a = pd->GetCellData()->GetArray(opt.color.c_str());
-  if (!a) return bad_input(path.string(), 0, "no point or cell array '" + opt.color + "' to colour by");
+  if (!a) {
+    std::string names;
+    for (auto* d : {static_cast<vtkFieldData*>(pd->GetPointData()), static_cast<vtkFieldData*>(pd->GetCellData())})
+      for (int k = 0; k < d->GetNumberOfArrays(); ++k)
+        if (d->GetArray(k) && names.find(std::string(" ") + d->GetArrayName(k) + ",") == std::string::npos)
+          names += std::string(" ") + d->GetArrayName(k) + ",";
+    if (!names.empty()) names.pop_back();
+    return bad_input(path.string(), 0,
+                     "no point or cell array '" + opt.color + "' to colour by; --color takes one of:" +
+                         (names.empty() ? std::string(" (none: the file has no numeric array)") : names));
+  }
   const vtkIdType n = a->GetNumberOfTuples();
   const int nc = a->GetNumberOfComponents();
   out.value.resize(static_cast<std::size_t>(n));

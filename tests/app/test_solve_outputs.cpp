@@ -16,6 +16,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <unistd.h>
 
@@ -70,11 +71,49 @@ BOOST_AUTO_TEST_CASE(solve_records_how_it_was_run_and_writes_the_face_table_and_
   BOOST_TEST(version.out.find(field_string(pd, "cellrad_version")) != std::string::npos);
   BOOST_TEST(pd->GetFieldData()->GetArray("crease_angle_deg")->GetComponent(0, 0) == 45.0);
 
-  // The script is Python that parses (pvpython itself is not a build dependency).
-  if (std::system("command -v python3 > /dev/null 2>&1") == 0) {
-    const auto cmd = "python3 -c \"import ast, sys; ast.parse(open(sys.argv[1]).read())\" " + script.string();
-    BOOST_TEST(std::system(cmd.c_str()) == 0);
-  }
+  // The script runs (pvpython is not a build dependency: a stand-in paraview.simple records the
+  // calls it gets) and opens the file beside it with the colouring it promises.
+  if (std::system("command -v python3 > /dev/null 2>&1") != 0) return;
+  const auto stub = dir() / "stub" / "paraview";
+  fs::create_directories(stub);
+  std::ofstream(stub / "__init__.py") << "";
+  std::ofstream(stub / "simple.py") << R"(import json, os
+LOG = open(os.environ['CALLS'], 'a')
+class P:
+    def __init__(self, *a, **k): self.__dict__['k'] = k
+    def __getattr__(self, n): return P()
+    def __setattr__(self, n, v): LOG.write(json.dumps(['set', n, v]) + '\n')
+    def __call__(self, *a, **k): return P()
+    def __getitem__(self, k): return P()
+    def GetRange(self): return (2.0, 2.0)
+def _rec(name):
+    def f(*a, **k):
+        LOG.write(json.dumps([name, [x for x in a if isinstance(x, (str, list, tuple))], k]) + '\n')
+        return P()
+    return f
+for _n in ['XMLPolyDataReader', 'GetActiveViewOrCreate', 'Show', 'ColorBy', 'GetColorTransferFunction',
+           'Render', 'SaveScreenshot', 'Interact']:
+    globals()[_n] = _rec(_n)
+)";
+  auto run_script = [&](const std::string& args) {
+    const auto calls = dir() / "calls.txt";
+    fs::remove(calls);
+    const auto cmd = "CALLS=" + calls.string() + " PYTHONPATH=" + (dir() / "stub").string() + " python3 " +
+                     script.string() + " " + args + " > " + (dir() / "py.log").string() + " 2>&1";
+    BOOST_TEST(std::system(cmd.c_str()) == 0, slurp(dir() / "py.log"));
+    return slurp(calls);
+  };
+  const auto shown = run_script("");
+  BOOST_TEST(shown.find("\"FileName\": [\"" + vtp.string() + "\"]") != std::string::npos, shown);
+  BOOST_TEST(shown.find("[\"POINTS\", \"color\"]") != std::string::npos, shown);
+  BOOST_TEST(shown.find("[\"set\", \"MapScalars\", 0]") != std::string::npos, shown);
+  BOOST_TEST(shown.find("[\"Interact\"") != std::string::npos, shown);
+  const auto saved = run_script("--luminance --png " + (dir() / "pv.png").string() + " --size 64x32");
+  BOOST_TEST(saved.find("[\"POINTS\", \"luminance\"]") != std::string::npos, saved);
+  BOOST_TEST(saved.find("[\"set\", \"UseLogScale\", 1]") != std::string::npos, saved);
+  BOOST_TEST(saved.find("[\"SaveScreenshot\", [\"" + (dir() / "pv.png").string() + "\"], {\"ImageResolution\": [64, 32]}]") !=
+                 std::string::npos, saved);
+  BOOST_TEST(saved.find("Interact") == std::string::npos, saved);
 }
 
 BOOST_AUTO_TEST_CASE(bad_face_table_extension_or_crease_angle_is_refused_before_the_solve) {
