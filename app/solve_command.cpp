@@ -175,6 +175,9 @@ int run(const SolveArgs& a) {
     residual = *r;
   }
   lap();  // the residual pass is reported on its own, outside `total`
+  // The .vtp, its ParaView script, the face table and the report are replaced together or not
+  // at all (export/atomic_file.h).
+  exporting::OutputGroup outputs;
   if (auto st = exporting::write_vtp(vtp, p.input, scene, *sol, vtp_options(a, vtp, p, method)); !st) return fail(st.error());
   if (auto st = write_faces(a, p, *sol); !st) return fail(st.error());
   const double export_s = lap();
@@ -258,6 +261,7 @@ int run(const SolveArgs& a) {
                   {"paraview_script", exporting::paraview_script_path(vtp).string()}};
   if (!a.faces.empty()) j["outputs"]["faces"] = a.faces;
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
+  if (auto st = outputs.commit(); !st) return fail(st.error());
 
   if (!a.quiet) {
     std::printf("cellrad solve: %s\n", scene_path.c_str());
