@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Records every numeric result of the shipped scenes (radiosity, energies, solver counters,
 # view-factor matrices) into OUTDIR as files whose bytes must not change under a refactoring:
-# the .vtp and .npy/.csv outputs as written, the JSON reports without timings, memory and paths.
+# the .vtp and .npy/.csv outputs as written (the .vtp without the field data `command_line` and
+# `settings`, which name this run's paths and thread count), the JSON reports without timings,
+# memory and paths, the ParaView scripts without the path they were written at.
 #   bash scripts/record_results.sh OUTDIR [CELLRAD]    then    diff -r OLD NEW
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,10 +25,25 @@ def clean(x):
 json.dump(clean(d), open(p, "w"), indent=1, sort_keys=True)
 PY
 }
+strip_vtp() {  # Debian's VTK Python (python3-vtk9, with libvtk9-dev) is the system interpreter's
+  /usr/bin/python3 - "$1" <<'PY'
+import sys, vtk
+r = vtk.vtkXMLPolyDataReader(); r.SetFileName(sys.argv[1]); r.Update()
+pd = r.GetOutput()
+for name in ("command_line", "settings"):
+    pd.GetFieldData().RemoveArray(name)
+w = vtk.vtkXMLPolyDataWriter(); w.SetFileName(sys.argv[1]); w.SetInputData(pd)
+w.SetDataModeToBinary(); w.SetCompressorTypeToZLib()
+if w.Write() != 1:
+    sys.exit("cannot rewrite " + sys.argv[1])
+PY
+}
 solve() {  # name scene args...
   local name=$1 scene=$2; shift 2
   "$exe" solve "$scene" -o "$out/$name.vtp" --report "$out/$name.json" -q "$@"
   strip_json "$out/$name.json"
+  strip_vtp "$out/$name.vtp"
+  sed -i '/^WRITTEN_AT = /d' "$out/$name.pvpython.py"
 }
 for s in cornell_box room_model bunny_room largeroom_model; do solve "$s" "data/$s.obj"; done
 for s in data/tests/*.obj; do solve "test_$(basename "$s" .obj)" "$s"; done
