@@ -112,14 +112,11 @@ exporting::SolveVtpOptions vtp_options(const SolveArgs& a, const fs::path& vtp, 
 }
 
 /// --faces-output, after the solve.
-Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p,
-                    const solver::Solution& sol) {
-  if (!a.faces.empty()) {
-    auto table = exporting::face_table(p.input, p.scene, sol);
-    if (!table) return table.error();
-    return exporting::write_face_table(a.faces, p.input, *table);
-  }
-  return {};
+Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p, const solver::Solution& sol) {
+  if (a.faces.empty()) return {};
+  auto table = exporting::face_table(p.input, p.scene, sol);
+  if (!table) return table.error();
+  return exporting::write_face_table(a.faces, p.input, *table);
 }
 
 int run(const SolveArgs& a) {
@@ -297,9 +294,9 @@ int run(const SolveArgs& a) {
     std::printf("  time [s]         load %.3f  mesh %.3f  partition %.3f  solve %.3f  export %.3f  total %.3f\n",
                 p.load_s, p.mesh_s, p.partition_s, solve_s, export_s, t["total"].get<double>());
     std::printf("  wrote            %s\n                   %s\n", vtp.c_str(), report.c_str());
-    std::printf("                   %s  (pvpython %s, or paraview --script=%s)\n",
-                exporting::paraview_script_path(vtp).c_str(), exporting::paraview_script_path(vtp).c_str(),
-                exporting::paraview_script_path(vtp).c_str());
+    const auto script = exporting::paraview_script_path(vtp);
+    std::printf("                   %s  (pvpython %s, or paraview --script=%s)\n", script.c_str(), script.c_str(),
+                script.c_str());
     if (!a.faces.empty()) std::printf("                   %s\n", a.faces.c_str());
   }
   if (!sol->converged)
