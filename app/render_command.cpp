@@ -21,9 +21,10 @@ int run(const RenderArgs& a) {
   exporting::RenderOptions o{.color = a.color, .log_scale = a.log};
   int w = 0, h = 0;
   char x = 0, rest = 0;
-  if (std::sscanf(a.size.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' || w < 1 || h < 1 || w > 16384 ||
-      h > 16384)
-    return fail(bad_input("", 0, "--size must be WxH with each in [1, 16384], got '" + a.size + "'"));
+  if (std::sscanf(a.size.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' || w < 1 || h < 1 ||
+      w > exporting::kMaxSide || h > exporting::kMaxSide || static_cast<long long>(w) * h > exporting::kMaxPixels)
+    return fail(bad_input("", 0, "--size must be WxH, each in [1, 8192] and W x H at most 4096 x 4096, got '" +
+                                     a.size + "'"));
   o.width = w;
   o.height = h;
   o.camera = a.camera == "outside" ? exporting::CameraMode::Outside

@@ -27,7 +27,10 @@ namespace cellrad::exporting {
 namespace {
 
 constexpr double kLogDecades = 2;  // --log: the colour map spans at most 100:1
-constexpr int kSupersample = 3;                          // per axis: 9 samples per pixel
+// Samples per pixel: 3 x 3 up to kSupersampleMaxPixels (4 Mpixel: 36 M samples, ~1.2 GB of
+// colour and depth), 1 above, so the largest image (kMaxPixels) needs ~0.5 GB.
+constexpr int kSupersample = 3;
+constexpr long long kSupersampleMaxPixels = 4LL << 20;
 constexpr std::array<double, 3> kBackground{0.12, 0.12, 0.14};  // display values in [0, 1], as written
 constexpr std::array<double, 3> kBackFace{0.22, 0.22, 0.25};    // the unlit back of a polygon
 
@@ -323,8 +326,10 @@ Camera auto_camera(const PolyMesh& m, CameraMode mode) {
 }
 
 Status render_png(const std::filesystem::path& vtp, const std::filesystem::path& png, const RenderOptions& opt) {
-  if (opt.width < 1 || opt.height < 1 || opt.width > 16384 || opt.height > 16384)
-    return bad_input(png.string(), 0, "image size must be 1..16384 pixels each way");
+  if (opt.width < 1 || opt.height < 1 || opt.width > kMaxSide || opt.height > kMaxSide ||
+      static_cast<long long>(opt.width) * opt.height > kMaxPixels)
+    return bad_input(png.string(), 0, "image size must be 1..8192 pixels each way and at most 4096 x 4096 in all");
+  const int ss = static_cast<long long>(opt.width) * opt.height <= kSupersampleMaxPixels ? kSupersample : 1;
   std::error_code ec;
   if (!std::filesystem::is_regular_file(vtp, ec)) return bad_input(vtp.string(), 0, "no such file");
   vtkNew<vtkXMLPolyDataReader> reader;
@@ -356,7 +361,7 @@ Status render_png(const std::filesystem::path& vtp, const std::filesystem::path&
 
   const Camera cam = auto_camera(m, opt.camera);
   const Box box = bounds(m);
-  const int W = opt.width * kSupersample, H = opt.height * kSupersample;
+  const int W = opt.width * ss, H = opt.height * ss;
   Raster raster(W, H, cam, tol::kRenderNearRel * std::max(length(box.hi - box.lo), 1e-9));
   std::vector<Vertex> poly;
   for (std::size_t k = 0; k < m.polygon_count(); ++k) {
@@ -382,10 +387,10 @@ Status render_png(const std::filesystem::path& vtp, const std::filesystem::path&
   for (int y = 0; y < opt.height; ++y)
     for (int x = 0; x < opt.width; ++x) {
       std::array<double, 3> sum{0, 0, 0};
-      for (int sy = 0; sy < kSupersample; ++sy)
-        for (int sx = 0; sx < kSupersample; ++sx) {
-          const auto& p = px[static_cast<std::size_t>(y * kSupersample + sy) * static_cast<std::size_t>(W) +
-                             static_cast<std::size_t>(x * kSupersample + sx)];
+      for (int sy = 0; sy < ss; ++sy)
+        for (int sx = 0; sx < ss; ++sx) {
+          const auto& p = px[static_cast<std::size_t>(y * ss + sy) * static_cast<std::size_t>(W) +
+                             static_cast<std::size_t>(x * ss + sx)];
           for (int i = 0; i < 3; ++i) sum[i] += p[i];
         }
       // VTK images start at the bottom row.
@@ -393,7 +398,7 @@ Status render_png(const std::filesystem::path& vtp, const std::filesystem::path&
                                     static_cast<std::size_t>(x));
       for (int i = 0; i < 3; ++i)
         o[i] = static_cast<unsigned char>(
-            std::lround(255.0 * std::clamp(sum[i] / (kSupersample * kSupersample), 0.0, 1.0)));
+            std::lround(255.0 * std::clamp(sum[i] / (ss * ss), 0.0, 1.0)));
     }
   vtkNew<vtkPNGWriter> writer;
   writer->WriteToMemoryOn();

@@ -2,7 +2,7 @@
 // `cellrad render`: a .vtp to a PNG without a display. Debian 12's VTK 9.1 renders only through
 // X11 (vtkXOpenGLRenderWindow; built without EGL and OSMesa), so a machine without a display
 // (CI) cannot use VTK's renderer: this is a small software z-buffer rasterizer instead (convex
-// polygons, near-plane clipping, perspective-correct colours, 3x3 supersampling), PNG through
+// polygons, near-plane clipping, perspective-correct colours, 3x3 supersampling up to 4 Mpixel), PNG through
 // vtkPNGWriter. Deterministic: the same file and options give the same bytes.
 #include <cellrad/core/expected.h>
 #include <cellrad/export/poly_data.h>
@@ -30,6 +30,10 @@ enum class CameraMode {
 /// bounding-box centre: the first polygon each ray meets facing the centre counts as a wall.
 /// Six walls: Inside; five: Opening (through the missing one); fewer: Outside.
 [[nodiscard]] Camera auto_camera(const PolyMesh& mesh, CameraMode mode = CameraMode::Auto);
+
+/// The largest image: 8192 pixels a side, 4096 x 4096 pixels in all.
+inline constexpr int kMaxSide = 8192;
+inline constexpr long long kMaxPixels = 4096LL * 4096;
 
 struct RenderOptions {
   int width = 1024, height = 768;  // pixels
