@@ -383,7 +383,7 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
     if (!exact) return exact.error();
     std::optional<ShaftBvh> bvh;
     if (options.shadows == Shadows::Exact) {
-      auto b = ShaftBvh::build(scene);
+      auto b = detail::occluder_bvh(scene);
       if (!b) return b.error();
       bvh.emplace(std::move(b.value()));
     }

@@ -43,6 +43,32 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
 double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st);
 
+/// The exact-shadow BVH of the solvers (standard and blocked alike, so they stay bit-identical):
+/// over the possible occluders only, with the facing decisions' band kPlaneSideRel·diag. A patch
+/// with the whole scene on or in front of its plane (a convex room's wall) cannot lie strictly
+/// between a receiver point and a shooter point, so leaving it out changes no factor; it only
+/// turns many pairs into empty shafts (Cornell box: only the blocks' patches remain).
+inline Expected<ShaftBvh> occluder_bvh(const partition::FrozenScene& s) {
+  return ShaftBvh::build(s, possible_occluders(s, tol::kPlaneSideRel * s.diagonal));
+}
+
+/// Working memory of exact_shadow_block (one per thread).
+struct BlockShadowScratch {
+  PatchShadowScratch pair;
+  Shaft shaft;                              // the block's points_shaft
+  std::vector<std::uint32_t> candidates;    // its candidates, ascending
+  std::vector<Vec3> x, n;                   // the receivers' centroids and normals
+};
+
+/// exact_shadow_fv for the `m` receivers idx[k] of one block (F[k] their kernel factors; those
+/// not > 0 are skipped, fv[k] left alone) towards shooter i, into fv[k], bit for bit the same:
+/// one points_shaft query for the block, then each receiver's point shaft tested against the
+/// block's candidates only; a block whose shaft is empty gives every pair the kernel's F with no
+/// per-pair work (counted as empty shafts).
+void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
+                        const std::uint32_t* idx, const double* F, std::size_t m, double plane_eps,
+                        BlockShadowScratch& sc, SolveStats& st, double* fv);
+
 /// Adds the exact-shadow outcome counters of `from` into `into`.
 inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
   into.shadow_empty_shaft += from.shadow_empty_shaft;

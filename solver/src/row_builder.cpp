@@ -51,11 +51,12 @@ RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool re
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
       reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
-double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
-                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+namespace {
+
+/// exact_shadow_fv once the pair's candidates are in sc.candidates.
+double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::uint32_t i, const PolygonView& poly,
+                        double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
-  point_shaft(cj, nj, poly, sc.shaft);
-  bvh.candidates(sc.shaft, j, i, sc.candidates);
   // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
   // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
   // (the patches beside the receiver on its own wall, beside the shooter on its own): dropped.
@@ -83,6 +84,50 @@ double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std
     case ShadowOutcome::Partial: ++st.shadow_partial; return fv;
   }
   return fv;
+}
+
+}  // namespace
+
+double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+  point_shaft(s.centroid(j), s.normal(j), poly, sc.shaft);
+  bvh.candidates(sc.shaft, j, i, sc.candidates);
+  return fv_of_candidates(s, j, i, poly, F, plane_eps, sc, st);
+}
+
+void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
+                        const std::uint32_t* idx, const double* F, std::size_t m, double plane_eps,
+                        BlockShadowScratch& sc, SolveStats& st, double* fv) {
+  // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
+  // and shaft stay thin): one shaft query per group.
+  constexpr std::size_t kShadowGroup = 64;
+  std::size_t g[kShadowGroup];
+  for (std::size_t k0 = 0; k0 < m;) {
+    sc.x.clear();
+    sc.n.clear();
+    std::size_t count = 0;
+    for (; k0 < m && count < kShadowGroup; ++k0)
+      if (F[k0] > 0) {
+        g[count++] = k0;
+        sc.x.push_back(s.centroid(idx[k0]));
+        sc.n.push_back(s.normal(idx[k0]));
+      }
+    if (count == 0) break;
+    points_shaft(sc.x, sc.n, poly, sc.shaft);
+    bvh.candidates(sc.shaft, i, i, sc.candidates);
+    if (sc.candidates.empty()) {  // no pair of the group has a candidate: the kernel's F each
+      st.shadow_empty_shaft += count;
+      for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
+      continue;
+    }
+    for (std::size_t q = 0; q < count; ++q) {
+      const std::size_t k = g[q];
+      const std::uint32_t j = idx[k];
+      point_shaft(s.centroid(j), s.normal(j), poly, sc.pair.shaft);
+      bvh.filter(sc.pair.shaft, sc.candidates, j, i, sc.pair.candidates);
+      fv[k] = fv_of_candidates(s, j, i, poly, F[k], plane_eps, sc.pair, st);
+    }
+  }
 }
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
@@ -224,10 +269,11 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     bool symmetric[256];
     std::uint64_t reused = 0, near_contact = 0;
     if (shadows_) {
-      static thread_local PatchShadowScratch shadow_scratch;
-      SolveStats& st = shadow_per_task[task];
+      static thread_local BlockShadowScratch shadow_scratch;
+      double fv[256];
+      exact_shadow_block(s_, *shadows_, si, poly, idx, F, m, plane_eps_, shadow_scratch, shadow_per_task[task], fv);
       for (std::size_t k = 0; k < m; ++k)
-        if (F[k] > 0) row_fv[idx[k] - b0] = exact_shadow_fv(s_, *shadows_, idx[k], si, poly, F[k], plane_eps_, shadow_scratch, st);
+        if (F[k] > 0) row_fv[idx[k] - b0] = fv[k];
     }
     for (std::size_t k = 0; k < (shadows_ ? 0 : m); ++k) {
       if (!(F[k] > 0)) continue;

@@ -153,7 +153,7 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   // Exact shadows: candidate occluders come from a BVH over the patches' boxes (shaft culling).
   std::optional<ShaftBvh> bvh;
   if (opt.shadows == Shadows::Exact) {
-    auto b = ShaftBvh::build(s);
+    auto b = detail::occluder_bvh(s);
     if (!b) return b.error();
     bvh.emplace(std::move(*b));
   }

@@ -213,23 +213,7 @@ void MatrixBuilder::first_level_rules() {
 
 // Possible occluders: patches with some scene point strictly behind their plane. A segment
 // between two points on or in front of a patch's plane cannot cross the patch.
-void MatrixBuilder::find_occluders() {
-  Box all;
-  for (std::size_t k = 0; k < scene_.px.size(); ++k) all.add({scene_.px[k], scene_.py[k], scene_.pz[k]});
-  std::vector<std::uint8_t> behind(N_, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N_, 64), [&](const auto& rg) {
-    for (std::size_t p = rg.begin(); p != rg.end(); ++p) {
-      const Vec3 n = scene_.normal(p);
-      // The box's lowest corner along n bounds every point from below.
-      const Vec3 low{n.x >= 0 ? all.lo.x : all.hi.x, n.y >= 0 ? all.lo.y : all.hi.y, n.z >= 0 ? all.lo.z : all.hi.z};
-      if (dot(n, low) - plane_d_[p] >= -eps_) continue;
-      for (std::size_t k = 0; k < scene_.px.size(); ++k)
-        if (n.x * scene_.px[k] + n.y * scene_.py[k] + n.z * scene_.pz[k] - plane_d_[p] < -eps_) { behind[p] = 1; break; }
-    }
-  });
-  for (std::size_t p = 0; p < N_; ++p)
-    if (behind[p]) occluders_.push_back(static_cast<std::uint32_t>(p));
-}
+void MatrixBuilder::find_occluders() { occluders_ = possible_occluders(scene_, eps_); }
 
 Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
@@ -243,7 +227,7 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   cull_ = occluders_.size() <= kMaxCulledOccluders;
   stats.occluders_culled_per_pair = cull_;
   if (sample_vis_ && o_.exact_shadows) {
-    auto b = ShaftBvh::build(scene_);
+    auto b = ShaftBvh::build(scene_, occluders_);  // only patches that can block anything
     if (!b) return b.error();
     shadows_.emplace(std::move(b.value()));
   } else if (sample_vis_) {

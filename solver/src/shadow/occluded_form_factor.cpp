@@ -177,6 +177,7 @@ class ShadowClipper {
   /// False when nothing of it can block (edge-on, behind x's plane, beyond P's, outside the pyramid).
   bool clip_occluder(const PolygonView& Q) {
     if (Q.count < 3) return false;
+    if (outside_region(Q)) return false;
     const Vec3 NQ = newell(Q);
     const double NQ_len = length(NQ);
     if (!(NQ_len > 0)) return false;
@@ -300,6 +301,30 @@ class ShadowClipper {
   bool cut = false;  // some piece was split
 
  private:
+  /// Whether no corner of Q lies in front of one plane of the blocking region (x's tangent plane,
+  /// P's plane, a pyramid side): every value <= 0 before snapping. Each clip keeps a polygon only
+  /// if some snapped value is > 0, and the clips before it make corners on Q's edges (values <= 0
+  /// up to rounding far below the snapping band), so such a Q is one clip_occluder rejects anyway:
+  /// the same decision, found before any square root or construction.
+  bool outside_region(const PolygonView& Q) const {
+    const std::size_t c = Q.count;
+    if (c > 8) return false;
+    Vec3 v[8];
+    for (std::size_t k = 0; k < c; ++k) v[k] = {Q.x[k] - x_.x, Q.y[k] - x_.y, Q.z[k] - x_.z};
+    auto none_above = [&](auto&& value) {
+      for (std::size_t k = 0; k < c; ++k)
+        if (value(v[k]) > 0) return false;
+      return true;
+    };
+    if (none_above([&](const Vec3& u) { return dot(n_, u); })) return true;
+    if (none_above([&](const Vec3& u) { return dot(nP_, u) + D_; })) return true;
+    for (std::size_t j = 0; j < n_pyr_; ++j) {
+      const Vec3 m = S.planes[j];
+      if (none_above([&](const Vec3& u) { return dot(m, u); })) return true;
+    }
+    return false;
+  }
+
   /// Whether piece [lo, hi) lies wholly outside one of the cone's side planes.
   bool outside_cone(std::ptrdiff_t lo, std::ptrdiff_t hi) const {
     for (std::size_t j = n_pyr_; j < S.planes.size(); ++j) {

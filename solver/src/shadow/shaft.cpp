@@ -10,6 +10,9 @@
 #include <span>
 #include <string>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 namespace cellrad::solver {
 namespace {
 
@@ -40,6 +43,7 @@ Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec
   for (const Vec3& p : a) grow(p);
   for (const Vec3& p : b) grow(p);
   s.slack_m = st::kShaftSlackRel * (length(s.hi - s.lo) + std::max(length(s.lo), length(s.hi)));
+  s.strict_slack_m = s.slack_m;
 
   auto consider = [&](const Vec3& p0, const Vec3& p1, const Vec3& p2) {
     const Vec3 e1 = p1 - p0, e2 = p2 - p0;
@@ -55,13 +59,15 @@ Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
+    // Moved out to the farthest point (by at most the slack), so that every point is inside it
+    // and a box rejected by more than the slack is that far from the hull.
     if (lo >= -s.slack_m) {
       s.normal.push_back(u);
-      s.offset.push_back(c);
+      s.offset.push_back(c + lo);
       s.strict.push_back(0);
     } else if (hi <= s.slack_m) {
       s.normal.push_back(u * -1.0);
-      s.offset.push_back(-c);
+      s.offset.push_back(-c - hi);
       s.strict.push_back(0);
     }
   };
@@ -111,6 +117,7 @@ void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& s) {
     c += p / static_cast<double>(P.count);
   }
   s.slack_m = st::kShaftSlackRel * (length(s.hi - s.lo) + std::max(length(s.lo), length(s.hi)));
+  s.strict_slack_m = s.slack_m;
   if (P.count < 3) return;
   auto corner = [&](std::size_t k) { return Vec3{P.x[k], P.y[k], P.z[k]}; };
   for (std::size_t k = 1; k + 1 < P.count; ++k) N += cross(corner(k) - corner(0), corner(k + 1) - corner(0));
@@ -165,6 +172,16 @@ double occluded_point_to_patch(const partition::FrozenScene& scene, const ShaftB
 Shaft polygon_shaft(const PolygonView& R, const PolygonView& P) {
   const std::vector<Vec3> a = corners_of(R), b = corners_of(P);
   Shaft s = hull_shaft(a, true, b);
+  // The strict planes stand for the tangent planes of R's points: a point's shaft slack is at
+  // least kShaftSlackRel times P's box diagonal (its box holds P's), less the rounding of its
+  // plane offset n·x against R's n·(corner 0) (16 ε of the coordinates' size).
+  Vec3 plo = b[0], phi = b[0], big;
+  for (const Vec3& p : b) {
+    plo = {std::min(plo.x, p.x), std::min(plo.y, p.y), std::min(plo.z, p.z)};
+    phi = {std::max(phi.x, p.x), std::max(phi.y, p.y), std::max(phi.z, p.z)};
+  }
+  for (const Vec3& p : a) big = {std::max(big.x, std::fabs(p.x)), std::max(big.y, std::fabs(p.y)), std::max(big.z, std::fabs(p.z))};
+  s.strict_slack_m = std::max(0.0, st::kShaftSlackRel * length(phi - plo) - st::kDotRoundingRel * length(big));
   // Occluders must be in front of the receiver (every receiver point's tangent plane is R's
   // plane) and in front of the shooter.
   for (const auto* v : {&a, &b}) {
@@ -173,6 +190,108 @@ Shaft polygon_shaft(const PolygonView& R, const PolygonView& P) {
     if (l > 0) add_front(s, N / l, (*v)[0]);
   }
   return s;
+}
+
+void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const PolygonView& P, Shaft& s) {
+  s.normal.clear();
+  s.offset.clear();
+  s.strict.clear();
+  auto corner = [&](std::size_t k) { return Vec3{P.x[k], P.y[k], P.z[k]}; };
+  auto lower = [](const Vec3& a, const Vec3& b) { return Vec3{std::min(a.x, b.x), std::min(a.y, b.y), std::min(a.z, b.z)}; };
+  auto upper = [](const Vec3& a, const Vec3& b) { return Vec3{std::max(a.x, b.x), std::max(a.y, b.y), std::max(a.z, b.z)}; };
+  Vec3 plo = corner(0), phi = corner(0);
+  for (std::size_t k = 1; k < P.count; ++k) {
+    plo = lower(plo, corner(k));
+    phi = upper(phi, corner(k));
+  }
+  // Each point shaft's slack as point_shaft computes it (min/max are exact, so the order of
+  // growing the box does not matter): the box slack is their largest, the strict one their least.
+  Vec3 xlo = x[0], xhi = x[0];
+  double most = 0, least = INFINITY;
+  for (const Vec3& p : x) {
+    xlo = lower(xlo, p);
+    xhi = upper(xhi, p);
+    const Vec3 lo = lower(plo, p), hi = upper(phi, p);
+    const double e = st::kShaftSlackRel * (length(hi - lo) + std::max(length(lo), length(hi)));
+    most = std::max(most, e);
+    least = std::min(least, e);
+  }
+  s.lo = lower(plo, xlo);
+  s.hi = upper(phi, xhi);
+  s.slack_m = std::max(most, st::kShaftSlackRel * (length(s.hi - s.lo) + std::max(length(s.lo), length(s.hi))));
+  s.strict_slack_m = least;
+  if (P.count < 3) return;
+  // The planes through an edge of P and a corner of the points' box that have P and the box on
+  // one side, moved out to the farthest of those corners.
+  Vec3 box[8];
+  for (int c = 0; c < 8; ++c) box[c] = {c & 1 ? xhi.x : xlo.x, c & 2 ? xhi.y : xlo.y, c & 4 ? xhi.z : xlo.z};
+  auto consider = [&](const Vec3& p0, const Vec3& e, const Vec3& q) {
+      const Vec3 m = cross(e, q - p0);
+      const double l = length(m);
+      if (!(l > st::kEdgeSine * length(e) * length(q - p0))) return;
+      const Vec3 u = m / l;
+      const double c = dot(u, p0);
+      double lo = 0, hi = 0;
+      for (std::size_t j = 0; j < P.count; ++j) {
+        const double v = dot(u, corner(j)) - c;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      for (const Vec3& b : box) {
+        const double v = dot(u, b) - c;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      if (lo >= -s.slack_m) {
+        s.normal.push_back(u);
+        s.offset.push_back(c + lo);
+        s.strict.push_back(0);
+      } else if (hi <= s.slack_m) {
+        s.normal.push_back(u * -1.0);
+        s.offset.push_back(-c - hi);
+        s.strict.push_back(0);
+      }
+  };
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const Vec3 p0 = corner(k), e = corner(k + 1 == P.count ? 0 : k + 1) - p0;
+    for (const Vec3& q : box) consider(p0, e, q);
+  }
+  // And through an edge of the box and a corner of P (the box's 12 edges: corners c and c + 2^a).
+  for (int c = 0; c < 8; ++c)
+    for (int a = 0; a < 3; ++a)
+      if (!(c & (1 << a)))
+        for (std::size_t k = 0; k < P.count; ++k) consider(box[c], box[c | (1 << a)] - box[c], corner(k));
+  // P's plane exactly as point_shaft makes it, when every point is in front of it (then each
+  // point shaft has this plane, with the same orientation and offset).
+  Vec3 N;
+  for (std::size_t k = 1; k + 1 < P.count; ++k) N += cross(corner(k) - corner(0), corner(k + 1) - corner(0));
+  const double Nl = length(N);
+  if (Nl > 0) {
+    Vec3 u = N / Nl;
+    double off = dot(u, corner(0));
+    if (dot(u, x[0]) - off < 0) {
+      u = u * -1.0;
+      off = -off;
+    }
+    bool all_front = true;
+    for (const Vec3& p : x) all_front = all_front && dot(u, p) - off > 0;
+    if (all_front) {
+      s.normal.push_back(u);
+      s.offset.push_back(off);
+      s.strict.push_back(1);
+    }
+  }
+  // The common tangent plane through the lowest point: a box reaching less than the strict slack
+  // inside it reaches less than that inside every point's (the same normal, higher offsets).
+  bool same = true;
+  for (const Vec3& m : n) same = same && m.x == n[0].x && m.y == n[0].y && m.z == n[0].z;
+  if (same) {
+    double off = INFINITY;
+    for (const Vec3& p : x) off = std::min(off, dot(n[0], p));
+    s.normal.push_back(n[0]);
+    s.offset.push_back(off);
+    s.strict.push_back(1);
+  }
 }
 
 bool box_may_meet_shaft(const Shaft& s, const Vec3& lo, const Vec3& hi) {
@@ -184,7 +303,7 @@ bool box_may_meet_shaft(const Shaft& s, const Vec3& lo, const Vec3& hi) {
     // The box corner farthest along m.
     const double far = (m.x > 0 ? m.x * hi.x : m.x * lo.x) + (m.y > 0 ? m.y * hi.y : m.y * lo.y) +
                        (m.z > 0 ? m.z * hi.z : m.z * lo.z);
-    if (far - s.offset[k] < (s.strict[k] ? e : -e)) return false;
+    if (far - s.offset[k] < (s.strict[k] ? s.strict_slack_m : -e)) return false;
   }
   return true;
 }
@@ -199,7 +318,40 @@ void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& sh
   }
 }
 
+std::vector<std::uint32_t> possible_occluders(const partition::FrozenScene& scene, double eps_m) {
+  const std::size_t N = scene.size();
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (std::size_t k = 0; k < scene.px.size(); ++k) {
+    const Vec3 p{scene.px[k], scene.py[k], scene.pz[k]};
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  std::vector<std::uint8_t> behind(N, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N, 64), [&](const auto& rg) {
+    for (std::size_t p = rg.begin(); p != rg.end(); ++p) {
+      const Vec3 n = scene.normal(p);
+      const double d = dot(n, scene.centroid(p));
+      // The box's lowest corner along n bounds every point from below.
+      const Vec3 low{n.x >= 0 ? lo.x : hi.x, n.y >= 0 ? lo.y : hi.y, n.z >= 0 ? lo.z : hi.z};
+      if (dot(n, low) - d >= -eps_m) continue;
+      for (std::size_t k = 0; k < scene.px.size(); ++k)
+        if (n.x * scene.px[k] + n.y * scene.py[k] + n.z * scene.pz[k] - d < -eps_m) { behind[p] = 1; break; }
+    }
+  });
+  std::vector<std::uint32_t> out;
+  for (std::size_t p = 0; p < N; ++p)
+    if (behind[p]) out.push_back(static_cast<std::uint32_t>(p));
+  return out;
+}
+
 Expected<ShaftBvh> ShaftBvh::build(const partition::FrozenScene& scene) {
+  std::vector<std::uint32_t> all(scene.size());
+  std::iota(all.begin(), all.end(), 0u);
+  if (all.empty()) return bad_input("", 0, "shaft BVH: the scene has no patches");
+  return build(scene, all);
+}
+
+Expected<ShaftBvh> ShaftBvh::build(const partition::FrozenScene& scene, std::span<const std::uint32_t> subset) {
   const std::size_t N = scene.size();
   if (N == 0) return bad_input("", 0, "shaft BVH: the scene has no patches");
   if (scene.corner_offset.size() != N + 1 || scene.corner_offset.back() > scene.vx.size() ||
@@ -221,10 +373,12 @@ Expected<ShaftBvh> ShaftBvh::build(const partition::FrozenScene& scene) {
       t.hi_[a][i] = hi[a];
     }
   }
-  t.items_.resize(N);
-  std::iota(t.items_.begin(), t.items_.end(), 0u);
-  t.nodes_.reserve(2 * (N / 4 + 1));
-  t.build_node(0, static_cast<std::uint32_t>(N), 0);
+  for (const std::uint32_t i : subset)
+    if (i >= N) return bad_input("", 0, "shaft BVH: patch " + std::to_string(i) + " of the subset is not in the scene");
+  t.items_.assign(subset.begin(), subset.end());
+  if (t.items_.empty()) return t;  // no nodes: every query finds nothing
+  t.nodes_.reserve(2 * (t.items_.size() / 4 + 1));
+  t.build_node(0, static_cast<std::uint32_t>(t.items_.size()), 0);
   return t;
 }
 
@@ -270,9 +424,19 @@ std::uint32_t ShaftBvh::build_node(std::uint32_t begin, std::uint32_t end, int d
   return id;
 }
 
+void ShaftBvh::filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a,
+                      std::uint32_t exclude_b, std::vector<std::uint32_t>& out) const {
+  out.clear();
+  for (const std::uint32_t i : in) {
+    if (i == exclude_a || i == exclude_b) continue;
+    if (box_may_meet_shaft(shaft, {lo_[0][i], lo_[1][i], lo_[2][i]}, {hi_[0][i], hi_[1][i], hi_[2][i]})) out.push_back(i);
+  }
+}
+
 void ShaftBvh::candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint32_t exclude_b,
                           std::vector<std::uint32_t>& out) const {
   out.clear();
+  if (nodes_.empty()) return;
   std::uint32_t stack[64];
   int top = 0;
   stack[top++] = 0;

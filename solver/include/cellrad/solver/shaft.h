@@ -11,6 +11,7 @@
 #include <cellrad/solver/occluded_form_factor.h>
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 namespace cellrad::solver {
@@ -26,6 +27,10 @@ struct Shaft {
   /// receiver's or the shooter's own wall) cannot block and is culled with its whole subtree.
   std::vector<char> strict;
   double slack_m = 0;
+  /// The slack of the strict planes (m): a box must reach this far inside them. A shaft that
+  /// stands for many point shafts (points_shaft, polygon_shaft) takes one no larger than theirs,
+  /// so that it never rejects a box one of them keeps.
+  double strict_slack_m = 0;
 };
 
 /// The shaft from the point `x` (unit normal `n`) to the polygon `P`: the pyramid over P (the
@@ -38,6 +43,18 @@ void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& out)
 /// supporting planes of the convex hull of R ∪ P, and R's and P's front half-spaces.
 [[nodiscard]] Shaft polygon_shaft(const PolygonView& R, const PolygonView& P);
 
+/// One shaft for the point shafts point_shaft(x[k], n[k], P) of several receiver points (a block
+/// of receivers of one shooter): the box of P and the points, the planes through an edge of P
+/// and a corner of the points' box that support both (moved out to every corner: truly
+/// supporting), P's plane and, when every n[k] is the same (bit for bit), the common tangent plane
+/// through the point lowest along it. Its region contains each point's pyramid; its box slack is
+/// the largest and its strict slack the smallest of the point shafts', and its strict planes are
+/// theirs moved towards the points. So a box it rejects is rejected by every point shaft or lies
+/// more than its slack outside every pyramid (where the exact clip finds nothing): its candidates
+/// filtered by a point shaft (ShaftBvh::filter) give that point's factor bit for bit.
+/// `x` and `n` have the same length, at least 1.
+void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const PolygonView& P, Shaft& out);
+
 /// False when the box [lo, hi] lies wholly outside the shaft (its box or one of its planes).
 [[nodiscard]] bool box_may_meet_shaft(const Shaft& shaft, const Vec3& lo, const Vec3& hi);
 
@@ -46,16 +63,31 @@ void point_shaft(const Vec3& x, const Vec3& n, const PolygonView& P, Shaft& out)
 void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& shaft, std::uint32_t exclude_a,
                             std::uint32_t exclude_b, std::vector<std::uint32_t>& out);
 
+/// The patches that can block anything: those with some scene point (of scene.px/py/pz) more
+/// than `eps_m` behind their plane (through the centroid). A segment between two points on or in
+/// front of a patch's plane cannot cross the patch, so the others (a convex room's walls) never
+/// occlude. Ascending ids. Parallel (TBB).
+[[nodiscard]] std::vector<std::uint32_t> possible_occluders(const partition::FrozenScene& scene, double eps_m);
+
 /// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
 class ShaftBvh {
  public:
   /// Errors: an empty scene, inconsistent corner offsets, non-finite corners.
   [[nodiscard]] static Expected<ShaftBvh> build(const partition::FrozenScene& scene);
+  /// Over the patches `subset` only (e.g. possible_occluders): queries return ids of it alone.
+  /// An empty subset gives a BVH that finds nothing. Errors as build.
+  [[nodiscard]] static Expected<ShaftBvh> build(const partition::FrozenScene& scene,
+                                                std::span<const std::uint32_t> subset);
 
   /// The same set as shaft_candidates_brute (ascending ids), in O(log N + candidates) for a thin
   /// shaft. `out` is cleared first; reuse it across queries to avoid allocation.
   void candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint32_t exclude_b,
                   std::vector<std::uint32_t>& out) const;
+
+  /// The ids of `in` (kept in their order) other than exclude_a, exclude_b whose boxes may meet
+  /// `shaft`: the per-pair step under a block's candidates (points_shaft), no tree walk.
+  void filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a, std::uint32_t exclude_b,
+              std::vector<std::uint32_t>& out) const;
 
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
 
