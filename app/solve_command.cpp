@@ -161,7 +161,11 @@ int run(const SolveArgs& a) {
   if (a.shadows == "exact")
     j["shadow_stats"] = {{"pairs_empty_shaft", ss.shadow_empty_shaft}, {"pairs_unoccluded", ss.shadow_unoccluded},
                          {"pairs_covered", ss.shadow_covered}, {"pairs_partial", ss.shadow_partial},
-                         {"candidate_occluders", ss.shadow_occluders}};
+                         {"candidate_occluders", ss.shadow_occluders},
+                         // thread-seconds by stage: group shafts, then each pair's test and clip by outcome
+                         {"time_s", {{"group_shafts", ss.shadow_group_s}, {"empty_shaft", ss.shadow_empty_s},
+                                     {"unoccluded", ss.shadow_unoccluded_s}, {"covered", ss.shadow_covered_s},
+                                     {"partial", ss.shadow_partial_s}}}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j.update(partition_report(p));
   j["timings_s"] = t;
@@ -235,6 +239,9 @@ int run(const SolveArgs& a) {
       std::printf("  exact shadows    pairs: %llu empty shaft, %llu unoccluded, %llu covered, %llu partial\n",
                   static_cast<unsigned long long>(ss.shadow_empty_shaft), static_cast<unsigned long long>(ss.shadow_unoccluded),
                   static_cast<unsigned long long>(ss.shadow_covered), static_cast<unsigned long long>(ss.shadow_partial));
+    if (a.shadows == "exact")
+      std::printf("  shadow time [s]  group shafts %.3f, per pair: empty %.3f, unoccluded %.3f, covered %.3f, partial %.3f\n",
+                  ss.shadow_group_s, ss.shadow_empty_s, ss.shadow_unoccluded_s, ss.shadow_covered_s, ss.shadow_partial_s);
     if (residual) std::printf("  mean residual    %.6g  (%.3f s)\n", residual->mean_residual, residual->seconds);
     std::printf("  row cache        %llu hits, %llu misses, %.1f MiB; peak RSS %.1f MiB\n",
                 static_cast<unsigned long long>(ss.cache_hits), static_cast<unsigned long long>(ss.cache_misses),

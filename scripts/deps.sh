@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 PACKAGES=(cmake ninja-build g++ pkg-config
           libcgal-dev libopenmesh-dev libvtk9-dev libboost-test-dev
-          libembree-dev libtbb-dev libcli11-dev nlohmann-json3-dev libbenchmark-dev)
+          libembree-dev libtbb-dev libcli11-dev nlohmann-json3-dev libbenchmark-dev libeigen3-dev)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -47,6 +47,10 @@ if(CELLRAD_FUZZ)
   add_subdirectory(fuzz)
 endif()
 target_sources(test_solver PRIVATE solver/test_shadows.cpp solver/test_exact_shadows_solve.cpp)
+# The dense reference solve of the exact-shadow system (Eigen, header-only, this suite only).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+target_sources(test_solver PRIVATE solver/test_exact_shadows_system.cpp)
+target_link_libraries(test_solver PRIVATE Eigen3::Eigen)
 
 # Includes go one way and third-party headers stay in their module (docs/architecture.md).
 add_test(NAME layering COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layering.sh)

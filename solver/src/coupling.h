@@ -76,6 +76,11 @@ inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
   into.shadow_covered += from.shadow_covered;
   into.shadow_partial += from.shadow_partial;
   into.shadow_occluders += from.shadow_occluders;
+  into.shadow_group_s += from.shadow_group_s;
+  into.shadow_empty_s += from.shadow_empty_s;
+  into.shadow_unoccluded_s += from.shadow_unoccluded_s;
+  into.shadow_covered_s += from.shadow_covered_s;
+  into.shadow_partial_s += from.shadow_partial_s;
 }
 
 /// Whether a pair is closer than the ray caster resolves (its rays' answers are then not trusted).

@@ -5,6 +5,7 @@
 // deterministic jitter, and one pair's adaptive integration.
 
 #include <cellrad/core/hash.h>
+#include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/pair_form_factor.h>
 
 #include <algorithm>
@@ -127,6 +128,11 @@ struct Scratch {
   PolygonSampler sampler;
   std::vector<std::array<double, 2>> strata;
   std::vector<int> perm;
+  // Exact shadows: the pair's candidate occluders (one polygon-shaft query per pair, shared by
+  // every receiver point) and the clipping scratch.
+  std::vector<std::uint32_t> occluder_ids;
+  std::vector<PolygonView> occluders;
+  ShadowScratch shadow;
 };
 
 /// A leaf's error bound: its level disagreement where that is trustworthy, else also its area

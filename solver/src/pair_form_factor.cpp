@@ -105,6 +105,44 @@ double leaf_error(const Scratch::Leaf& L, const std::vector<std::array<Vec3, 2>>
 
 namespace {
 
+/// Exact shadows: the candidate occluders of the pair, from one polygon shaft (the hull of R and
+/// S, which holds the point shaft of every point of R: polygon_shaft) into s.occluders, ascending.
+/// Whether a and b have the same corners in the same cyclic order, either way round (bit for bit).
+bool same_polygon(const PolygonView& a, const PolygonView& b) {
+  const std::size_t n = a.count;
+  if (b.count != n || n == 0) return false;
+  auto eq = [&](std::size_t i, std::size_t j) { return a.x[i] == b.x[j] && a.y[i] == b.y[j] && a.z[i] == b.z[j]; };
+  for (std::size_t s = 0; s < n; ++s) {
+    if (!eq(0, s)) continue;
+    bool fwd = true, rev = true;
+    for (std::size_t k = 1; k < n && (fwd || rev); ++k) {
+      fwd = fwd && eq(k, (s + k) % n);
+      rev = rev && eq(k, (s + n - k) % n);
+    }
+    if (fwd || rev) return true;
+  }
+  return false;
+}
+
+/// The candidates without repeated polygons (same_polygon). True when one of them hides S from all of R (occluder_hides_pair): every point's factor is then
+/// exactly 0, and the shadowed integral is 0 without evaluating it.
+bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisibility& vis, Scratch& s) {
+  vis.shadows->candidates(polygon_shaft(R.polygon, S.polygon), R.id, S.id, s.occluder_ids);
+  s.occluders.clear();
+  bool hidden = false;
+  for (const std::uint32_t k : s.occluder_ids) {
+    const PolygonView q = polygon_of(*vis.scene, k);
+    // The same polygon twice (the two faces of a double-sided occluder) casts one shadow: the
+    // second's cone sides are the first's up to rounding far inside the snapping band, so every
+    // piece is already outside them or gone, and only its clipping would be paid for.
+    if (std::any_of(s.occluders.begin(), s.occluders.end(), [&](const PolygonView& o) { return same_polygon(o, q); }))
+      continue;
+    s.occluders.push_back(q);
+    hidden = hidden || occluder_hides_pair(R.polygon, S.polygon, q);
+  }
+  return hidden;
+}
+
 /// One pair's state between the steps of integrate_pair.
 struct PairContext {
   PairContext(const PatchRef& R_, const PatchRef& S_, const FormFactorOptions& o_, double eps_,
@@ -124,6 +162,7 @@ struct PairContext {
   std::uint64_t pair_seed = 0;
   double vis_var = 0;        // variance of the shadowed integral from visibility sampling
   double shadow_err = 0;     // exact shadows: Σ |fine − coarse| of the shadowed leaves
+  bool hidden = false;       // exact shadows: one occluder hides the shooter from all of R
 };
 
 /// Step 1: each patch clipped to the other's closed front half-space (the receiver's points behind
@@ -168,11 +207,14 @@ double shadowed_sum(PairContext& c, std::size_t first_point_index) {
   Scratch& s = c.s;
   double sum = 0;
   if (c.vis.shadows) {  // exact: each point's factor to the part of the shooter it sees
-    static thread_local PatchShadowScratch exact;
+    // The pair's candidates (pair_occluders) hold every point shaft's, so this is
+    // occluded_point_to_patch bit for bit (non-candidates clip to nothing), without a shaft query
+    // per point; with none it is the kernel at each point.
     for (std::size_t q = 0; q < s.batch.size(); ++q) {
       if (!(s.K[q] > 0)) continue;
       const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
-      sum += s.w[q] * occluded_point_to_patch(*c.vis.scene, *c.vis.shadows, x, c.nr, c.R.id, c.S.id, exact);
+      sum += s.w[q] * (s.occluders.empty() ? point_to_polygon(x, c.nr, c.S.polygon)
+                                           : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.occluders, s.shadow));
     }
     return sum;
   }
@@ -205,7 +247,8 @@ void fixed_order_pair(PairContext& c) {
   eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
   c.out.method.evaluations = s.batch.size();
   double sum = 0;
-  if (c.shadow) sum = shadowed_sum(c, 0);
+  if (c.hidden) sum = 0;  // every point's exact factor is 0
+  else if (c.shadow) sum = shadowed_sum(c, 0);
   else
     for (std::size_t q = 0; q < s.batch.size(); ++q) sum += s.w[q] * s.K[q];
   c.out.F = std::min(1.0, sum / c.R.area);
@@ -373,7 +416,8 @@ void adaptive_pair(PairContext& c) {
   double round = 0;
   for (const auto& L : s.heap) round += L.round;
   for (const auto& L : s.done) round += L.round;
-  const double value = c.shadow ? shadowed_leaves(c) : I;
+  // Hidden (exact shadows): every leaf's shadowed sums are exactly 0, so are their differences.
+  const double value = c.hidden ? 0.0 : c.shadow ? shadowed_leaves(c) : I;
   // Rounding: each kernel value's (`round`), each leaf's sum of 4 rules (compensated across
   // leaves), and the visibility sampling's twice standard error.
   const double sum_rounding = gamma_n(4.0 * static_cast<double>(rule_size(s.roots[0], c.o.order)) + 8) * std::fabs(value);
@@ -397,6 +441,7 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
   c.shadow = (vis.rays != nullptr && o.vis_samples > 0) || vis.shadows != nullptr;
   out.method.shadowed = c.shadow;
   if (c.shadow && !vis.shadows) s.sampler.set(s.S);
+  if (vis.shadows) c.hidden = pair_occluders(R, S, vis, s);
   c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
   if (adaptive) adaptive_pair(c);
   else fixed_order_pair(c);

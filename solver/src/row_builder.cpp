@@ -6,6 +6,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <chrono>
 #include <cmath>
 #include <new>
 #include <sys/mman.h>
@@ -54,8 +55,11 @@ RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool re
 namespace {
 
 /// exact_shadow_fv once the pair's candidates are in sc.candidates.
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
 double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::uint32_t i, const PolygonView& poly,
-                        double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+                        double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st, Clock::time_point t0) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
   // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
   // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
@@ -73,15 +77,17 @@ double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::u
   }
   if (sc.occluders.empty()) {
     ++st.shadow_empty_shaft;
+    st.shadow_empty_s += since(t0);
     return F;
   }
   ShadowStats one;
   const double fv = occluded_point_to_polygon(cj, nj, poly, sc.occluders, sc.shadow, &one);
   st.shadow_occluders += sc.occluders.size();
+  const double dt = since(t0);
   switch (one.last) {
-    case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; return F;  // nothing hidden: the kernel's value
-    case ShadowOutcome::Covered: ++st.shadow_covered; return 0.0;
-    case ShadowOutcome::Partial: ++st.shadow_partial; return fv;
+    case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; st.shadow_unoccluded_s += dt; return F;  // the kernel's value
+    case ShadowOutcome::Covered: ++st.shadow_covered; st.shadow_covered_s += dt; return 0.0;
+    case ShadowOutcome::Partial: ++st.shadow_partial; st.shadow_partial_s += dt; return fv;
   }
   return fv;
 }
@@ -90,9 +96,10 @@ double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::u
 
 double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+  const auto t0 = Clock::now();
   point_shaft(s.centroid(j), s.normal(j), poly, sc.shaft);
   bvh.candidates(sc.shaft, j, i, sc.candidates);
-  return fv_of_candidates(s, j, i, poly, F, plane_eps, sc, st);
+  return fv_of_candidates(s, j, i, poly, F, plane_eps, sc, st, t0);
 }
 
 void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
@@ -113,22 +120,57 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
         sc.n.push_back(s.normal(idx[k0]));
       }
     if (count == 0) break;
+    const auto t_group = Clock::now();
     points_shaft(sc.x, sc.n, poly, sc.shaft);
     bvh.candidates(sc.shaft, i, i, sc.candidates);
     if (sc.candidates.empty()) {  // no pair of the group has a candidate: the kernel's F each
       st.shadow_empty_shaft += count;
       for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
+      st.shadow_group_s += since(t_group);
       continue;
     }
+    st.shadow_group_s += since(t_group);
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t k = g[q];
       const std::uint32_t j = idx[k];
+      const auto t0 = Clock::now();
       point_shaft(s.centroid(j), s.normal(j), poly, sc.pair.shaft);
       bvh.filter(sc.pair.shaft, sc.candidates, j, i, sc.pair.candidates);
-      fv[k] = fv_of_candidates(s, j, i, poly, F[k], plane_eps, sc.pair, st);
+      fv[k] = fv_of_candidates(s, j, i, poly, F[k], plane_eps, sc.pair, st, t0);
     }
   }
 }
+
+}  // namespace detail
+
+Expected<std::vector<double>> exact_shadow_coupling(const partition::FrozenScene& s) {
+  auto bvh = detail::occluder_bvh(s);
+  if (!bvh) return bvh.error();
+  const std::size_t N = s.size();
+  const auto n32 = static_cast<std::uint32_t>(N);
+  const double plane_eps = tol::kPlaneSideRel * s.diagonal;
+  std::vector<double> M(N * N, 0.0);
+  // Row by row as RowBuilder::build_many computes them (the same block factors and shadow blocks).
+  tbb::parallel_for(std::uint32_t{0}, n32, [&](std::uint32_t i) {
+    static thread_local detail::BlockShadowScratch sc;
+    SolveStats st;
+    const Vec3 ci = s.centroid(i), ni = s.normal(i);
+    const auto poly = detail::polygon_of(s, i);
+    for (std::uint32_t b0 = 0; b0 < n32; b0 += 256) {
+      const std::uint32_t b1 = std::min(n32, b0 + 256);
+      std::uint8_t cls[256];
+      std::uint32_t idx[256];
+      double F[256], fv[256];
+      const std::size_t m = detail::block_factors(s, b0, b1, i, ci, ni, poly, plane_eps, cls, idx, F);
+      detail::exact_shadow_block(s, *bvh, i, poly, idx, F, m, plane_eps, sc, st, fv);
+      for (std::size_t k = 0; k < m; ++k)
+        if (F[k] > 0) M[std::size_t{idx[k]} * N + i] = fv[k];
+    }
+  });
+  return M;
+}
+
+namespace detail {
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
   if (!reuse_rays_) return nullptr;

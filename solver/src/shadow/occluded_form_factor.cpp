@@ -436,4 +436,69 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
   return finish(stats, ShadowOutcome::Partial, c.visible_factor(F_un));
 }
 
+namespace {
+
+/// occluder_hides_pair's test for receiver points r[0..nr) with the receiver's unit normal nR.
+bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, const PolygonView& Q) {
+  if (P.count < 3 || Q.count < 3) return false;
+  auto at = [](const PolygonView& p, std::size_t k) { return Vec3{p.x[k], p.y[k], p.z[k]}; };
+  Vec3 lo = r[0], hi = lo;
+  auto grow = [&](const Vec3& v) {
+    lo = {std::min(lo.x, v.x), std::min(lo.y, v.y), std::min(lo.z, v.z)};
+    hi = {std::max(hi.x, v.x), std::max(hi.y, v.y), std::max(hi.z, v.z)};
+  };
+  for (std::size_t k = 0; k < nr; ++k) grow(r[k]);
+  for (const PolygonView* p : {&P, &Q})
+    for (std::size_t k = 0; k < p->count; ++k) grow(at(*p, k));
+  const double margin = st::kHideMarginRel * length(hi - lo);
+  if (!(margin > 0)) return false;
+  auto unit_normal = [&](const PolygonView& p, Vec3& u) {
+    const Vec3 N = newell(p);
+    const double l = length(N);
+    if (!(l > 0)) return false;
+    u = N / l;
+    return true;
+  };
+  Vec3 nP, nQ;
+  if (!unit_normal(P, nP) || !unit_normal(Q, nQ)) return false;
+  // P in front of every receiver point's tangent plane, the receiver in front of P's plane.
+  for (std::size_t a = 0; a < nr; ++a) {
+    for (std::size_t k = 0; k < P.count; ++k)
+      if (!(dot(nR, at(P, k) - r[a]) > margin)) return false;
+    if (!(dot(nP, r[a] - at(P, 0)) > margin)) return false;
+  }
+  const Vec3 q0 = at(Q, 0);
+  for (std::size_t a = 0; a < nr; ++a) {
+    const double hr = dot(nQ, r[a] - q0);
+    for (std::size_t b = 0; b < P.count; ++b) {
+      const Vec3 p = at(P, b);
+      const double hp = dot(nQ, p - q0);
+      // Both ends off Q's plane by the margin, on opposite sides.
+      if (!((hr > margin && hp < -margin) || (hr < -margin && hp > margin))) return false;
+      const Vec3 c = r[a] + (p - r[a]) * (hr / (hr - hp));  // where the segment meets Q's plane
+      for (std::size_t k = 0; k < Q.count; ++k) {
+        const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
+        const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
+        const double l = length(inward);
+        if (!(l > 0)) return false;
+        if (!(dot(inward / l, c - e0) > margin)) return false;
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q) {
+  if (R.count < 3 || R.count > 64) return false;
+  Vec3 r[64];
+  for (std::size_t k = 0; k < R.count; ++k) r[k] = {R.x[k], R.y[k], R.z[k]};
+  const Vec3 N = newell(R);
+  const double l = length(N);
+  if (!(l > 0)) return false;
+  // Every point of R has R's plane as its tangent plane; by convexity its corners stand for it.
+  return hides(r, R.count, N / l, P, Q);
+}
+
 }  // namespace cellrad::solver

@@ -102,6 +102,15 @@ inline constexpr double kGrazingSine = 1e-13;
 /// and far below any gap between patches the frozen scene keeps.
 inline constexpr double kShaftSlackRel = 1e-9;
 
+/// occluder_hides_pair: every segment from a receiver corner to a shooter corner must meet the
+/// occluder's plane at least this fraction of the three polygons' box diagonal away from both
+/// ends, and inside the occluder at least that far from each of its edges. Unit: 1 (m/m).
+/// Reason: then every segment between the two polygons passes that far inside (convexity), so
+/// seen from any receiver point the shooter lies inside the occluder's shadow cone by an angle of
+/// at least 1e-8 — 10⁴ times the cone-side snapping band (kConeSideSine) — and the exact point
+/// factor is certainly 0 (Covered) there: the pair-level answer is the per-point one.
+inline constexpr double kHideMarginRel = 1e-8;
+
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
 /// (a node on [-1, 1]). Reason: 4 ulps of 1; Newton converges quadratically, so the step after
 /// that is at rounding level.

@@ -74,6 +74,14 @@ struct ShadowScratch {
                                                std::span<const PolygonView> occluders,
                                                ShadowScratch& scratch, ShadowStats* stats = nullptr);
 
+/// Whether the convex occluder Q alone hides all of the convex shooter P from every point of the
+/// convex receiver R, with a margin (kHideMarginRel in solver/src/shadow/shadow_tolerances.h): P
+/// strictly in front of R's plane and R of P's (normals from the corner order), and each segment
+/// from a corner of R to a corner of P crossing Q well inside. Conservative: false whenever in
+/// doubt. When true, occluded_point_to_polygon(x, n_R, P, occluders ∋ Q) is exactly 0 for every x
+/// in R (Covered), so a caller may take the pair's shadowed integral as 0 without evaluating it.
+[[nodiscard]] bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q);
+
 /// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.
 struct GaussRule {
   std::vector<double> node, weight;

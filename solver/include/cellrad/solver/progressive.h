@@ -59,6 +59,10 @@ struct SolveStats {
   std::uint64_t shadow_covered = 0;     // the shooter wholly hidden: exactly 0
   std::uint64_t shadow_partial = 0;     // part hidden: the visible pieces through the kernel
   std::uint64_t shadow_occluders = 0;   // candidate occluders clipped, summed over pairs
+  // Exact shadows, time by stage (thread-seconds, summed over threads): the group shafts (one
+  // query per 64 receivers; all of an empty group's pairs), then each pair's own test and clipping
+  // by its outcome.
+  double shadow_group_s = 0, shadow_empty_s = 0, shadow_unoccluded_s = 0, shadow_covered_s = 0, shadow_partial_s = 0;
   // Blocked solver only.
   std::uint64_t copies_forwarded = 0;   // copies sent to a neighbour cell
   std::uint64_t copies_stopped = 0;     // copies whose mask became all zero in a cell: not forwarded
@@ -90,5 +94,12 @@ struct Solution {
 /// first time a patch shoots, in parallel (deterministic: results do not depend on threads).
 [[nodiscard]] Expected<Solution> solve_standard(const partition::FrozenScene& scene,
                                                 const ShootingOptions& options = {});
+
+/// The coupling matrix of solve_standard with Shadows::Exact, dense: entry [j·N + i] is F_{j→i}·V,
+/// receiver j's exact occluded point factor from its centroid to patch i, bit for bit the value
+/// its rows hold (0 where the two do not face). So B = E + diag(ρ) M B is the discrete system the
+/// shooting converges to. N² doubles: for tests and small scenes. Errors: as the solver's
+/// exact-shadow BVH (an empty scene, bad corners).
+[[nodiscard]] Expected<std::vector<double>> exact_shadow_coupling(const partition::FrozenScene& scene);
 
 }  // namespace cellrad::solver
