@@ -58,13 +58,20 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::uint32_t i, const PolygonView& poly,
-                        double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st, Clock::time_point t0) {
+double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st,
+                        Clock::time_point t0) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
   // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
   // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
   // (the patches beside the receiver on its own wall, beside the shooter on its own): dropped.
   sc.occluders.clear();
+  // The input faces of the candidates, and whether every candidate of each was kept.
+  constexpr std::size_t kMaxFaces = 16;
+  std::int32_t face[kMaxFaces];
+  bool face_kept[kMaxFaces];
+  std::size_t faces = 0;
+  bool faces_known = true;
   for (const auto k : sc.candidates) {
     const PolygonView q = polygon_of(s, k);
     bool front_r = false, front_s = false;
@@ -74,12 +81,33 @@ double fv_of_candidates(const partition::FrozenScene& s, std::uint32_t j, std::u
       front_s = front_s || dot(ni, v - ci) > plane_eps;
     }
     if (front_r && front_s) sc.occluders.push_back(q);
+    const std::int32_t f = bvh.face_of(k);
+    if (f < 0) continue;
+    std::size_t a = 0;
+    while (a < faces && face[a] != f) ++a;
+    if (a == faces) {
+      if (faces == kMaxFaces) { faces_known = false; continue; }
+      face[faces] = f;
+      face_kept[faces++] = true;
+    }
+    face_kept[a] = face_kept[a] && front_r && front_s;
   }
   if (sc.occluders.empty()) {
     ++st.shadow_empty_shaft;
     st.shadow_empty_s += since(t0);
     return F;
   }
+  // An input face whose polygon hides the whole shooter with a margin, and whose candidates were
+  // all kept: its patches inside the shaft are among the occluders (a patch outside the shaft's
+  // box test cannot reach inside the pyramid), their shadows tile the face's, so the clipping
+  // would end Covered (0) after subtracting them one by one.
+  for (std::size_t a = 0; a < faces && faces_known; ++a)
+    if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]))) {
+      st.shadow_occluders += sc.occluders.size();
+      ++st.shadow_covered;
+      st.shadow_covered_s += since(t0);
+      return 0.0;
+    }
   ShadowStats one;
   const double fv = occluded_point_to_polygon(cj, nj, poly, sc.occluders, sc.shadow, &one);
   st.shadow_occluders += sc.occluders.size();
@@ -99,7 +127,7 @@ double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std
   const auto t0 = Clock::now();
   point_shaft(s.centroid(j), s.normal(j), poly, sc.shaft);
   bvh.candidates(sc.shaft, j, i, sc.candidates);
-  return fv_of_candidates(s, j, i, poly, F, plane_eps, sc, st, t0);
+  return fv_of_candidates(s, bvh, j, i, poly, F, plane_eps, sc, st, t0);
 }
 
 void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
@@ -136,7 +164,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
       const auto t0 = Clock::now();
       point_shaft(s.centroid(j), s.normal(j), poly, sc.pair.shaft);
       bvh.filter(sc.pair.shaft, sc.candidates, j, i, sc.pair.candidates);
-      fv[k] = fv_of_candidates(s, j, i, poly, F[k], plane_eps, sc.pair, st, t0);
+      fv[k] = fv_of_candidates(s, bvh, j, i, poly, F[k], plane_eps, sc.pair, st, t0);
     }
   }
 }

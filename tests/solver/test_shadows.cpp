@@ -633,13 +633,12 @@ partition::FrozenScene scene_of(const std::vector<Pg>& polys) {
   return sc;
 }
 
-}  // namespace
-
-BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder) {
-  std::mt19937_64 rng(99);
+/// `count` polygons in [-1.15, 1.15]³: random triangles, and axis-aligned squares on shared planes
+/// z = k/4 (coplanar neighbours), every other one facing down when `some_down`, else all up.
+std::vector<Pg> random_polygons(std::mt19937_64& rng, int count, bool some_down) {
   std::uniform_real_distribution<double> U(-1, 1);
   std::vector<Pg> polys;
-  for (int i = 0; i < 400; ++i) {
+  for (int i = 0; i < count; ++i) {
     const Vec3 c{U(rng), U(rng), U(rng)};
     const double r = 0.15;
     if (i % 2)
@@ -647,9 +646,18 @@ BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder
                          c + Vec3{r * U(rng), r * U(rng), r * U(rng)}});
     else {  // an axis-aligned square, some on shared planes (coplanar neighbours)
       const double z = std::round(c.z * 4) / 4;
-      polys.push_back(rect(c.x - r, c.x + r, c.y - r, c.y + r, z, i % 4 == 0));
+      polys.push_back(rect(c.x - r, c.x + r, c.y - r, c.y + r, z, some_down && i % 4 == 0));
     }
   }
+  return polys;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(shaft_culling_bvh_equals_brute_force_and_misses_no_occluder) {
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> U(-1, 1);
+  const std::vector<Pg> polys = random_polygons(rng, 400, true);
   const auto sc = scene_of(polys);
   auto bvh = ShaftBvh::build(sc);
   BOOST_REQUIRE(bvh.ok());
@@ -792,6 +800,83 @@ BOOST_AUTO_TEST_CASE(timing) {
               "unoccluded %llu, covered %llu, partial %llu; sum %.3f)\n", ns,
               static_cast<double>(st.occluders_in_shaft) / reps, static_cast<unsigned long long>(st.unoccluded),
               static_cast<unsigned long long>(st.covered), static_cast<unsigned long long>(st.partial), sink);
+}
+
+BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidates_and_factor) {
+  // The solver's rows: one points_shaft per group of receivers, then each point shaft tested
+  // against the group's candidates only (ShaftBvh::filter). Every filtered candidate is one of
+  // the point's own, and the occluded factor is the same bit for bit.
+  std::mt19937_64 rng(7);
+  const std::vector<Pg> polys = random_polygons(rng, 300, false);  // squares all facing +z: one normal
+  const auto sc = scene_of(polys);
+  auto bvh = ShaftBvh::build(sc);
+  BOOST_REQUIRE(bvh.ok());
+  ShadowScratch scratch;
+  std::vector<std::uint32_t> group_c, own, filtered;
+  int compared = 0, shadowed = 0, rejected_by_group = 0;
+  for (std::uint32_t j = 1; j < polys.size(); j += 7) {
+    const PolygonView P = polys[j].view();
+    for (const std::uint32_t stride : {1u, 2u}) {  // every patch, or the squares only (one normal)
+      std::vector<Vec3> xs, ns;
+      std::vector<std::uint32_t> ids;
+      for (std::uint32_t i = (j * 13) % 200; i < polys.size() && ids.size() < 16; i += stride) {
+        if (i == j || !(point_to_polygon(sc.centroid(i), sc.normal(i), P) > 0)) continue;
+        ids.push_back(i);
+        xs.push_back(sc.centroid(i));
+        ns.push_back(sc.normal(i));
+      }
+      if (ids.empty()) continue;
+      Shaft group;
+      points_shaft(xs, ns, P, group);
+      bvh->candidates(group, j, j, group_c);
+      for (std::size_t q = 0; q < ids.size(); ++q) {
+        const Shaft ps = point_shaft(xs[q], ns[q], P);
+        bvh->candidates(ps, ids[q], j, own);
+        bvh->filter(ps, group_c, ids[q], j, filtered);
+        for (const auto k : filtered) BOOST_TEST(std::binary_search(own.begin(), own.end(), k));
+        rejected_by_group += static_cast<int>(own.size() - filtered.size());
+        std::vector<PolygonView> a, b;
+        for (const auto k : own) a.push_back(polys[k].view());
+        for (const auto k : filtered) b.push_back(polys[k].view());
+        const double Fa = occluded_point_to_polygon(xs[q], ns[q], P, a, scratch);
+        BOOST_TEST(occluded_point_to_polygon(xs[q], ns[q], P, b, scratch) == Fa);
+        shadowed += Fa < point_to_polygon(xs[q], ns[q], P);
+        ++compared;
+      }
+    }
+  }
+  BOOST_TEST_MESSAGE("group shafts: " << compared << " points, " << shadowed << " shadowed, " << rejected_by_group
+                                      << " point candidates the group shaft left out");
+  BOOST_TEST(compared > 300);
+  BOOST_TEST(shadowed > 30);  // the comparison is not only between empty sets
+}
+
+BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_gives_zero_everywhere) {
+  // Receiver [0, 0.2]² at z = 0 (up), shooter [0.4, 0.6]² at z = 1 (down), occluder at z = 0.5.
+  // Every corner-to-corner segment meets z = 0.5 in [0.2, 0.4]²: an occluder [0.15, 0.45]² hides
+  // the pair with a margin, [0.21, 0.45]² (an edge 0.01 inside that square) does not.
+  const Pg R = rect(0, 0.2, 0, 0.2, 0, false), S = rect(0.4, 0.6, 0.4, 0.6, 1, true);
+  const Pg hide = rect(0.15, 0.45, 0.15, 0.45, 0.5, false), part = rect(0.21, 0.45, 0.15, 0.45, 0.5, false);
+  BOOST_TEST(occluder_hides_pair(R.view(), S.view(), hide.view()));
+  BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), part.view()));
+  BOOST_TEST(occluder_hides_pair(S.view(), R.view(), hide.view()));  // the roles swapped
+  BOOST_TEST(occluder_hides_point(R.at(2), kUp, S.view(), hide.view()));
+  BOOST_TEST(occluder_hides_point(R.at(2), kUp, S.view(), part.view()));   // from this corner it does
+  BOOST_TEST(!occluder_hides_point(R.at(0), kUp, S.view(), part.view()));  // from this one not
+  // What it promises: the exact point factor is 0 at every point of R, and not with `part`.
+  ShadowScratch s;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> U(0, 0.2);
+  const std::vector<PolygonView> occ{hide.view()}, occ_part{part.view()};
+  bool part_partial = false;
+  for (int k = 0; k < 200; ++k) {
+    const Vec3 x{U(rng), U(rng), 0};
+    BOOST_TEST(occluded_point_to_polygon(x, kUp, S.view(), occ, s) == 0.0);
+    part_partial = part_partial || occluded_point_to_polygon(x, kUp, S.view(), occ_part, s) > 0;
+  }
+  BOOST_TEST(part_partial);
+  // An occluder beside the segments, or on the receiver's side of nothing, hides nothing.
+  BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), rect(1, 2, 1, 2, 0.5, false).view()));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -490,6 +490,10 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
 
 }  // namespace
 
+bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q) {
+  return hides(&x, 1, n, P, Q);
+}
+
 bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q) {
   if (R.count < 3 || R.count > 64) return false;
   Vec3 r[64];

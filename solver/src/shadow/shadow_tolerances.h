@@ -111,6 +111,13 @@ inline constexpr double kShaftSlackRel = 1e-9;
 /// factor is certainly 0 (Covered) there: the pair-level answer is the per-point one.
 inline constexpr double kHideMarginRel = 1e-8;
 
+/// ShaftBvh::face_polygon: a face's patches tile the hull of their corners when their areas add up
+/// to its area within this fraction. Unit: 1 (m²/m²). Reason: the partition cuts a face into
+/// patches exactly and rounds each corner once, so a tiling sums to the hull's area within ~1e-14;
+/// a dropped degenerate patch or a non-convex face leaves a deficit far above 1e-12 only if it
+/// is a real hole, and then the hull is not used (the patches are clipped one by one as before).
+inline constexpr double kFaceTileRel = 1e-12;
+
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
 /// (a node on [-1, 1]). Reason: 4 ulps of 1; Newton converges quadratically, so the step after
 /// that is at rounding level.

@@ -376,10 +376,83 @@ Expected<ShaftBvh> ShaftBvh::build(const partition::FrozenScene& scene, std::spa
   for (const std::uint32_t i : subset)
     if (i >= N) return bad_input("", 0, "shaft BVH: patch " + std::to_string(i) + " of the subset is not in the scene");
   t.items_.assign(subset.begin(), subset.end());
+  t.build_faces(scene);
   if (t.items_.empty()) return t;  // no nodes: every query finds nothing
   t.nodes_.reserve(2 * (t.items_.size() / 4 + 1));
   t.build_node(0, static_cast<std::uint32_t>(t.items_.size()), 0);
   return t;
+}
+
+void ShaftBvh::build_faces(const partition::FrozenScene& scene) {
+  const std::size_t N = scene.size();
+  face_of_.assign(N, -1);
+  face_offset_.assign(1, 0);
+  if (scene.source_face.size() != N) return;
+  // Patches by input face; a face is usable only when all its patches are in the BVH.
+  std::vector<std::uint8_t> in(N, 0);
+  for (const std::uint32_t i : items_) in[i] = 1;
+  std::vector<std::uint32_t> order(N);
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return scene.source_face[a] < scene.source_face[b]; });
+  std::vector<std::pair<double, double>> uv;
+  std::vector<Vec3> pts, hull;
+  std::vector<std::size_t> idx;
+  for (std::size_t b = 0; b < N;) {
+    std::size_t e = b + 1;
+    while (e < N && scene.source_face[order[e]] == scene.source_face[order[b]]) ++e;
+    bool all_in = true;
+    double area = 0;
+    pts.clear();
+    for (std::size_t k = b; k < e; ++k) {
+      const std::uint32_t i = order[k];
+      all_in = all_in && in[i];
+      area += scene.area[i];
+      for (auto c = scene.corner_offset[i]; c < scene.corner_offset[i + 1]; ++c) pts.push_back(scene.corner(c));
+    }
+    const std::size_t fb = b;
+    b = e;
+    if (!all_in || pts.size() < 3) continue;
+    // The hull in the face's plane (Andrew's monotone chain on coordinates along two axes of it).
+    const Vec3 n = scene.normal(order[fb]);
+    const Vec3 u0 = std::fabs(n.x) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+    const Vec3 u = cross(n, u0) / length(cross(n, u0)), v = cross(n, u);
+    idx.resize(pts.size());
+    std::iota(idx.begin(), idx.end(), std::size_t{0});
+    uv.resize(pts.size());
+    for (std::size_t k = 0; k < pts.size(); ++k) uv[k] = {dot(u, pts[k]), dot(v, pts[k])};
+    std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t c) { return uv[a] < uv[c]; });
+    auto turn = [&](std::size_t o, std::size_t a, std::size_t c) {
+      return (uv[a].first - uv[o].first) * (uv[c].second - uv[o].second) -
+             (uv[a].second - uv[o].second) * (uv[c].first - uv[o].first);
+    };
+    std::vector<std::size_t> h(2 * idx.size());
+    std::size_t k = 0;
+    for (std::size_t q = 0; q < idx.size(); ++q) {
+      while (k >= 2 && turn(h[k - 2], h[k - 1], idx[q]) <= 0) --k;
+      h[k++] = idx[q];
+    }
+    for (std::size_t q = idx.size() - 1, t = k + 1; q-- > 0;) {
+      while (k >= t && turn(h[k - 2], h[k - 1], idx[q]) <= 0) --k;
+      h[k++] = idx[q];
+    }
+    if (k < 4) continue;  // fewer than 3 hull corners
+    hull.clear();
+    for (std::size_t q = 0; q + 1 < k; ++q) hull.push_back(pts[h[q]]);
+    // Counter-clockwise about n (u × v = n): the patches' own orientation.
+    Vec3 N;
+    for (std::size_t q = 1; q + 1 < hull.size(); ++q) N += cross(hull[q] - hull[0], hull[q + 1] - hull[0]);
+    const double hull_area = 0.5 * length(N);
+    if (!(dot(N, n) > 0) || !(std::fabs(hull_area - area) <= st::kFaceTileRel * hull_area)) continue;
+    const auto f = static_cast<std::int32_t>(face_offset_.size() - 1);
+    for (const Vec3& p : hull) {
+      face_x_.push_back(p.x);
+      face_y_.push_back(p.y);
+      face_z_.push_back(p.z);
+    }
+    face_offset_.push_back(static_cast<std::uint32_t>(face_x_.size()));
+    for (std::size_t q = fb; q < e; ++q) face_of_[order[q]] = f;
+  }
 }
 
 std::uint32_t ShaftBvh::build_node(std::uint32_t begin, std::uint32_t end, int depth) {

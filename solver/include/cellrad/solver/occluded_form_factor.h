@@ -82,6 +82,11 @@ struct ShadowScratch {
 /// in R (Covered), so a caller may take the pair's shadowed integral as 0 without evaluating it.
 [[nodiscard]] bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q);
 
+/// The same for the one receiver point x (unit normal n): true means occluded_point_to_polygon(x,
+/// n, P, occluders) is exactly 0 (Covered) whenever the occluders include Q, or include patches
+/// that tile Q (each shadow subtracted leaves nothing of P outside the others' by the margin).
+[[nodiscard]] bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q);
+
 /// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.
 struct GaussRule {
   std::vector<double> node, weight;

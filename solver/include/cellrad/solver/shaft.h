@@ -91,6 +91,16 @@ class ShaftBvh {
 
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
 
+  /// The input face patch `i` comes from as one convex polygon (the hull of its patches' corners),
+  /// when every patch of that face is in the BVH and their areas add up to the hull's
+  /// (kFaceTileRel): then the face's patches tile it, and whatever the hull hides the patches
+  /// hide together. An empty view otherwise. Face id: face_of(i) (or -1).
+  [[nodiscard]] std::int32_t face_of(std::uint32_t i) const { return i < face_of_.size() ? face_of_[i] : -1; }
+  [[nodiscard]] PolygonView face_polygon(std::int32_t f) const {
+    const auto b = face_offset_[static_cast<std::size_t>(f)], e = face_offset_[static_cast<std::size_t>(f) + 1];
+    return {face_x_.data() + b, face_y_.data() + b, face_z_.data() + b, e - b};
+  }
+
  private:
   // Depth-first layout: an inner node's first child is the next node, its second `index`; a leaf
   // holds items_[index, index + count).
@@ -102,6 +112,10 @@ class ShaftBvh {
   std::vector<std::uint32_t> items_;
   std::vector<double> lo_[3], hi_[3];  // per patch box
   std::uint32_t build_node(std::uint32_t begin, std::uint32_t end, int depth);
+  void build_faces(const partition::FrozenScene& scene);
+  std::vector<std::int32_t> face_of_;                   // per patch: its face polygon, or -1
+  std::vector<std::uint32_t> face_offset_;              // face polygon f: corners [offset[f], offset[f+1])
+  std::vector<double> face_x_, face_y_, face_z_;
 };
 
 /// Working memory of occluded_point_to_patch (one per thread).
