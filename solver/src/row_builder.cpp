@@ -102,7 +102,7 @@ double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, st
   // box test cannot reach inside the pyramid), their shadows tile the face's, so the clipping
   // would end Covered (0) after subtracting them one by one.
   for (std::size_t a = 0; a < faces && faces_known; ++a)
-    if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]))) {
+    if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]), 2 * plane_eps)) {
       st.shadow_occluders += sc.occluders.size();
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);

@@ -439,7 +439,7 @@ double occluded_point_to_polygon(const Vec3& x, const Vec3& n, const PolygonView
 namespace {
 
 /// occluder_hides_pair's test for receiver points r[0..nr) with the receiver's unit normal nR.
-bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, const PolygonView& Q) {
+bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, const PolygonView& Q, double min_margin) {
   if (P.count < 3 || Q.count < 3) return false;
   auto at = [](const PolygonView& p, std::size_t k) { return Vec3{p.x[k], p.y[k], p.z[k]}; };
   Vec3 lo = r[0], hi = lo;
@@ -450,7 +450,9 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
   for (std::size_t k = 0; k < nr; ++k) grow(r[k]);
   for (const PolygonView* p : {&P, &Q})
     for (std::size_t k = 0; k < p->count; ++k) grow(at(*p, k));
-  const double margin = st::kHideMarginRel * length(hi - lo);
+  // On the scale the shaft slacks use (box diagonal + largest coordinate): 10x any of them.
+  const double margin =
+      std::max(st::kHideMarginRel * (length(hi - lo) + std::max(length(lo), length(hi))), min_margin);
   if (!(margin > 0)) return false;
   auto unit_normal = [&](const PolygonView& p, Vec3& u) {
     const Vec3 N = newell(p);
@@ -476,6 +478,8 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
       // Both ends off Q's plane by the margin, on opposite sides.
       if (!((hr > margin && hp < -margin) || (hr < -margin && hp > margin))) return false;
       const Vec3 c = r[a] + (p - r[a]) * (hr / (hr - hp));  // where the segment meets Q's plane
+      // Well inside both strict shaft planes (so the patches there are candidates, and kept).
+      if (!(dot(nP, c - at(P, 0)) > margin) || !(dot(nR, c - r[a]) > margin)) return false;
       for (std::size_t k = 0; k < Q.count; ++k) {
         const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
         const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
@@ -490,8 +494,8 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
 
 }  // namespace
 
-bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q) {
-  return hides(&x, 1, n, P, Q);
+bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q, double min_margin_m) {
+  return hides(&x, 1, n, P, Q, min_margin_m);
 }
 
 bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q) {
@@ -502,7 +506,7 @@ bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const Polyg
   const double l = length(N);
   if (!(l > 0)) return false;
   // Every point of R has R's plane as its tangent plane; by convexity its corners stand for it.
-  return hides(r, R.count, N / l, P, Q);
+  return hides(r, R.count, N / l, P, Q, 0.0);
 }
 
 }  // namespace cellrad::solver

@@ -102,9 +102,12 @@ inline constexpr double kGrazingSine = 1e-13;
 /// and far below any gap between patches the frozen scene keeps.
 inline constexpr double kShaftSlackRel = 1e-9;
 
-/// occluder_hides_pair: every segment from a receiver corner to a shooter corner must meet the
-/// occluder's plane at least this fraction of the three polygons' box diagonal away from both
-/// ends, and inside the occluder at least that far from each of its edges. Unit: 1 (m/m).
+/// occluder_hides_pair / _point: every segment from a receiver corner to a shooter corner must
+/// meet the occluder's plane at least this fraction of the scale (the polygons' box diagonal plus
+/// its largest coordinate, the scale of the shaft slacks: 10x kShaftSlackRel) away from both ends,
+/// inside the occluder at least that far from each of its edges, and that far in front of the
+/// receiver's and the shooter's planes (so the patches there pass the shafts' strict planes).
+/// Unit: 1 (m/m).
 /// Reason: then every segment between the two polygons passes that far inside (convexity), so
 /// seen from any receiver point the shooter lies inside the occluder's shadow cone by an angle of
 /// at least 1e-8 — 10⁴ times the cone-side snapping band (kConeSideSine) — and the exact point

@@ -77,15 +77,19 @@ struct ShadowScratch {
 /// Whether the convex occluder Q alone hides all of the convex shooter P from every point of the
 /// convex receiver R, with a margin (kHideMarginRel in solver/src/shadow/shadow_tolerances.h): P
 /// strictly in front of R's plane and R of P's (normals from the corner order), and each segment
-/// from a corner of R to a corner of P crossing Q well inside. Conservative: false whenever in
+/// from a corner of R to a corner of P crossing Q well inside (and well in front of both planes).
+/// Conservative: false whenever in
 /// doubt. When true, occluded_point_to_polygon(x, n_R, P, occluders ∋ Q) is exactly 0 for every x
 /// in R (Covered), so a caller may take the pair's shadowed integral as 0 without evaluating it.
 [[nodiscard]] bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q);
 
-/// The same for the one receiver point x (unit normal n): true means occluded_point_to_polygon(x,
-/// n, P, occluders) is exactly 0 (Covered) whenever the occluders include Q, or include patches
-/// that tile Q (each shadow subtracted leaves nothing of P outside the others' by the margin).
-[[nodiscard]] bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q);
+/// The same for the one receiver point x (unit normal n), with a margin of at least
+/// `min_margin_m` (m; the caller's own band, e.g. its candidate filter's): true means
+/// occluded_point_to_polygon(x, n, P, occluders) is exactly 0 (Covered) whenever the occluders
+/// include Q, or the patches that tile Q within the shaft (every segment from x to P meets Q more
+/// than the margin inside Q and inside both x's tangent plane and P's plane).
+[[nodiscard]] bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q,
+                                        double min_margin_m = 0);
 
 /// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.
 struct GaussRule {
