@@ -102,6 +102,25 @@ inline constexpr double kGrazingSine = 1e-13;
 /// and far below any gap between patches the frozen scene keeps.
 inline constexpr double kShaftSlackRel = 1e-9;
 
+/// occluder_hides_pair / _point: every segment from a receiver corner to a shooter corner must
+/// meet the occluder's plane at least this fraction of the scale (the polygons' box diagonal plus
+/// its largest coordinate, the scale of the shaft slacks: 10x kShaftSlackRel) away from both ends,
+/// inside the occluder at least that far from each of its edges, and that far in front of the
+/// receiver's and the shooter's planes (so the patches there pass the shafts' strict planes).
+/// Unit: 1 (m/m).
+/// Reason: then every segment between the two polygons passes that far inside (convexity), so
+/// seen from any receiver point the shooter lies inside the occluder's shadow cone by an angle of
+/// at least 1e-8 — 10⁴ times the cone-side snapping band (kConeSideSine) — and the exact point
+/// factor is certainly 0 (Covered) there: the pair-level answer is the per-point one.
+inline constexpr double kHideMarginRel = 1e-8;
+
+/// ShaftBvh::face_polygon: a face's patches tile the hull of their corners when their areas add up
+/// to its area within this fraction. Unit: 1 (m²/m²). Reason: the partition cuts a face into
+/// patches exactly and rounds each corner once, so a tiling sums to the hull's area within ~1e-14;
+/// a dropped degenerate patch or a non-convex face leaves a deficit far above 1e-12 only if it
+/// is a real hole, and then the hull is not used (the patches are clipped one by one as before).
+inline constexpr double kFaceTileRel = 1e-12;
+
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
 /// (a node on [-1, 1]). Reason: 4 ulps of 1; Newton converges quadratically, so the step after
 /// that is at rounding level.
