@@ -9,6 +9,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace cellrad::app {
 
@@ -25,6 +26,9 @@ Command add_check(CLI::App& app);
 Command add_bench(CLI::App& app);
 Command add_viewfactors(CLI::App& app);
 Command add_render(CLI::App& app);
+
+/// Every subcommand, registered on `app` (main and the CLI fuzz target build the same CLI).
+std::vector<Command> add_commands(CLI::App& app);
 
 /// The command line as typed: main stores it before parsing; outputs record it (provenance).
 void set_command_line(int argc, char** argv);

@@ -12,8 +12,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "cellrad " CELLRAD_VERSION);
   set_command_line(argc, argv);
-  const std::vector<Command> commands{add_solve(app), add_check(app), add_bench(app), add_viewfactors(app),
-                                      add_render(app)};
+  const std::vector<Command> commands = add_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -83,7 +83,14 @@ void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix)
     kinds += (k ? ", " : "") + std::string(meshing::name(static_cast<meshing::FindingKind>(k)));
   sub.add_option("--policy", a.policies, prefix + "kind=repair|skip|warn|error, repeatable; kinds: " + kinds)
       ->allow_extra_args(false)
-      ->take_all();
+      ->take_all()
+      ->check(CLI::Validator(
+          [](std::string& v) -> std::string {  // at parse time, so a bad policy is a usage error
+            meshing::TriageOptions scratch;
+            auto st = scratch.set(v);
+            return st ? std::string() : st.error().message;
+          },
+          "KIND=ACTION"));
   sub.add_flag("--fix-orientation", a.fix_orientation,
                prefix + "flip faces whose normal points away from the rest of a closed shell");
 }
@@ -106,7 +113,7 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
       ->default_val("portal")->check(CLI::IsMember({"portal", "octahedral"}));
   sub.add_flag("--no-mask-refine", a.mask_no_refine,
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");
-  sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of physical memory)")
+  sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of the memory this process may use: the least of RAM, ulimit -v and its cgroup's limit)")
       ->check(finite_in(0, 1e9));
   sub.add_flag("--no-ray-reuse", a.no_ray_reuse,
                "cast a ray for both directions of every pair (default: the reverse pair re-uses it)");

@@ -2,7 +2,7 @@
 # README command 2: set up, build, and run every Boost.Test suite through ctest.
 # In CI (CI=true) or with CELLRAD_EXTENDED_TESTS=1 it also builds and runs the suites under
 # AddressSanitizer + UBSan (scripts/sanitize.sh, build-asan/) and runs each reader's libFuzzer
-# target for FUZZ_SECONDS (default 30 here) seconds (scripts/fuzz.sh, build-fuzz/).
+# target (and the CLI's) for FUZZ_SECONDS (default 120) seconds (scripts/fuzz.sh, build-fuzz/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
@@ -19,5 +19,5 @@ if [ "${CI:-}" = "true" ] || [ "${CELLRAD_EXTENDED_TESTS:-0}" = "1" ]; then
       { $SUDO apt-get update && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends "${missing[@]}"; }
   fi
   bash scripts/sanitize.sh
-  FUZZ_SECONDS=${FUZZ_SECONDS:-30} bash scripts/fuzz.sh
+  FUZZ_SECONDS=${FUZZ_SECONDS:-120} bash scripts/fuzz.sh
 fi

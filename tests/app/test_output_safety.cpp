@@ -202,22 +202,29 @@ BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
   std::ofstream(folder() / "cube.obj")
       << "mtllib cube.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\nusemtl wall\n"
          "f 1 2 3\nf 1 3 4\nf 5 7 6\nf 5 8 7\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 3 7 8\nf 3 8 4\nusemtl lamp\nf 4 8 5\nf 4 5 1\n";
-  const std::string solve = "solve " + (folder() / "cube.obj").string() + " -q --patch-size 0.06 -o ";
-  auto r = run(solve + (folder() / "free.vtp").string());
+  // One output path for every run (the .vtp records its command line), each result kept aside.
+  const std::string solve = "solve " + (folder() / "cube.obj").string() + " -q --patch-size 0.06 -o " + (folder() / "cube.vtp").string();
+  auto r = run(solve);
   BOOST_REQUIRE(r.code == 0);
+  const auto free_vtp = slurp(folder() / "cube.vtp");
   // Under 1 GiB of address space the default budget is a quarter of it, not of the machine's RAM
   // (before: 6 GiB on this 24 GiB machine, and std::bad_alloc on a 12-triangle cube under 2 GiB).
-  r = ::cellrad::testing::run_cellrad_limited(folder(), 1ll << 30, solve + (folder() / "limited.vtp").string());
+  r = ::cellrad::testing::run_cellrad_limited(folder(), 1ll << 30, solve);
   BOOST_TEST(r.code == 0, r.err);
-  BOOST_TEST(slurp(folder() / "limited.json").find("\"budget_MiB\": 256.0") != std::string::npos);
-  BOOST_TEST(slurp(folder() / "limited.vtp") == slurp(folder() / "free.vtp"));
-  // A budget far beyond the limit: rows that cannot be allocated are rebuilt, same result.
-  r = ::cellrad::testing::run_cellrad_limited(folder(), 550ll << 20, solve + (folder() / "degraded.vtp").string() + " --cache-mb 100000");
+  BOOST_TEST(slurp(folder() / "cube.json").find("\"budget_MiB\": 256.0") != std::string::npos);
+  BOOST_TEST(slurp(folder() / "cube.vtp") == free_vtp);
+  // A budget far beyond the limit: rows that cannot be allocated are rebuilt, the same bytes as
+  // the same command (the .vtp records it) without the limit, where every row fits.
+  r = run(solve + " --cache-mb 100000");
+  BOOST_REQUIRE(r.code == 0);
+  BOOST_TEST(slurp(folder() / "cube.json").find("\"rows_not_stored\": 0") != std::string::npos);
+  const auto all_rows_vtp = slurp(folder() / "cube.vtp");
+  r = ::cellrad::testing::run_cellrad_limited(folder(), 550ll << 20, solve + " --cache-mb 100000");
   BOOST_TEST(r.code == 0, r.err);
-  const auto report = slurp(folder() / "degraded.json");
+  const auto report = slurp(folder() / "cube.json");
   BOOST_TEST(report.find("\"rows_not_stored\": 0") == std::string::npos);
   BOOST_TEST(report.find("\"converged\": true") != std::string::npos);
-  BOOST_TEST(slurp(folder() / "degraded.vtp") == slurp(folder() / "free.vtp"));
+  BOOST_TEST(slurp(folder() / "cube.vtp") == all_rows_vtp);
 #endif
 }
 

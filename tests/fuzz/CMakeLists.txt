@@ -6,3 +6,8 @@ foreach(reader obj off ply stl json)
   target_link_libraries(fuzz_${reader} PRIVATE cellrad::meshing)
   target_link_options(fuzz_${reader} PRIVATE -fsanitize=fuzzer)
 endforeach()
+
+# The command line: the CLI library (app/) parsed with every validator (fuzz_cli.cpp).
+add_executable(fuzz_cli fuzz_cli.cpp)
+target_link_libraries(fuzz_cli PRIVATE cellrad_cli)
+target_link_options(fuzz_cli PRIVATE -fsanitize=fuzzer)

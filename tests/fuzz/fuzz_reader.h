@@ -4,6 +4,7 @@
 // fuzzer also drives every repair path with the geometry a lenient parse lets through.
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/scene.h>
+#include <cellrad/meshing/tolerances.h>
 
 #include <cmath>
 #include <cstdint>
@@ -30,8 +31,13 @@ inline std::filesystem::path put(const std::uint8_t* data, std::size_t size, con
 /// What every accepted scene must satisfy, then the triage and the patch mesher on it.
 inline void exercise(const meshing::InputScene& s) {
   if (s.face_count() == 0) std::abort();  // readers refuse empty scenes
-  for (const auto& v : s.vertices)
-    if (!is_finite(v)) std::abort();  // readers refuse NaN/Inf
+  for (const auto& v : s.vertices)  // readers refuse NaN/Inf and magnitudes beyond the limit
+    if (!is_finite(v) || std::abs(v.x) > limits::kMaxCoordinateAbs || std::abs(v.y) > limits::kMaxCoordinateAbs ||
+        std::abs(v.z) > limits::kMaxCoordinateAbs)
+      std::abort();
+  for (const auto& m : s.materials)
+    for (double e : m.emission)
+      if (!(e >= 0 && e <= limits::kMaxEmission)) std::abort();
   for (auto i : s.face_indices)
     if (i >= s.vertices.size()) std::abort();  // readers refuse bad indices
   if (s.face_indices.size() > 20000) return;  // keep one input's triage cheap
