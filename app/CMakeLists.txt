@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(TBB REQUIRED)
-add_executable(cellrad main.cpp scene_options.cpp solve_command.cpp check_command.cpp bench_command.cpp viewfactors_command.cpp)
+add_executable(cellrad main.cpp scene_options.cpp progress.cpp solve_command.cpp check_command.cpp bench_command.cpp viewfactors_command.cpp)
 target_link_libraries(cellrad PRIVATE cellrad::pipeline cellrad::export nlohmann_json::nlohmann_json CLI11::CLI11 TBB::tbb)

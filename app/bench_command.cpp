@@ -147,6 +147,12 @@ int run(const BenchArgs& a) {
   const fs::path scene_path(a.scene);
   std::error_code ec;
   if (!fs::is_regular_file(scene_path, ec)) return fail(bad_input(a.scene, 0, "no such scene file"));
+  if (auto st = check_extension(a.csv, "--csv", {".csv"}); !st) return fail(st.error());
+  {
+    const exporting::OutputTarget outs[] = {{a.csv, "--csv"}};
+    const std::string inputs[] = {a.scene};
+    if (auto st = prepare_outputs(outs, inputs); !st) return fail(st.error());
+  }
   std::optional<tbb::global_control> threads;
   if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.threads);
   const int nthreads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
@@ -248,7 +254,7 @@ Command add_bench(CLI::App& app) {
       ->default_val(3)->check(CLI::Range(1, 1000));
   sub->add_option("--patch-size", args->patch_size,
                   "longest patch edge in metres; 0 keeps input faces whole (default: bbox diagonal / 40)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_in(0, 1e12));
   sub->add_option("--tolerance", args->tolerance, "stop when unshot / emitted power < this")
       ->default_val(1e-3)->check(finite_in(0, 1, true));
   sub->add_option("--max-shots", args->max_shots, "stop after this many shots")

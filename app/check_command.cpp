@@ -33,6 +33,10 @@ int run(const CheckArgs& a) {
   if (!triage) return fail(triage.error());
   const meshing::TriageOptions& opt = *triage;
 
+  if (!a.report.empty())
+    if (auto st = check_extension(a.report, "--report", {".json"}); !st) return fail(st.error());
+  if (!a.vtk.empty())
+    if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   const auto t0 = std::chrono::steady_clock::now();
   auto scene = meshing::read_scene(a.scene, {.require_emitter = false});
   if (!scene) return fail(scene.error());
@@ -40,7 +44,7 @@ int run(const CheckArgs& a) {
     std::vector<exporting::OutputTarget> outs;
     if (!a.report.empty()) outs.push_back({a.report, "--report"});
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
-    if (auto st = exporting::check_output_targets(outs, scene->read_files); !st) return fail(st.error());
+    if (auto st = prepare_outputs(outs, scene->read_files); !st) return fail(st.error());
   }
   const auto t1 = std::chrono::steady_clock::now();
   const auto result = meshing::triage(*scene, opt);

@@ -1,13 +1,17 @@
 #pragma once
 // Each subcommand registers its options on the CLI and returns what to run when it is chosen.
 #include <cellrad/core/expected.h>
+#include <cellrad/export/atomic_file.h>
 #include <cellrad/meshing/triage.h>
 #include <cellrad/solver/blocked.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <filesystem>
 #include <functional>
+#include <initializer_list>
+#include <span>
 #include <string>
 
 namespace cellrad::app {
@@ -27,6 +31,17 @@ Command add_viewfactors(CLI::App& app);
 
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);
+
+/// The file extension decides the format: `path`'s extension (any case) must be one of
+/// `accepted` (".vtp", ...), else a BadInput Error naming the option and the accepted ones.
+[[nodiscard]] Status check_extension(const std::filesystem::path& path, const std::string& option,
+                                     std::initializer_list<const char*> accepted);
+
+/// Before any work: every output passes exporting::check_output_targets (not an input, a device,
+/// a link or another output; its folder writable), and a folder that does not exist yet is
+/// created now, with a note on stderr (so one that cannot be created is refused before the solve).
+[[nodiscard]] Status prepare_outputs(std::span<const exporting::OutputTarget> outputs,
+                                     std::span<const std::string> inputs);
 
 /// The triage's policies, as `check` and `solve` take them: --policy kind=action (repeatable)
 /// and --fix-orientation.

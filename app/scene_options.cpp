@@ -1,5 +1,7 @@
 #include "commands.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <iostream>
 #include <sstream>
@@ -10,6 +12,32 @@ namespace cellrad::app {
 int fail(const Error& e) {
   std::cerr << "cellrad: error: " << e.to_string() << "\n";
   return e.kind == ErrorKind::BadInput ? kExitBadInput : kExitFailure;
+}
+
+Status check_extension(const std::filesystem::path& path, const std::string& option,
+                       std::initializer_list<const char*> accepted) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::string list;
+  for (const char* a : accepted) {
+    if (ext == a) return {};
+    list += (list.empty() ? "" : ", ") + std::string(a);
+  }
+  return bad_input(path.string(), 0,
+                   option + ": the extension decides the format; '" + (ext.empty() ? std::string("(none)") : ext) +
+                       "' is not one cellrad writes here (accepted: " + list + ")");
+}
+
+Status prepare_outputs(std::span<const exporting::OutputTarget> outputs, std::span<const std::string> inputs) {
+  for (const auto& o : outputs) {
+    const auto dir = o.path.parent_path();
+    std::error_code ec;
+    if (dir.empty() || std::filesystem::exists(dir, ec)) continue;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return bad_input(o.path.string(), 0, o.option + ": cannot create the folder " + dir.string() + ": " + ec.message());
+    std::cerr << "cellrad: note: created the folder " << dir.string() << " for " << o.option << "\n";
+  }
+  return exporting::check_output_targets(outputs, inputs);
 }
 
 CLI::Validator finite_in(double lo, double hi, bool hi_open) {

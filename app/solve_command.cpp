@@ -1,6 +1,8 @@
 #include "commands.h"
+#include "progress.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/pvd_writer.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/residual.h>
@@ -34,6 +36,56 @@ struct SolveArgs {
   bool residual = false;
   bool quiet = false;
   TriageArgs triage;
+  ProgressArgs progress;
+  std::int64_t snapshots = 0;   // every N shots (0: not by count)
+  double snapshot_every = 0;    // every S seconds (0: not by time)
+};
+
+/// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
+/// step = shots). Each file, and the .pvd after each one, is written atomically. The last
+/// snapshot is the final output written again by the same writer: the same bytes.
+class Snapshots {
+ public:
+  Snapshots(const fs::path& vtp, std::int64_t every_shots, double every_s)
+      : vtp_(vtp), every_shots_(every_shots), every_s_(every_s) {}
+  [[nodiscard]] bool enabled() const { return every_shots_ > 0 || every_s_ > 0; }
+  [[nodiscard]] fs::path pvd() const { return fs::path(vtp_).replace_extension(".pvd"); }
+  [[nodiscard]] fs::path file(std::size_t number) const {
+    char n[32];
+    std::snprintf(n, sizeof n, "_%04zu.vtp", number);
+    return vtp_.parent_path() / (vtp_.stem().string() + n);
+  }
+  /// Whether a snapshot is due at this progress call.
+  [[nodiscard]] bool due(const solver::ShotProgress& p) const {
+    return (every_shots_ > 0 && p.shots % every_shots_ == 0) || (every_s_ > 0 && p.seconds - last_s_ >= every_s_);
+  }
+  Status add(const partition::FrozenScene& scene, const solver::Solution& sol, double seconds) {
+    last_s_ = seconds;
+    return write(scene, sol, entries_.size() + 1);
+  }
+  /// The final state as the last snapshot (replacing one taken at the same shot count).
+  Status finish(const partition::FrozenScene& scene, const solver::Solution& sol) {
+    std::size_t number = entries_.size() + 1;
+    if (!entries_.empty() && entries_.back().timestep == sol.shots) {
+      entries_.pop_back();
+      --number;
+    }
+    return write(scene, sol, number);
+  }
+  [[nodiscard]] std::size_t count() const { return entries_.size(); }
+
+ private:
+  Status write(const partition::FrozenScene& scene, const solver::Solution& sol, std::size_t number) {
+    const fs::path f = file(number);
+    if (auto st = exporting::write_vtp(f, scene, sol); !st) return st;
+    entries_.push_back({sol.shots, f.filename().string()});
+    return exporting::write_pvd(pvd(), entries_);
+  }
+
+  fs::path vtp_;
+  std::int64_t every_shots_;
+  double every_s_, last_s_ = 0;
+  std::vector<exporting::PvdEntry> entries_;
 };
 
 double peak_rss_mib() {
@@ -88,6 +140,9 @@ int run(const SolveArgs& a) {
   const fs::path vtp = a.vtp.empty() ? fs::path("out") / (scene_path.stem().string() + ".vtp") : fs::path(a.vtp);
   const fs::path report = a.report.empty() ? fs::path(vtp).replace_extension(".json") : fs::path(a.report);
 
+  if (auto st = check_extension(vtp, "-o", {".vtp"}); !st) return fail(st.error());
+  if (auto st = check_extension(report, "--report", {".json"}); !st) return fail(st.error());
+  Snapshots snapshots(vtp, a.snapshots, a.snapshot_every);
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
   auto triage = a.triage.options();
@@ -99,8 +154,12 @@ int run(const SolveArgs& a) {
   const auto& scene = p.scene;
   // Before the solve: no output may replace an input, a device or the other output.
   {
-    const exporting::OutputTarget outs[] = {{vtp, "-o"}, {report, "--report"}};
-    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+    std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"}};
+    if (snapshots.enabled()) {
+      outs.push_back({snapshots.file(1), "--snapshots"});
+      outs.push_back({snapshots.pvd(), "--snapshots"});
+    }
+    if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
   }
 
   auto clock = std::chrono::steady_clock::now();
@@ -120,7 +179,29 @@ int run(const SolveArgs& a) {
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
   so.blocked.shadows = so.shooting.shadows;
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
+  // Progress lines and snapshots between shots; SIGINT / SIGTERM stop the solve after its
+  // current shot, and from here on never cut a write short.
+  ProgressLine progress(a.progress, a.quiet, a.tolerance, a.max_shots);
+  const std::atomic<int>& stop = install_stop_handlers();
+  std::optional<Error> snapshot_error;
+  double last_line_s = -1;
+  solver::SolveMonitor monitor{.stop = &stop, .every_shots = a.snapshots};
+  for (const double s : {progress.enabled() ? progress.interval_s() : 0.0, a.snapshot_every})
+    if (s > 0) monitor.every_s = monitor.every_s > 0 ? std::min(monitor.every_s, s) : s;
+  monitor.on_progress = [&](const solver::ShotProgress& pr, const std::function<Expected<solver::Solution>()>& state) {
+    if (progress.enabled() && (last_line_s < 0 || pr.seconds - last_line_s >= progress.interval_s())) {
+      progress.update(pr);
+      last_line_s = pr.seconds;
+    }
+    if (!snapshot_error && snapshots.enabled() && snapshots.due(pr)) {
+      auto now = state();
+      const Status st = now ? snapshots.add(scene, *now, pr.seconds) : Status(now.error());
+      if (!st) snapshot_error = st.error();
+    }
+  };
+  so.shooting.monitor = so.blocked.monitor = &monitor;
   auto sol = solver::solve(scene, so);
+  progress.finish();
   if (!sol) return fail(sol.error());
   const double solve_s = lap();
   std::optional<solver::ResidualResult> residual;
@@ -131,6 +212,8 @@ int run(const SolveArgs& a) {
   }
   lap();  // the residual pass is reported on its own, outside `total`
   if (auto st = exporting::write_vtp(vtp, scene, *sol); !st) return fail(st.error());
+  if (snapshots.enabled() && !snapshot_error)
+    if (auto st = snapshots.finish(scene, *sol); !st) snapshot_error = st.error();
   const double export_s = lap();
 
   nlohmann::json t = {{"load", p.load_s}, {"mesh", p.mesh_s}, {"partition", p.partition_s},
@@ -145,6 +228,7 @@ int run(const SolveArgs& a) {
   j["patch_size_m"] = ms.patch_size_m;
   j["shots"] = sol->shots;
   j["converged"] = sol->converged;
+  if (sol->stopped) j["stopped_by"] = signal_name(stop.load());
   j["tolerance"] = a.tolerance;
   j["unshot_fraction"] = sol->unshot_fraction;
   j["bands"] = sol->bands;
@@ -209,6 +293,10 @@ int run(const SolveArgs& a) {
                     " (" + std::string(meshing::action_name(popt->triage[kind])) + ")";
   }
   j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()}};
+  if (snapshots.enabled()) {
+    j["outputs"]["pvd"] = snapshots.pvd().string();
+    j["outputs"]["snapshots"] = snapshots.count();
+  }
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
 
   if (!a.quiet) {
@@ -246,7 +334,12 @@ int run(const SolveArgs& a) {
                 p.load_s, p.mesh_s, p.partition_s, solve_s, export_s, t["total"].get<double>());
     std::printf("  wrote            %s\n                   %s\n", vtp.c_str(), report.c_str());
   }
-  if (!sol->converged)
+  if (sol->stopped)
+    std::fprintf(stderr,
+                 "cellrad: stopped by %s after %lld shots (unshot fraction %.3e): wrote the state so far, marked "
+                 "converged: false\n",
+                 signal_name(stop.load()).c_str(), static_cast<long long>(sol->shots), sol->unshot_fraction);
+  else if (!sol->converged)
     std::fprintf(stderr, "cellrad: warning: stopped at --max-shots before reaching the tolerance\n");
   if (ss.pairs_below_ray_resolution > 0)
     std::fprintf(stderr,
@@ -254,6 +347,9 @@ int run(const SolveArgs& a) {
                  "%.1e of the scene's size); their visibility is unreliable: use --shadows exact\n",
                  static_cast<unsigned long long>(ss.pairs_below_ray_resolution),
                  tol::kRayResolutionRel / tol::kRayOffsetGapFraction);
+  if (snapshot_error) return fail(*snapshot_error);
+  // A stop signal (even one that came after the last shot) ends with the shell's 128 + N.
+  if (const int sig = stop.load(); sig != 0) return stop_exit_code(sig);
   return kExitOk;
 }
 
@@ -278,7 +374,14 @@ Command add_solve(CLI::App& app) {
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
   add_triage_options(*sub, args->triage, "triage: ");
-  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
+  sub->add_option("--snapshots", args->snapshots,
+                  "every N shots, write OUT_0001.vtp ... beside the output and OUT.pvd listing them (time = shots); "
+                  "the last is the final result")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--snapshot-every", args->snapshot_every, "also (or instead) a snapshot every S seconds of solving")
+      ->check(finite_in(0.001, 1e9));
+  add_progress_options(*sub, args->progress);
+  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout, no progress on stderr");
   return {sub, [args] { return run(*args); }};
 }
 

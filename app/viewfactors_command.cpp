@@ -74,6 +74,12 @@ int run(const ViewFactorArgs& a) {
                            : fs::path(a.output);
   const fs::path report = a.report.empty() ? fs::path(out).replace_extension(".json") : fs::path(a.report);
 
+  if (auto st = check_extension(out, "-o", {a.dense ? ".npy" : ".csv"}); !st) return fail(st.error());
+  if (auto st = check_extension(report, "--report", {".json"}); !st) return fail(st.error());
+  if (!a.vtk.empty())
+    if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
+  if (!a.pair_report.empty())
+    if (auto st = check_extension(a.pair_report, "--pair-report", {".csv"}); !st) return fail(st.error());
   // --ff-order alone means a fixed order; --ff-tol (> 0) means adaptive; neither: adaptive 1e-6.
   solver::ViewFactorOptions opt;
   opt.pair.order = a.order;
@@ -90,7 +96,7 @@ int run(const ViewFactorArgs& a) {
     std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
     if (!a.pair_report.empty()) outs.push_back({a.pair_report, "--pair-report"});
-    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
   }
   const bool enclosure = solver::is_enclosure(p.scene);
   if (a.enforce_closure && !enclosure)
@@ -235,7 +241,7 @@ Command add_viewfactors(CLI::App& app) {
                                  "receiver points per direction Q (1: centroid); alone: fixed order")
                      ->default_val(3)->check(CLI::Range(1, solver::kMaxFormFactorOrder));
   a->tol_opt = sub->add_option("--ff-tol", a->tolerance, "adaptive subdivision to relative error EPS (0: fixed order)")
-                   ->default_val(1e-6)->check(CLI::Range(0.0, 0.5));
+                   ->default_val(1e-6)->check(finite_in(0, 0.5));
   sub->add_option("--vis-samples", a->vis_samples,
                   "rays from each receiver point to S stratified shooter points, for pairs something may occlude "
                   "(0: ignore occluders)")
@@ -247,7 +253,7 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_flag("--enforce-closure", a->enforce_closure,
                 "closed scenes only: rescale the (symmetrised) matrix so rows sum to 1, report the largest change");
   sub->add_option("--patch-size", a->patch_size, "pre-split faces into patches of this size, m (default 0: whole faces)")
-      ->default_val(0)->check(CLI::NonNegativeNumber);
+      ->default_val(0)->check(finite_in(0, 1e12));
   sub->add_option("--threads", a->threads, "worker threads (default 0: all cores); results do not depend on it")
       ->default_val(0)->check(CLI::NonNegativeNumber);
   sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout");

@@ -7,7 +7,8 @@ add_library(cellrad_export
   src/poly_data.cpp
   src/vtk_writer.cpp
   src/matrix_writer.cpp
-  src/atomic_file.cpp)
+  src/atomic_file.cpp
+  src/pvd_writer.cpp)
 add_library(cellrad::export ALIAS cellrad_export)
 target_include_directories(cellrad_export PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cellrad_export PUBLIC cellrad::solver PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::IOXML)

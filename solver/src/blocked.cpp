@@ -107,6 +107,7 @@ class Schedule {
         sol.unshot_fraction = run_.fraction(total);
         if (sol.unshot_fraction < o_.tolerance) { sol.converged = true; done = true; break; }
         if (sol.shots >= o_.max_shots) { done = true; break; }
+        if (run_.poll(o_.monitor, [this] { return flight(); })) { done = true; break; }
         if (best == range.end) continue;
         shoot_local(l, best);
         worked = true;
@@ -114,17 +115,22 @@ class Schedule {
       }
       if (!done && !worked) { sol.converged = true; done = true; }  // nothing left anywhere
     }
-    std::array<double, 3> flight{};
-    for (int b = 0; b < s_.bands; ++b) {
-      CompensatedSum f;
-      for (const auto& sh : shots_)
-        if (sh.pending > 0) f.add(sh.remaining[b]);
-      flight[b] = f.value();
-    }
-    return run_.finish(t_start, build_s_, flight);
+    return run_.finish(t_start, build_s_, flight());
   }
 
  private:
+  /// W per band of the shots whose copies are still travelling.
+  std::array<double, 3> flight() const {
+    std::array<double, 3> f{};
+    for (int b = 0; b < s_.bands; ++b) {
+      CompensatedSum sum;
+      for (const auto& sh : shots_)
+        if (sh.pending > 0) sum.add(sh.remaining[b]);
+      f[b] = sum.value();
+    }
+    return f;
+  }
+
   /// Adds dB·fv to the listed receivers; returns the power they received, per band.
   std::array<double, 3> apply(const std::array<double, 3>& dB, const std::uint32_t* recv, const double* fv,
                               std::size_t count, const detail::RowSums& sums) {

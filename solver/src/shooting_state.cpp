@@ -66,6 +66,12 @@ ShootingRun::ShootingRun(const partition::FrozenScene& scene)
   }
 }
 
+Expected<Solution> ShootingRun::snapshot(const std::array<double, 3>& in_flight) const {
+  Solution copy = sol;
+  if (auto st = finish_solution(s, copy, emitted, absorbed, escaped, in_flight); !st) return st.error();
+  return copy;
+}
+
 Expected<Solution> ShootingRun::finish(std::chrono::steady_clock::time_point started, double build_s,
                                        const std::array<double, 3>& in_flight) {
   sol.stats.build_s = build_s;

@@ -35,12 +35,38 @@ class ShootingRun {
   [[nodiscard]] Expected<Solution> finish(std::chrono::steady_clock::time_point started, double build_s,
                                           const std::array<double, 3>& in_flight = {});
 
+  /// Between two shots, with sol.shots and sol.unshot_fraction current: calls the monitor's
+  /// on_progress when it is due (`in_flight()`: the W per band travelling, for its state), and
+  /// returns true (setting sol.stopped) when its stop token is set. Without a monitor: false.
+  template <class InFlight>
+  [[nodiscard]] bool poll(const SolveMonitor* m, const InFlight& in_flight) {
+    if (!m) return false;
+    if (m->stop && m->stop->load(std::memory_order_relaxed) != 0) return sol.stopped = true;
+    if (!m->on_progress || sol.shots == last_progress_shots_) return false;
+    const bool by_count = m->every_shots > 0 && sol.shots % m->every_shots == 0;
+    const auto now = std::chrono::steady_clock::now();
+    const bool by_time = m->every_s > 0 && std::chrono::duration<double>(now - last_progress_).count() >= m->every_s;
+    if (!by_count && !by_time) return false;
+    last_progress_ = now;
+    last_progress_shots_ = sol.shots;
+    const ShotProgress p{sol.shots, sol.unshot_fraction, std::chrono::duration<double>(now - started_).count()};
+    m->on_progress(p, [&]() { return snapshot(in_flight()); });
+    return false;
+  }
+
+  /// The Solution the solve would return if it ended now (the run itself is unchanged).
+  [[nodiscard]] Expected<Solution> snapshot(const std::array<double, 3>& in_flight) const;
+
   const partition::FrozenScene& s;
   Solution sol;
   std::vector<double> power;  // Σ_b ΔB_b · A per patch, W: what the shooter selection scans
   std::array<CompensatedSum, 3> emitted, absorbed, escaped;  // W per band
   double emitted_total = 0;   // Σ over bands, W
   ShotState shots;
+
+ private:
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now(), last_progress_ = started_;
+  std::int64_t last_progress_shots_ = 0;
 };
 
 [[nodiscard]] inline double seconds_since(std::chrono::steady_clock::time_point t0) {

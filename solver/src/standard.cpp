@@ -166,6 +166,7 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
     sol.unshot_fraction = run.fraction(unshot_total);
     if (best == n || sol.unshot_fraction < opt.tolerance) { sol.converged = true; break; }
     if (sol.shots >= opt.max_shots) break;
+    if (run.poll(opt.monitor, [] { return std::array<double, 3>{}; })) break;
     auto& row = rows.row_for(best, sol.stats, build_s);  // LOOP2
     // LOOP3: shoot.
     const auto dB = detail::take_unshot(run.shots, best);

@@ -28,6 +28,7 @@ struct BlockedOptions {
   bool reuse_rays = true;               // in-cell rows: one ray for both directions of a pair
   Shadows shadows = Shadows::Ray;       // Exact needs visibility = Exact (global geometry): rows
                                         // and copies then take the standard solver's exact F·V
+  const SolveMonitor* monitor = nullptr;  // progress calls and the stop token (nullptr: none)
 };
 
 /// Each iteration visits the cells in order. In cell l: first the queued copies from other

@@ -4,7 +4,9 @@
 #include <cellrad/partition/frozen_scene.h>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace cellrad::solver {
@@ -16,6 +18,30 @@ enum class Shadows {
           // receiver's centroid (solver/occluded_form_factor.h): F·V computed, not sampled
 };
 
+struct Solution;
+
+/// How far a running solve has come (for a caller's progress line; the solver prints nothing).
+struct ShotProgress {
+  std::int64_t shots = 0;
+  double unshot_fraction = 1.0;  // (unshot + in flight) / emitted power after `shots` shots
+  double seconds = 0;            // wall time since the solve set up its state (before the first shot)
+};
+
+/// A caller's window into a running solve, through `ShootingOptions::monitor` or
+/// `BlockedOptions::monitor`. Between shots the solver reads `stop` (one relaxed atomic load: a
+/// signal handler may set it); when it is non-zero the solve returns the state after the shot it
+/// had finished, with `converged = false` and `stopped = true`. `on_progress` is called between
+/// shots when `every_shots` more shots (0: never by count; exactly at multiples of it) or
+/// `every_s` seconds (0: never by time) have passed since its last call; `state()` there gives
+/// the Solution as if the solve ended at that shot (B = shot + unshot, the ledger), at the cost of
+/// one copy of the arrays. Neither changes the result: a monitored solve is bitwise the same.
+struct SolveMonitor {
+  const std::atomic<int>* stop = nullptr;
+  std::int64_t every_shots = 0;
+  double every_s = 0;
+  std::function<void(const ShotProgress&, const std::function<Expected<Solution>()>& state)> on_progress;
+};
+
 struct ShootingOptions {
   double tolerance = 1e-3;             // stop when unshot power / emitted power < this
   std::int64_t max_shots = 10'000'000; // hard stop; the result then says converged = false
@@ -25,6 +51,7 @@ struct ShootingOptions {
                                        // next-strongest patches without a row); 1: only its own
   bool speculate = true;               // build the next batch while shooting (same results)
   Shadows shadows = Shadows::Ray;      // visibility of each (receiver centroid, shooter) pair
+  const SolveMonitor* monitor = nullptr;  // progress calls and the stop token (nullptr: none)
 };
 
 /// The default row-cache budget: a quarter of the machine's physical memory, MiB.
@@ -77,6 +104,7 @@ struct Solution {
   std::array<std::vector<double>, 3> unshot;     // ΔB per patch, W/m²
   std::int64_t shots = 0;
   bool converged = false;
+  bool stopped = false;          // the monitor's stop token ended the solve early
   double unshot_fraction = 1.0;  // unshot power / emitted power at the end
   EnergyLedger energy;
   SolveStats stats;
