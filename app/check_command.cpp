@@ -25,6 +25,7 @@ namespace {
 struct CheckArgs {
   std::string scene, report, vtk;
   TriageArgs triage;
+  UnitArgs units;
   bool quiet = false;
 };
 
@@ -38,8 +39,11 @@ int run(const CheckArgs& a) {
   if (!a.vtk.empty())
     if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   const auto t0 = std::chrono::steady_clock::now();
-  auto scene = meshing::read_scene(a.scene, {.require_emitter = false});
+  meshing::ReadOptions ro{.require_emitter = false};
+  a.units.apply(ro.scale, ro.scale_divisor);
+  auto scene = meshing::read_scene(a.scene, ro);
   if (!scene) return fail(scene.error());
+  const auto input_warnings = print_input_warnings(*scene, a.units);
   {
     std::vector<exporting::OutputTarget> outs;
     if (!a.report.empty()) outs.push_back({a.report, "--report"});
@@ -58,6 +62,13 @@ int run(const CheckArgs& a) {
   for (const auto& f : findings)
     if (f.face < affected.size()) affected[f.face] = 1;
   const auto faces_affected = static_cast<std::size_t>(std::count(affected.begin(), affected.end(), 1));
+  // What `solve` would refuse beyond the triage's verdict: a scene with no light in it.
+  std::string solve_refusal;
+  if (result.error) solve_refusal = "the triage refuses it: " + result.error->message;
+  else if (std::none_of(scene->face_material.begin(), scene->face_material.end(),
+                        [&](std::uint32_t m) { return scene->materials[m].emits(); }))
+    solve_refusal = "no emitter: no face has a material with Ke > 0 (MTL) or an 'emission' > 0 (scene file), so "
+                    "nothing is lit (viewfactors needs none)";
 
   nlohmann::json j;
   j["input"] = a.scene;
@@ -67,6 +78,11 @@ int run(const CheckArgs& a) {
   j["ok"] = !result.error.has_value();
   j["error"] = result.error ? nlohmann::json(result.error->to_string()) : nlohmann::json(nullptr);
   j["faces_with_findings"] = faces_affected;
+  j["solve_would_refuse"] = !solve_refusal.empty();
+  j["solve_refusal"] = solve_refusal.empty() ? nlohmann::json(nullptr) : nlohmann::json(solve_refusal);
+  j["units"] = a.units.units;
+  j["scale_m_per_unit"] = a.units.metres_per_unit();
+  j["input_warnings"] = input_warnings;
   j["timings_s"] = {{"load", std::chrono::duration<double>(t1 - t0).count()},
                     {"triage", std::chrono::duration<double>(t2 - t1).count()}};
   nlohmann::json policies = nlohmann::json::object(), counts = nlohmann::json::object();
@@ -103,7 +119,9 @@ int run(const CheckArgs& a) {
     }
     std::printf("  %zu finding%s on %zu face%s; %s\n", findings.size(), findings.size() == 1 ? "" : "s", faces_affected,
                 faces_affected == 1 ? "" : "s",
-                result.error ? "REFUSED (a finding's policy is 'error', or nothing is left)" : "the scene can be solved");
+                result.error ? "REFUSED (a finding's policy is 'error', or nothing is left)"
+                : solve_refusal.empty() ? "the scene can be solved"
+                                        : ("solve would refuse it: " + solve_refusal).c_str());
     if (!a.report.empty()) std::printf("  wrote %s\n", a.report.c_str());
     if (!a.vtk.empty()) std::printf("  wrote %s\n", a.vtk.c_str());
   }
@@ -120,6 +138,7 @@ Command add_check(CLI::App& app) {
   sub->add_option("--report", args->report, "JSON report with every finding {kind, face, action, detail}");
   sub->add_option("--vtk", args->vtk, "VTK PolyData of the input faces with the cell array 'finding' (kind index, -1 none)");
   add_triage_options(*sub, args->triage);
+  add_unit_options(*sub, args->units);
   sub->add_flag("-q,--quiet", args->quiet, "no table on stdout");
   return {sub, [args] { return run(*args); }};
 }

@@ -2,6 +2,7 @@
 // Each subcommand registers its options on the CLI and returns what to run when it is chosen.
 #include <cellrad/core/expected.h>
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/meshing/scene.h>
 #include <cellrad/meshing/triage.h>
 #include <cellrad/solver/blocked.h>
 
@@ -57,9 +58,26 @@ void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix 
 /// and values that would silently overflow later (a budget in MiB cast to bytes) are refused.
 [[nodiscard]] CLI::Validator finite_in(double lo, double hi, bool hi_open = false);
 
+/// --units mm|cm|m|in and --scale S (solve, check, viewfactors): the factor applied to every
+/// coordinate once at read time, and how it is reported.
+struct UnitArgs {
+  std::string units = "m";
+  double scale = 1;
+  /// The read options' scale and divisor (mm: 1 / 1000, exact for whole millimetres).
+  void apply(double& scale_out, double& divisor_out) const;
+  /// metres per input unit, as reported (`scale_m_per_unit`).
+  [[nodiscard]] double metres_per_unit() const;
+};
+void add_unit_options(CLI::App& sub, UnitArgs& a);
+
+/// Prints each of the readers' warnings and the units warning (unless the units were given)
+/// as "cellrad: warning: ..."; returns them all, for the report.
+std::vector<std::string> print_input_warnings(const meshing::InputScene& scene, const UnitArgs& units);
+
 /// Options shared by every command that prepares a scene (patch size, partition).
 struct SceneArgs {
   std::string scene;
+  UnitArgs units;
   double patch_size = -1;
   std::string partitions = "1";
   std::string grid;

@@ -63,6 +63,33 @@ CLI::Validator finite_in(double lo, double hi, bool hi_open) {
       "FINITE");
 }
 
+void UnitArgs::apply(double& scale_out, double& divisor_out) const {
+  scale_out = scale;
+  divisor_out = units == "mm" ? 1000 : units == "cm" ? 100 : 1;
+  if (units == "in") scale_out = scale * 0.0254;  // the international inch, exactly 25.4 mm
+}
+
+double UnitArgs::metres_per_unit() const {
+  double s = 1, d = 1;
+  apply(s, d);
+  return s / d;
+}
+
+void add_unit_options(CLI::App& sub, UnitArgs& a) {
+  sub.add_option("--units", a.units, "unit of the scene's coordinates: mm, cm, m or in (converted to metres at read time)")
+      ->default_val("m")->check(CLI::IsMember({"mm", "cm", "m", "in"}));
+  sub.add_option("--scale", a.scale, "multiply every coordinate by S at read time (after --units)")
+      ->default_val(1)->check(finite_in(1e-12, 1e12));
+}
+
+std::vector<std::string> print_input_warnings(const meshing::InputScene& scene, const UnitArgs& units) {
+  std::vector<std::string> all = scene.warnings;
+  if (units.units == "m" && units.scale == 1)
+    if (auto u = meshing::units_warning(scene); !u.empty()) all.push_back(u);
+  for (const auto& w : all) std::cerr << "cellrad: warning: " << w << "\n";
+  return all;
+}
+
 void add_scene_options(CLI::App& sub, SceneArgs& a) {
   sub.add_option("scene", a.scene, "scene: OBJ (+MTL: Kd = reflectance, Ke = emission W/m²), OFF, PLY, STL, or a JSON scene file")
       ->required();
@@ -75,6 +102,7 @@ void add_scene_options(CLI::App& sub, SceneArgs& a) {
   sub.add_option("--grid", a.grid, "cells per axis as PXxPYxPZ (overrides --partitions)");
   sub.add_option("--threads", a.threads, "worker threads (default 0: all cores)")
       ->default_val(0)->check(CLI::NonNegativeNumber);
+  add_unit_options(sub, a.units);
 }
 
 void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix) {

@@ -98,6 +98,7 @@ Expected<pipeline::PrepareOptions> prepare_options(const SceneArgs& a) {
   pipeline::PrepareOptions o;
   o.patch_size = a.patch_size;
   o.grid = a.grid;
+  a.units.apply(o.scale, o.scale_divisor);
   if (a.partitions == "auto") {
     o.partitions = 0;
   } else {
@@ -152,6 +153,7 @@ int run(const SolveArgs& a) {
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   const auto& scene = p.scene;
+  const auto input_warnings = print_input_warnings(p.input, a.scene.units);
   // Before the solve: no output may replace an input, a device or the other output.
   {
     std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"}};
@@ -224,6 +226,9 @@ int run(const SolveArgs& a) {
   nlohmann::json j;
   j["input"] = scene_path.string();
   j["input_faces"] = p.input.face_count();
+  j["units"] = a.scene.units.units;
+  j["scale_m_per_unit"] = a.scene.units.metres_per_unit();
+  j["input_warnings"] = input_warnings;
   j["patches"] = scene.size();
   j["patch_size_m"] = ms.patch_size_m;
   j["shots"] = sol->shots;

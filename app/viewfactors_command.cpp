@@ -30,6 +30,7 @@ namespace {
 struct ViewFactorArgs {
   std::string scene, output, vtk, report, pair_report, by = "face";
   bool dense = false, enforce_closure = false, quiet = false;
+  UnitArgs units;
   int order = 3;
   double tolerance = 1e-6;
   int vis_samples = 16;
@@ -88,10 +89,12 @@ int run(const ViewFactorArgs& a) {
   opt.pair.exact_shadows = a.shadows == "exact";
   opt.pair_methods = !a.pair_report.empty();
 
-  auto prepared = pipeline::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
-                                                  .require_emitter = false, .triage = {}});
+  pipeline::PrepareOptions popt{.patch_size = a.patch_size, .partitions = 1, .grid = "", .require_emitter = false};
+  a.units.apply(popt.scale, popt.scale_divisor);
+  auto prepared = pipeline::prepare(scene_path, popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  const auto input_warnings = print_input_warnings(p.input, a.units);
   {
     std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
@@ -135,6 +138,9 @@ int run(const ViewFactorArgs& a) {
   const auto& S = m.stats;
   nlohmann::json j;
   j["input"] = scene_path.string();
+  j["units"] = a.units.units;
+  j["scale_m_per_unit"] = a.units.metres_per_unit();
+  j["input_warnings"] = input_warnings;
   j["by"] = a.by;
   j["faces"] = st.rows_used;
   j["rows"] = rows.count;
@@ -256,6 +262,7 @@ Command add_viewfactors(CLI::App& app) {
       ->default_val(0)->check(finite_in(0, 1e12));
   sub->add_option("--threads", a->threads, "worker threads (default 0: all cores); results do not depend on it")
       ->default_val(0)->check(CLI::NonNegativeNumber);
+  add_unit_options(*sub, a->units);
   sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout");
   return {sub, [a] { return run(*a); }};
 }

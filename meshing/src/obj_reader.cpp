@@ -1,8 +1,11 @@
 #include <cellrad/meshing/obj_reader.h>
+#include <cellrad/meshing/tolerances.h>
 
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <map>
 #include <string_view>
 #include <unordered_map>
 
@@ -30,6 +33,13 @@ bool parse_double(std::string_view s, double& out) {
   const auto* end = s.data() + s.size();
   auto [ptr, ec] = std::from_chars(s.data(), end, out);
   return ec == std::errc() && ptr == end;
+}
+
+/// A number for a message: at most 6 significant digits.
+std::string short_number(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", x);
+  return b;
 }
 
 bool parse_long(std::string_view s, long& out) {
@@ -169,6 +179,7 @@ class Reader {
     std::string raw;
     int no = 0;
     Material* cur = nullptr;
+    std::map<std::string, int, std::less<>> ignored;  // statement -> count, for one warning
     while (std::getline(in, raw)) {
       ++no;
       const auto t = tokens(raw);
@@ -200,23 +211,48 @@ class Reader {
             return bad_input(file, no, "cannot parse " + std::string(t[0]) + " value '" + std::string(tok) + "'");
         }
         if (t[0] == "Kd") {
-          for (double x : v)
-            if (!(x >= 0.0 && x < 1.0))
-              return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " +
-                                             std::to_string(x) + " in material '" + cur->name + "'");
+          bool clamped = false;
+          double worst = 0;
+          for (double& x : v) {
+            if (!(x >= 0.0))
+              return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " + short_number(x) +
+                                             " in material '" + cur->name + "'");
+            if (x >= 1.0) {
+              worst = std::max(worst, x);
+              x = tol::kMaxReflectance;
+              clamped = true;
+            }
+          }
+          if (clamped)
+            scene_.warnings.push_back(
+                file + ":" + std::to_string(no) + ": Kd " + short_number(worst) + " in material '" + cur->name +
+                "' reflects all light (ρ must be < 1); clamped to " + short_number(tol::kMaxReflectance) +
+                (worst > 1.0 ? " (values over 1 look like 0-255 colours: divide them by 255)" : ""));
           cur->reflectance = v;
         } else {
           for (double x : v)
             if (!(x >= 0.0))
-              return bad_input(file, no, "emission Ke must be >= 0, got " + std::to_string(x) +
+              return bad_input(file, no, "emission Ke must be >= 0, got " + short_number(x) +
                                              " in material '" + cur->name + "'");
           cur->emission = v;
         }
         continue;
       }
       // Everything else in an MTL (Ns, Ka, Ks, illum, maps...) does not affect a diffuse solve.
+      ++ignored[std::string(t[0])];
     }
     if (in.bad()) return bad_input(file, no, "read error");
+    if (!ignored.empty()) {
+      int total = 0;
+      std::string which;
+      for (const auto& [kw, count] : ignored) {
+        total += count;
+        which += (which.empty() ? "" : ", ") + kw + " " + std::to_string(count);
+      }
+      scene_.warnings.push_back(file + ": ignored " + std::to_string(total) +
+                                " MTL statement" + (total == 1 ? "" : "s") +
+                                " a diffuse solve does not use (" + which + "); only Kd and Ke are read");
+    }
     return {};
   }
 

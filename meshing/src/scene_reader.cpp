@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <cmath>
 #include <optional>
 
 namespace cellrad::meshing {
@@ -240,6 +241,7 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     out.files.push_back({mesh_path.string(), binary});
     out.read_files.push_back(mesh_path.string());
     out.read_files.insert(out.read_files.end(), m.read_files.begin(), m.read_files.end());
+    out.warnings.insert(out.warnings.end(), m.warnings.begin(), m.warnings.end());
 
     // Vertices, transformed; identity keeps them bit for bit.
     const auto v0 = static_cast<std::uint32_t>(out.vertices.size());
@@ -274,7 +276,34 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
   return out;
 }
 
+namespace {
+
+/// ReadOptions' scale, applied once to every vertex; a coordinate it takes to inf is an error.
+Status apply_scale(InputScene& s, const ReadOptions& o) {
+  if (o.scale == 1 && o.scale_divisor == 1) return {};
+  if (!(o.scale > 0) || !std::isfinite(o.scale) || !(o.scale_divisor > 0) || !std::isfinite(o.scale_divisor))
+    return bad_input(s.source, 0, "the scale must be a finite number > 0");
+  for (Vec3& p : s.vertices) {
+    p = Vec3{p.x * o.scale / o.scale_divisor, p.y * o.scale / o.scale_divisor, p.z * o.scale / o.scale_divisor};
+    if (!is_finite(p)) return bad_input(s.source, 0, "the scale takes a vertex to a non-finite coordinate");
+  }
+  return {};
+}
+
+Expected<InputScene> read_unscaled(const std::filesystem::path& path, const ReadOptions& options);
+
+}  // namespace
+
 Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOptions& options) {
+  auto s = read_unscaled(path, options);
+  if (s)
+    if (auto st = apply_scale(*s, options); !st) return st.error();
+  return s;
+}
+
+namespace {
+
+Expected<InputScene> read_unscaled(const std::filesystem::path& path, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
   Expected<InputScene> s = bad_input("", 0, "");
   if (ext == ".obj") s = read_obj(path, {.require_emitter = options.require_emitter});
@@ -295,5 +324,7 @@ Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOpt
       return st.error();
   return s;
 }
+
+}  // namespace
 
 }  // namespace cellrad::meshing

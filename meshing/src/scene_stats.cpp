@@ -1,6 +1,8 @@
 #include <cellrad/meshing/scene.h>
+#include <cellrad/meshing/tolerances.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <string>
 
 namespace cellrad::meshing {
@@ -14,6 +16,18 @@ Bounds face_bounds(const InputScene& scene) {
     b.lo = {std::min(b.lo.x, p.x), std::min(b.lo.y, p.y), std::min(b.lo.z, p.z)};
     b.hi = {std::max(b.hi.x, p.x), std::max(b.hi.y, p.y), std::max(b.hi.z, p.z)};
   }
+  return b;
+}
+
+std::string units_warning(const InputScene& scene) {
+  if (scene.face_count() == 0) return {};
+  const double d = face_bounds(scene).diagonal();
+  if (!(d > tol::kSceneSizeSuspect_m)) return {};
+  char b[320];
+  std::snprintf(b, sizeof b,
+                "%s: the scene is %.6g m across (bounding-box diagonal), over %.6g m: if its coordinates are "
+                "millimetres use --units mm (or cm, in; --scale S for any factor)",
+                scene.source.c_str(), d, tol::kSceneSizeSuspect_m);
   return b;
 }
 

@@ -18,7 +18,8 @@ double since(std::chrono::steady_clock::time_point& t) {
 Expected<PreparedScene> prepare(const std::filesystem::path& path, const PrepareOptions& opt) {
   PreparedScene out;
   auto t = std::chrono::steady_clock::now();
-  auto input = meshing::read_scene(path, {.require_emitter = opt.require_emitter});
+  auto input = meshing::read_scene(
+      path, {.require_emitter = opt.require_emitter, .scale = opt.scale, .scale_divisor = opt.scale_divisor});
   if (!input) return input.error();
   out.input = std::move(input.value());
   out.load_s = since(t);

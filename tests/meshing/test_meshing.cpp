@@ -3,6 +3,7 @@
 
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>
+#include <cellrad/meshing/tolerances.h>
 
 #include <boost/test/unit_test.hpp>
 
@@ -98,7 +99,7 @@ BOOST_AUTO_TEST_CASE(errors_name_file_and_line) {
       {"v 0 inf 0\n", nullptr, 1, "not finite"},
       {"v 0 0 0\nv 1 0 0\nv 0 1 0\nfoo 1 2\n", nullptr, 4, "unknown statement"},
       {"v 0 0 0\nv 1 0 0\nf 1 2\n", nullptr, 3, "at least 3"},
-      {"mtllib bad.mtl\n", "newmtl a\nKd 1.0 0.5 0.5\n", 2, "[0, 1)"},
+      {"mtllib bad.mtl\n", "newmtl a\nKd -0.1 0.5 0.5\n", 2, "[0, 1)"},
       {"mtllib bad.mtl\n", "newmtl a\nKe 1 -1 0\n", 2, ">= 0"},
       {"v 0 0 0\nusemtl nothere\n", nullptr, 2, "unknown material"},
   };
@@ -113,6 +114,26 @@ BOOST_AUTO_TEST_CASE(errors_name_file_and_line) {
     BOOST_TEST(sc.error().message.find(c.words) != std::string::npos);
     BOOST_TEST(sc.error().file.find(c.mtl ? "bad.mtl" : name) != std::string::npos);
   }
+}
+
+BOOST_AUTO_TEST_CASE(kd_of_one_is_clamped_and_ignored_mtl_statements_counted) {
+  write_file("white.mtl", "newmtl w\nKa 0.1 0.1 0.1\nKd 0.2 1 0.3\nKs 0 0 0\nKs 1 1 1\nillum 2\nKe 1\n"
+                          "newmtl c\nKd 255 128 0\n");
+  auto sc = read_obj(write_file("white.obj", "mtllib white.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl w\nf 1 2 3\n"));
+  BOOST_REQUIRE_MESSAGE(sc.ok(), (sc.ok() ? std::string() : sc.error().to_string()));
+  const auto& w = sc->materials[1];
+  BOOST_TEST(w.reflectance[0] == 0.2);
+  BOOST_TEST(w.reflectance[1] == cellrad::tol::kMaxReflectance);  // only the band >= 1
+  BOOST_TEST(w.reflectance[2] == 0.3);
+  BOOST_TEST(w.reflectance[1] < 1.0);
+  BOOST_TEST(sc->materials[2].reflectance[0] == cellrad::tol::kMaxReflectance);
+  BOOST_TEST(sc->materials[2].reflectance[2] == 0.0);
+  BOOST_REQUIRE(sc->warnings.size() == 3u);  // two clamps (file:line each), one count of the rest
+  BOOST_TEST(sc->warnings[0].find("white.mtl:3: Kd 1 in material 'w'") != std::string::npos, sc->warnings[0]);
+  BOOST_TEST(sc->warnings[1].find("white.mtl:9: Kd 255") != std::string::npos, sc->warnings[1]);
+  BOOST_TEST(sc->warnings[1].find("255") != std::string::npos);
+  BOOST_TEST(sc->warnings[2].find("ignored 4 MTL statements") != std::string::npos, sc->warnings[2]);
+  BOOST_TEST(sc->warnings[2].find("Ka 1, Ks 2, illum 1") != std::string::npos, sc->warnings[2]);
 }
 
 BOOST_AUTO_TEST_CASE(empty_scene_and_no_emitter_are_errors) {

@@ -44,6 +44,10 @@ struct InputScene {
   /// so that no output of the run can replace one of them.
   std::vector<std::string> read_files;
 
+  /// What the readers noticed and worked around, each "file:line: what" (a clamped Kd, MTL
+  /// statements a diffuse solve ignores): the commands print them as warnings and report them.
+  std::vector<std::string> warnings;
+
   [[nodiscard]] std::size_t face_count() const { return face_offsets.size() - 1; }
   [[nodiscard]] std::size_t face_size(std::size_t f) const {
     return face_offsets[f + 1] - face_offsets[f];
@@ -62,5 +66,10 @@ struct Bounds {
   [[nodiscard]] Vec3 centre() const { return (lo + hi) * 0.5; }
 };
 [[nodiscard]] Bounds face_bounds(const InputScene& scene);
+
+/// A warning when the scene's size suggests its coordinates are not metres (a bounding box over
+/// tol::kSceneSizeSuspect_m across: millimetres read as metres, most likely), naming the size and
+/// the --units that would fix it; empty when the size is plausible.
+[[nodiscard]] std::string units_warning(const InputScene& scene);
 
 }  // namespace cellrad::meshing

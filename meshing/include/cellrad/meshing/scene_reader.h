@@ -30,6 +30,10 @@ namespace cellrad::meshing {
 
 struct ReadOptions {
   bool require_emitter = true;  // a radiosity solve needs light; `cellrad check` does not
+  /// read_scene: every coordinate becomes x · scale / scale_divisor, once, right after reading (the CLI's
+  /// --scale S and --units: mm is scale 1, divisor 1000, so whole millimetres give exactly the
+  /// doubles the same scene written in metres reads as).
+  double scale = 1, scale_divisor = 1;
 };
 
 [[nodiscard]] Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOptions& options = {});

@@ -20,6 +20,19 @@ inline constexpr double kPlanarityRel = 1e-6;
 /// stay apart; they show up as T-junctions only if they fall within this distance.
 inline constexpr double kMergeRel = 1e-9;
 
+/// An MTL `Kd` of 1 or more (a surface reflecting all the light it receives, refused by the
+/// solver: a closed scene of them never converges) is clamped to this, with a warning naming the
+/// file and line. Unit: 1 (reflectance). Reason: the whitest real diffuse materials (PTFE
+/// reference targets) reflect ~0.99; CAD exports write `Kd 1` for "white". At 0.99 a closed room
+/// still reaches the default tolerance 1e-3 within ln(1e-3)/ln(0.99) ≈ 690 bounces.
+inline constexpr double kMaxReflectance = 0.99;
+
+/// A scene whose face bounding box is more than this across draws a units warning (its
+/// coordinates are read as metres). Unit: m. Reason: cellrad solves rooms and buildings; a 3 m
+/// room written in millimetres is 3000 "m" across, while a real scene over 1 km is rare enough
+/// that a warning (not an error) costs nothing.
+inline constexpr double kSceneSizeSuspect_m = 1000;
+
 /// A face whose area is below this fraction of the square of its own bounding-box diagonal is a
 /// needle (sliver). It is reported and kept by default (policy `needle=skip` drops it). Unit: 1
 /// (area / size², shape only, so it is scale-free). Reason: an equilateral triangle has 0.43

@@ -6,6 +6,7 @@
 #include <cellrad/core/expected.h>
 #include <cellrad/meshing/mesher.h>
 #include <cellrad/meshing/obj_reader.h>
+#include <cellrad/meshing/scene_reader.h>
 #include <cellrad/partition/clip.h>
 #include <cellrad/partition/freeze.h>
 #include <cellrad/partition/grid.h>
@@ -21,6 +22,7 @@ struct PrepareOptions {
   int partitions = 1;      // P >= 1 cells, or 0 for auto (from the L2 size)
   std::string grid;        // "PXxPYxPZ": overrides `partitions` when set
   bool require_emitter = true;
+  double scale = 1, scale_divisor = 1;  // coordinates × scale / divisor at read time (ReadOptions)
   meshing::TriageOptions triage;  // the policy per finding kind (cellrad check's --policy)
 };
 
