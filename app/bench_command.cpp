@@ -147,11 +147,11 @@ int run(const BenchArgs& a) {
   const fs::path scene_path(a.scene);
   std::error_code ec;
   if (!fs::is_regular_file(scene_path, ec)) return fail(bad_input(a.scene, 0, "no such scene file"));
-  if (auto st = check_extension(a.csv, "--csv", {".csv"}); !st) return fail(st.error());
   {
     const exporting::OutputTarget outs[] = {{a.csv, "--csv"}};
     const std::string inputs[] = {a.scene};
     if (auto st = prepare_outputs(outs, inputs); !st) return fail(st.error());
+    if (auto st = check_extension(a.csv, "--csv", {".csv"}); !st) return fail(st.error());
   }
   std::optional<tbb::global_control> threads;
   if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.threads);

@@ -34,10 +34,6 @@ int run(const CheckArgs& a) {
   if (!triage) return fail(triage.error());
   const meshing::TriageOptions& opt = *triage;
 
-  if (!a.report.empty())
-    if (auto st = check_extension(a.report, "--report", {".json"}); !st) return fail(st.error());
-  if (!a.vtk.empty())
-    if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   const auto t0 = std::chrono::steady_clock::now();
   meshing::ReadOptions ro{.require_emitter = false};
   a.units.apply(ro.scale, ro.scale_divisor);
@@ -49,6 +45,8 @@ int run(const CheckArgs& a) {
     if (!a.report.empty()) outs.push_back({a.report, "--report"});
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
     if (auto st = prepare_outputs(outs, scene->read_files); !st) return fail(st.error());
+    if (!a.vtk.empty())
+      if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   }
   const auto t1 = std::chrono::steady_clock::now();
   const auto result = meshing::triage(*scene, opt);

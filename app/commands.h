@@ -35,6 +35,8 @@ int fail(const Error& e);
 
 /// The file extension decides the format: `path`'s extension (any case) must be one of
 /// `accepted` (".vtp", ...), else a BadInput Error naming the option and the accepted ones.
+/// For the outputs whose format an extension names (.vtp, .csv, .npy); reports are JSON
+/// whatever their name. Called after prepare_outputs, whose refusals say more.
 [[nodiscard]] Status check_extension(const std::filesystem::path& path, const std::string& option,
                                      std::initializer_list<const char*> accepted);
 

@@ -141,8 +141,6 @@ int run(const SolveArgs& a) {
   const fs::path vtp = a.vtp.empty() ? fs::path("out") / (scene_path.stem().string() + ".vtp") : fs::path(a.vtp);
   const fs::path report = a.report.empty() ? fs::path(vtp).replace_extension(".json") : fs::path(a.report);
 
-  if (auto st = check_extension(vtp, "-o", {".vtp"}); !st) return fail(st.error());
-  if (auto st = check_extension(report, "--report", {".json"}); !st) return fail(st.error());
   Snapshots snapshots(vtp, a.snapshots, a.snapshot_every);
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
@@ -162,6 +160,7 @@ int run(const SolveArgs& a) {
       outs.push_back({snapshots.pvd(), "--snapshots"});
     }
     if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = check_extension(vtp, "-o", {".vtp"}); !st) return fail(st.error());
   }
 
   auto clock = std::chrono::steady_clock::now();

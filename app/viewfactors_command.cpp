@@ -75,12 +75,6 @@ int run(const ViewFactorArgs& a) {
                            : fs::path(a.output);
   const fs::path report = a.report.empty() ? fs::path(out).replace_extension(".json") : fs::path(a.report);
 
-  if (auto st = check_extension(out, "-o", {a.dense ? ".npy" : ".csv"}); !st) return fail(st.error());
-  if (auto st = check_extension(report, "--report", {".json"}); !st) return fail(st.error());
-  if (!a.vtk.empty())
-    if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
-  if (!a.pair_report.empty())
-    if (auto st = check_extension(a.pair_report, "--pair-report", {".csv"}); !st) return fail(st.error());
   // --ff-order alone means a fixed order; --ff-tol (> 0) means adaptive; neither: adaptive 1e-6.
   solver::ViewFactorOptions opt;
   opt.pair.order = a.order;
@@ -100,6 +94,9 @@ int run(const ViewFactorArgs& a) {
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
     if (!a.pair_report.empty()) outs.push_back({a.pair_report, "--pair-report"});
     if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = check_extension(out, "-o", {a.dense ? ".npy" : ".csv"}); !st) return fail(st.error());
+    if (!a.vtk.empty())
+      if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   }
   const bool enclosure = solver::is_enclosure(p.scene);
   if (a.enforce_closure && !enclosure)

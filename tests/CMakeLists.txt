@@ -39,7 +39,7 @@ foreach(path scalar sse2 avx2 avx512)
                        LABELS cpu_paths)
 endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp LIBS cellrad::export VTK::IOXML VTK::CommonDataModel)
-cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp app/test_output_safety.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::CommonDataModel)
+cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp app/test_output_safety.cpp app/test_progress_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::CommonDataModel)
 add_dependencies(test_app cellrad)
 
 option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see scripts/fuzz.sh)" OFF)

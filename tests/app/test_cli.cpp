@@ -43,7 +43,7 @@ BOOST_AUTO_TEST_SUITE(cli)
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_names_the_line_and_writes_nothing) {
   write("ok.mtl", "newmtl light\nKe 1 1 1\nKd 0.5 0.5 0.5\n");
-  write("rho.mtl", "newmtl light\nKe 1 1 1\nKd 0.5 1.0 0.5\n");
+  write("rho.mtl", "newmtl light\nKe 1 1 1\nKd 0.5 -0.5 0.5\n");  // (Kd 1 is clamped, not refused)
   write("neg.mtl", "newmtl light\nKd 0.5 0.5 0.5\nKe 1 -2 1\n");
   struct Case { std::string name, obj, expect; };
   const Case cases[] = {

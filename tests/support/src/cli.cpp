@@ -5,6 +5,8 @@
 
 namespace cellrad::testing {
 
+const char* cellrad_exe() { return CELLRAD_EXE; }
+
 Run run_cellrad(const std::filesystem::path& folder, const std::string& args) { return run_cellrad_env(folder, "", args); }
 
 Run run_cellrad_disk_full_after(const std::filesystem::path& folder, long long bytes, const std::string& args) {

@@ -12,6 +12,9 @@ struct Run {
   std::string out, err;
 };
 
+/// The path of the `cellrad` binary built with this tree (for tests that start it themselves).
+[[nodiscard]] const char* cellrad_exe();
+
 /// Runs `cellrad ARGS` (the binary built with this tree) with stdout and stderr captured in
 /// files under `folder`.
 [[nodiscard]] Run run_cellrad(const std::filesystem::path& folder, const std::string& args);
