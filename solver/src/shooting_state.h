@@ -41,16 +41,18 @@ class ShootingRun {
   template <class InFlight>
   [[nodiscard]] bool poll(const SolveMonitor* m, const InFlight& in_flight) {
     if (!m) return false;
+    if (m->on_progress && sol.shots != last_progress_shots_) {
+      const bool by_count = m->every_shots > 0 && sol.shots % m->every_shots == 0;
+      const auto now = std::chrono::steady_clock::now();
+      if (by_count || (m->every_s > 0 && std::chrono::duration<double>(now - last_progress_).count() >= m->every_s)) {
+        last_progress_ = now;
+        last_progress_shots_ = sol.shots;
+        const ShotProgress p{sol.shots, sol.unshot_fraction, std::chrono::duration<double>(now - started_).count()};
+        m->on_progress(p, [&]() { return snapshot(in_flight()); });
+      }
+    }
+    // After the call: a stop it asked for ends the solve at this very shot.
     if (m->stop && m->stop->load(std::memory_order_relaxed) != 0) return sol.stopped = true;
-    if (!m->on_progress || sol.shots == last_progress_shots_) return false;
-    const bool by_count = m->every_shots > 0 && sol.shots % m->every_shots == 0;
-    const auto now = std::chrono::steady_clock::now();
-    const bool by_time = m->every_s > 0 && std::chrono::duration<double>(now - last_progress_).count() >= m->every_s;
-    if (!by_count && !by_time) return false;
-    last_progress_ = now;
-    last_progress_shots_ = sol.shots;
-    const ShotProgress p{sol.shots, sol.unshot_fraction, std::chrono::duration<double>(now - started_).count()};
-    m->on_progress(p, [&]() { return snapshot(in_flight()); });
     return false;
   }
 

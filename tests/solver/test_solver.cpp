@@ -256,7 +256,10 @@ BOOST_AUTO_TEST_SUITE_END()
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/solve.h>
 
+#include <atomic>
+#include <functional>
 #include <map>
+#include <optional>
 
 namespace {
 
@@ -564,6 +567,81 @@ BOOST_AUTO_TEST_CASE(batched_rows_do_not_depend_on_thread_count) {
   }
   BOOST_TEST(one.stats.rays == two.stats.rays);
   for (int b = 0; b < 3; ++b) BOOST_TEST(one.radiosity[b] == two.radiosity[b]);  // bitwise
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+BOOST_AUTO_TEST_SUITE(solve_monitor)
+
+// The stop token set at shot N (here from the progress call at N) ends the solve exactly where
+// --max-shots N does, in both solvers; the state() handed to that call is that same result; and
+// the progress calls come at the multiples of every_shots.
+BOOST_AUTO_TEST_CASE(a_stop_at_shot_n_is_the_max_shots_n_state_in_both_solvers) {
+  const auto p = prepared(data("cornell_box.obj"), 0.1, 8);
+  BOOST_REQUIRE(p.scene.cells.size() == 8u);
+  for (const Method m : {Method::Standard, Method::Blocked}) {
+    BOOST_TEST_CONTEXT((m == Method::Standard ? "standard" : "blocked")) {
+      std::atomic<int> stop{0};
+      std::vector<std::int64_t> calls;
+      std::optional<Solution> seen;
+      SolveMonitor mon{.stop = &stop, .every_shots = 40};
+      mon.on_progress = [&](const ShotProgress& pr, const std::function<Expected<Solution>()>& state) {
+        calls.push_back(pr.shots);
+        if (pr.shots == 120) {
+          auto st = state();
+          BOOST_REQUIRE(st.ok());
+          seen = std::move(*st);
+          stop = 1;
+        }
+      };
+      SolveOptions so{.method = m};
+      so.shooting.tolerance = so.blocked.tolerance = 1e-6;
+      so.shooting.monitor = so.blocked.monitor = &mon;
+      auto stopped = solve(p.scene, so);
+      BOOST_REQUIRE(stopped.ok());
+      SolveOptions ref{.method = m};
+      ref.shooting.tolerance = ref.blocked.tolerance = 1e-6;
+      ref.shooting.max_shots = ref.blocked.max_shots = 120;
+      auto capped = solve(p.scene, ref);
+      BOOST_REQUIRE(capped.ok());
+      BOOST_TEST(stopped->stopped);
+      BOOST_TEST(!stopped->converged);
+      BOOST_TEST(!capped->stopped);
+      BOOST_TEST(stopped->shots == 120);
+      BOOST_TEST(capped->shots == 120);
+      BOOST_TEST(calls == (std::vector<std::int64_t>{40, 80, 120}), boost::test_tools::per_element());
+      BOOST_REQUIRE(seen.has_value());
+      for (const Solution* s : {&*stopped, &*seen}) {
+        for (int b = 0; b < 3; ++b) BOOST_TEST((s->radiosity[b] == capped->radiosity[b]));  // bitwise
+        for (int b = 0; b < 3; ++b) BOOST_TEST((s->unshot[b] == capped->unshot[b]));
+        BOOST_TEST(s->energy.absorbed == capped->energy.absorbed);
+        BOOST_TEST(s->energy.escaped == capped->energy.escaped);
+        BOOST_TEST(s->energy.in_flight == capped->energy.in_flight);
+        BOOST_TEST(s->unshot_fraction == capped->unshot_fraction);
+      }
+    }
+  }
+}
+
+// A monitor that is called often and never stops changes nothing.
+BOOST_AUTO_TEST_CASE(a_monitored_solve_is_bitwise_the_plain_one) {
+  const auto p = prepared(data("cornell_box.obj"), 0.1, 8);
+  for (const Method m : {Method::Standard, Method::Blocked}) {
+    std::atomic<int> stop{0};
+    std::size_t calls = 0;
+    SolveMonitor mon{.stop = &stop, .every_shots = 7, .every_s = 1e-6};
+    mon.on_progress = [&](const ShotProgress&, const std::function<Expected<Solution>()>& state) {
+      if (++calls % 16 == 0) BOOST_REQUIRE(state().ok());
+    };
+    SolveOptions so{.method = m}, plain{.method = m};
+    so.shooting.monitor = so.blocked.monitor = &mon;
+    auto a = solve(p.scene, so), b = solve(p.scene, plain);
+    BOOST_REQUIRE((a.ok() && b.ok()));
+    BOOST_TEST(calls > 10u);
+    BOOST_TEST(a->shots == b->shots);
+    BOOST_TEST(a->converged);
+    for (int k = 0; k < 3; ++k) BOOST_TEST((a->radiosity[k] == b->radiosity[k]));
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()
