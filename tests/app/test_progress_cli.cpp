@@ -46,14 +46,15 @@ fs::path put(const std::string& name, const std::string& text) {
 
 std::string cornell() { return ::cellrad::testing::data("cornell_box.obj").string(); }
 
-/// Runs cellrad with `args` (split on blanks), stderr into a pipe; once a line of stderr starts
-/// with "cellrad: shot", sends `sig`. Returns the exit status and all of stderr.
+/// Runs cellrad with `args`, stderr into a pipe; once stderr holds a progress line ("cellrad:
+/// shot"), sends `sig`, and `repeat` more times 20 ms apart (a second Ctrl-C while the state is
+/// being written). Returns the exit status and all of stderr.
 struct Stopped {
   int code = -1;
   bool signalled = false;  // the progress line came and the signal was sent
   std::string err;
 };
-Stopped run_and_signal(const std::vector<std::string>& args, int sig) {
+Stopped run_and_signal(const std::vector<std::string>& args, int sig, int repeat = 0) {
   int fds[2];
   BOOST_REQUIRE(::pipe(fds) == 0);
   const pid_t pid = ::fork();
@@ -79,6 +80,10 @@ Stopped run_and_signal(const std::vector<std::string>& args, int sig) {
     r.err.append(buf, static_cast<std::size_t>(n));
     if (!r.signalled && r.err.find("cellrad: shot") != std::string::npos) {
       ::kill(pid, sig);
+      for (int k = 0; k < repeat; ++k) {
+        ::usleep(20000);
+        ::kill(pid, sig);
+      }
       r.signalled = true;
     }
   }
@@ -117,11 +122,12 @@ BOOST_AUTO_TEST_CASE(a_stop_signal_keeps_a_readable_result_marked_not_converged)
     // Tolerance 0 never converges; max shots bounds the run if the signal went astray.
     const auto r = run_and_signal({"solve", cornell(), "-o", vtp.string(), "--tolerance", "0", "--max-shots", "3000000",
                                    "--progress", "always", "--progress-interval", "0.05", "--snapshot-every", "0.05"},
-                                  sig);
+                                  sig, sig == SIGINT ? 1 : 0);
     BOOST_TEST_INFO(r.err.substr(r.err.size() > 2000 ? r.err.size() - 2000 : 0));
     BOOST_REQUIRE(r.signalled);
     BOOST_TEST(r.code == 128 + sig);  // 130 for SIGINT, 143 for SIGTERM
     BOOST_TEST(r.err.find("stopped by " + std::string(sig == SIGINT ? "SIGINT" : "SIGTERM")) != std::string::npos);
+    if (sig == SIGINT) BOOST_TEST(r.err.find("already stopping") != std::string::npos);  // the second one
     const auto j = json::parse(slurp(report));
     BOOST_TEST(j["converged"] == false);
     BOOST_TEST(j["stopped_by"] == (sig == SIGINT ? "SIGINT" : "SIGTERM"));
