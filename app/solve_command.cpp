@@ -212,6 +212,8 @@ int run(const SolveArgs& a) {
     residual = *r;
   }
   lap();  // the residual pass is reported on its own, outside `total`
+  // The .vtp and its report are replaced together or not at all (export/atomic_file.h).
+  exporting::OutputGroup outputs;
   if (auto st = exporting::write_vtp(vtp, scene, *sol); !st) return fail(st.error());
   if (snapshots.enabled() && !snapshot_error)
     if (auto st = snapshots.finish(scene, *sol); !st) snapshot_error = st.error();
@@ -302,6 +304,7 @@ int run(const SolveArgs& a) {
     j["outputs"]["snapshots"] = snapshots.count();
   }
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
+  if (auto st = outputs.commit(); !st) return fail(st.error());
 
   if (!a.quiet) {
     std::printf("cellrad solve: %s\n", scene_path.c_str());

@@ -1,6 +1,8 @@
 #include <cellrad/meshing/obj_reader.h>
 #include <cellrad/meshing/tolerances.h>
 
+#include "reader_util.h"
+
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -12,41 +14,13 @@
 namespace cellrad::meshing {
 namespace {
 
+using namespace detail;
+
 
 // Splits on blanks; a '#' starts a comment.
 std::vector<std::string_view> tokens(std::string_view line) {
   if (auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
-  std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
-    std::size_t j = i;
-    while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
-    if (j > i) out.push_back(line.substr(i, j - i));
-    i = j;
-  }
-  return out;
-}
-
-bool parse_double(std::string_view s, double& out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, out);
-  return ec == std::errc() && ptr == end;
-}
-
-/// A number for a message: at most 6 significant digits.
-std::string short_number(double x) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", x);
-  return b;
-}
-
-bool parse_long(std::string_view s, long& out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, out);
-  return ec == std::errc() && ptr == end;
+  return detail::split(line);
 }
 
 class Reader {
@@ -63,6 +37,7 @@ class Reader {
     int no = 0;
     while (std::getline(in, line)) {
       ++no;
+      if (no == 1) line = std::string(skip_bom(line));
       if (auto st = obj_line(line, no); !st) return st.error();
     }
     if (in.bad()) return bad_input(path_.string(), no, "read error");
@@ -92,14 +67,14 @@ class Reader {
       double c[3];
       for (int k = 0; k < 3; ++k) {
         if (!parse_double(t[1 + k], c[k]))
-          return bad_input(file, no, "cannot parse vertex coordinate '" + std::string(t[1 + k]) + "'");
-        if (!std::isfinite(c[k]))
-          return bad_input(file, no, "vertex coordinate is not finite ('" + std::string(t[1 + k]) + "')");
+          return bad_input(file, no, "cannot parse vertex coordinate " + quote(t[1 + k]));
+        if (auto why = coordinate_problem(c[k]); !why.empty())
+          return bad_input(file, no, "vertex coordinate " + quote(t[1 + k]) + " " + why);
       }
       for (std::size_t k = 4; k <= n; ++k) {
         double d;
         if (!parse_double(t[k], d) || !std::isfinite(d))
-          return bad_input(file, no, "cannot parse vertex value '" + std::string(t[k]) + "'");
+          return bad_input(file, no, "cannot parse vertex value " + quote(t[k]));
       }
       scene_.vertices.push_back({c[0], c[1], c[2]});
       return {};
@@ -112,8 +87,8 @@ class Reader {
         const auto slash = t[k].find('/');
         const auto idx_text = t[k].substr(0, slash);
         long idx = 0;
-        if (!parse_long(idx_text, idx))
-          return bad_input(file, no, "cannot parse face index '" + std::string(t[k]) + "'");
+        if (!parse_int(idx_text, idx))
+          return bad_input(file, no, "cannot parse face index " + quote(t[k]));
         const long resolved = idx > 0 ? idx - 1 : nv + idx;  // negative: relative to the end
         if (idx == 0 || resolved < 0 || resolved >= nv)
           return bad_input(file, no, "face index " + std::to_string(idx) + " out of range (" +
@@ -144,7 +119,7 @@ class Reader {
       if (t.size() != 2) return bad_input(file, no, "usemtl needs exactly one material name");
       auto it = material_index_.find(std::string(t[1]));
       if (it == material_index_.end())
-        return bad_input(file, no, "unknown material '" + std::string(t[1]) +
+        return bad_input(file, no, "unknown material " + quote(t[1]) +
                                        "' (not defined by any mtllib read so far)");
       current_material_ = it->second;
       return {};
@@ -165,7 +140,7 @@ class Reader {
                                                    "lod", "shadow_obj", "trace_obj", "mg"};
     for (auto k : ignored)
       if (kw == k) return {};
-    return bad_input(file, no, "unknown statement '" + std::string(kw) + "'");
+    return bad_input(file, no, "unknown statement " + quote(kw));
   }
 
   Status read_mtl(const std::filesystem::path& mtl, const std::string& obj_file, int obj_line) {
@@ -182,6 +157,7 @@ class Reader {
     std::map<std::string, int, std::less<>> ignored;  // statement -> count, for one warning
     while (std::getline(in, raw)) {
       ++no;
+      if (no == 1) raw = std::string(skip_bom(raw));
       const auto t = tokens(raw);
       if (t.empty()) continue;
       if (t[0] == "newmtl") {
@@ -201,14 +177,14 @@ class Reader {
         continue;
       }
       if (t[0] == "Kd" || t[0] == "Ke") {
-        if (!cur) return bad_input(file, no, std::string(t[0]) + " before any newmtl");
+        if (!cur) return bad_input(file, no, quote(t[0]) + " before any newmtl");
         if (t.size() != 2 && t.size() != 4)
-          return bad_input(file, no, std::string(t[0]) + " needs 1 or 3 numbers (r g b)");
+          return bad_input(file, no, quote(t[0]) + " needs 1 or 3 numbers (r g b)");
         Rgb v{};
         for (std::size_t k = 0; k < 3; ++k) {
           const auto& tok = t[t.size() == 2 ? 1 : 1 + k];
           if (!parse_double(tok, v[k]) || !std::isfinite(v[k]))
-            return bad_input(file, no, "cannot parse " + std::string(t[0]) + " value '" + std::string(tok) + "'");
+            return bad_input(file, no, "cannot parse " + quote(t[0]) + " value " + quote(tok));
         }
         if (t[0] == "Kd") {
           bool clamped = false;
@@ -216,7 +192,7 @@ class Reader {
           for (double& x : v) {
             if (!(x >= 0.0))
               return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " + short_number(x) +
-                                             " in material '" + cur->name + "'");
+                                             " in material " + quote(cur->name));
             if (x >= 1.0) {
               worst = std::max(worst, x);
               x = tol::kMaxReflectance;
@@ -225,15 +201,15 @@ class Reader {
           }
           if (clamped)
             scene_.warnings.push_back(
-                file + ":" + std::to_string(no) + ": Kd " + short_number(worst) + " in material '" + cur->name +
-                "' reflects all light (ρ must be < 1); clamped to " + short_number(tol::kMaxReflectance) +
+                file + ":" + std::to_string(no) + ": Kd " + short_number(worst) + " in material " + quote(cur->name) +
+                " reflects all light (ρ must be < 1); clamped to " + short_number(tol::kMaxReflectance) +
                 (worst > 1.0 ? " (values over 1 look like 0-255 colours: divide them by 255)" : ""));
           cur->reflectance = v;
         } else {
           for (double x : v)
-            if (!(x >= 0.0))
-              return bad_input(file, no, "emission Ke must be >= 0, got " + short_number(x) +
-                                             " in material '" + cur->name + "'");
+            if (!(x >= 0.0 && x <= limits::kMaxEmission))
+              return bad_input(file, no, "emission Ke must be in [0, 1e30] W/m² (larger overflows the energy sums), got " + short_number(x) +
+                                             " in material " + quote(cur->name));
           cur->emission = v;
         }
         continue;
