@@ -90,6 +90,21 @@ void ProgressLine::update(const solver::ShotProgress& p) {
   std::snprintf(line, sizeof line, "cellrad: shot %lld  unshot %.3e  %.4g shots/s  elapsed %s  left %s",
                 static_cast<long long>(p.shots), p.unshot_fraction, rate, duration_text(p.seconds).c_str(),
                 left < 0 ? "unknown" : ("~" + duration_text(left)).c_str());
+  print(line);
+  history_.push_back(p);
+}
+
+void ProgressLine::update_columns(std::size_t done, std::size_t total, double seconds) {
+  if (!enabled_) return;
+  const double left = done > 0 ? seconds * double(total - done) / double(done) : -1;
+  char line[256];
+  std::snprintf(line, sizeof line, "cellrad: column %zu of %zu (%.3g %%)  elapsed %s  left %s", done, total,
+                total > 0 ? 100.0 * double(done) / double(total) : 100.0, duration_text(seconds).c_str(),
+                left < 0 ? "unknown" : ("~" + duration_text(left)).c_str());
+  print(line);
+}
+
+void ProgressLine::print(const char* line) {
   if (tty_) {
     std::fprintf(stderr, "\r%s\033[K", line);  // \033[K: clear what a longer previous line left
     open_line_ = true;
@@ -97,7 +112,6 @@ void ProgressLine::update(const solver::ShotProgress& p) {
     std::fprintf(stderr, "%s\n", line);
   }
   std::fflush(stderr);
-  history_.push_back(p);
 }
 
 void ProgressLine::finish() {

@@ -24,7 +24,7 @@ namespace cellrad::app {
 /// The exit status after a stop by `sig`: 128 + sig (130 for SIGINT, 143 for SIGTERM), the shell's.
 [[nodiscard]] inline int stop_exit_code(int sig) { return 128 + sig; }
 
-/// --progress auto|always|never and --progress-interval, as `solve` takes them.
+/// --progress auto|always|never and --progress-interval, as `solve` and `viewfactors` take them.
 struct ProgressArgs {
   std::string mode = "auto";
   double interval_s = -1;  // < 0: 0.25 s on a terminal, 5 s otherwise
@@ -42,12 +42,16 @@ class ProgressLine {
   [[nodiscard]] bool enabled() const { return enabled_; }
   [[nodiscard]] double interval_s() const { return interval_s_; }
   void update(const solver::ShotProgress& p);
+  /// viewfactors: "column D of T (P %)", elapsed, and the time left at the mean rate so far.
+  void update_columns(std::size_t done, std::size_t total, double seconds);
   /// Ends a refreshed line with a newline (nothing otherwise).
   void finish();
   /// The estimate `update` prints, in seconds; < 0 when unknown. For tests of the formula too.
   [[nodiscard]] double seconds_left(const solver::ShotProgress& p) const;
 
  private:
+  void print(const char* line);
+
   bool enabled_ = false, tty_ = false, open_line_ = false;
   double interval_s_ = 5, tolerance_;
   std::int64_t max_shots_;

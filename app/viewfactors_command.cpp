@@ -2,6 +2,7 @@
 // each face subdivided internally as the accuracy settings need, with row sums, reciprocity and
 // error estimates reported, never silently normalised.
 #include "commands.h"
+#include "progress.h"
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/matrix_writer.h>
@@ -31,6 +32,7 @@ struct ViewFactorArgs {
   std::string scene, output, vtk, report, pair_report, by = "face";
   bool dense = false, enforce_closure = false, quiet = false;
   UnitArgs units;
+  ProgressArgs progress;
   int order = 3;
   double tolerance = 1e-6;
   int vis_samples = 16;
@@ -106,7 +108,13 @@ int run(const ViewFactorArgs& a) {
   const Rows rows = make_rows(p, a.by == "group");
 
   auto t0 = std::chrono::steady_clock::now();
+  ProgressLine progress(a.progress, a.quiet, 0, 0);
+  if (progress.enabled()) {
+    opt.progress_every_s = progress.interval_s();
+    opt.on_progress = [&progress](std::size_t done, std::size_t total, double s) { progress.update_columns(done, total, s); };
+  }
   auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
+  progress.finish();
   if (!mat) return fail(mat.error());
   auto& m = *mat;
   const double vf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -262,7 +270,8 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("--threads", a->threads, "worker threads (default 0: all cores); results do not depend on it")
       ->default_val(0)->check(CLI::NonNegativeNumber);
   add_unit_options(*sub, a->units);
-  sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout");
+  add_progress_options(*sub, a->progress);
+  sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout, no progress on stderr");
   return {sub, [a] { return run(*a); }};
 }
 

@@ -15,7 +15,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <mutex>
 #include <cmath>
 #include <optional>
 #include <string>
@@ -537,8 +539,21 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse);
   MatrixBuilder builder(scene, row_of_patch, rows, o);
   if (auto st = builder.prepare(m.stats); !st) return st.error();
+  std::atomic<std::size_t> done{0};
+  std::mutex progress_mutex;
+  double next_progress_s = options.progress_every_s;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 1), [&](const auto& range) {
-    for (std::size_t J = range.begin(); J != range.end(); ++J) builder.fill_column(J, m, options.pair_methods);
+    for (std::size_t J = range.begin(); J != range.end(); ++J) {
+      builder.fill_column(J, m, options.pair_methods);
+      const std::size_t d = done.fetch_add(1, std::memory_order_relaxed) + 1;
+      if (!options.on_progress || !progress_mutex.try_lock()) continue;  // a column costs far more than this
+      const std::lock_guard<std::mutex> held(progress_mutex, std::adopt_lock);
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (s >= next_progress_s) {
+        next_progress_s = s + options.progress_every_s;
+        options.on_progress(d, rows, s);
+      }
+    }
   });
   builder.collect_stats(m.stats);
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -195,6 +195,25 @@ BOOST_AUTO_TEST_CASE(progress_lines_on_a_pipe_unless_quiet) {
   BOOST_TEST(n.err.find("cellrad: shot") == std::string::npos);
 }
 
+BOOST_AUTO_TEST_CASE(viewfactors_reports_columns_done) {
+  const std::string args = "viewfactors " + cornell() + " --patch-size 0.1 --progress-interval 0.001 -o " +
+                           (dir() / "vf.csv").string();
+  const auto r = run_cli(args);
+  BOOST_REQUIRE(r.code == 0);
+  const std::regex line("cellrad: column ([0-9]+) of ([0-9]+) \\([0-9.e+]+ %\\)  elapsed [0-9.e+]+ (s|min|h)  left "
+                        "~[0-9.e+]+ (s|min|h)\n");
+  std::size_t lines = 0, last = 0;
+  for (std::sregex_iterator it(r.err.begin(), r.err.end(), line), end; it != end; ++it, ++lines) {
+    const std::size_t done = std::stoul((*it)[1]), total = std::stoul((*it)[2]);
+    BOOST_TEST(done <= total);
+    BOOST_TEST(done >= last);  // columns finished only grow
+    last = done;
+  }
+  BOOST_TEST_INFO(r.err.substr(0, 1500));
+  BOOST_TEST(lines >= 2u);
+  BOOST_TEST(run_cli(args + " -q").err.find("cellrad: column") == std::string::npos);
+}
+
 BOOST_AUTO_TEST_CASE(unknown_commands_and_version_everywhere) {
   const auto r = run_cli("sovle x.obj");
   BOOST_TEST(r.code == 2);

@@ -6,6 +6,7 @@
 #include <cellrad/solver/pair_form_factor.h>
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <span>
@@ -17,6 +18,11 @@ namespace cellrad::solver {
 struct ViewFactorOptions {
   FormFactorOptions pair;
   bool pair_methods = false;  // keep order, depth and rays per row pair (3 bytes + 4 per entry)
+  /// Progress for a caller's line (the solver prints nothing): called with the columns finished
+  /// so far and their total, from whichever worker finished one, one call at a time, at most
+  /// every `progress_every_s` seconds. Empty: never. The matrix does not depend on it.
+  std::function<void(std::size_t done, std::size_t total, double seconds)> on_progress;
+  double progress_every_s = 5;
 };
 
 struct ViewFactorStats {
