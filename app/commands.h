@@ -29,6 +29,11 @@ Command add_solve(CLI::App& app);
 Command add_check(CLI::App& app);
 Command add_bench(CLI::App& app);
 Command add_viewfactors(CLI::App& app);
+Command add_render(CLI::App& app);
+
+/// The command line as typed: main stores it before parsing; outputs record it (provenance).
+void set_command_line(int argc, char** argv);
+[[nodiscard]] const std::string& command_line();
 
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);
@@ -45,6 +50,9 @@ int fail(const Error& e);
 /// created now, with a note on stderr (so one that cannot be created is refused before the solve).
 [[nodiscard]] Status prepare_outputs(std::span<const exporting::OutputTarget> outputs,
                                      std::span<const std::string> inputs);
+
+/// Prints prepare()'s notes (a very large mesh, ...) on stderr as warnings.
+void warn_notes(const std::vector<std::string>& notes);
 
 /// The triage's policies, as `check` and `solve` take them: --policy kind=action (repeatable)
 /// and --fix-orientation.

@@ -12,14 +12,16 @@
 using namespace cellrad::app;
 
 namespace {
-constexpr const char* kVersion = "cellrad 0.1.0";
+constexpr const char* kVersion = "cellrad " CELLRAD_VERSION;
 }
 
 int main(int argc, char** argv) {
   CLI::App app{"cellrad: progressive radiosity on CAD polygon meshes, with VTK output for ParaView"};
   app.require_subcommand(1);
   app.set_version_flag("--version", kVersion);
-  const std::vector<Command> commands{add_solve(app), add_check(app), add_bench(app), add_viewfactors(app)};
+  set_command_line(argc, argv);
+  const std::vector<Command> commands{add_solve(app), add_check(app), add_bench(app), add_viewfactors(app),
+                                      add_render(app)};
   // --version on every (sub)command; a first word that names no command is said to be one.
   std::string names;
   const auto all = [](CLI::App*) { return true; };

@@ -5,9 +5,31 @@
 #include <cmath>
 #include <iostream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
 namespace cellrad::app {
+
+namespace {
+std::string& typed_command() {
+  static std::string line;
+  return line;
+}
+}  // namespace
+
+void set_command_line(int argc, char** argv) {
+  auto& line = typed_command();
+  line.clear();
+  for (int k = 0; k < argc; ++k) {
+    const std::string arg = argv[k];
+    const bool quote = arg.empty() || arg.find_first_of(" \t'\"$\\") != std::string::npos;
+    std::string quoted = "'";
+    for (char c : arg) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    line += (k ? " " : "") + (quote ? quoted + "'" : arg);
+  }
+}
+
+const std::string& command_line() { return typed_command(); }
 
 int fail(const Error& e) {
   std::cerr << "cellrad: error: " << e.to_string() << "\n";
@@ -40,6 +62,10 @@ Status prepare_outputs(std::span<const exporting::OutputTarget> outputs, std::sp
   return exporting::check_output_targets(outputs, inputs);
 }
 
+void warn_notes(const std::vector<std::string>& notes) {
+  for (const auto& n : notes) std::cerr << "cellrad: warning: " << n << "\n";
+}
+
 CLI::Validator finite_in(double lo, double hi, bool hi_open) {
   return CLI::Validator(
       [lo, hi, hi_open](std::string& text) -> std::string {
@@ -48,6 +74,8 @@ CLI::Validator finite_in(double lo, double hi, bool hi_open) {
           std::size_t used = 0;
           v = std::stod(text, &used);
           if (used != text.size()) return "'" + text + "' is not a number";
+        } catch (const std::out_of_range&) {
+          return "'" + text + "' is beyond the range of a double (subnormal or overflowing)";
         } catch (const std::exception&) {
           return "'" + text + "' is not a number";
         }

@@ -3,6 +3,8 @@
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/pvd_writer.h>
+#include <cellrad/export/face_table.h>
+#include <cellrad/export/paraview_script.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/residual.h>
@@ -39,6 +41,8 @@ struct SolveArgs {
   ProgressArgs progress;
   std::int64_t snapshots = 0;   // every N shots (0: not by count)
   double snapshot_every = 0;    // every S seconds (0: not by time)
+  double crease_angle = exporting::tol::kCreaseAngleDeg;  // degrees
+  std::string faces;  // --faces-output, "" for none
 };
 
 /// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
@@ -48,6 +52,15 @@ class Snapshots {
  public:
   Snapshots(const fs::path& vtp, std::int64_t every_shots, double every_s)
       : vtp_(vtp), every_shots_(every_shots), every_s_(every_s) {}
+  /// What write_vtp needs besides the solution: the input and the output's options (without the
+  /// ParaView script, which is written for the output only; the .vtp bytes do not depend on it).
+  void set_context(const meshing::InputScene& input, const partition::FrozenScene& scene,
+                   exporting::SolveVtpOptions options) {
+    input_ = &input;
+    scene_ = &scene;
+    options_ = std::move(options);
+    options_.paraview_script.clear();
+  }
   [[nodiscard]] bool enabled() const { return every_shots_ > 0 || every_s_ > 0; }
   [[nodiscard]] fs::path pvd() const { return fs::path(vtp_).replace_extension(".pvd"); }
   [[nodiscard]] fs::path file(std::size_t number) const {
@@ -59,25 +72,25 @@ class Snapshots {
   [[nodiscard]] bool due(const solver::ShotProgress& p) const {
     return (every_shots_ > 0 && p.shots % every_shots_ == 0) || (every_s_ > 0 && p.seconds - last_s_ >= every_s_);
   }
-  Status add(const partition::FrozenScene& scene, const solver::Solution& sol, double seconds) {
+  Status add(const solver::Solution& sol, double seconds) {
     last_s_ = seconds;
-    return write(scene, sol, entries_.size() + 1);
+    return write(sol, entries_.size() + 1);
   }
   /// The final state as the last snapshot (replacing one taken at the same shot count).
-  Status finish(const partition::FrozenScene& scene, const solver::Solution& sol) {
+  Status finish(const solver::Solution& sol) {
     std::size_t number = entries_.size() + 1;
     if (!entries_.empty() && entries_.back().timestep == sol.shots) {
       entries_.pop_back();
       --number;
     }
-    return write(scene, sol, number);
+    return write(sol, number);
   }
   [[nodiscard]] std::size_t count() const { return entries_.size(); }
 
  private:
-  Status write(const partition::FrozenScene& scene, const solver::Solution& sol, std::size_t number) {
+  Status write(const solver::Solution& sol, std::size_t number) {
     const fs::path f = file(number);
-    if (auto st = exporting::write_vtp(f, scene, sol); !st) return st;
+    if (auto st = exporting::write_vtp(f, *input_, *scene_, sol, options_); !st) return st;
     entries_.push_back({sol.shots, f.filename().string()});
     return exporting::write_pvd(pvd(), entries_);
   }
@@ -86,6 +99,9 @@ class Snapshots {
   std::int64_t every_shots_;
   double every_s_, last_s_ = 0;
   std::vector<exporting::PvdEntry> entries_;
+  const meshing::InputScene* input_ = nullptr;
+  const partition::FrozenScene* scene_ = nullptr;
+  exporting::SolveVtpOptions options_;
 };
 
 double peak_rss_mib() {
@@ -134,12 +150,48 @@ nlohmann::json partition_report(const pipeline::PreparedScene& p) {
   return j;
 }
 
+/// The .vtp's provenance: the version, the command as typed and every setting as used.
+exporting::SolveVtpOptions vtp_options(const SolveArgs& a, const fs::path& vtp, const pipeline::PreparedScene& p,
+                                       const std::string& method) {
+  exporting::SolveVtpOptions o{.crease_angle_deg = a.crease_angle, .paraview_script = exporting::paraview_script_path(vtp)};
+  o.provenance.version = CELLRAD_VERSION;
+  o.provenance.command_line = command_line();
+  auto num = [](double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", x);
+    return std::string(buf);
+  };
+  o.provenance.settings = {{"scene", a.scene.scene},
+                           {"patch_size_m", num(p.mesh.patch_size_m)},
+                           {"tolerance", num(a.tolerance)},
+                           {"max_shots", std::to_string(a.max_shots)},
+                           {"solver", method},
+                           {"shadows", a.shadows},
+                           {"grid", std::to_string(p.scene.grid[0]) + "x" + std::to_string(p.scene.grid[1]) + "x" +
+                                        std::to_string(p.scene.grid[2])},
+                           {"threads", std::to_string(a.scene.threads > 0 ? a.scene.threads
+                                                                          : tbb::info::default_concurrency())},
+                           {"crease_angle_deg", num(a.crease_angle)}};
+  if (method == "blocked") o.provenance.settings.emplace_back("blocked", a.blocked.describe());
+  return o;
+}
+
+/// --faces-output, after the solve.
+Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p, const solver::Solution& sol) {
+  if (a.faces.empty()) return {};
+  auto table = exporting::face_table(p.input, p.scene, sol);
+  if (!table) return table.error();
+  return exporting::write_face_table(a.faces, p.input, *table);
+}
+
 int run(const SolveArgs& a) {
   std::optional<tbb::global_control> threads;
   if (a.scene.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.scene.threads);
   const fs::path scene_path(a.scene.scene);
   const fs::path vtp = a.vtp.empty() ? fs::path("out") / (scene_path.stem().string() + ".vtp") : fs::path(a.vtp);
   const fs::path report = a.report.empty() ? fs::path(vtp).replace_extension(".json") : fs::path(a.report);
+  if (!a.faces.empty())
+    if (auto f = exporting::table_format(a.faces, "--faces-output"); !f) return fail(f.error());
 
   Snapshots snapshots(vtp, a.snapshots, a.snapshot_every);
   auto popt = prepare_options(a.scene);
@@ -150,11 +202,14 @@ int run(const SolveArgs& a) {
   auto prepared = pipeline::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  warn_notes(p.notes);
   const auto& scene = p.scene;
   const auto input_warnings = print_input_warnings(p.input, a.scene.units);
   // Before the solve: no output may replace an input, a device or the other output.
   {
-    std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"}};
+    std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"},
+                                              {exporting::paraview_script_path(vtp), "-o (its ParaView script)"}};
+    if (!a.faces.empty()) outs.push_back({a.faces, "--faces-output"});
     if (snapshots.enabled()) {
       outs.push_back({snapshots.file(1), "--snapshots"});
       outs.push_back({snapshots.pvd(), "--snapshots"});
@@ -180,6 +235,7 @@ int run(const SolveArgs& a) {
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
   so.blocked.shadows = so.shooting.shadows;
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
+  snapshots.set_context(p.input, scene, vtp_options(a, vtp, p, method));
   // Progress lines and snapshots between shots; SIGINT / SIGTERM stop the solve after its
   // current shot, and from here on never cut a write short.
   ProgressLine progress(a.progress, a.quiet, a.tolerance, a.max_shots);
@@ -196,7 +252,7 @@ int run(const SolveArgs& a) {
     }
     if (!snapshot_error && snapshots.enabled() && snapshots.due(pr)) {
       auto now = state();
-      const Status st = now ? snapshots.add(scene, *now, pr.seconds) : Status(now.error());
+      const Status st = now ? snapshots.add(*now, pr.seconds) : Status(now.error());
       if (!st) snapshot_error = st.error();
     }
   };
@@ -212,11 +268,13 @@ int run(const SolveArgs& a) {
     residual = *r;
   }
   lap();  // the residual pass is reported on its own, outside `total`
-  // The .vtp and its report are replaced together or not at all (export/atomic_file.h).
+  // The .vtp, its ParaView script, the face table and the report are replaced together or not
+  // at all (export/atomic_file.h).
   exporting::OutputGroup outputs;
-  if (auto st = exporting::write_vtp(vtp, scene, *sol); !st) return fail(st.error());
+  if (auto st = exporting::write_vtp(vtp, p.input, scene, *sol, vtp_options(a, vtp, p, method)); !st) return fail(st.error());
   if (snapshots.enabled() && !snapshot_error)
-    if (auto st = snapshots.finish(scene, *sol); !st) snapshot_error = st.error();
+    if (auto st = snapshots.finish(*sol); !st) snapshot_error = st.error();
+  if (auto st = write_faces(a, p, *sol); !st) return fail(st.error());
   const double export_s = lap();
 
   nlohmann::json t = {{"load", p.load_s}, {"mesh", p.mesh_s}, {"partition", p.partition_s},
@@ -231,6 +289,7 @@ int run(const SolveArgs& a) {
   j["scale_m_per_unit"] = a.scene.units.metres_per_unit();
   j["input_warnings"] = input_warnings;
   j["patches"] = scene.size();
+  j["patches_estimated"] = p.estimated_patches;  // before meshing, from which the size checks decide
   j["patch_size_m"] = ms.patch_size_m;
   j["shots"] = sol->shots;
   j["converged"] = sol->converged;
@@ -298,7 +357,9 @@ int run(const SolveArgs& a) {
     finding_line += (finding_line.empty() ? "" : ", ") + std::string(meshing::name(kind)) + " " + std::to_string(total) +
                     " (" + std::string(meshing::action_name(popt->triage[kind])) + ")";
   }
-  j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()}};
+  j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()},
+                  {"paraview_script", exporting::paraview_script_path(vtp).string()}};
+  if (!a.faces.empty()) j["outputs"]["faces"] = a.faces;
   if (snapshots.enabled()) {
     j["outputs"]["pvd"] = snapshots.pvd().string();
     j["outputs"]["snapshots"] = snapshots.count();
@@ -340,6 +401,10 @@ int run(const SolveArgs& a) {
     std::printf("  time [s]         load %.3f  mesh %.3f  partition %.3f  solve %.3f  export %.3f  total %.3f\n",
                 p.load_s, p.mesh_s, p.partition_s, solve_s, export_s, t["total"].get<double>());
     std::printf("  wrote            %s\n                   %s\n", vtp.c_str(), report.c_str());
+    const auto script = exporting::paraview_script_path(vtp);
+    std::printf("                   %s  (pvpython %s, or paraview --script=%s)\n", script.c_str(), script.c_str(),
+                script.c_str());
+    if (!a.faces.empty()) std::printf("                   %s\n", a.faces.c_str());
   }
   if (sol->stopped)
     std::fprintf(stderr,
@@ -381,6 +446,14 @@ Command add_solve(CLI::App& app) {
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
   add_triage_options(*sub, args->triage, "triage: ");
+  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout, no progress on stderr");
+  sub->add_option("--crease-angle", args->crease_angle,
+                  "point data: average over cells sharing a vertex only where their normals differ by less than "
+                  "this (degrees) and their material is one; 0: flat, each cell its own points")
+      ->default_val(exporting::tol::kCreaseAngleDeg)->check(finite_in(0, 180));
+  sub->add_option("--faces-output", args->faces,
+                  "per input face and per group: area-weighted radiosity and irradiance (W/m²), absorbed power (W), "
+                  "area, names; F.csv or F.vtp (the extension picks the format)");
   sub->add_option("--snapshots", args->snapshots,
                   "every N shots, write OUT_0001.vtp ... beside the output and OUT.pvd listing them (time = shots); "
                   "the last is the final result")
@@ -388,7 +461,6 @@ Command add_solve(CLI::App& app) {
   sub->add_option("--snapshot-every", args->snapshot_every, "also (or instead) a snapshot every S seconds of solving")
       ->check(finite_in(0.001, 1e9));
   add_progress_options(*sub, args->progress);
-  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout, no progress on stderr");
   return {sub, [args] { return run(*args); }};
 }
 

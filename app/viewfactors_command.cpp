@@ -90,6 +90,7 @@ int run(const ViewFactorArgs& a) {
   auto prepared = pipeline::prepare(scene_path, popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
+  warn_notes(p.notes);
   const auto input_warnings = print_input_warnings(p.input, a.units);
   {
     std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};

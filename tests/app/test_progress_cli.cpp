@@ -3,7 +3,10 @@
 #include <boost/test/unit_test.hpp>
 
 #include <nlohmann/json.hpp>
+#include <vtkCellData.h>
+#include <vtkDataArray.h>
 #include <vtkNew.h>
+#include <vtkPoints.h>
 #include <vtkPolyData.h>
 #include <vtkXMLPolyDataReader.h>
 
@@ -101,6 +104,29 @@ vtkIdType cells_of(const fs::path& vtp) {
   return rd->GetOutput()->GetNumberOfCells();
 }
 
+/// Every point coordinate, then every value of the cell arrays `radiosity` and `irradiance`: what
+/// two runs with different command lines (kept in the field data) must agree on bit for bit.
+std::vector<double> geometry_and_radiosity(const fs::path& vtp) {
+  vtkNew<vtkXMLPolyDataReader> rd;
+  rd->SetFileName(vtp.c_str());
+  rd->Update();
+  vtkPolyData* pd = rd->GetOutput();
+  std::vector<double> v;
+  for (vtkIdType i = 0; i < pd->GetNumberOfPoints(); ++i) {
+    double x[3];
+    pd->GetPoint(i, x);
+    v.insert(v.end(), x, x + 3);
+  }
+  for (const char* name : {"radiosity", "irradiance"}) {
+    vtkDataArray* a = pd->GetCellData()->GetArray(name);
+    BOOST_REQUIRE_MESSAGE(a != nullptr, name);
+    for (vtkIdType i = 0; i < a->GetNumberOfTuples(); ++i)
+      for (int c = 0; c < a->GetNumberOfComponents(); ++c) v.push_back(a->GetComponent(i, c));
+  }
+  BOOST_REQUIRE(!v.empty());
+  return v;
+}
+
 /// The .pvd's (timestep, file) entries in order.
 std::vector<std::pair<long long, std::string>> pvd_entries(const fs::path& pvd) {
   std::vector<std::pair<long long, std::string>> out;
@@ -171,11 +197,12 @@ BOOST_AUTO_TEST_CASE(snapshots_list_existing_files_in_order_and_end_with_the_out
   }
   BOOST_TEST(e.back().first == shots);
   BOOST_TEST((slurp(dir() / e.back().second) == slurp(vtp)));
-  // Snapshots do not change the result: the same bytes as a run without them, at 1 and 2 threads.
+  // Snapshots do not change the result: the same points and radiosity as a run without them, at
+  // 1 and 2 threads (the bytes differ only in the field data's command line).
   for (const char* t : {"1", "2"}) {
     const fs::path plain = dir() / (std::string("plain") + t + ".vtp");
     BOOST_REQUIRE(run_cli("solve " + cornell() + " --patch-size 0.1 -q --threads " + t + " -o " + plain.string()).code == 0);
-    BOOST_TEST((slurp(plain) == slurp(vtp)));
+    BOOST_TEST((geometry_and_radiosity(plain) == geometry_and_radiosity(vtp)));  // bitwise
   }
 }
 
@@ -217,8 +244,8 @@ BOOST_AUTO_TEST_CASE(viewfactors_reports_columns_done) {
 BOOST_AUTO_TEST_CASE(unknown_commands_and_version_everywhere) {
   const auto r = run_cli("sovle x.obj");
   BOOST_TEST(r.code == 2);
-  BOOST_TEST(r.err.find("unknown command 'sovle'; commands: solve, check, bench, viewfactors") != std::string::npos, r.err);
-  for (const char* sub : {"", "solve", "check", "viewfactors", "bench", "bench partitions"}) {
+  BOOST_TEST(r.err.find("unknown command 'sovle'; commands: solve, check, bench, viewfactors, render") != std::string::npos, r.err);
+  for (const char* sub : {"", "solve", "check", "viewfactors", "bench", "bench partitions", "render"}) {
     const auto v = run_cli(std::string(sub) + " --version");
     BOOST_TEST(v.code == 0, sub);
     BOOST_TEST(v.out.find("cellrad 0.1.0") != std::string::npos, sub);
@@ -276,8 +303,9 @@ BOOST_AUTO_TEST_CASE(millimetre_coordinates_warn_and_units_mm_gives_the_metre_re
   const auto fixed = run_cli("solve " + mm.string() + " --units mm -q -o " + (dir() / "mm.vtp").string());
   BOOST_REQUIRE(fixed.code == 0);
   BOOST_TEST(fixed.err.find("--units") == std::string::npos);
-  BOOST_TEST((slurp(dir() / "mm.vtp") == slurp(dir() / "m.vtp")));  // whole mm / 1000: the metre doubles
-  BOOST_TEST((slurp(dir() / "mm_plain.vtp") != slurp(dir() / "m.vtp")));
+  // Whole mm / 1000: the metre scene's doubles, so the same points and radiosity bit for bit.
+  BOOST_TEST((geometry_and_radiosity(dir() / "mm.vtp") == geometry_and_radiosity(dir() / "m.vtp")));
+  BOOST_TEST((geometry_and_radiosity(dir() / "mm_plain.vtp") != geometry_and_radiosity(dir() / "m.vtp")));
   const auto j = json::parse(slurp(dir() / "mm.json"));
   BOOST_TEST(j["scale_m_per_unit"].get<double>() == 0.001);
   BOOST_TEST(j["units"] == "mm");

@@ -54,7 +54,12 @@ struct ShootingOptions {
   const SolveMonitor* monitor = nullptr;  // progress calls and the stop token (nullptr: none)
 };
 
-/// The default row-cache budget: a quarter of the machine's physical memory, MiB.
+/// The memory this process may use, bytes: the smallest of physical memory, RLIMIT_AS,
+/// RLIMIT_DATA and its cgroup's memory limit (v2 memory.max or v1 memory.limit_in_bytes).
+[[nodiscard]] double memory_limit_bytes();
+
+/// The default row-cache budget: a quarter of memory_limit_bytes(), MiB. A row the budget
+/// admits but the system cannot allocate is rebuilt at every shot instead (no failure).
 [[nodiscard]] double default_cache_mb();
 
 /// Power bookkeeping, W, averaged over the bands (so a grey scene reads the same whether it is
@@ -102,6 +107,8 @@ struct Solution {
   int bands = 3;  // bands actually solved; radiosity always has three (copies for grey)
   std::array<std::vector<double>, 3> radiosity;  // B per patch, W/m²
   std::array<std::vector<double>, 3> unshot;     // ΔB per patch, W/m²
+  std::array<std::vector<double>, 3> irradiance; // H per patch, W/m²: incident flux density
+                                                 // delivered by the shots (B = E + ρ H)
   std::int64_t shots = 0;
   bool converged = false;
   bool stopped = false;          // the monitor's stop token ended the solve early
