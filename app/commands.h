@@ -1,13 +1,18 @@
 #pragma once
 // Each subcommand registers its options on the CLI and returns what to run when it is chosen.
 #include <cellrad/core/expected.h>
+#include <cellrad/export/atomic_file.h>
+#include <cellrad/meshing/scene.h>
 #include <cellrad/meshing/triage.h>
 #include <cellrad/solver/blocked.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <filesystem>
 #include <functional>
+#include <initializer_list>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -37,6 +42,19 @@ void set_command_line(int argc, char** argv);
 /// Prints "cellrad: error: file:line: message" and returns the exit code for the error's kind.
 int fail(const Error& e);
 
+/// The file extension decides the format: `path`'s extension (any case) must be one of
+/// `accepted` (".vtp", ...), else a BadInput Error naming the option and the accepted ones.
+/// For the outputs whose format an extension names (.vtp, .csv, .npy); reports are JSON
+/// whatever their name. Called after prepare_outputs, whose refusals say more.
+[[nodiscard]] Status check_extension(const std::filesystem::path& path, const std::string& option,
+                                     std::initializer_list<const char*> accepted);
+
+/// Before any work: every output passes exporting::check_output_targets (not an input, a device,
+/// a link or another output; its folder writable), and a folder that does not exist yet is
+/// created now, with a note on stderr (so one that cannot be created is refused before the solve).
+[[nodiscard]] Status prepare_outputs(std::span<const exporting::OutputTarget> outputs,
+                                     std::span<const std::string> inputs);
+
 /// Prints prepare()'s notes (a very large mesh, ...) on stderr as warnings.
 void warn_notes(const std::vector<std::string>& notes);
 
@@ -54,9 +72,26 @@ void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix 
 /// and values that would silently overflow later (a budget in MiB cast to bytes) are refused.
 [[nodiscard]] CLI::Validator finite_in(double lo, double hi, bool hi_open = false);
 
+/// --units mm|cm|m|in and --scale S (solve, check, viewfactors): the factor applied to every
+/// coordinate once at read time, and how it is reported.
+struct UnitArgs {
+  std::string units = "m";
+  double scale = 1;
+  /// The read options' scale and divisor (mm: 1 / 1000, exact for whole millimetres).
+  void apply(double& scale_out, double& divisor_out) const;
+  /// metres per input unit, as reported (`scale_m_per_unit`).
+  [[nodiscard]] double metres_per_unit() const;
+};
+void add_unit_options(CLI::App& sub, UnitArgs& a);
+
+/// Prints each of the readers' warnings and the units warning (unless the units were given)
+/// as "cellrad: warning: ..."; returns them all, for the report.
+std::vector<std::string> print_input_warnings(const meshing::InputScene& scene, const UnitArgs& units);
+
 /// Options shared by every command that prepares a scene (patch size, partition).
 struct SceneArgs {
   std::string scene;
+  UnitArgs units;
   double patch_size = -1;
   std::string partitions = "1";
   std::string grid;

@@ -1,5 +1,7 @@
 #include "commands.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <iostream>
 #include <sstream>
@@ -34,6 +36,32 @@ int fail(const Error& e) {
   return e.kind == ErrorKind::BadInput ? kExitBadInput : kExitFailure;
 }
 
+Status check_extension(const std::filesystem::path& path, const std::string& option,
+                       std::initializer_list<const char*> accepted) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::string list;
+  for (const char* a : accepted) {
+    if (ext == a) return {};
+    list += (list.empty() ? "" : ", ") + std::string(a);
+  }
+  return bad_input(path.string(), 0,
+                   option + ": the extension decides the format; '" + (ext.empty() ? std::string("(none)") : ext) +
+                       "' is not one cellrad writes here (accepted: " + list + ")");
+}
+
+Status prepare_outputs(std::span<const exporting::OutputTarget> outputs, std::span<const std::string> inputs) {
+  for (const auto& o : outputs) {
+    const auto dir = o.path.parent_path();
+    std::error_code ec;
+    if (dir.empty() || std::filesystem::exists(dir, ec)) continue;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return bad_input(o.path.string(), 0, o.option + ": cannot create the folder " + dir.string() + ": " + ec.message());
+    std::cerr << "cellrad: note: created the folder " << dir.string() << " for " << o.option << "\n";
+  }
+  return exporting::check_output_targets(outputs, inputs);
+}
+
 void warn_notes(const std::vector<std::string>& notes) {
   for (const auto& n : notes) std::cerr << "cellrad: warning: " << n << "\n";
 }
@@ -63,6 +91,33 @@ CLI::Validator finite_in(double lo, double hi, bool hi_open) {
       "FINITE");
 }
 
+void UnitArgs::apply(double& scale_out, double& divisor_out) const {
+  scale_out = scale;
+  divisor_out = units == "mm" ? 1000 : units == "cm" ? 100 : 1;
+  if (units == "in") scale_out = scale * 0.0254;  // the international inch, exactly 25.4 mm
+}
+
+double UnitArgs::metres_per_unit() const {
+  double s = 1, d = 1;
+  apply(s, d);
+  return s / d;
+}
+
+void add_unit_options(CLI::App& sub, UnitArgs& a) {
+  sub.add_option("--units", a.units, "unit of the scene's coordinates: mm, cm, m or in (converted to metres at read time)")
+      ->default_val("m")->check(CLI::IsMember({"mm", "cm", "m", "in"}));
+  sub.add_option("--scale", a.scale, "multiply every coordinate by S at read time (after --units)")
+      ->default_val(1)->check(finite_in(1e-12, 1e12));
+}
+
+std::vector<std::string> print_input_warnings(const meshing::InputScene& scene, const UnitArgs& units) {
+  std::vector<std::string> all = scene.warnings;
+  if (units.units == "m" && units.scale == 1)
+    if (auto u = meshing::units_warning(scene); !u.empty()) all.push_back(u);
+  for (const auto& w : all) std::cerr << "cellrad: warning: " << w << "\n";
+  return all;
+}
+
 void add_scene_options(CLI::App& sub, SceneArgs& a) {
   sub.add_option("scene", a.scene, "scene: OBJ (+MTL: Kd = reflectance, Ke = emission W/m²), OFF, PLY, STL, or a JSON scene file")
       ->required();
@@ -75,6 +130,7 @@ void add_scene_options(CLI::App& sub, SceneArgs& a) {
   sub.add_option("--grid", a.grid, "cells per axis as PXxPYxPZ (overrides --partitions)");
   sub.add_option("--threads", a.threads, "worker threads (default 0: all cores)")
       ->default_val(0)->check(CLI::NonNegativeNumber);
+  add_unit_options(sub, a.units);
 }
 
 void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix) {

@@ -1,6 +1,8 @@
 #include "commands.h"
+#include "progress.h"
 
 #include <cellrad/export/atomic_file.h>
+#include <cellrad/export/pvd_writer.h>
 #include <cellrad/export/face_table.h>
 #include <cellrad/export/paraview_script.h>
 #include <cellrad/export/vtk_writer.h>
@@ -36,8 +38,70 @@ struct SolveArgs {
   bool residual = false;
   bool quiet = false;
   TriageArgs triage;
+  ProgressArgs progress;
+  std::int64_t snapshots = 0;   // every N shots (0: not by count)
+  double snapshot_every = 0;    // every S seconds (0: not by time)
   double crease_angle = exporting::tol::kCreaseAngleDeg;  // degrees
   std::string faces;  // --faces-output, "" for none
+};
+
+/// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
+/// step = shots). Each file, and the .pvd after each one, is written atomically. The last
+/// snapshot is the final output written again by the same writer: the same bytes.
+class Snapshots {
+ public:
+  Snapshots(const fs::path& vtp, std::int64_t every_shots, double every_s)
+      : vtp_(vtp), every_shots_(every_shots), every_s_(every_s) {}
+  /// What write_vtp needs besides the solution: the input and the output's options (without the
+  /// ParaView script, which is written for the output only; the .vtp bytes do not depend on it).
+  void set_context(const meshing::InputScene& input, const partition::FrozenScene& scene,
+                   exporting::SolveVtpOptions options) {
+    input_ = &input;
+    scene_ = &scene;
+    options_ = std::move(options);
+    options_.paraview_script.clear();
+  }
+  [[nodiscard]] bool enabled() const { return every_shots_ > 0 || every_s_ > 0; }
+  [[nodiscard]] fs::path pvd() const { return fs::path(vtp_).replace_extension(".pvd"); }
+  [[nodiscard]] fs::path file(std::size_t number) const {
+    char n[32];
+    std::snprintf(n, sizeof n, "_%04zu.vtp", number);
+    return vtp_.parent_path() / (vtp_.stem().string() + n);
+  }
+  /// Whether a snapshot is due at this progress call.
+  [[nodiscard]] bool due(const solver::ShotProgress& p) const {
+    return (every_shots_ > 0 && p.shots % every_shots_ == 0) || (every_s_ > 0 && p.seconds - last_s_ >= every_s_);
+  }
+  Status add(const solver::Solution& sol, double seconds) {
+    last_s_ = seconds;
+    return write(sol, entries_.size() + 1);
+  }
+  /// The final state as the last snapshot (replacing one taken at the same shot count).
+  Status finish(const solver::Solution& sol) {
+    std::size_t number = entries_.size() + 1;
+    if (!entries_.empty() && entries_.back().timestep == sol.shots) {
+      entries_.pop_back();
+      --number;
+    }
+    return write(sol, number);
+  }
+  [[nodiscard]] std::size_t count() const { return entries_.size(); }
+
+ private:
+  Status write(const solver::Solution& sol, std::size_t number) {
+    const fs::path f = file(number);
+    if (auto st = exporting::write_vtp(f, *input_, *scene_, sol, options_); !st) return st;
+    entries_.push_back({sol.shots, f.filename().string()});
+    return exporting::write_pvd(pvd(), entries_);
+  }
+
+  fs::path vtp_;
+  std::int64_t every_shots_;
+  double every_s_, last_s_ = 0;
+  std::vector<exporting::PvdEntry> entries_;
+  const meshing::InputScene* input_ = nullptr;
+  const partition::FrozenScene* scene_ = nullptr;
+  exporting::SolveVtpOptions options_;
 };
 
 double peak_rss_mib() {
@@ -50,6 +114,7 @@ Expected<pipeline::PrepareOptions> prepare_options(const SceneArgs& a) {
   pipeline::PrepareOptions o;
   o.patch_size = a.patch_size;
   o.grid = a.grid;
+  a.units.apply(o.scale, o.scale_divisor);
   if (a.partitions == "auto") {
     o.partitions = 0;
   } else {
@@ -128,6 +193,7 @@ int run(const SolveArgs& a) {
   if (!a.faces.empty())
     if (auto f = exporting::table_format(a.faces, "--faces-output"); !f) return fail(f.error());
 
+  Snapshots snapshots(vtp, a.snapshots, a.snapshot_every);
   auto popt = prepare_options(a.scene);
   if (!popt) return fail(popt.error());
   auto triage = a.triage.options();
@@ -138,12 +204,18 @@ int run(const SolveArgs& a) {
   const auto& p = *prepared;
   warn_notes(p.notes);
   const auto& scene = p.scene;
+  const auto input_warnings = print_input_warnings(p.input, a.scene.units);
   // Before the solve: no output may replace an input, a device or the other output.
   {
     std::vector<exporting::OutputTarget> outs{{vtp, "-o"}, {report, "--report"},
                                               {exporting::paraview_script_path(vtp), "-o (its ParaView script)"}};
     if (!a.faces.empty()) outs.push_back({a.faces, "--faces-output"});
-    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+    if (snapshots.enabled()) {
+      outs.push_back({snapshots.file(1), "--snapshots"});
+      outs.push_back({snapshots.pvd(), "--snapshots"});
+    }
+    if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = check_extension(vtp, "-o", {".vtp"}); !st) return fail(st.error());
   }
 
   auto clock = std::chrono::steady_clock::now();
@@ -163,7 +235,30 @@ int run(const SolveArgs& a) {
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
   so.blocked.shadows = so.shooting.shadows;
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
+  snapshots.set_context(p.input, scene, vtp_options(a, vtp, p, method));
+  // Progress lines and snapshots between shots; SIGINT / SIGTERM stop the solve after its
+  // current shot, and from here on never cut a write short.
+  ProgressLine progress(a.progress, a.quiet, a.tolerance, a.max_shots);
+  const std::atomic<int>& stop = install_stop_handlers();
+  std::optional<Error> snapshot_error;
+  double last_line_s = -1;
+  solver::SolveMonitor monitor{.stop = &stop, .every_shots = a.snapshots};
+  for (const double s : {progress.enabled() ? progress.interval_s() : 0.0, a.snapshot_every})
+    if (s > 0) monitor.every_s = monitor.every_s > 0 ? std::min(monitor.every_s, s) : s;
+  monitor.on_progress = [&](const solver::ShotProgress& pr, const std::function<Expected<solver::Solution>()>& state) {
+    if (progress.enabled() && (last_line_s < 0 || pr.seconds - last_line_s >= progress.interval_s())) {
+      progress.update(pr);
+      last_line_s = pr.seconds;
+    }
+    if (!snapshot_error && snapshots.enabled() && snapshots.due(pr)) {
+      auto now = state();
+      const Status st = now ? snapshots.add(*now, pr.seconds) : Status(now.error());
+      if (!st) snapshot_error = st.error();
+    }
+  };
+  so.shooting.monitor = so.blocked.monitor = &monitor;
   auto sol = solver::solve(scene, so);
+  progress.finish();
   if (!sol) return fail(sol.error());
   const double solve_s = lap();
   std::optional<solver::ResidualResult> residual;
@@ -177,6 +272,8 @@ int run(const SolveArgs& a) {
   // at all (export/atomic_file.h).
   exporting::OutputGroup outputs;
   if (auto st = exporting::write_vtp(vtp, p.input, scene, *sol, vtp_options(a, vtp, p, method)); !st) return fail(st.error());
+  if (snapshots.enabled() && !snapshot_error)
+    if (auto st = snapshots.finish(*sol); !st) snapshot_error = st.error();
   if (auto st = write_faces(a, p, *sol); !st) return fail(st.error());
   const double export_s = lap();
 
@@ -188,11 +285,15 @@ int run(const SolveArgs& a) {
   nlohmann::json j;
   j["input"] = scene_path.string();
   j["input_faces"] = p.input.face_count();
+  j["units"] = a.scene.units.units;
+  j["scale_m_per_unit"] = a.scene.units.metres_per_unit();
+  j["input_warnings"] = input_warnings;
   j["patches"] = scene.size();
   j["patches_estimated"] = p.estimated_patches;  // before meshing, from which the size checks decide
   j["patch_size_m"] = ms.patch_size_m;
   j["shots"] = sol->shots;
   j["converged"] = sol->converged;
+  if (sol->stopped) j["stopped_by"] = signal_name(stop.load());
   j["tolerance"] = a.tolerance;
   j["unshot_fraction"] = sol->unshot_fraction;
   j["bands"] = sol->bands;
@@ -263,6 +364,10 @@ int run(const SolveArgs& a) {
   j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()},
                   {"paraview_script", exporting::paraview_script_path(vtp).string()}};
   if (!a.faces.empty()) j["outputs"]["faces"] = a.faces;
+  if (snapshots.enabled()) {
+    j["outputs"]["pvd"] = snapshots.pvd().string();
+    j["outputs"]["snapshots"] = snapshots.count();
+  }
   if (auto st = exporting::write_text_atomically(report, j.dump(2) + "\n"); !st) return fail(st.error());
   if (auto st = outputs.commit(); !st) return fail(st.error());
 
@@ -308,7 +413,12 @@ int run(const SolveArgs& a) {
                 script.c_str());
     if (!a.faces.empty()) std::printf("                   %s\n", a.faces.c_str());
   }
-  if (!sol->converged)
+  if (sol->stopped)
+    std::fprintf(stderr,
+                 "cellrad: stopped by %s after %lld shots (unshot fraction %.3e): wrote the state so far, marked "
+                 "converged: false\n",
+                 signal_name(stop.load()).c_str(), static_cast<long long>(sol->shots), sol->unshot_fraction);
+  else if (!sol->converged)
     std::fprintf(stderr, "cellrad: warning: stopped at --max-shots before reaching the tolerance\n");
   if (ss.pairs_below_ray_resolution > 0)
     std::fprintf(stderr,
@@ -316,6 +426,9 @@ int run(const SolveArgs& a) {
                  "%.1e of the scene's size); their visibility is unreliable: use --shadows exact\n",
                  static_cast<unsigned long long>(ss.pairs_below_ray_resolution),
                  tol::kRayResolutionRel / tol::kRayOffsetGapFraction);
+  if (snapshot_error) return fail(*snapshot_error);
+  // A stop signal (even one that came after the last shot) ends with the shell's 128 + N.
+  if (const int sig = stop.load(); sig != 0) return stop_exit_code(sig);
   return kExitOk;
 }
 
@@ -340,7 +453,7 @@ Command add_solve(CLI::App& app) {
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
   add_triage_options(*sub, args->triage, "triage: ");
-  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
+  sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout, no progress on stderr");
   sub->add_option("--crease-angle", args->crease_angle,
                   "point data: average over cells sharing a vertex only where their normals differ by less than "
                   "this (degrees) and their material is one; 0: flat, each cell its own points")
@@ -348,6 +461,13 @@ Command add_solve(CLI::App& app) {
   sub->add_option("--faces-output", args->faces,
                   "per input face and per group: area-weighted radiosity and irradiance (W/m²), absorbed power (W), "
                   "area, names; F.csv or F.vtp (the extension picks the format)");
+  sub->add_option("--snapshots", args->snapshots,
+                  "every N shots, write OUT_0001.vtp ... beside the output and OUT.pvd listing them (time = shots); "
+                  "the last is the final result")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--snapshot-every", args->snapshot_every, "also (or instead) a snapshot every S seconds of solving")
+      ->check(finite_in(0.001, 1e9));
+  add_progress_options(*sub, args->progress);
   return {sub, [args] { return run(*args); }};
 }
 

@@ -2,6 +2,7 @@
 // each face subdivided internally as the accuracy settings need, with row sums, reciprocity and
 // error estimates reported, never silently normalised.
 #include "commands.h"
+#include "progress.h"
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/matrix_writer.h>
@@ -30,6 +31,8 @@ namespace {
 struct ViewFactorArgs {
   std::string scene, output, vtk, report, pair_report, by = "face";
   bool dense = false, enforce_closure = false, quiet = false;
+  UnitArgs units;
+  ProgressArgs progress;
   int order = 3;
   double tolerance = 1e-6;
   int vis_samples = 16;
@@ -82,16 +85,21 @@ int run(const ViewFactorArgs& a) {
   opt.pair.exact_shadows = a.shadows == "exact";
   opt.pair_methods = !a.pair_report.empty();
 
-  auto prepared = pipeline::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
-                                                  .require_emitter = false, .triage = {}});
+  pipeline::PrepareOptions popt{.patch_size = a.patch_size, .partitions = 1, .grid = "", .require_emitter = false};
+  a.units.apply(popt.scale, popt.scale_divisor);
+  auto prepared = pipeline::prepare(scene_path, popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   warn_notes(p.notes);
+  const auto input_warnings = print_input_warnings(p.input, a.units);
   {
     std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
     if (!a.pair_report.empty()) outs.push_back({a.pair_report, "--pair-report"});
-    if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = prepare_outputs(outs, p.input.read_files); !st) return fail(st.error());
+    if (auto st = check_extension(out, "-o", {a.dense ? ".npy" : ".csv"}); !st) return fail(st.error());
+    if (!a.vtk.empty())
+      if (auto st = check_extension(a.vtk, "--vtk", {".vtp"}); !st) return fail(st.error());
   }
   const bool enclosure = solver::is_enclosure(p.scene);
   if (a.enforce_closure && !enclosure)
@@ -101,7 +109,13 @@ int run(const ViewFactorArgs& a) {
   const Rows rows = make_rows(p, a.by == "group");
 
   auto t0 = std::chrono::steady_clock::now();
+  ProgressLine progress(a.progress, a.quiet, 0, 0);
+  if (progress.enabled()) {
+    opt.progress_every_s = progress.interval_s();
+    opt.on_progress = [&progress](std::size_t done, std::size_t total, double s) { progress.update_columns(done, total, s); };
+  }
   auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
+  progress.finish();
   if (!mat) return fail(mat.error());
   auto& m = *mat;
   const double vf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -131,6 +145,9 @@ int run(const ViewFactorArgs& a) {
   const auto& S = m.stats;
   nlohmann::json j;
   j["input"] = scene_path.string();
+  j["units"] = a.units.units;
+  j["scale_m_per_unit"] = a.units.metres_per_unit();
+  j["input_warnings"] = input_warnings;
   j["by"] = a.by;
   j["faces"] = st.rows_used;
   j["rows"] = rows.count;
@@ -238,7 +255,7 @@ Command add_viewfactors(CLI::App& app) {
                                  "receiver points per direction Q (1: centroid); alone: fixed order")
                      ->default_val(3)->check(CLI::Range(1, solver::kMaxFormFactorOrder));
   a->tol_opt = sub->add_option("--ff-tol", a->tolerance, "adaptive subdivision to relative error EPS (0: fixed order)")
-                   ->default_val(1e-6)->check(CLI::Range(0.0, 0.5));
+                   ->default_val(1e-6)->check(finite_in(0, 0.5));
   sub->add_option("--vis-samples", a->vis_samples,
                   "rays from each receiver point to S stratified shooter points, for pairs something may occlude "
                   "(0: ignore occluders)")
@@ -250,10 +267,12 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_flag("--enforce-closure", a->enforce_closure,
                 "closed scenes only: rescale the (symmetrised) matrix so rows sum to 1, report the largest change");
   sub->add_option("--patch-size", a->patch_size, "pre-split faces into patches of this size, m (default 0: whole faces)")
-      ->default_val(0)->check(CLI::NonNegativeNumber);
+      ->default_val(0)->check(finite_in(0, 1e12));
   sub->add_option("--threads", a->threads, "worker threads (default 0: all cores); results do not depend on it")
       ->default_val(0)->check(CLI::NonNegativeNumber);
-  sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout");
+  add_unit_options(*sub, a->units);
+  add_progress_options(*sub, a->progress);
+  sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout, no progress on stderr");
   return {sub, [a] { return run(*a); }};
 }
 

@@ -41,7 +41,7 @@ endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp export/test_solve_vtp.cpp
   LIBS cellrad::pipeline cellrad::export VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp app/test_output_safety.cpp app/test_solve_outputs.cpp
-  LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
+  app/test_progress_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_app cellrad)
 
 option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see scripts/fuzz.sh)" OFF)

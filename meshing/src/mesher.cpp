@@ -341,6 +341,23 @@ class PieceMaker {
     return b;
   }
 
+  /// A self-intersecting face: split by winding number when its policy keeps it, unless it has
+  /// more vertices than a repair may take (tol::kMaxWindingRepairVertices): then it is skipped,
+  /// and its finding says why and records the skip.
+  void self_intersecting(std::size_t f, std::string detail, bool first, Verdict& out) {
+    const std::size_t n = rings_.ring[f].size();
+    if (n <= tol::kMaxWindingRepairVertices) {
+      if (act(f, FindingKind::SelfIntersecting, std::move(detail), first)) out.how = How::Winding;
+      return;
+    }
+    detail += "; with " + std::to_string(n) + " vertices (over " + std::to_string(tol::kMaxWindingRepairVertices) +
+              ") it is not split: the split grows with the square of its crossings";
+    if (!act(f, FindingKind::SelfIntersecting, std::move(detail), first)) return;  // skipped or refused anyway
+    rings_.alive[f] = 0;
+    for (auto& fd : log_.findings)
+      if (fd.face == f && fd.kind == FindingKind::SelfIntersecting) fd.action = Policy::Skip;
+  }
+
   /// The per-face checks, in order: zero area, self-intersection, needle, planarity, convexity.
   /// The ring is left counter-clockwise in the verdict's projection.
   Verdict classify(std::size_t f, bool first) {
@@ -366,7 +383,7 @@ class PieceMaker {
       if (corner_projection(pts, pr)) {
         const auto poly = project(pr);
         if (!CGAL::is_simple_2(poly.begin(), poly.end(), K())) {
-          if (act(f, FindingKind::SelfIntersecting, "the boundary crosses itself; its lobes' areas cancel", first)) out.how = How::Winding;
+          self_intersecting(f, "the boundary crosses itself; its lobes' areas cancel", first, out);
           return out;
         }
       }
@@ -376,7 +393,7 @@ class PieceMaker {
     }
     std::vector<Point2> poly = project(pr);
     if (!CGAL::is_simple_2(poly.begin(), poly.end(), K())) {
-      if (act(f, FindingKind::SelfIntersecting, "the boundary crosses or touches itself", first)) out.how = How::Winding;
+      self_intersecting(f, "the boundary crosses or touches itself", first, out);
       return out;
     }
     Vec3 lo = pts[0], hi = pts[0];

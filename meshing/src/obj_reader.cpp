@@ -1,10 +1,13 @@
 #include <cellrad/meshing/obj_reader.h>
+#include <cellrad/meshing/tolerances.h>
 
 #include "reader_util.h"
 
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <map>
 #include <string_view>
 #include <unordered_map>
 
@@ -151,6 +154,7 @@ class Reader {
     std::string raw;
     int no = 0;
     Material* cur = nullptr;
+    std::map<std::string, int, std::less<>> ignored;  // statement -> count, for one warning
     while (std::getline(in, raw)) {
       ++no;
       if (no == 1) raw = std::string(skip_bom(raw));
@@ -183,10 +187,23 @@ class Reader {
             return bad_input(file, no, "cannot parse " + quote(t[0]) + " value " + quote(tok));
         }
         if (t[0] == "Kd") {
-          for (double x : v)
-            if (!(x >= 0.0 && x < 1.0))
-              return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " +
-                                             short_number(x) + " in material " + quote(cur->name));
+          bool clamped = false;
+          double worst = 0;
+          for (double& x : v) {
+            if (!(x >= 0.0))
+              return bad_input(file, no, "reflectance Kd must be in [0, 1) for every band, got " + short_number(x) +
+                                             " in material " + quote(cur->name));
+            if (x >= 1.0) {
+              worst = std::max(worst, x);
+              x = tol::kMaxReflectance;
+              clamped = true;
+            }
+          }
+          if (clamped)
+            scene_.warnings.push_back(
+                file + ":" + std::to_string(no) + ": Kd " + short_number(worst) + " in material " + quote(cur->name) +
+                " reflects all light (ρ must be < 1); clamped to " + short_number(tol::kMaxReflectance) +
+                (worst > 1.0 ? " (values over 1 look like 0-255 colours: divide them by 255)" : ""));
           cur->reflectance = v;
         } else {
           for (double x : v)
@@ -198,8 +215,20 @@ class Reader {
         continue;
       }
       // Everything else in an MTL (Ns, Ka, Ks, illum, maps...) does not affect a diffuse solve.
+      ++ignored[std::string(t[0])];
     }
     if (in.bad()) return bad_input(file, no, "read error");
+    if (!ignored.empty()) {
+      int total = 0;
+      std::string which;
+      for (const auto& [kw, count] : ignored) {
+        total += count;
+        which += (which.empty() ? "" : ", ") + kw + " " + std::to_string(count);
+      }
+      scene_.warnings.push_back(file + ": ignored " + std::to_string(total) +
+                                " MTL statement" + (total == 1 ? "" : "s") +
+                                " a diffuse solve does not use (" + which + "); only Kd and Ke are read");
+    }
     return {};
   }
 

@@ -259,6 +259,35 @@ BOOST_AUTO_TEST_CASE(bow_tie_is_skipped_or_split_by_winding) {
   BOOST_TEST(count(triage(sym).mesh.findings, FindingKind::SelfIntersecting) == 1u);
 }
 
+BOOST_AUTO_TEST_CASE(a_repair_too_large_to_bound_is_skipped_with_the_reason) {
+  // One face of random coplanar vertices crosses itself ~n²/8 times: splitting 5000 of them grew
+  // past 700 MB and 90 s. Above tol::kMaxWindingRepairVertices the repair is not attempted.
+  for (std::size_t n : {std::size_t{40}, tol::kMaxWindingRepairVertices + 1, std::size_t{5000}}) {
+    Poly face;
+    std::uint64_t h = 12345;
+    auto next = [&] { h = h * 6364136223846793005ull + 1442695040888963407ull; return double(h >> 11) / double(1ull << 53); };
+    for (std::size_t k = 0; k < n; ++k) face.push_back({next(), next(), 2.0});
+    const auto s = scene_of({kFloor, face});
+    auto r = triage(s, with({"self_intersecting=repair"}));
+    BOOST_REQUIRE(!r.error);
+    const Finding* f = nullptr;
+    for (const auto& x : r.mesh.findings)
+      if (x.kind == FindingKind::SelfIntersecting) f = &x;
+    BOOST_REQUIRE(f);
+    std::size_t from_face = 0;
+    for (std::size_t i = 0; i < r.mesh.patches.size(); ++i) from_face += r.mesh.patches.source_face[i] == 1;
+    BOOST_TEST_INFO(n << " vertices: " << f->detail);
+    if (n <= tol::kMaxWindingRepairVertices) {
+      BOOST_TEST(f->action == Policy::Repair);
+      BOOST_TEST(from_face > 0u);
+    } else {
+      BOOST_TEST(f->action == Policy::Skip);
+      BOOST_TEST(f->detail.find("it is not split") != std::string::npos);
+      BOOST_TEST(from_face == 0u);
+    }
+  }
+}
+
 BOOST_AUTO_TEST_CASE(collinear_and_repeated_vertices) {
   // A square with a repeated corner and a collinear midpoint: the repeat goes, the midpoint stays.
   const auto s = scene_of({{{0, 0, 0}, {0.5, 0, 0}, {1, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 0}}});
