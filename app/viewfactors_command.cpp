@@ -34,6 +34,7 @@ struct ViewFactorArgs {
   double tolerance = 1e-6;
   int vis_samples = 16;
   std::string shadows = "sampled";
+  std::vector<std::string> obstructions;  // groups or materials that only block
   double patch_size = 0;
   int threads = 0;
   CLI::Option* order_opt = nullptr;
@@ -60,6 +61,61 @@ Rows make_rows(const pipeline::PreparedScene& p, bool by_group) {
     for (std::size_t k = 0; k < s.size(); ++k) r.of_patch[k] = s.source_face[k];
   }
   return r;
+}
+
+/// --obstruction: the patches of the named groups or materials leave the rows (they stay in the
+/// scene as occluders) and the remaining rows are renumbered in order; `kept[I]` is the old row
+/// index (face or group) of new row I. `obstruction_faces` counts the input faces removed.
+struct Obstruction {
+  std::vector<std::uint32_t> kept;
+  std::size_t obstruction_faces = 0, obstruction_patches = 0;
+};
+
+Expected<Obstruction> apply_obstructions(Rows& r, const pipeline::PreparedScene& p,
+                                         const std::vector<std::string>& names, const std::string& scene) {
+  const auto& in = p.input;
+  std::vector<char> group(in.groups.size(), 0), material(in.materials.size(), 0);
+  for (const auto& n : names) {
+    bool found = false;
+    for (std::size_t g = 0; g < in.groups.size(); ++g)
+      if (in.groups[g] == n) group[g] = found = true;
+    for (std::size_t m = 0; m < in.materials.size(); ++m)
+      if (in.materials[m].name == n) material[m] = found = true;
+    if (!found) return bad_input(scene, 0, "--obstruction " + n + ": no group or material of that name in the scene");
+  }
+  Obstruction o;
+  std::vector<char> face_out(in.face_count(), 0);
+  for (std::size_t f = 0; f < in.face_count(); ++f) {
+    face_out[f] = group[in.face_group[f]] || material[in.face_material[f]];
+    o.obstruction_faces += face_out[f];
+  }
+  // A face row goes when its face is marked; a group row when every face of it is (a group only
+  // partly marked, by material, keeps its other faces).
+  std::vector<std::size_t> faces_in(r.count, 0), marked_in(r.count, 0);
+  if (!r.names.empty())
+    for (std::size_t f = 0; f < in.face_count(); ++f) {
+      ++faces_in[in.face_group[f]];
+      marked_in[in.face_group[f]] += face_out[f];
+    }
+  std::vector<std::uint32_t> renum(r.count, solver::kObstructionOnly);
+  for (std::size_t I = 0; I < r.count; ++I)
+    if (r.names.empty() ? !face_out[I] : (faces_in[I] == 0 || marked_in[I] < faces_in[I])) {
+      renum[I] = static_cast<std::uint32_t>(o.kept.size());
+      o.kept.push_back(static_cast<std::uint32_t>(I));
+    }
+  for (std::size_t k = 0; k < r.of_patch.size(); ++k) {
+    const bool out = face_out[p.scene.source_face[k]];
+    o.obstruction_patches += out;
+    r.of_patch[k] = out ? solver::kObstructionOnly : renum[r.of_patch[k]];
+  }
+  if (o.kept.empty()) return bad_input(scene, 0, "--obstruction: every face is obstruction-only, no rows left");
+  if (o.kept.size() == r.count) return o;
+  std::vector<std::string> names_kept;
+  for (auto I : o.kept)
+    if (!r.names.empty()) names_kept.push_back(r.names[I]);
+  r.names = std::move(names_kept);
+  r.count = o.kept.size();
+  return o;
 }
 
 nlohmann::json finite_or_null(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
@@ -98,7 +154,19 @@ int run(const ViewFactorArgs& a) {
     return fail(bad_input(scene_path.string(), 0,
                           "--enforce-closure needs a closed scene (every edge shared by two faces, fronts inward); "
                           "this one is open"));
-  const Rows rows = make_rows(p, a.by == "group");
+  Rows rows = make_rows(p, a.by == "group");
+  std::optional<Obstruction> obstruction;
+  if (!a.obstructions.empty()) {
+    if (a.enforce_closure)
+      return fail(bad_input(scene_path.string(), 0,
+                            "--enforce-closure and --obstruction: the rows do not see the obstruction-only surfaces, "
+                            "so their sums are not 1"));
+    if (!a.vtk.empty())
+      return fail(bad_input(scene_path.string(), 0, "--vtk is not available with --obstruction yet"));
+    auto o = apply_obstructions(rows, p, a.obstructions, scene_path.string());
+    if (!o) return fail(o.error());
+    obstruction = std::move(*o);
+  }
 
   auto t0 = std::chrono::steady_clock::now();
   auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
@@ -143,6 +211,12 @@ int run(const ViewFactorArgs& a) {
   j["error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
   j["row_error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
   j["enclosure"] = enclosure;
+  if (obstruction)
+    j["obstruction"] = {{"names", a.obstructions},
+                        {"faces", obstruction->obstruction_faces},
+                        {"patches", obstruction->obstruction_patches},
+                        {a.by == "group" ? "row_group" : "row_face", obstruction->kept},
+                        {"note", "these surfaces block but have no rows: row sums exclude what they cover"}};
   j["method"] = {{"mode", opt.pair.tolerance > 0 ? "adaptive" : "fixed order"},
                  {"ff_order", opt.pair.order},
                  {"ff_tol", opt.pair.tolerance},
@@ -198,6 +272,9 @@ int run(const ViewFactorArgs& a) {
                   a.shadows == "exact" ? "exact shadows" : (std::to_string(opt.pair.vis_samples) + " visibility samples").c_str());
     std::printf("  row sums         [%.9f, %.9f]%s\n", st.row_sum_min, st.row_sum_max,
                 closure ? "  (after --enforce-closure)" : "");
+    if (obstruction)
+      std::printf("  obstruction      %zu faces (%zu patches) block but have no rows; row sums exclude them\n",
+                  obstruction->obstruction_faces, obstruction->obstruction_patches);
     if (closure)
       std::printf("  closure          largest adjustment %.3e (row sums were [%.9f, %.9f])\n", closure->max_abs_change,
                   before.row_sum_min, before.row_sum_max);
@@ -247,6 +324,12 @@ Command add_viewfactors(CLI::App& app) {
                   "sampled: --vis-samples rays per receiver point; exact: the occluders clipped out of the shooter at "
                   "each receiver point (fully shadowed pairs exactly 0)")
       ->default_val("sampled")->check(CLI::IsMember({"sampled", "exact"}));
+  sub->add_option("--obstruction", a->obstructions,
+                  "NAME of an OBJ group or material whose faces only block: occluders for the shadows, no rows or "
+                  "columns in the matrix (row sums then exclude them; rows renumbered, the report's "
+                  "obstruction.row_face|row_group gives each row's face or group); repeatable")
+      ->allow_extra_args(false)
+      ->take_all();
   sub->add_flag("--enforce-closure", a->enforce_closure,
                 "closed scenes only: rescale the (symmetrised) matrix so rows sum to 1, report the largest change");
   sub->add_option("--patch-size", a->patch_size, "pre-split faces into patches of this size, m (default 0: whole faces)")

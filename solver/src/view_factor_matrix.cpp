@@ -86,7 +86,7 @@ Status check_inputs(const partition::FrozenScene& scene, std::span<const std::ui
   if (!(o.tolerance >= 0) || o.vis_samples < 0) return bad_input("", 0, "--ff-tol and --vis-samples must be >= 0");
   if (row_of_patch.size() != scene.size()) return Error{ErrorKind::SolverFailure, "row map does not match the scene", "", 0};
   for (auto r : row_of_patch)
-    if (r >= rows) return Error{ErrorKind::SolverFailure, "row index out of range", "", 0};
+    if (r >= rows && r != kObstructionOnly) return Error{ErrorKind::SolverFailure, "row index out of range", "", 0};
   return {};
 }
 
@@ -217,7 +217,8 @@ void MatrixBuilder::find_occluders() { occluders_ = possible_occluders(scene_, e
 
 Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
-  for (std::size_t p = 0; p < N_; ++p) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
+  for (std::size_t p = 0; p < N_; ++p)
+    if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
   patch_bounds();
   if (adaptive_) first_level_rules();
   else fixed_order_rules();
@@ -410,7 +411,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
-    if (c == detail::kPairZero) continue;
+    if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly) continue;
     if (c == detail::kPairExact) {
       c = detail::classify_patch_pair(scene_, plane_d_.data(), j, i, eps_);
       if (c == detail::kPairZero) continue;
@@ -467,7 +468,9 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
 }
 
 void MatrixBuilder::collect_stats(ViewFactorStats& S) {
-  S.patch_pairs = N_ > 0 ? static_cast<std::uint64_t>(N_) * (N_ - 1) : 0;
+  const auto n = static_cast<std::uint64_t>(
+      std::count_if(row_of_patch_.begin(), row_of_patch_.end(), [](std::uint32_t r) { return r != kObstructionOnly; }));
+  S.patch_pairs = n > 0 ? n * (n - 1) : 0;
   stats_.combine_each([&](const LocalStats& l) {
     S.facing_pairs += l.facing;
     S.clipped_pairs += l.clipped;
@@ -493,7 +496,8 @@ ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const s
   }
   m.rows = rows;
   m.area.assign(rows, 0.0);
-  for (std::size_t p = 0; p < scene.size(); ++p) m.area[row_of_patch[p]] += scene.area[p];
+  for (std::size_t p = 0; p < scene.size(); ++p)
+    if (row_of_patch[p] != kObstructionOnly) m.area[row_of_patch[p]] += scene.area[p];
   m.exchange.resize(rows * rows);
   if (adaptive) m.error.resize(rows * rows);
   else m.error.clear();

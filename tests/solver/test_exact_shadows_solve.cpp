@@ -271,4 +271,46 @@ BOOST_AUTO_TEST_CASE(obstructed_plates_match_the_closed_form_and_shadowed_pairs_
   BOOST_TEST(sampled.zero_pairs == 0u);  // what exact shadows replace
 }
 
+BOOST_AUTO_TEST_CASE(obstruction_only_occluder_blocks_without_rows) {
+  // The 10 × 10 plates' occluder as obstruction-only (kObstructionOnly): no rows for its two
+  // faces (2 N rows, not 2 N + 2), the plate-to-plate factors bit for bit those with it as rows,
+  // sampled and exact; row sums then miss what it covers, and its patches shoot at nobody.
+  const int n = 10;
+  const auto s = prepared("split_plates_obstruction.obj", split_plates(n, 0.5));
+  const std::size_t N = s.size(), P = std::size_t(2 * n * n);
+  BOOST_REQUIRE(N == P + 2);
+  std::vector<std::uint32_t> with(N), without(N);
+  for (std::size_t k = 0; k < N; ++k) {
+    with[k] = static_cast<std::uint32_t>(s.source_face[k]);
+    without[k] = s.source_face[k] < P ? with[k] : solver::kObstructionOnly;
+  }
+  for (const bool exact : {true, false}) {
+    solver::ViewFactorOptions o;
+    o.pair = {.order = 3, .tolerance = 1e-7, .vis_samples = exact ? 0 : 4, .exact_shadows = exact};
+    const auto a = solver::view_factor_matrix(s, with, N, o);
+    const auto b = solver::view_factor_matrix(s, without, P, o);
+    BOOST_REQUIRE(a.ok());
+    BOOST_REQUIRE(b.ok());
+    BOOST_TEST(b->rows == P);
+    BOOST_TEST(b->stats.patch_pairs == P * (P - 1));
+    std::size_t differ = 0, zero = 0;
+    double occluder_row = 0;
+    for (std::size_t I = 0; I < P; ++I) {
+      for (std::size_t J = 0; J < P; ++J) {
+        differ += a->exchange[J * N + I] != b->exchange[J * P + I] || a->error[J * N + I] != b->error[J * P + I];
+        zero += I < P / 2 && J >= P / 2 && b->exchange[J * P + I] == 0.0;
+      }
+      BOOST_TEST(b->area[I] == a->area[I]);
+      occluder_row += a->exchange[P * N + I] + a->exchange[(P + 1) * N + I];
+    }
+    BOOST_TEST(differ == 0u);
+    BOOST_TEST(occluder_row > 0.01);  // what the matrix with the occluder as rows had in its columns
+    if (exact) BOOST_TEST(zero == 4900u);  // the umbra still exactly 0: the occluder still blocks
+  }
+  // A row map with an index past the rows is still refused.
+  std::vector<std::uint32_t> bad = without;
+  bad[0] = static_cast<std::uint32_t>(P);
+  BOOST_TEST(!solver::view_factor_matrix(s, bad, P, {}).ok());
+}
+
 BOOST_AUTO_TEST_SUITE_END()

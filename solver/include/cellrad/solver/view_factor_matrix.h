@@ -14,13 +14,17 @@
 
 namespace cellrad::solver {
 
+/// row_of_patch value of an obstruction-only patch: it blocks (an occluder for sampled and exact
+/// shadows) but is no row: neither shooter nor receiver, its area in no row's.
+inline constexpr std::uint32_t kObstructionOnly = 0xffffffffu;
+
 struct ViewFactorOptions {
   FormFactorOptions pair;
   bool pair_methods = false;  // keep order, depth and rays per row pair (3 bytes + 4 per entry)
 };
 
 struct ViewFactorStats {
-  std::uint64_t patch_pairs = 0;          // ordered patch pairs considered (N·(N−1))
+  std::uint64_t patch_pairs = 0;          // ordered patch pairs considered (N·(N−1), N: patches in rows)
   std::uint64_t facing_pairs = 0;         // pairs that face each other (the rest have F = 0)
   std::uint64_t clipped_pairs = 0;
   std::uint64_t shadowed_pairs = 0;       // pairs with a possible occluder (rays cast when S > 0)
@@ -54,7 +58,8 @@ struct UninitializedAllocator : std::allocator<T> {
 };
 using MatrixBuffer = std::vector<double, UninitializedAllocator<double>>;
 
-/// Matrices over `rows` rows (row I = the patches p with row_of_patch[p] == I).
+/// Matrices over `rows` rows (row I = the patches p with row_of_patch[p] == I; patches with
+/// kObstructionOnly only block).
 struct ViewFactorMatrix {
   std::size_t rows = 0;
   std::vector<double> area;      // per row, m²
@@ -77,7 +82,8 @@ struct ViewFactorMatrix {
 
 /// All F_IJ between the rows, in parallel over TBB (results identical for any thread count).
 /// Rays are cast only for pairs that some patch could occlude (a patch with scene points behind
-/// its plane, in front of both, overlapping the pair's bounding box). `reuse`: a previous matrix
+/// its plane, in front of both, overlapping the pair's bounding box). Obstruction-only patches
+/// (row_of_patch[p] == kObstructionOnly) are occluders and nothing else. `reuse`: a previous matrix
 /// whose buffers are taken over (no new allocation when the size matches).
 [[nodiscard]] Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scene,
                                                             std::span<const std::uint32_t> row_of_patch,
