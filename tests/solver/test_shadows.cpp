@@ -812,7 +812,7 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
   auto bvh = ShaftBvh::build(sc);
   BOOST_REQUIRE(bvh.ok());
   ShadowScratch scratch;
-  std::vector<std::uint32_t> group_c, own, filtered;
+  std::vector<std::uint32_t> group_c, own, filtered, brute;
   int compared = 0, shadowed = 0, rejected_by_group = 0;
   for (std::uint32_t j = 1; j < polys.size(); j += 7) {
     const PolygonView P = polys[j].view();
@@ -829,6 +829,8 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
       Shaft group;
       points_shaft(xs, ns, P, group);
       bvh->candidates(group, j, j, group_c);
+      shaft_candidates_brute(sc, group, j, j, brute);  // the tree walk (plane masking) = every box tested
+      BOOST_TEST(group_c == brute);
       for (std::size_t q = 0; q < ids.size(); ++q) {
         const Shaft ps = point_shaft(xs[q], ns[q], P);
         bvh->candidates(ps, ids[q], j, own);

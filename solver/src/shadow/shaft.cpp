@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <numeric>
 #include <span>
@@ -506,28 +507,81 @@ void ShaftBvh::filter(const Shaft& shaft, std::span<const std::uint32_t> in, std
   }
 }
 
+namespace {
+
+// Plane masking (frustum culling's classic): box_may_meet_shaft for a box inside its parent's,
+// testing only the planes whose mask bit is set and clearing the bit of every plane the whole box
+// passes (its corner nearest along the normal passes it). A box inside one that passes plane k
+// passes it too, in floating point as well: its farthest corner's products and sums are monotone
+// in the coordinates, which are >= the parent's nearest corner's. So the answer is
+// box_may_meet_shaft's, bit for bit, for every node and item below. Planes past the mask's 128
+// bits are always tested.
+constexpr std::size_t kMaskPlanes = 128;
+struct PlaneMask {
+  std::uint64_t w[2] = {0, 0};
+};
+
+PlaneMask full_mask(std::size_t planes) {
+  PlaneMask m;
+  for (std::size_t k = 0; k < std::min(planes, kMaskPlanes); ++k) m.w[k >> 6] |= std::uint64_t{1} << (k & 63);
+  return m;
+}
+
+bool box_meets_masked(const Shaft& s, const double* lo, const double* hi, PlaneMask& mask) {
+  const double e = s.slack_m;
+  if (lo[0] > s.hi.x + e || lo[1] > s.hi.y + e || lo[2] > s.hi.z + e) return false;
+  if (hi[0] < s.lo.x - e || hi[1] < s.lo.y - e || hi[2] < s.lo.z - e) return false;
+  auto test = [&](std::size_t k) {  // -1: rejected, 1: wholly inside plane k, 0: straddles
+    const Vec3& m = s.normal[k];
+    const double t = s.strict[k] ? s.strict_slack_m : -e;
+    const double far = (m.x > 0 ? m.x * hi[0] : m.x * lo[0]) + (m.y > 0 ? m.y * hi[1] : m.y * lo[1]) +
+                       (m.z > 0 ? m.z * hi[2] : m.z * lo[2]);
+    if (far - s.offset[k] < t) return -1;
+    const double near = (m.x > 0 ? m.x * lo[0] : m.x * hi[0]) + (m.y > 0 ? m.y * lo[1] : m.y * hi[1]) +
+                        (m.z > 0 ? m.z * lo[2] : m.z * hi[2]);
+    return near - s.offset[k] >= t ? 1 : 0;
+  };
+  for (int w = 0; w < 2; ++w)
+    for (std::uint64_t bits = mask.w[w]; bits != 0; bits &= bits - 1) {
+      const std::size_t k = static_cast<std::size_t>(w) * 64 + static_cast<std::size_t>(std::countr_zero(bits));
+      const int r = test(k);
+      if (r < 0) return false;
+      if (r > 0) mask.w[w] &= ~(std::uint64_t{1} << (k & 63));
+    }
+  for (std::size_t k = kMaskPlanes; k < s.normal.size(); ++k)
+    if (test(k) < 0) return false;
+  return true;
+}
+
+}  // namespace
+
 void ShaftBvh::candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint32_t exclude_b,
                           std::vector<std::uint32_t>& out) const {
   out.clear();
   if (nodes_.empty()) return;
-  std::uint32_t stack[64];
+  struct Entry {
+    std::uint32_t node;
+    PlaneMask mask;
+  };
+  Entry stack[64];
   int top = 0;
-  stack[top++] = 0;
+  stack[top++] = {0, full_mask(shaft.normal.size())};
   while (top > 0) {
-    const Node& nd = nodes_[stack[--top]];
-    if (!box_may_meet_shaft(shaft, {nd.lo[0], nd.lo[1], nd.lo[2]}, {nd.hi[0], nd.hi[1], nd.hi[2]})) continue;
+    Entry en = stack[--top];
+    const Node& nd = nodes_[en.node];
+    if (!box_meets_masked(shaft, nd.lo, nd.hi, en.mask)) continue;
     if (nd.count > 0) {
       for (std::uint32_t k = nd.index; k < nd.index + nd.count; ++k) {
         const std::uint32_t i = items_[k];
         if (i == exclude_a || i == exclude_b) continue;
-        if (box_may_meet_shaft(shaft, {lo_[0][i], lo_[1][i], lo_[2][i]}, {hi_[0][i], hi_[1][i], hi_[2][i]}))
-          out.push_back(i);
+        const double lo[3] = {lo_[0][i], lo_[1][i], lo_[2][i]}, hi[3] = {hi_[0][i], hi_[1][i], hi_[2][i]};
+        PlaneMask m = en.mask;
+        if (box_meets_masked(shaft, lo, hi, m)) out.push_back(i);
       }
       continue;
     }
-    const auto self = static_cast<std::uint32_t>(&nd - nodes_.data());
-    stack[top++] = self + 1;
-    stack[top++] = nd.index;
+    stack[top++] = {en.node + 1, en.mask};
+    stack[top++] = {nd.index, en.mask};
   }
   std::sort(out.begin(), out.end());
 }
