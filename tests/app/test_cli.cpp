@@ -153,6 +153,26 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
                      csv.string()).code == 0);
   const auto vf = nlohmann::json::parse(slurp(dir() / "exact_vf.json"));
   BOOST_TEST(vf["method"]["shadows"].get<std::string>() == "exact");
+
+  // --obstruction: the two blocks (OBJ groups) block but have no rows, so the walls' rows no
+  // longer sum to 1 (they did to 1e-3 with the blocks as rows, the box being closed).
+  const std::string groups = ::cellrad::testing::data("cornell_box.obj").string() + " -q --by group --ff-order 2 --shadows exact";
+  const auto gcsv = dir() / "groups_vf.csv", ocsv = dir() / "obstruction_vf.csv";
+  BOOST_REQUIRE(run_cli("viewfactors " + groups + " -o " + gcsv.string()).code == 0);
+  BOOST_REQUIRE(run_cli("viewfactors " + groups + " --obstruction short_block --obstruction tall_block -o " + ocsv.string()).code == 0);
+  const auto g = nlohmann::json::parse(slurp(dir() / "groups_vf.json"));
+  const auto o = nlohmann::json::parse(slurp(dir() / "obstruction_vf.json"));
+  BOOST_TEST(o["rows"].get<int>() == g["rows"].get<int>() - 2);
+  BOOST_TEST(o["obstruction"]["faces"].get<int>() > 0);
+  BOOST_TEST(o["obstruction"]["row_group"].size() == o["rows"].get<std::size_t>());
+  BOOST_TEST(g["row_sum_min"].get<double>() >= 1 - 1e-3);
+  BOOST_TEST(o["row_sum_min"].get<double>() < 1 - 1e-2);
+  const auto none = dir() / "obstruction_none.csv";
+  const auto unknown = run_cli("viewfactors " + groups + " --obstruction no_such_group -o " + none.string());
+  BOOST_TEST(unknown.code == 2);
+  BOOST_TEST(unknown.err.find("no_such_group") != std::string::npos, unknown.err);
+  BOOST_TEST(run_cli("viewfactors " + groups + " --obstruction tall_block --enforce-closure -o " + none.string()).code == 2);
+  BOOST_TEST(!fs::exists(none));
 }
 
 BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
