@@ -5,6 +5,7 @@
 
 #include <cellrad/testing/cli.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <cmath>
@@ -154,8 +155,9 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
   const auto vf = nlohmann::json::parse(slurp(dir() / "exact_vf.json"));
   BOOST_TEST(vf["method"]["shadows"].get<std::string>() == "exact");
 
-  // --obstruction: the two blocks (OBJ groups) block but have no rows, so the walls' rows no
-  // longer sum to 1 (they did to 1e-3 with the blocks as rows, the box being closed).
+  // --obstruction: the two blocks (OBJ groups) block but have no rows: every other row's
+  // factors are those with the blocks as rows (the CSV's shortest round-trip decimals), without
+  // the columns of the blocks.
   const std::string groups = ::cellrad::testing::data("cornell_box.obj").string() + " -q --by group --ff-order 2 --shadows exact";
   const auto gcsv = dir() / "groups_vf.csv", ocsv = dir() / "obstruction_vf.csv";
   BOOST_REQUIRE(run_cli("viewfactors " + groups + " -o " + gcsv.string()).code == 0);
@@ -165,8 +167,29 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
   BOOST_TEST(o["rows"].get<int>() == g["rows"].get<int>() - 2);
   BOOST_TEST(o["obstruction"]["faces"].get<int>() > 0);
   BOOST_TEST(o["obstruction"]["row_group"].size() == o["rows"].get<std::size_t>());
-  BOOST_TEST(g["row_sum_min"].get<double>() >= 1 - 1e-3);
-  BOOST_TEST(o["row_sum_min"].get<double>() < 1 - 1e-2);
+  auto entries = [&](const fs::path& path) {
+    std::map<std::pair<int, int>, std::string> m;
+    std::istringstream in(slurp(path));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      const auto a = line.find(','), b = line.find(',', a + 1);
+      m[{std::stoi(line.substr(0, a)), std::stoi(line.substr(a + 1, b - a - 1))}] = line.substr(b + 1);
+    }
+    return m;
+  };
+  const auto ge = entries(gcsv), oe = entries(ocsv);
+  const auto kept = o["obstruction"]["row_group"].get<std::vector<int>>();
+  std::size_t to_blocks = 0, matched = 0;
+  for (const auto& [ij, F] : ge) {
+    const auto I = std::find(kept.begin(), kept.end(), ij.first), J = std::find(kept.begin(), kept.end(), ij.second);
+    if (I == kept.end() || J == kept.end()) { ++to_blocks; continue; }
+    const auto it = oe.find({int(I - kept.begin()), int(J - kept.begin())});
+    matched += it != oe.end() && it->second == F;
+  }
+  BOOST_TEST(matched == oe.size());
+  BOOST_TEST(matched + to_blocks == ge.size());
+  BOOST_TEST(to_blocks > 0u);
   const auto none = dir() / "obstruction_none.csv";
   const auto unknown = run_cli("viewfactors " + groups + " --obstruction no_such_group -o " + none.string());
   BOOST_TEST(unknown.code == 2);
