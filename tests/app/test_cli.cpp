@@ -5,6 +5,7 @@
 
 #include <cellrad/testing/cli.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <cmath>
@@ -153,6 +154,48 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
                      csv.string()).code == 0);
   const auto vf = nlohmann::json::parse(slurp(dir() / "exact_vf.json"));
   BOOST_TEST(vf["method"]["shadows"].get<std::string>() == "exact");
+
+  // --obstruction: the two blocks (OBJ groups) block but have no rows: every other row's
+  // factors are those with the blocks as rows (the CSV's shortest round-trip decimals), without
+  // the columns of the blocks.
+  const std::string groups = ::cellrad::testing::data("cornell_box.obj").string() + " -q --by group --ff-order 2 --shadows exact";
+  const auto gcsv = dir() / "groups_vf.csv", ocsv = dir() / "obstruction_vf.csv";
+  BOOST_REQUIRE(run_cli("viewfactors " + groups + " -o " + gcsv.string()).code == 0);
+  BOOST_REQUIRE(run_cli("viewfactors " + groups + " --obstruction short_block --obstruction tall_block -o " + ocsv.string()).code == 0);
+  const auto g = nlohmann::json::parse(slurp(dir() / "groups_vf.json"));
+  const auto o = nlohmann::json::parse(slurp(dir() / "obstruction_vf.json"));
+  BOOST_TEST(o["rows"].get<int>() == g["rows"].get<int>() - 2);
+  BOOST_TEST(o["obstruction"]["faces"].get<int>() > 0);
+  BOOST_TEST(o["obstruction"]["row_group"].size() == o["rows"].get<std::size_t>());
+  auto entries = [&](const fs::path& path) {
+    std::map<std::pair<int, int>, std::string> m;
+    std::istringstream in(slurp(path));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      const auto a = line.find(','), b = line.find(',', a + 1);
+      m[{std::stoi(line.substr(0, a)), std::stoi(line.substr(a + 1, b - a - 1))}] = line.substr(b + 1);
+    }
+    return m;
+  };
+  const auto ge = entries(gcsv), oe = entries(ocsv);
+  const auto kept = o["obstruction"]["row_group"].get<std::vector<int>>();
+  std::size_t to_blocks = 0, matched = 0;
+  for (const auto& [ij, F] : ge) {
+    const auto I = std::find(kept.begin(), kept.end(), ij.first), J = std::find(kept.begin(), kept.end(), ij.second);
+    if (I == kept.end() || J == kept.end()) { ++to_blocks; continue; }
+    const auto it = oe.find({int(I - kept.begin()), int(J - kept.begin())});
+    matched += it != oe.end() && it->second == F;
+  }
+  BOOST_TEST(matched == oe.size());
+  BOOST_TEST(matched + to_blocks == ge.size());
+  BOOST_TEST(to_blocks > 0u);
+  const auto none = dir() / "obstruction_none.csv";
+  const auto unknown = run_cli("viewfactors " + groups + " --obstruction no_such_group -o " + none.string());
+  BOOST_TEST(unknown.code == 2);
+  BOOST_TEST(unknown.err.find("no_such_group") != std::string::npos, unknown.err);
+  BOOST_TEST(run_cli("viewfactors " + groups + " --obstruction tall_block --enforce-closure -o " + none.string()).code == 2);
+  BOOST_TEST(!fs::exists(none));
 }
 
 BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
