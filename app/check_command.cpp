@@ -37,6 +37,7 @@ int run(const CheckArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   meshing::ReadOptions ro{.require_emitter = false};
   a.units.apply(ro.scale, ro.scale_divisor);
+  ro.confine = a.units.confine;
   auto scene = meshing::read_scene(a.scene, ro);
   if (!scene) return fail(scene.error());
   const auto input_warnings = print_input_warnings(*scene, a.units);

@@ -77,6 +77,7 @@ void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix 
 struct UnitArgs {
   std::string units = "m";
   double scale = 1;
+  bool confine = false;  // --confine: the files a scene names stay inside its folder
   /// The read options' scale and divisor (mm: 1 / 1000, exact for whole millimetres).
   void apply(double& scale_out, double& divisor_out) const;
   /// metres per input unit, as reported (`scale_m_per_unit`).

@@ -108,6 +108,9 @@ void add_unit_options(CLI::App& sub, UnitArgs& a) {
       ->default_val("m")->check(CLI::IsMember({"mm", "cm", "m", "in"}));
   sub.add_option("--scale", a.scale, "multiply every coordinate by S at read time (after --units)")
       ->default_val(1)->check(finite_in(1e-12, 1e12));
+  sub.add_flag("--confine", a.confine,
+               "refuse any file the scene names (mtllib, a JSON scene's meshes) that resolves outside the scene's folder "
+               "(symbolic links and .. followed): for running cellrad on scenes from others");
 }
 
 std::vector<std::string> print_input_warnings(const meshing::InputScene& scene, const UnitArgs& units) {

@@ -115,6 +115,7 @@ Expected<pipeline::PrepareOptions> prepare_options(const SceneArgs& a) {
   o.patch_size = a.patch_size;
   o.grid = a.grid;
   a.units.apply(o.scale, o.scale_divisor);
+  o.confine = a.units.confine;
   if (a.partitions == "auto") {
     o.partitions = 0;
   } else {

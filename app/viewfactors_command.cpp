@@ -143,6 +143,7 @@ int run(const ViewFactorArgs& a) {
 
   pipeline::PrepareOptions popt{.patch_size = a.patch_size, .partitions = 1, .grid = "", .require_emitter = false};
   a.units.apply(popt.scale, popt.scale_divisor);
+  popt.confine = a.units.confine;
   auto prepared = pipeline::prepare(scene_path, popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;

@@ -128,6 +128,8 @@ class Reader {
       if (t.size() < 2) return bad_input(file, no, "mtllib needs a file name");
       for (std::size_t k = 1; k < t.size(); ++k) {
         const auto mtl = path_.parent_path() / std::string(t[k]);
+        if (!options_.confine_to.empty())
+          if (auto st = check_confined(mtl, options_.confine_to, file, no); !st) return st;
         if (auto st = read_mtl(mtl, file, no); !st) return st;
         scene_.read_files.push_back(mtl.string());
       }

@@ -56,6 +56,20 @@ inline std::string_view skip_bom(std::string_view text) {
   return text;
 }
 
+/// Refuses (at file:line) a path that does not resolve inside `root` (both with symbolic links
+/// and `..` resolved): ReadOptions::confine.
+inline Status check_confined(const std::filesystem::path& p, const std::filesystem::path& root, const std::string& file, int line) {
+  std::error_code ea, eb;
+  const auto target = std::filesystem::weakly_canonical(p, ea), base = std::filesystem::weakly_canonical(root, eb);
+  if (!ea && !eb) {
+    auto t = target.begin();
+    auto b = base.begin();
+    while (b != base.end() && t != target.end() && *b == *t) { ++b; ++t; }
+    if (b == base.end() && t != target.end()) return {};
+  }
+  return bad_input(file, line, quote(p.string(), 200) + " is outside the scene's folder " + quote(base.string(), 200) + " (--confine)");
+}
+
 /// Why a vertex coordinate cannot be used, or "" (see limits::kMaxCoordinateAbs).
 inline std::string coordinate_problem(double c) {
   if (!std::isfinite(c)) return "is not finite";

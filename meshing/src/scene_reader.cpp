@@ -195,8 +195,11 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     if (!e.contains("file") || !e["file"].is_string() || e["file"].get<std::string>().empty()) return err("'file' must be a file name");
     const std::filesystem::path mesh_path = path.parent_path() / e["file"].get<std::string>();
     const std::string ext = lower_extension(mesh_path);
+    const std::filesystem::path root = options.confine ? std::filesystem::absolute(path).parent_path() : std::filesystem::path();
+    if (options.confine)
+      if (auto st = check_confined(mesh_path, root, file, err.line); !st) return st.error();
     Expected<InputScene> part = bad_input("", 0, "");
-    if (ext == ".obj") part = read_obj(mesh_path, {.require_emitter = false});
+    if (ext == ".obj") part = read_obj(mesh_path, {.require_emitter = false, .confine_to = root});
     else if (ext == ".off") part = read_off(mesh_path);
     else if (ext == ".ply") part = read_ply(mesh_path);
     else if (ext == ".stl") part = read_stl(mesh_path);
@@ -291,7 +294,9 @@ Status apply_scale(InputScene& s, const ReadOptions& o) {
     return bad_input(s.source, 0, "the scale must be a finite number > 0");
   for (Vec3& p : s.vertices) {
     p = Vec3{p.x * o.scale / o.scale_divisor, p.y * o.scale / o.scale_divisor, p.z * o.scale / o.scale_divisor};
-    if (!is_finite(p)) return bad_input(s.source, 0, "the scale takes a vertex to a non-finite coordinate");
+    if (!is_finite(p) || std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)}) > limits::kMaxCoordinateAbs)
+      return bad_input(s.source, 0, "the scale takes a vertex to a coordinate that " +
+                                        coordinate_problem(is_finite(p) ? std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)}) : p.x + p.y + p.z));
   }
   return {};
 }
@@ -312,7 +317,9 @@ namespace {
 Expected<InputScene> read_unscaled(const std::filesystem::path& path, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
   Expected<InputScene> s = bad_input("", 0, "");
-  if (ext == ".obj") s = read_obj(path, {.require_emitter = options.require_emitter});
+  if (ext == ".obj")
+    s = read_obj(path, {.require_emitter = options.require_emitter,
+                        .confine_to = options.confine ? std::filesystem::absolute(path).parent_path() : std::filesystem::path()});
   else if (ext == ".json") s = read_scene_file(path, options);
   if (ext == ".obj" || ext == ".json") {
     if (s) s->read_files.insert(s->read_files.begin(), path.string());

@@ -34,7 +34,7 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   PreparedScene out;
   auto t = std::chrono::steady_clock::now();
   auto input = meshing::read_scene(
-      path, {.require_emitter = opt.require_emitter, .scale = opt.scale, .scale_divisor = opt.scale_divisor});
+      path, {.require_emitter = opt.require_emitter, .scale = opt.scale, .scale_divisor = opt.scale_divisor, .confine = opt.confine});
   if (!input) return input.error();
   out.input = std::move(input.value());
   out.load_s = since(t);

@@ -631,6 +631,35 @@ BOOST_AUTO_TEST_CASE(magnitudes_that_would_overflow_are_refused_where_they_are) 
   BOOST_TEST(hot2.error().message.find("1e+31") != std::string::npos);
 }
 
+BOOST_AUTO_TEST_CASE(confine_keeps_the_files_a_scene_names_inside_its_folder) {
+  namespace fs = std::filesystem;
+  const fs::path dir = cellrad::testing::scratch() / "confined";
+  fs::create_directories(dir / "sub");
+  std::ofstream(dir / "sub" / "in.mtl") << "newmtl lamp\nKe 1 1 1\n";
+  std::ofstream(cellrad::testing::scratch() / "outside.mtl") << "newmtl lamp\nKe 1 1 1\n";
+  std::ofstream(cellrad::testing::scratch() / "outside.off") << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  std::error_code ec;
+  fs::remove(dir / "link.mtl", ec);
+  fs::create_symlink(cellrad::testing::scratch() / "outside.mtl", dir / "link.mtl");
+  const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl lamp\nf 1 2 3\n";
+  std::ofstream(dir / "ok.obj") << "mtllib sub/in.mtl\n" << tri;
+  std::ofstream(dir / "up.obj") << "mtllib ../outside.mtl\n" << tri;
+  std::ofstream(dir / "abs.obj") << "mtllib " << (cellrad::testing::scratch() / "outside.mtl").string() << "\n" << tri;
+  std::ofstream(dir / "link.obj") << "mtllib link.mtl\n" << tri;
+  std::ofstream(dir / "up.json") << "{\"meshes\": [\n{\"file\": \"../outside.off\", \"emission\": 1}]}\n";
+  std::ofstream(dir / "obj.json") << "{\"meshes\": [\n{\"file\": \"up.obj\"}]}\n";
+  const ReadOptions confined{.require_emitter = false, .confine = true};
+  BOOST_TEST(read_scene(dir / "ok.obj", confined).ok());
+  for (const char* name : {"up.obj", "abs.obj", "link.obj", "up.json", "obj.json"}) {
+    BOOST_TEST(read_scene(dir / name, {.require_emitter = false}).ok(), name);  // fine without --confine
+    auto s = read_scene(dir / name, confined);
+    BOOST_TEST_INFO(name << ": " << (s.ok() ? std::string("accepted") : s.error().to_string()));
+    BOOST_REQUIRE(!s.ok());
+    BOOST_TEST(s.error().message.find("is outside the scene's folder") != std::string::npos);
+    BOOST_TEST(s.error().line >= 1);
+  }
+}
+
 BOOST_AUTO_TEST_CASE(an_oversized_json_scene_is_refused_before_parsing) {
   // Sparse: 65 MiB by its size, no disk used. Parsing it would build a tree of ~1 GiB.
   const auto p = cellrad::testing::scratch() / "big.json";

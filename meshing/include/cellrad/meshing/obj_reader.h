@@ -15,6 +15,7 @@ namespace cellrad::meshing {
 
 struct ObjReadOptions {
   bool require_emitter = true;  // a radiosity solve needs light; view-factor runs do not
+  std::filesystem::path confine_to;  // non-empty: `mtllib` files must resolve inside this folder
 };
 
 [[nodiscard]] Expected<InputScene> read_obj(const std::filesystem::path& path,

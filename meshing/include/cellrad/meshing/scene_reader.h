@@ -34,6 +34,10 @@ struct ReadOptions {
   /// --scale S and --units: mm is scale 1, divisor 1000, so whole millimetres give exactly the
   /// doubles the same scene written in metres reads as).
   double scale = 1, scale_divisor = 1;
+  /// --confine: every file the scene names (MTL libraries, a JSON scene's meshes) must resolve,
+  /// symbolic links followed, inside the scene file's own folder; anything else is refused
+  /// before it is opened (for running cellrad as a service on uploaded scenes).
+  bool confine = false;
 };
 
 [[nodiscard]] Expected<InputScene> read_scene(const std::filesystem::path& path, const ReadOptions& options = {});

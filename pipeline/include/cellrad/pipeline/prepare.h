@@ -30,6 +30,7 @@ struct PrepareOptions {
   std::string grid;        // "PXxPYxPZ": overrides `partitions` when set
   bool require_emitter = true;
   double scale = 1, scale_divisor = 1;  // coordinates × scale / divisor at read time (ReadOptions)
+  bool confine = false;                 // ReadOptions::confine
   meshing::TriageOptions triage;  // the policy per finding kind (cellrad check's --policy)
 };
 
