@@ -46,6 +46,11 @@ struct TriageArgs {
 };
 void add_triage_options(CLI::App& sub, TriageArgs& a, const std::string& prefix = "");
 
+/// The triage's findings counted by kind and action into `by_kind` (the report's "findings"),
+/// and the summary line: "flipped_normal 1 (warn), ...; details: cellrad check", or "none".
+[[nodiscard]] std::string findings_summary(const std::vector<meshing::Finding>& findings,
+                                           const meshing::TriageOptions& triage, nlohmann::json& by_kind);
+
 /// A CLI check that the number is finite and in [lo, hi] (hi excluded when `hi_open`): NaN, inf
 /// and values that would silently overflow later (a budget in MiB cast to bytes) are refused.
 [[nodiscard]] CLI::Validator finite_in(double lo, double hi, bool hi_open = false);

@@ -1,5 +1,6 @@
 #include "commands.h"
 
+#include <array>
 #include <cmath>
 #include <iostream>
 #include <sstream>
@@ -94,6 +95,26 @@ Expected<meshing::TriageOptions> TriageArgs::options() const {
     if (auto st = opt.set(p); !st) return st.error();
   if (fix_orientation) opt.policy[static_cast<int>(meshing::FindingKind::FlippedNormal)] = meshing::Policy::Repair;
   return opt;
+}
+
+std::string findings_summary(const std::vector<meshing::Finding>& findings, const meshing::TriageOptions& triage,
+                             nlohmann::json& by_kind) {
+  std::array<std::array<std::size_t, 4>, meshing::kFindingKinds> by{};
+  for (const auto& f : findings) ++by[static_cast<int>(f.kind)][static_cast<int>(f.action)];
+  by_kind = nlohmann::json::object();
+  std::string line;
+  for (int k = 0; k < meshing::kFindingKinds; ++k) {
+    std::size_t total = 0;
+    for (int act = 0; act < 4; ++act) total += by[k][act];
+    if (total == 0) continue;
+    const auto kind = static_cast<meshing::FindingKind>(k);
+    auto& e = by_kind[std::string(meshing::name(kind))] = {{"found", total}};
+    for (int act = 0; act < 4; ++act)
+      if (by[k][act] > 0) e[std::string(meshing::action_name(static_cast<meshing::Policy>(act)))] = by[k][act];
+    line += (line.empty() ? "" : ", ") + std::string(meshing::name(kind)) + " " + std::to_string(total) + " (" +
+            std::string(meshing::action_name(triage[kind])) + ")";
+  }
+  return line.empty() ? "none" : line + "; details: cellrad check";
 }
 
 void add_blocked_options(CLI::App& sub, BlockedArgs& a) {

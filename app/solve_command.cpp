@@ -240,22 +240,7 @@ int run(const SolveArgs& a) {
                    {"non_planar_faces_triangulated", ms.non_planar_triangulated},
                    {"non_convex_faces_split", ms.non_convex_split},
                    {"dropped_degenerate_patches", p.freeze.dropped_degenerate}};
-  // The triage's findings by kind and action (cellrad check lists each one).
-  std::array<std::array<std::size_t, 4>, meshing::kFindingKinds> by{};
-  for (const auto& f : p.findings) ++by[static_cast<int>(f.kind)][static_cast<int>(f.action)];
-  auto& jf = j["findings"] = nlohmann::json::object();
-  std::string finding_line;
-  for (int k = 0; k < meshing::kFindingKinds; ++k) {
-    std::size_t total = 0;
-    for (int act = 0; act < 4; ++act) total += by[k][act];
-    if (total == 0) continue;
-    const auto kind = static_cast<meshing::FindingKind>(k);
-    auto& e = jf[std::string(meshing::name(kind))] = {{"found", total}};
-    for (int act = 0; act < 4; ++act)
-      if (by[k][act] > 0) e[std::string(meshing::action_name(static_cast<meshing::Policy>(act)))] = by[k][act];
-    finding_line += (finding_line.empty() ? "" : ", ") + std::string(meshing::name(kind)) + " " + std::to_string(total) +
-                    " (" + std::string(meshing::action_name(popt->triage[kind])) + ")";
-  }
+  const std::string finding_line = findings_summary(p.findings, popt->triage, j["findings"]);
   j["outputs"] = {{"vtp", vtp.string()}, {"report", report.string()},
                   {"paraview_script", exporting::paraview_script_path(vtp).string()}};
   if (!a.faces.empty()) j["outputs"]["faces"] = a.faces;
@@ -266,7 +251,7 @@ int run(const SolveArgs& a) {
     std::printf("cellrad solve: %s\n", scene_path.c_str());
     std::printf("  input faces      %zu  (dropped degenerate %zu, self-intersecting %zu)\n",
                 p.input.face_count(), ms.dropped_degenerate, ms.dropped_self_intersecting);
-    std::printf("  findings         %s\n", finding_line.empty() ? "none" : (finding_line + "; details: cellrad check").c_str());
+    std::printf("  findings         %s\n", finding_line.c_str());
     std::printf("  patches          %zu  (patch size %.4g m, %d band%s)\n", scene.size(),
                 ms.patch_size_m, sol->bands, sol->bands == 1 ? "" : "s");
     std::printf("  cells            %zu  (grid %dx%dx%d, %zu faces clipped)\n", scene.cells.size(),

@@ -8,15 +8,20 @@
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/grey_body.h>
+#include <cellrad/solver/progressive.h>
 #include <cellrad/solver/view_factor_stats.h>
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -36,11 +41,16 @@ struct ViewFactorArgs {
   std::string shadows = "sampled";
   double patch_size = 0;
   int threads = 0;
+  TriageArgs triage;
+  std::vector<std::string> emissivity, temperature;  // NAME=VALUE: an OBJ group, a material or *
+  double ambient_K = 0;
+  std::string heat_flux, exchange_factors;
   CLI::Option* order_opt = nullptr;
   CLI::Option* tol_opt = nullptr;
 };
 
-/// Rows: input faces (index = face index in file order) or OBJ groups (index = group index).
+/// Rows: input faces (index = face index in file order) or the OBJ groups some face is in
+/// (in group order; "(default)" only when a face has no group).
 struct Rows {
   std::size_t count = 0;
   std::vector<std::uint32_t> of_patch;
@@ -52,9 +62,16 @@ Rows make_rows(const pipeline::PreparedScene& p, bool by_group) {
   const auto& s = p.scene;
   r.of_patch.resize(s.size());
   if (by_group) {
-    r.count = p.input.groups.size();
-    r.names = p.input.groups;
-    for (std::size_t k = 0; k < s.size(); ++k) r.of_patch[k] = p.input.face_group[s.source_face[k]];
+    constexpr std::uint32_t kUnused = ~0u;
+    std::vector<std::uint32_t> row_of_group(p.input.groups.size(), kUnused);
+    for (const std::uint32_t g : p.input.face_group) row_of_group[g] = 0;
+    for (std::size_t g = 0; g < row_of_group.size(); ++g)
+      if (row_of_group[g] != kUnused) {
+        row_of_group[g] = static_cast<std::uint32_t>(r.names.size());
+        r.names.push_back(p.input.groups[g]);
+      }
+    r.count = r.names.size();
+    for (std::size_t k = 0; k < s.size(); ++k) r.of_patch[k] = row_of_group[p.input.face_group[s.source_face[k]]];
   } else {
     r.count = p.input.face_count();
     for (std::size_t k = 0; k < s.size(); ++k) r.of_patch[k] = s.source_face[k];
@@ -64,6 +81,81 @@ Rows make_rows(const pipeline::PreparedScene& p, bool by_group) {
 
 nlohmann::json finite_or_null(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
+/// Share of solver::memory_limit_bytes() the dense matrices may take. Unit: fraction. Reason: the
+/// rest holds the scene, its patches, the per-row statistics and the writers' buffers.
+constexpr double kDenseMemoryShare = 0.8;
+
+/// The bytes view_factor_matrix allocates for `rows` rows: the exchange matrix, its error
+/// estimates when adaptive, and the per-pair methods when asked for (1 + 1 + 4 bytes an entry).
+double dense_bytes(std::size_t rows, const solver::ViewFactorOptions& opt) {
+  const double n2 = static_cast<double>(rows) * static_cast<double>(rows);
+  return n2 * (8.0 + (opt.pair.tolerance > 0 ? 8.0 : 0.0) + (opt.pair_methods ? 6.0 : 0.0));
+}
+
+std::string shortest(double x) {
+  char b[32];
+  return std::string(b, std::to_chars(b, b + sizeof b, x).ptr);
+}
+
+std::string sci(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3e", x);
+  return b;
+}
+
+std::string gigabytes(double bytes) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g GB", bytes / 1e9);
+  return b;
+}
+
+/// Fixed-order runs carry no estimate: the adaptive rule compares a pair's factor at two orders,
+/// which a fixed order does not compute.
+constexpr const char* kNoEstimate = "fixed order: no error estimate (one order per pair, nothing to compare it "
+                                    "with); --ff-tol EPS computes one";
+
+/// Grey-body exchange costs O(N³) (one LU, one back-substitution per row for 𝓕). Unit: rows.
+/// Reason: 4000 rows take about a minute on one core; beyond, --by group.
+constexpr std::size_t kMaxGreyBodyRows = 4000;
+
+/// One value per row from NAME=VALUE specs (repeatable): NAME is an OBJ group, a material (face
+/// rows) or `*`; a row takes its group's value, else its material's, else `*`'s. Values outside
+/// [lo, hi], a NAME that names nothing and a row left without a value are refused.
+Expected<std::vector<double>> per_row(const std::vector<std::string>& specs, const std::string& option, double lo,
+                                      double hi, bool lo_open, std::span<const exporting::MatrixRowLabel> labels,
+                                      const meshing::InputScene& in) {
+  std::map<std::string, double> value;
+  for (const auto& spec : specs) {
+    const auto eq = spec.rfind('=');
+    double v = 0;
+    const char* end = spec.data() + spec.size();
+    const auto r = eq == std::string::npos ? std::from_chars_result{end, std::errc::invalid_argument}
+                                           : std::from_chars(spec.data() + eq + 1, end, v);
+    if (eq == std::string::npos || eq == 0 || r.ec != std::errc() || r.ptr != end || !std::isfinite(v) ||
+        v < lo || v > hi || (lo_open && v == lo))
+      return bad_input("", 0, option + " takes NAME=VALUE with VALUE in " + (lo_open ? "(" : "[") + shortest(lo) + ", " +
+                                  shortest(hi) + "] (NAME: an OBJ group, a material or *), got '" + spec + "'");
+    const std::string name = spec.substr(0, eq);
+    const bool known = name == "*" || std::ranges::find(in.groups, name) != in.groups.end() ||
+                       std::ranges::any_of(in.materials, [&](const auto& m) { return m.name == name; });
+    if (!known) return bad_input("", 0, option + " " + spec + ": '" + name + "' is no OBJ group or material of the scene");
+    value[name] = v;
+  }
+  std::vector<double> out(labels.size());
+  for (std::size_t I = 0; I < labels.size(); ++I) {
+    const auto& l = labels[I];
+    auto it = value.find(l.group);
+    if (it == value.end() && l.face >= 0) it = value.find(l.material);
+    if (it == value.end()) it = value.find("*");
+    if (it == value.end())
+      return bad_input(l.location, 0, option + ": no value for row " + std::to_string(I) + " (" + l.name + ", group '" +
+                                          l.group + "'" + (l.face >= 0 ? ", material '" + l.material + "'" : "") +
+                                          "); give NAME=VALUE for it or *=VALUE");
+    out[I] = it->second;
+  }
+  return out;
+}
+
 int run(const ViewFactorArgs& a) {
   std::optional<tbb::global_control> threads;
   if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.threads);
@@ -72,7 +164,19 @@ int run(const ViewFactorArgs& a) {
   const fs::path out = a.output.empty()
                            ? fs::path("out") / (scene_path.stem().string() + (a.dense ? "_viewfactors.npy" : "_viewfactors.csv"))
                            : fs::path(a.output);
+  // The extension decides the format; --dense only asks for .npy.
+  const auto format = exporting::matrix_format(out);
+  if (!format) return fail(format.error());
+  if (a.dense && *format != exporting::MatrixFormat::Npy)
+    return fail(bad_input(out.string(), 0, "--dense writes NumPy .npy; this -o names a sparse format (" +
+                                               out.extension().string() + "): drop --dense or name a .npy file"));
+  const fs::path sidecar = exporting::matrix_sidecar_path(out);
   const fs::path report = a.report.empty() ? fs::path(out).replace_extension(".json") : fs::path(a.report);
+  const bool thermal = !a.heat_flux.empty() || !a.exchange_factors.empty();
+  if (!thermal && (!a.emissivity.empty() || !a.temperature.empty()))
+    return fail(bad_input("", 0, "--emissivity and --temperature need --heat-flux or --exchange-factors"));
+  if (!a.exchange_factors.empty())
+    if (auto f = exporting::matrix_format(a.exchange_factors); !f) return fail(f.error());
 
   // --ff-order alone means a fixed order; --ff-tol (> 0) means adaptive; neither: adaptive 1e-6.
   solver::ViewFactorOptions opt;
@@ -82,15 +186,22 @@ int run(const ViewFactorArgs& a) {
   opt.pair.exact_shadows = a.shadows == "exact";
   opt.pair_methods = !a.pair_report.empty();
 
+  auto triage = a.triage.options();
+  if (!triage) return fail(triage.error());
   auto prepared = pipeline::prepare(scene_path, {.patch_size = a.patch_size, .partitions = 1, .grid = "",
-                                                  .require_emitter = false, .triage = {}});
+                                                  .require_emitter = false, .triage = *triage});
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
   warn_notes(p.notes);
   {
-    std::vector<exporting::OutputTarget> outs{{out, "-o"}, {report, "--report"}};
+    std::vector<exporting::OutputTarget> outs{{out, "-o"}, {sidecar, "-o (its .json sidecar)"}, {report, "--report"}};
     if (!a.vtk.empty()) outs.push_back({a.vtk, "--vtk"});
     if (!a.pair_report.empty()) outs.push_back({a.pair_report, "--pair-report"});
+    if (!a.heat_flux.empty()) outs.push_back({a.heat_flux, "--heat-flux"});
+    if (!a.exchange_factors.empty()) {
+      outs.push_back({a.exchange_factors, "--exchange-factors"});
+      outs.push_back({exporting::matrix_sidecar_path(a.exchange_factors), "--exchange-factors (its .json sidecar)"});
+    }
     if (auto st = exporting::check_output_targets(outs, p.input.read_files); !st) return fail(st.error());
   }
   const bool enclosure = solver::is_enclosure(p.scene);
@@ -99,6 +210,14 @@ int run(const ViewFactorArgs& a) {
                           "--enforce-closure needs a closed scene (every edge shared by two faces, fronts inward); "
                           "this one is open"));
   const Rows rows = make_rows(p, a.by == "group");
+  // The matrix is computed dense whatever the file's format: refuse one the process cannot hold.
+  if (const double need = dense_bytes(rows.count, opt), have = solver::memory_limit_bytes(); need > kDenseMemoryShare * have)
+    return fail(bad_input(scene_path.string(), 0,
+                          "a " + std::to_string(rows.count) + "-row view-factor matrix asks for " + gigabytes(need) +
+                              " (" + std::to_string(rows.count) + "² × " + (opt.pair.tolerance > 0 ? "16" : "8") +
+                              " bytes" + (opt.pair_methods ? " + pair methods" : "") + "), more than 80 % of the " +
+                              gigabytes(have) + " this process may use; fewer rows (--by group), a coarser mesh "
+                              "or a fixed --ff-order (no error matrix) would fit"));
 
   auto t0 = std::chrono::steady_clock::now();
   auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
@@ -116,11 +235,45 @@ int run(const ViewFactorArgs& a) {
     closure_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   const solver::ViewFactorRowStats st = solver::row_stats(m);
+  const auto labels = exporting::matrix_row_labels(p.input, rows.names, m.area);
+
+  // Grey-body exchange (radiosity method) on the matrix as computed (or closed).
+  std::optional<solver::GreyBodyResult> grey;
+  std::vector<double> eps, temp;
+  double grey_s = 0;
+  if (thermal) {
+    if (rows.count > kMaxGreyBodyRows)
+      return fail(bad_input(scene_path.string(), 0, "grey-body exchange is O(N³): " + std::to_string(rows.count) +
+                                                        " rows exceed " + std::to_string(kMaxGreyBodyRows) +
+                                                        "; use --by group"));
+    auto e = per_row(a.emissivity, "--emissivity", 0, 1, true, labels, p.input);
+    if (!e) return fail(e.error());
+    auto T = per_row(a.temperature, "--temperature", 0, 1e5, false, labels, p.input);
+    if (!T) return fail(T.error());
+    eps = std::move(*e), temp = std::move(*T);
+    t0 = std::chrono::steady_clock::now();
+    auto g = solver::grey_body_exchange(m, eps, temp,
+                                        {.ambient_K = a.ambient_K, .exchange_factors = !a.exchange_factors.empty()});
+    if (!g) return fail(g.error());
+    grey = std::move(*g);
+    grey_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
 
   t0 = std::chrono::steady_clock::now();
   exporting::OutputGroup outputs;  // matrix, .vtp, pair report and report: together or not at all
-  if (auto s = a.dense ? exporting::write_view_factor_npy(out, m) : exporting::write_view_factor_csv(out, m); !s)
-    return fail(s.error());
+  if (auto s = exporting::write_view_factor_matrix(out, m, labels); !s) return fail(s.error());
+  if (grey && !a.heat_flux.empty())
+    if (auto s = exporting::write_heat_flux_csv(a.heat_flux, labels, eps, temp, *grey); !s) return fail(s.error());
+  if (grey && !a.exchange_factors.empty()) {
+    // 𝓕 through the matrix writers: exchange areas A_i 𝓕_ij, column-major.
+    solver::ViewFactorMatrix x;
+    x.rows = m.rows;
+    x.area = m.area;
+    x.exchange.resize(m.rows * m.rows);
+    for (std::size_t I = 0; I < m.rows; ++I)
+      for (std::size_t J = 0; J < m.rows; ++J) x.exchange[J * m.rows + I] = m.area[I] * grey->exchange_factor[I * m.rows + J];
+    if (auto s = exporting::write_view_factor_matrix(a.exchange_factors, x, labels); !s) return fail(s.error());
+  }
   if (!a.vtk.empty())
     if (auto s = exporting::write_view_factor_vtp(a.vtk, p.input, p.scene, rows.of_patch, m, st); !s)
       return fail(s.error());
@@ -136,12 +289,22 @@ int run(const ViewFactorArgs& a) {
   j["rows"] = rows.count;
   j["patches"] = p.scene.size();
   if (a.by == "group") j["groups"] = rows.names;
+  auto& surfaces = j["surfaces"] = nlohmann::json::array();
+  for (std::size_t I = 0; I < labels.size(); ++I) {
+    nlohmann::json r = {{"index", I}, {"name", labels[I].name}, {"area_m2", labels[I].area_m2},
+                        {"group", labels[I].group}, {"row_sum", finite_or_null(st.row_sum[I])}};
+    if (labels[I].face >= 0) r.update({{"face", labels[I].face}, {"material", labels[I].material},
+                                       {"location", labels[I].location}});
+    surfaces.push_back(std::move(r));
+  }
+  const std::string finding_line = findings_summary(p.findings, *triage, j["findings"]);
   j["pairs_nonzero"] = st.pairs_nonzero;
   j["row_sum_min"] = finite_or_null(st.row_sum_min);
   j["row_sum_max"] = finite_or_null(st.row_sum_max);
   j["reciprocity_max_rel"] = st.reciprocity_max;
   j["error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
   j["row_error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
+  if (m.error.empty()) j["error_estimate_note"] = kNoEstimate;
   j["enclosure"] = enclosure;
   j["method"] = {{"mode", opt.pair.tolerance > 0 ? "adaptive" : "fixed order"},
                  {"ff_order", opt.pair.order},
@@ -170,6 +333,17 @@ int run(const ViewFactorArgs& a) {
                     {"reciprocity_max_rel_before", before.reciprocity_max}};
   else
     j["closure"] = {{"enforced", false}};
+  if (grey) {
+    j["grey_body"] = {{"ambient_K", a.ambient_K},
+                      {"net_power_sum_W", grey->net_power_sum_W},
+                      {"exchange_row_error_max", a.exchange_factors.empty() ? nlohmann::json(nullptr)
+                                                                            : nlohmann::json(grey->exchange_row_error_max)},
+                      {"seconds", grey_s}};
+    auto& gs = j["grey_body"]["surfaces"] = nlohmann::json::array();
+    for (std::size_t I = 0; I < labels.size(); ++I)
+      gs.push_back({{"index", I}, {"emissivity", eps[I]}, {"temperature_K", temp[I]},
+                    {"net_flux_W_m2", grey->net_flux_W_m2[I]}, {"net_power_W", grey->net_power_W[I]}});
+  }
   j["threads"] = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   j["timings_s"] = {{"load", p.load_s}, {"mesh", p.mesh_s}, {"partition", p.partition_s}, {"viewfactors", vf_s},
@@ -179,9 +353,12 @@ int run(const ViewFactorArgs& a) {
                    {"non_planar_faces_triangulated", p.mesh.non_planar_triangulated},
                    {"non_convex_faces_split", p.mesh.non_convex_split},
                    {"dropped_degenerate_patches", p.freeze.dropped_degenerate}};
-  nlohmann::json outs = {{a.dense ? "npy" : "csv", out.string()}, {"report", report.string()}};
+  const std::string ext = out.extension().string().substr(1);
+  nlohmann::json outs = {{ext, out.string()}, {"sidecar", sidecar.string()}, {"report", report.string()}};
   if (!a.vtk.empty()) outs["vtk"] = a.vtk;
   if (!a.pair_report.empty()) outs["pair_report"] = a.pair_report;
+  if (!a.heat_flux.empty()) outs["heat_flux"] = a.heat_flux;
+  if (!a.exchange_factors.empty()) outs["exchange_factors"] = a.exchange_factors;
   j["outputs"] = outs;
   if (auto s = exporting::write_text_atomically(report, j.dump(2) + "\n"); !s) return fail(s.error());
   if (auto s = outputs.commit(); !s) return fail(s.error());
@@ -190,6 +367,7 @@ int run(const ViewFactorArgs& a) {
     std::printf("cellrad viewfactors: %s\n", scene_path.c_str());
     std::printf("  rows             %zu %s%s  (%zu patches, enclosure: %s)\n", st.rows_used,
                 a.by == "group" ? "groups" : "faces", "", p.scene.size(), enclosure ? "yes" : "no");
+    std::printf("  findings         %s\n", finding_line.c_str());
     if (opt.pair.tolerance > 0)
       std::printf("  method           adaptive, EPS %.1e, order %d, %s\n", opt.pair.tolerance, opt.pair.order,
                   a.shadows == "exact" ? "exact shadows" : (std::to_string(opt.pair.vis_samples) + " visibility samples").c_str());
@@ -203,15 +381,24 @@ int run(const ViewFactorArgs& a) {
                   before.row_sum_min, before.row_sum_max);
     std::printf("  reciprocity      max relative error %.3e\n", st.reciprocity_max);
     if (!m.error.empty()) std::printf("  error estimate   max %.3e per factor, %.3e per row\n", st.error_max, st.row_error_max);
+    else std::printf("  error estimate   none: %s\n", kNoEstimate);
     std::printf("  pairs            %llu facing, %llu shadowed, %llu rays, %llu not converged, max depth %d\n",
                 static_cast<unsigned long long>(S.facing_pairs), static_cast<unsigned long long>(S.shadowed_pairs),
                 static_cast<unsigned long long>(S.rays), static_cast<unsigned long long>(S.not_converged_pairs),
                 S.max_depth);
+    if (grey)
+      std::printf("  grey body        net power sum %.3e W%s\n", grey->net_power_sum_W,
+                  a.exchange_factors.empty() ? ""
+                                             : ("; exchange factors: max |row sum - emissivity| " +
+                                                sci(grey->exchange_row_error_max)).c_str());
     std::printf("  time [s]         prepare %.3f  viewfactors %.3f  export %.3f  total %.3f\n",
                 p.load_s + p.mesh_s + p.partition_s, vf_s, export_s, total);
-    std::printf("  wrote            %s\n                   %s\n", out.c_str(), report.c_str());
+    std::printf("  wrote            %s\n                   %s\n                   %s\n", out.c_str(), sidecar.c_str(),
+                report.c_str());
     if (!a.vtk.empty()) std::printf("                   %s\n", a.vtk.c_str());
     if (!a.pair_report.empty()) std::printf("                   %s\n", a.pair_report.c_str());
+    if (!a.heat_flux.empty()) std::printf("                   %s\n", a.heat_flux.c_str());
+    if (!a.exchange_factors.empty()) std::printf("                   %s\n", a.exchange_factors.c_str());
   }
   if (S.not_converged_pairs > 0)
     std::fprintf(stderr, "cellrad: warning: %llu pairs stopped at the depth or evaluation cap before --ff-tol\n",
@@ -226,9 +413,11 @@ Command add_viewfactors(CLI::App& app) {
   auto* sub = app.add_subcommand("viewfactors", "view-factor matrix between the faces (or OBJ groups) of a scene");
   sub->add_option("scene", a->scene, "Wavefront OBJ scene")->required();
   sub->add_option("-o,--output", a->output,
-                  "i,j,F_ij rows for F_ij > 0 (CSV), or with --dense the full matrix (.npy) "
-                  "(default: out/<scene>_viewfactors.csv|.npy)");
-  sub->add_flag("--dense", a->dense, "write the full matrix as NumPy .npy (float64, rows x rows)");
+                  "the matrix, format by extension: .csv (i,j,F_ij,name_i,name_j,area_i_m2 for F_ij > 0), .npy "
+                  "(dense NumPy float64), .mtx (sparse Matrix Market, 1-based), .npz (sparse SciPy CSR); beside it "
+                  "<file>.json names every row (area, group, material, face, file:line) "
+                  "(default: out/<scene>_viewfactors.csv, or .npy with --dense)");
+  sub->add_flag("--dense", a->dense, "default output .npy (the full matrix); refused with a sparse -o extension");
   sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate");
   sub->add_option("--report", a->report, "JSON report (default: the output path with .json)");
   sub->add_option("--pair-report", a->pair_report, "CSV of how each pair was computed: order, depth, rays");
@@ -254,6 +443,20 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("--threads", a->threads, "worker threads (default 0: all cores); results do not depend on it")
       ->default_val(0)->check(CLI::NonNegativeNumber);
   sub->add_flag("-q,--quiet", a->quiet, "no summary on stdout");
+  add_triage_options(*sub, a->triage, "triage: ");
+  sub->add_option("--emissivity", a->emissivity,
+                  "grey-body: NAME=E, E in (0, 1]; NAME an OBJ group, a material or * (repeatable; group before "
+                  "material before *)")
+      ->allow_extra_args(false);
+  sub->add_option("--temperature", a->temperature, "grey-body: NAME=T in K, as --emissivity (repeatable)")
+      ->allow_extra_args(false);
+  sub->add_option("--ambient", a->ambient_K, "grey-body: temperature of what the rows do not see (open scenes), K")
+      ->default_val(0)->check(finite_in(0, 1e5));
+  sub->add_option("--heat-flux", a->heat_flux,
+                  "grey-body: CSV per row of emissivity, T, radiosity, irradiation, net flux q (W/m², > 0: loses "
+                  "heat) and net power Q (W), by the radiosity method");
+  sub->add_option("--exchange-factors", a->exchange_factors,
+                  "grey-body: Hottel's exchange factors (script-F) as a matrix file, format by extension as -o");
   return {sub, [a] { return run(*a); }};
 }
 

@@ -1,7 +1,8 @@
-# export: every file cellrad writes (VTK XML PolyData for ParaView, the view-factor CSV and NPY,
+# export: every file cellrad writes (VTK XML PolyData for ParaView, the view-factor CSV/NPY/MTX/NPZ,
 # the JSON reports), each written atomically. VTK is private to this module: nothing else needs
 # its headers. GLOBAL, because a static library's private links still reach the app's link line
 # (and the tests that read .vtp files back link VTK themselves).
+find_package(nlohmann_json REQUIRED)
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOImage GLOBAL)
 add_library(cellrad_export
   src/poly_data.cpp
@@ -15,4 +16,4 @@ add_library(cellrad_export
   src/atomic_file.cpp)
 add_library(cellrad::export ALIAS cellrad_export)
 target_include_directories(cellrad_export PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cellrad_export PUBLIC cellrad::solver PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage)
+target_link_libraries(cellrad_export PUBLIC cellrad::solver PRIVATE nlohmann_json::nlohmann_json VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage)

@@ -17,6 +17,7 @@ add_library(cellrad_solver
   src/octahedral_masks.cpp
   src/residual.cpp
   src/view_factor_stats.cpp
+  src/grey_body.cpp
   src/shoot.cpp
   src/solve.cpp
   src/facing.cpp

@@ -39,7 +39,7 @@ foreach(path scalar sse2 avx2 avx512)
                        LABELS cpu_paths)
 endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp export/test_solve_vtp.cpp
-  LIBS cellrad::pipeline cellrad::export VTK::IOXML VTK::IOImage VTK::CommonDataModel)
+  LIBS cellrad::pipeline cellrad::export nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp app/test_output_safety.cpp app/test_solve_outputs.cpp
   LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_app cellrad)

@@ -5,13 +5,16 @@
 
 #include <cellrad/testing/cli.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
+#include <vector>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -167,7 +170,7 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   std::istringstream in(slurp(csv));
   std::string line;
   std::getline(in, line);
-  BOOST_TEST(line == "i,j,F_ij");
+  BOOST_TEST(line == "i,j,F_ij,name_i,name_j,area_i_m2");
   std::map<int, double> row_sum;
   int pairs = 0, near_catalog = 0;
   while (std::getline(in, line)) {
@@ -206,6 +209,287 @@ BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   BOOST_TEST(bad.code == 2);
   BOOST_TEST(bad.err.find("vf_bad.obj:4:") != std::string::npos, bad.err);
   BOOST_TEST(!fs::exists(bad_out));
+}
+
+/// The closed unit cube of data/tests/white_furnace.obj, fronts inward, one OBJ group per face;
+/// `flip_top` reverses the top face (line 12) so that it faces out.
+std::string named_cube(bool flip_top) {
+  return std::string("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n") +
+         "g bottom\nf 1 2 3 4\ng top\n" + (flip_top ? "f 6 7 8 5\n" : "f 5 8 7 6\n") +
+         "g front\nf 1 5 6 2\ng back\nf 4 3 7 8\ng left\nf 1 4 8 5\ng right\nf 2 6 7 3\n";
+}
+
+/// The entries of a Matrix Market coordinate file as a dense row-major matrix.
+std::vector<double> read_mtx(const fs::path& path, std::size_t& n) {
+  std::istringstream in(slurp(path));
+  std::string line;
+  while (std::getline(in, line) && line.starts_with("%")) {}
+  std::size_t cols = 0, nnz = 0;
+  std::istringstream(line) >> n >> cols >> nnz;
+  std::vector<double> F(n * n, 0.0);
+  for (std::size_t k = 0; k < nnz && std::getline(in, line); ++k) {
+    std::size_t i = 0, j = 0;
+    double v = 0;
+    std::istringstream(line) >> i >> j >> v;
+    if (i >= 1 && i <= n && j >= 1 && j <= n) F[(i - 1) * n + (j - 1)] = v;
+  }
+  return F;
+}
+
+BOOST_AUTO_TEST_CASE(viewfactors_outputs_name_every_surface_and_its_area) {
+  write("named_cube.obj", named_cube(false));
+  const std::string scene = (dir() / "named_cube.obj").string();
+  const auto csv = dir() / "named.csv";
+  auto r = run_cli("viewfactors " + scene + " --ff-order 2 -o " + csv.string());
+  BOOST_TEST_INFO(r.err);
+  BOOST_REQUIRE(r.code == 0);
+  // A fixed order has no estimate and says why, on stdout and in the report.
+  BOOST_TEST(r.out.find("error estimate   none: fixed order") != std::string::npos, r.out);
+  std::istringstream in(slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  BOOST_TEST(line == "i,j,F_ij,name_i,name_j,area_i_m2");
+  int lines = 0;
+  while (std::getline(in, line)) {
+    int i = -1, j = -1;
+    char c = 0;
+    std::istringstream l(line);
+    l >> i >> c >> j;
+    BOOST_TEST(line.find(",face " + std::to_string(i) + ",face " + std::to_string(j) + ",1") != std::string::npos, line);
+    BOOST_TEST(line.ends_with(",1"), line);  // unit squares
+    ++lines;
+  }
+  BOOST_TEST(lines == 30);
+  const auto side = nlohmann::json::parse(slurp(dir() / "named.csv.json"));
+  BOOST_REQUIRE(side["surfaces"].size() == 6u);
+  BOOST_TEST(side["surfaces"][1]["group"].get<std::string>() == "top");
+  BOOST_TEST(side["surfaces"][1]["face"].get<int>() == 1);
+  BOOST_TEST(side["surfaces"][1]["location"].get<std::string>().ends_with("named_cube.obj:12"));
+  BOOST_TEST(side["surfaces"][1]["area_m2"].get<double>() == 1.0, boost::test_tools::tolerance(1e-12));
+  const auto rep = nlohmann::json::parse(slurp(dir() / "named.json"));
+  BOOST_TEST(rep["surfaces"].size() == 6u);
+  BOOST_TEST(rep["surfaces"][5]["group"].get<std::string>() == "right");
+  BOOST_TEST(rep["error_estimate_max"].is_null());
+  BOOST_TEST(rep["error_estimate_note"].get<std::string>().find("--ff-tol") != std::string::npos);
+  BOOST_TEST(rep["outputs"]["sidecar"].get<std::string>() == (dir() / "named.csv.json").string());
+
+  // --by group: one row per group, no empty "(default)" row, names in the .mtx and its sidecar.
+  const auto mtx = dir() / "groups.mtx";
+  r = run_cli("viewfactors " + scene + " -q --ff-order 2 --by group -o " + mtx.string());
+  BOOST_REQUIRE(r.code == 0);
+  const auto groups = nlohmann::json::parse(slurp(dir() / "groups.mtx.json"));
+  BOOST_REQUIRE(groups["surfaces"].size() == 6u);
+  for (const auto& g : groups["surfaces"]) BOOST_TEST(g["name"].get<std::string>() != "(default)");
+  BOOST_TEST(slurp(mtx).find("% row 2: area_m2 1 top\n") != std::string::npos);
+  BOOST_TEST(nlohmann::json::parse(slurp(dir() / "groups.json"))["rows"].get<int>() == 6);
+
+  // The .mtx of a run equals the .npy of the same run, entry by entry.
+  const auto npy = dir() / "named.npy", faces_mtx = dir() / "named.mtx";
+  BOOST_REQUIRE(run_cli("viewfactors " + scene + " -q --ff-order 2 -o " + npy.string()).code == 0);
+  BOOST_REQUIRE(run_cli("viewfactors " + scene + " -q --ff-order 2 -o " + faces_mtx.string()).code == 0);
+  std::size_t n = 0;
+  const auto sparse = read_mtx(faces_mtx, n);
+  BOOST_REQUIRE(n == 6u);
+  const std::string b = slurp(npy);
+  const std::size_t data = b.size() - 36 * sizeof(double);
+  for (std::size_t I = 0; I < 6; ++I)
+    for (std::size_t J = 0; J < 6; ++J) {
+      double v = 0;
+      std::memcpy(&v, b.data() + data + (J * 6 + I) * sizeof(double), sizeof v);  // Fortran order
+      BOOST_TEST(sparse[I * 6 + J] == v);
+    }
+
+  // The extension decides the format: no NumPy bytes in a .csv, no unknown extension.
+  const auto dense_csv = dir() / "dense.csv";
+  r = run_cli("viewfactors " + scene + " -q --dense -o " + dense_csv.string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find(".npy") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(dense_csv));
+  const auto txt = dir() / "vf.txt";
+  r = run_cli("viewfactors " + scene + " -q -o " + txt.string());
+  BOOST_TEST(r.code == 2);
+  for (const char* ext : {".csv", ".npy", ".mtx", ".npz"}) BOOST_TEST(r.err.find(ext) != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(txt));
+  BOOST_TEST(!fs::exists(dir() / "vf.json"));
+}
+
+BOOST_AUTO_TEST_CASE(viewfactors_runs_the_triage_first) {
+  write("flipped_cube.obj", named_cube(true));
+  const std::string scene = (dir() / "flipped_cube.obj").string() + " --ff-order 2 ";
+  const auto csv = dir() / "flipped.csv";
+  auto r = run_cli("viewfactors " + scene + "-o " + csv.string());
+  BOOST_TEST_INFO(r.err);
+  BOOST_REQUIRE(r.code == 0);
+  BOOST_TEST(r.out.find("findings         flipped_normal 1 (warned)") != std::string::npos, r.out);
+  auto j = nlohmann::json::parse(slurp(dir() / "flipped.json"));
+  BOOST_TEST(j["findings"]["flipped_normal"]["warned"].get<int>() == 1);
+  BOOST_TEST(j["enclosure"].get<bool>() == false);
+  // --fix-orientation turns the face back: a closed cube again.
+  r = run_cli("viewfactors " + scene + "-q --fix-orientation -o " + csv.string());
+  BOOST_REQUIRE(r.code == 0);
+  j = nlohmann::json::parse(slurp(dir() / "flipped.json"));
+  BOOST_TEST(j["findings"]["flipped_normal"]["repaired"].get<int>() == 1);
+  BOOST_TEST(j["enclosure"].get<bool>() == true);
+  // --policy KIND=error refuses the scene, naming the face's line.
+  const auto refused = dir() / "flipped_refused.csv";
+  r = run_cli("viewfactors " + scene + "-q --policy flipped_normal=error -o " + refused.string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find("flipped_cube.obj:12") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(refused));
+}
+
+// A 10000-face grid asks for 10^8 entries × 16 bytes = 1.6 GB: refused at once under 1 GiB of
+// address space, with the size, instead of std::bad_alloc. (AddressSanitizer reserves terabytes.)
+BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_matrix_beyond_the_memory_with_its_size) {
+  if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
+    BOOST_TEST_MESSAGE("skipped: " << why);
+    return;
+  }
+  std::ostringstream obj;
+  constexpr int kSide = 100;
+  for (int y = 0; y <= kSide; ++y)
+    for (int x = 0; x <= kSide; ++x) obj << "v " << x * 0.01 << " " << y * 0.01 << " 0\n";
+  for (int y = 0; y < kSide; ++y)
+    for (int x = 0; x < kSide; ++x) {
+      const int a = y * (kSide + 1) + x + 1;
+      obj << "f " << a << " " << a + 1 << " " << a + kSide + 2 << " " << a + kSide + 1 << "\n";
+    }
+  write("grid.obj", obj.str());
+  const auto out = dir() / "grid.mtx";
+  const auto r = ::cellrad::testing::run_cellrad_limited(
+      dir(), 1ll << 30, "viewfactors " + (dir() / "grid.obj").string() + " -q -o " + out.string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find("a 10000-row view-factor matrix asks for 1.6 GB") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(out));
+}
+
+/// Two L × L plates (L = 1 m) a gap `gap` apart, each split k × k: `hot` at z = 0 facing +z,
+/// `cold` at z = gap facing −z.
+std::string parallel_plates(double gap, int k) {
+  std::ostringstream o;
+  int base = 1;
+  for (int plate = 0; plate < 2; ++plate) {
+    o << "g " << (plate == 0 ? "hot" : "cold") << "\n";
+    for (int y = 0; y <= k; ++y)
+      for (int x = 0; x <= k; ++x) o << "v " << double(x) / k << " " << double(y) / k << " " << (plate ? gap : 0.0) << "\n";
+    for (int y = 0; y < k; ++y)
+      for (int x = 0; x < k; ++x) {
+        const int a = base + y * (k + 1) + x, b = a + 1, c = a + k + 2, d = a + k + 1;
+        if (plate == 0) o << "f " << a << " " << b << " " << c << " " << d << "\n";
+        else o << "f " << a << " " << d << " " << c << " " << b << "\n";
+      }
+    base += (k + 1) * (k + 1);
+  }
+  return o.str();
+}
+
+/// A UV sphere of radius r (n bands, 2n sectors), fronts outward (`inner`) or inward (`outer`).
+std::string uv_sphere(const std::string& group, double r, int n, bool outward, int& base) {
+  std::ostringstream o;
+  o << "g " << group << "\n";
+  const double pi = std::acos(-1.0);
+  for (int b = 0; b <= n; ++b)
+    for (int s = 0; s < 2 * n; ++s) {
+      const double th = pi * b / n, ph = pi * s / n;
+      o << "v " << r * std::sin(th) * std::cos(ph) << " " << r * std::sin(th) * std::sin(ph) << " " << r * std::cos(th) << "\n";
+    }
+  auto at = [&](int b, int s) { return base + b * 2 * n + (s % (2 * n)); };
+  for (int b = 0; b < n; ++b)
+    for (int s = 0; s < 2 * n; ++s) {
+      // Outward order about the sphere: (b, s), (b+1, s), (b+1, s+1), (b, s+1); the poles collapse
+      // one edge, so emit triangles there.
+      std::vector<int> f;
+      if (b > 0) f.push_back(at(b, s));
+      f.push_back(at(b + 1, s));
+      if (b + 1 < n) f.push_back(at(b + 1, s + 1));
+      f.push_back(at(b, s + 1));
+      if (b == 0) f = {at(0, 0), at(1, s), at(1, s + 1)};
+      if (b + 1 == n) f = {at(b, s), at(n, 0), at(b, s + 1)};
+      if (!outward) std::reverse(f.begin(), f.end());
+      o << "f";
+      for (int v : f) o << " " << v;
+      o << "\n";
+    }
+  base += (n + 1) * 2 * n;
+  return o.str();
+}
+
+/// Net flux of row `row` from a --heat-flux CSV (column q_W_m2).
+double heat_flux_of(const fs::path& csv, int row) {
+  std::istringstream in(slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  BOOST_REQUIRE(line == "i,name,area_m2,emissivity,T_K,radiosity_W_m2,irradiation_W_m2,q_W_m2,Q_W");
+  for (int r = 0; std::getline(in, line); ++r) {
+    if (r != row) continue;
+    std::vector<std::string> f;
+    std::istringstream l(line);
+    for (std::string x; std::getline(l, x, ',');) f.push_back(x);
+    BOOST_REQUIRE(f.size() == 9u);
+    return std::stod(f[7]);
+  }
+  BOOST_FAIL("no row " << row);
+  return 0;
+}
+
+BOOST_AUTO_TEST_CASE(grey_body_flux_between_parallel_plates_tends_to_the_infinite_plates) {
+  constexpr double sigma = 5.670374419e-8, e1 = 0.8, e2 = 0.5, T1 = 600, T2 = 300;
+  const double q_inf = sigma * (std::pow(T1, 4) - std::pow(T2, 4)) / (1 / e1 + 1 / e2 - 1);
+  double previous = 1;
+  for (const double gap : {0.1, 0.02, 0.004, 0.001}) {
+    write("plates.obj", parallel_plates(gap, 4));
+    const auto q = dir() / "plates_q.csv", x = dir() / "plates_x.csv";
+    const auto r = run_cli("viewfactors " + (dir() / "plates.obj").string() +
+                           " -q --by group --ff-tol 1e-6 --emissivity hot=0.8 --emissivity cold=0.5 --temperature hot=600 "
+                           "--temperature cold=300 --heat-flux " + q.string() + " --exchange-factors " + x.string() +
+                           " -o " + (dir() / "plates.csv").string());
+    BOOST_TEST_INFO(r.err);
+    BOOST_REQUIRE(r.code == 0);
+    const double q_hot = heat_flux_of(q, 0), q_cold = heat_flux_of(q, 1);
+    const double err = std::fabs(q_hot / q_inf - 1);
+    BOOST_TEST_MESSAGE("gap " << gap << ": q_hot " << q_hot << " q_cold " << q_cold << " vs " << q_inf << " (" << err << ")");
+    BOOST_TEST(err < previous);  // converges as the gap shrinks
+    BOOST_TEST(-q_cold <= q_hot);  // what escapes to the 0 K surrounding is lost
+    previous = err;
+    // 𝓕 between the plates tends to 1/(1/ε1 + 1/ε2 − 1) too; its rows sum to less than ε (open).
+    const auto rep = nlohmann::json::parse(slurp(dir() / "plates.json"));
+    BOOST_TEST(rep["grey_body"]["surfaces"][0]["emissivity"].get<double>() == e1);
+  }
+  BOOST_TEST(previous < 0.01);
+}
+
+BOOST_AUTO_TEST_CASE(grey_body_flux_between_concentric_spheres_matches_the_closed_form) {
+  // Inner sphere r1 = 0.5 m (ε1 = 0.6, 800 K) in r2 = 1 m (ε2 = 0.3, 400 K): a closed enclosure,
+  // q1 = σ(T1⁴ − T2⁴) / (1/ε1 + (A1/A2)(1/ε2 − 1)). Both spheres have the same tessellation, so
+  // the polygons' A1/A2 is the spheres' (r1/r2)² = 1/4; what converges with n is the view factors.
+  constexpr double sigma = 5.670374419e-8;
+  double previous = 1;
+  for (const int n : {4, 8}) {
+    int base = 1;
+    const std::string inner = uv_sphere("inner", 0.5, n, true, base);  // first: it moves `base`
+    write("spheres.obj", inner + uv_sphere("outer", 1.0, n, false, base));
+    const auto q = dir() / "spheres_q.csv", x = dir() / "spheres_x.mtx";
+    const auto r = run_cli("viewfactors " + (dir() / "spheres.obj").string() +
+                           " -q --by group --ff-order 3 --emissivity inner=0.6 --emissivity outer=0.3 "
+                           "--temperature inner=800 --temperature outer=400 --heat-flux " + q.string() +
+                           " --exchange-factors " + x.string() + " -o " + (dir() / "spheres.csv").string());
+    BOOST_TEST_INFO(r.err);
+    BOOST_REQUIRE(r.code == 0);
+    const auto rep = nlohmann::json::parse(slurp(dir() / "spheres.json"));
+    const double A1 = rep["surfaces"][0]["area_m2"].get<double>(), A2 = rep["surfaces"][1]["area_m2"].get<double>();
+    const double q1 = sigma * (std::pow(800.0, 4) - std::pow(400.0, 4)) / (1 / 0.6 + (A1 / A2) * (1 / 0.3 - 1));
+    const double sphere = sigma * (std::pow(800.0, 4) - std::pow(400.0, 4)) / (1 / 0.6 + 0.25 * (1 / 0.3 - 1));
+    const double got = heat_flux_of(q, 0);
+    BOOST_TEST_MESSAGE("n " << n << ": q1 " << got << " polygons " << q1 << " spheres " << sphere);
+    BOOST_TEST(got == q1, boost::test_tools::tolerance(2e-3));
+    // Energy: what the inner sphere loses the outer one gains; 𝓕 rows sum to ε in an enclosure.
+    BOOST_TEST(std::fabs(rep["grey_body"]["net_power_sum_W"].get<double>()) <= 2e-3 * A1 * got);
+    BOOST_TEST(rep["grey_body"]["exchange_row_error_max"].get<double>() <= 2e-3);
+    BOOST_TEST(q1 == sphere, boost::test_tools::tolerance(1e-5));  // vertices written to 6 digits
+    const double err = std::fabs(got / q1 - 1);
+    BOOST_TEST(err < previous);  // 4.6e-4 at n = 4, 1.9e-4 at n = 8 (measured)
+    previous = err;
+  }
 }
 
 BOOST_AUTO_TEST_CASE(solve_reports_the_triage_and_takes_its_policies) {

@@ -190,11 +190,8 @@ BOOST_AUTO_TEST_CASE(the_vtp_and_its_report_are_replaced_together) {
 // way) size the row cache, and a cache the system cannot back degrades to rebuilding rows.
 // AddressSanitizer reserves terabytes of address space, so the limits cannot apply under it.
 BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
-#if defined(__SANITIZE_ADDRESS__)
-  BOOST_TEST_MESSAGE("skipped under AddressSanitizer");
-#else
-  if (std::system("prlimit --version >/dev/null 2>&1") != 0) {
-    BOOST_TEST_MESSAGE("prlimit not installed: skipped");
+  if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
+    BOOST_TEST_MESSAGE("skipped: " << why);
     return;
   }
   // A closed unit cube lit from one face: 6912 patches at 0.06 m, 478 MB of rows when all cached.
@@ -218,7 +215,6 @@ BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
   BOOST_TEST(report.find("\"rows_not_stored\": 0") == std::string::npos);
   BOOST_TEST(report.find("\"converged\": true") != std::string::npos);
   BOOST_TEST(slurp(folder() / "degraded.vtp") == slurp(folder() / "free.vtp"));
-#endif
 }
 
 BOOST_AUTO_TEST_CASE(numbers_that_would_silently_do_nothing_are_refused) {

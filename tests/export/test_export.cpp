@@ -22,12 +22,15 @@
 #include <vtkStringArray.h>
 #include <vtkXMLPolyDataReader.h>
 
+#include <nlohmann/json.hpp>
+
 #include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -367,6 +370,188 @@ BOOST_AUTO_TEST_CASE(pair_report_needs_pair_methods) {
   std::getline(text, line);
   BOOST_TEST(line.starts_with("0,1,"));
   BOOST_TEST(line.ends_with(",,2,1,16"));  // no error estimate in this matrix
+}
+
+/// Labels for small_matrix(): a name with a comma (quoted in CSV), one with a quote.
+std::vector<exporting::MatrixRowLabel> small_labels(const solver::ViewFactorMatrix& m) {
+  return {{"floor, north", "g0", "m", "box.obj:10", 0, m.area[0]},
+          {"wall \"A\"", "g1", "m", "box.obj:11", 1, m.area[1]},
+          {"lid", "g2", "m", "box.obj:12", 2, m.area[2]}};
+}
+
+BOOST_AUTO_TEST_CASE(csv_with_labels_names_both_rows_and_the_area) {
+  const auto m = small_matrix();
+  const auto path = scratch() / "named.csv";
+  BOOST_REQUIRE(exporting::write_view_factor_csv(path, m, small_labels(m)).ok());
+  std::istringstream text(slurp(path));
+  std::string line;
+  std::getline(text, line);
+  BOOST_TEST(line == "i,j,F_ij,name_i,name_j,area_i_m2");
+  std::getline(text, line);  // (0, 1): row 0's name holds a comma, row 1's a quote
+  char F01[32];
+  const std::string f01(F01, std::to_chars(F01, F01 + sizeof F01, m.F(0, 1)).ptr);
+  BOOST_TEST(line == "0,1," + f01 + ",\"floor, north\",\"wall \"\"A\"\"\",0.7");
+  int rows = 1;
+  while (std::getline(text, line)) ++rows;
+  BOOST_TEST(rows == 4);
+}
+
+BOOST_AUTO_TEST_CASE(mtx_read_back_equals_the_dense_matrix) {
+  const auto m = small_matrix();
+  const auto path = scratch() / "vf.mtx";
+  BOOST_REQUIRE(exporting::write_view_factor_mtx(path, m, small_labels(m)).ok());
+  std::istringstream text(slurp(path));
+  std::string line;
+  std::getline(text, line);
+  BOOST_TEST(line == "%%MatrixMarket matrix coordinate real general");
+  std::vector<std::string> row_comments;
+  while (std::getline(text, line) && line.starts_with("%"))
+    if (line.starts_with("% row ")) row_comments.push_back(line);
+  BOOST_REQUIRE(row_comments.size() == 3u);
+  BOOST_TEST(row_comments[0] == "% row 1: area_m2 0.7 floor, north");
+  BOOST_TEST(row_comments[2] == "% row 3: area_m2 0 lid");
+  std::size_t rows = 0, cols = 0, nnz = 0;
+  std::istringstream(line) >> rows >> cols >> nnz;
+  BOOST_TEST(rows == 3u);
+  BOOST_TEST(cols == 3u);
+  BOOST_TEST(nnz == 4u);
+  double dense[3][3] = {};
+  std::size_t read = 0;
+  while (std::getline(text, line)) {
+    std::size_t I = 0, J = 0;
+    double F = 0;
+    const char* end = line.data() + line.size();
+    auto r = std::from_chars(line.data(), end, I);
+    BOOST_REQUIRE((r.ec == std::errc() && *r.ptr == ' '));
+    r = std::from_chars(r.ptr + 1, end, J);
+    BOOST_REQUIRE((r.ec == std::errc() && *r.ptr == ' '));
+    r = std::from_chars(r.ptr + 1, end, F);
+    BOOST_REQUIRE((r.ec == std::errc() && r.ptr == end));
+    BOOST_REQUIRE((I >= 1 && I <= 3 && J >= 1 && J <= 3));  // 1-based
+    dense[I - 1][J - 1] = F;
+    ++read;
+  }
+  BOOST_TEST(read == nnz);
+  for (std::size_t I = 0; I < 3; ++I)
+    for (std::size_t J = 0; J < 3; ++J) BOOST_TEST(dense[I][J] == m.F(I, J));  // bitwise
+}
+
+/// Little-endian unsigned integer of `n` bytes at `at`.
+std::uint64_t read_le(const std::string& b, std::size_t at, int n) {
+  std::uint64_t v = 0;
+  for (int k = n - 1; k >= 0; --k) v = (v << 8) | static_cast<unsigned char>(b.at(at + static_cast<std::size_t>(k)));
+  return v;
+}
+
+/// CRC-32 (IEEE), bit by bit: an implementation independent of the writer's table.
+std::uint32_t crc32_bitwise(std::string_view s) {
+  std::uint32_t c = ~0u;
+  for (unsigned char byte : s) {
+    c ^= byte;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+
+BOOST_AUTO_TEST_CASE(npz_holds_scipy_csr_arrays_in_a_stored_zip) {
+  const auto m = small_matrix();
+  const auto path = scratch() / "vf.npz";
+  BOOST_REQUIRE(exporting::write_view_factor_npz(path, m).ok());
+  const std::string b = slurp(path);
+  // Walk the local file headers: every entry stored (method 0), its CRC right.
+  std::map<std::string, std::string> entries;
+  std::size_t at = 0;
+  while (read_le(b, at, 4) == 0x04034b50) {
+    BOOST_TEST(read_le(b, at + 8, 2) == 0u);  // stored
+    const auto crc = static_cast<std::uint32_t>(read_le(b, at + 14, 4));
+    const std::size_t size = read_le(b, at + 18, 4), name_len = read_le(b, at + 26, 2), extra = read_le(b, at + 28, 2);
+    BOOST_TEST(read_le(b, at + 22, 4) == size);
+    const std::string name = b.substr(at + 30, name_len), data = b.substr(at + 30 + name_len + extra, size);
+    BOOST_TEST(crc32_bitwise(data) == crc, name);
+    entries[name] = data;
+    at += 30 + name_len + extra + size;
+  }
+  BOOST_TEST(read_le(b, at, 4) == 0x02014b50u);  // the central directory follows
+  const std::size_t eocd = b.size() - 22;
+  BOOST_REQUIRE(read_le(b, eocd, 4) == 0x06054b50u);
+  BOOST_TEST(read_le(b, eocd + 10, 2) == 5u);
+  BOOST_TEST(read_le(b, eocd + 16, 4) == at);
+  // Each entry an .npy: the dtype and shape scipy.sparse.load_npz expects.
+  auto array = [&](const std::string& name, const std::string& descr, const std::string& shape) {
+    const std::string& e = entries.at(name);
+    BOOST_REQUIRE(e.compare(0, 8, std::string("\x93NUMPY\x01\x00", 8)) == 0);
+    const std::size_t hlen = read_le(e, 8, 2);
+    BOOST_TEST((10 + hlen) % 64 == 0u);
+    const std::string h = e.substr(10, hlen);
+    BOOST_TEST(h.find("'descr': '" + descr + "'") != std::string::npos, name << ": " << h);
+    BOOST_TEST(h.find("'shape': " + shape) != std::string::npos, name << ": " << h);
+    return e.substr(10 + hlen);
+  };
+  BOOST_TEST(array("format.npy", "|S3", "()") == "csr");
+  const std::string shape = array("shape.npy", "<i8", "(2,)");
+  BOOST_TEST(read_le(shape, 0, 8) == 3u);
+  BOOST_TEST(read_le(shape, 8, 8) == 3u);
+  const std::string indptr = array("indptr.npy", "<i4", "(4,)"), indices = array("indices.npy", "<i4", "(4,)"),
+                    data = array("data.npy", "<f8", "(4,)");
+  double dense[3][3] = {};
+  for (std::size_t I = 0; I < 3; ++I)
+    for (auto k = read_le(indptr, 4 * I, 4); k < read_le(indptr, 4 * (I + 1), 4); ++k) {
+      double v = 0;
+      std::memcpy(&v, data.data() + 8 * k, 8);
+      dense[I][read_le(indices, 4 * k, 4)] = v;
+    }
+  for (std::size_t I = 0; I < 3; ++I)
+    for (std::size_t J = 0; J < 3; ++J) BOOST_TEST(dense[I][J] == m.F(I, J));
+}
+
+BOOST_AUTO_TEST_CASE(the_extension_chooses_the_format_and_a_sidecar_names_the_rows) {
+  const auto m = small_matrix();
+  const auto labels = small_labels(m);
+  const auto bad = scratch() / "vf.txt";
+  const auto st = exporting::write_view_factor_matrix(bad, m, labels);
+  BOOST_REQUIRE(!st.ok());
+  BOOST_TEST((st.error().kind == ErrorKind::BadInput));
+  for (const char* ext : {".csv", ".npy", ".mtx", ".npz"}) BOOST_TEST(st.error().message.find(ext) != std::string::npos);
+  BOOST_TEST(!std::filesystem::exists(bad));
+  BOOST_TEST(!std::filesystem::exists(exporting::matrix_sidecar_path(bad)));
+  const auto npy = scratch() / "named.npy";
+  BOOST_REQUIRE(exporting::write_view_factor_matrix(npy, m, labels).ok());
+  BOOST_TEST(slurp(npy).compare(0, 6, "\x93NUMPY") == 0);
+  BOOST_TEST(exporting::matrix_sidecar_path(npy).filename() == "named.npy.json");
+  const auto j = nlohmann::json::parse(slurp(exporting::matrix_sidecar_path(npy)));
+  BOOST_TEST(j["rows"].get<int>() == 3);
+  BOOST_REQUIRE(j["surfaces"].size() == 3u);
+  BOOST_TEST(j["surfaces"][1]["name"].get<std::string>() == "wall \"A\"");
+  BOOST_TEST(j["surfaces"][1]["area_m2"].get<double>() == 3.0);
+  BOOST_TEST(j["surfaces"][1]["location"].get<std::string>() == "box.obj:11");
+  BOOST_TEST(j["surfaces"][2]["group"].get<std::string>() == "g2");
+}
+
+BOOST_AUTO_TEST_CASE(pair_report_writes_small_estimates_in_scientific_notation) {
+  auto m = small_matrix();
+  m.order.assign(9, 2);
+  m.depth.assign(9, 1);
+  m.rays.assign(9, 0);
+  m.error.assign(9, 0.0);
+  m.error[1 * 3 + 0] = 7e-10;  // |error of A_0 F_01| = 7e-10 m², F_01's estimate 1e-9
+  const auto path = scratch() / "pairs_sci.csv";
+  BOOST_REQUIRE(exporting::write_pair_report(path, m).ok());
+  std::istringstream text(slurp(path));
+  std::string line;
+  std::getline(text, line);
+  std::getline(text, line);
+  BOOST_TEST(line.starts_with("0,1,"));
+  const auto fields = [&] {
+    std::vector<std::string> f;
+    std::istringstream l(line);
+    for (std::string x; std::getline(l, x, ',');) f.push_back(x);
+    return f;
+  }();
+  BOOST_REQUIRE(fields.size() == 7u);
+  BOOST_TEST(fields[3].find('e') != std::string::npos, fields[3]);
+  BOOST_TEST(std::stod(fields[3]) == 7e-10 / 0.7, boost::test_tools::tolerance(1e-3));
+  std::getline(text, line);  // (0, 2): F = 1e-300 / 0.7, not 0.000000
+  BOOST_TEST(line.find("e-300") != std::string::npos, line);
 }
 
 BOOST_AUTO_TEST_CASE(failed_writes_return_an_error_and_leave_no_file) {

@@ -31,6 +31,14 @@ Run run_cellrad_env(const std::filesystem::path& folder, const std::string& env,
   return run_command(folder, env.empty() ? "" : "env " + env + " ", args);
 }
 
+std::string why_memory_cannot_be_limited() {
+#if defined(__SANITIZE_ADDRESS__)
+  return "AddressSanitizer reserves terabytes of address space";
+#else
+  return std::system("prlimit --version >/dev/null 2>&1") == 0 ? "" : "prlimit not installed";
+#endif
+}
+
 Run run_cellrad_limited(const std::filesystem::path& folder, long long address_space_bytes, const std::string& args) {
   return run_command(folder, "prlimit --as=" + std::to_string(address_space_bytes) + " ", args);
 }

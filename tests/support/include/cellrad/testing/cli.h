@@ -27,6 +27,10 @@ struct Run {
 /// CELLRAD_FAIL_WRITES_* and CELLRAD_KILL_AFTER_RENAMES settings) set.
 [[nodiscard]] Run run_cellrad_seam(const std::filesystem::path& folder, const std::string& env, const std::string& args);
 
+/// Why run_cellrad_limited cannot apply here ("prlimit not installed", or AddressSanitizer, which
+/// reserves terabytes of address space), or empty when it can.
+[[nodiscard]] std::string why_memory_cannot_be_limited();
+
 /// The same under `prlimit --as=BYTES` (an address-space limit, as `ulimit -v`).
 [[nodiscard]] Run run_cellrad_limited(const std::filesystem::path& folder, long long address_space_bytes, const std::string& args);
 
