@@ -275,7 +275,10 @@ int run(const ViewFactorArgs& a) {
     if (auto s = exporting::write_view_factor_matrix(a.exchange_factors, x, labels); !s) return fail(s.error());
   }
   if (!a.vtk.empty())
-    if (auto s = exporting::write_view_factor_vtp(a.vtk, p.input, p.scene, rows.of_patch, m, st); !s)
+    if (auto s = exporting::write_view_factor_vtp(a.vtk, p.input, p.scene, rows.of_patch, m, st,
+                                                  grey ? std::span<const double>(grey->net_flux_W_m2)
+                                                       : std::span<const double>());
+        !s)
       return fail(s.error());
   if (!a.pair_report.empty())
     if (auto s = exporting::write_pair_report(a.pair_report, m); !s) return fail(s.error());

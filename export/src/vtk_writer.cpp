@@ -9,8 +9,10 @@ namespace cellrad::exporting {
 
 Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::InputScene& in,
                              const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
-                             const solver::ViewFactorMatrix& m, const solver::ViewFactorRowStats& st) {
-  if (row_of_patch.size() != scene.size() || st.row_sum.size() != m.rows || m.area.size() != m.rows)
+                             const solver::ViewFactorMatrix& m, const solver::ViewFactorRowStats& st,
+                             std::span<const double> net_flux_W_m2) {
+  if (row_of_patch.size() != scene.size() || st.row_sum.size() != m.rows || m.area.size() != m.rows ||
+      (!net_flux_W_m2.empty() && net_flux_W_m2.size() != m.rows))
     return Error{ErrorKind::SolverFailure, "view-factor rows do not match the scene", path.string(), 0};
   std::vector<std::uint32_t> face_row(in.face_count(), ~0u);
   for (std::size_t k = 0; k < scene.size(); ++k) {
@@ -19,7 +21,7 @@ Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::I
     face_row[scene.source_face[k]] = row_of_patch[k];
   }
   PolyMesh mesh = input_points(in);
-  std::vector<double> rs, rec, err, area;
+  std::vector<double> rs, rec, err, area, flux;
   std::vector<std::int32_t> face, row;
   for (std::size_t f = 0; f < in.face_count(); ++f) {
     const auto R = face_row[f];
@@ -29,12 +31,14 @@ Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::I
     rec.push_back(st.reciprocity[R]);
     err.push_back(st.error[R]);
     area.push_back(m.area[R]);
+    if (!net_flux_W_m2.empty()) flux.push_back(net_flux_W_m2[R]);
     face.push_back(static_cast<std::int32_t>(f));
     row.push_back(static_cast<std::int32_t>(R));
   }
   mesh.cell_arrays = {{"row_sum", 1, std::move(rs)},     {"reciprocity_error", 1, std::move(rec)},
                       {"error_estimate", 1, std::move(err)}, {"row_area", 1, std::move(area)},
                       {"face", 1, std::move(face)},       {"row", 1, std::move(row)}};
+  if (!net_flux_W_m2.empty()) mesh.cell_arrays.push_back({"net_flux_W_m2", 1, std::move(flux)});
   return write_polydata(path, mesh);
 }
 

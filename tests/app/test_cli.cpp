@@ -442,7 +442,7 @@ BOOST_AUTO_TEST_CASE(grey_body_flux_between_parallel_plates_tends_to_the_infinit
     const auto r = run_cli("viewfactors " + (dir() / "plates.obj").string() +
                            " -q --by group --ff-tol 1e-6 --emissivity hot=0.8 --emissivity cold=0.5 --temperature hot=600 "
                            "--temperature cold=300 --heat-flux " + q.string() + " --exchange-factors " + x.string() +
-                           " -o " + (dir() / "plates.csv").string());
+                           " --vtk " + (dir() / "plates.vtp").string() + " -o " + (dir() / "plates.csv").string());
     BOOST_TEST_INFO(r.err);
     BOOST_REQUIRE(r.code == 0);
     const double q_hot = heat_flux_of(q, 0), q_cold = heat_flux_of(q, 1);
@@ -451,9 +451,9 @@ BOOST_AUTO_TEST_CASE(grey_body_flux_between_parallel_plates_tends_to_the_infinit
     BOOST_TEST(err < previous);  // converges as the gap shrinks
     BOOST_TEST(-q_cold <= q_hot);  // what escapes to the 0 K surrounding is lost
     previous = err;
-    // 𝓕 between the plates tends to 1/(1/ε1 + 1/ε2 − 1) too; its rows sum to less than ε (open).
     const auto rep = nlohmann::json::parse(slurp(dir() / "plates.json"));
     BOOST_TEST(rep["grey_body"]["surfaces"][0]["emissivity"].get<double>() == e1);
+    BOOST_TEST(slurp(dir() / "plates.vtp").find("Name=\"net_flux_W_m2\"") != std::string::npos);
   }
   BOOST_TEST(previous < 0.01);
 }

@@ -53,11 +53,13 @@ struct SolveVtpOptions {
 
 /// `viewfactors --vtk`: the input faces (input coordinates) with their row's `row_sum`,
 /// `reciprocity_error`, `error_estimate`, `row_area` (m²), and `face`, `row`; faces that
-/// produced no patch are left out. Row of a face: row_of_patch of its patches in `scene`.
+/// produced no patch are left out. Row of a face: row_of_patch of its patches in `scene`. With
+/// `net_flux_W_m2` (one per row: the grey-body solution), also `net_flux_W_m2`.
 [[nodiscard]] Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::InputScene& input,
                                            const partition::FrozenScene& scene,
                                            std::span<const std::uint32_t> row_of_patch,
-                                           const solver::ViewFactorMatrix& m, const solver::ViewFactorRowStats& stats);
+                                           const solver::ViewFactorMatrix& m, const solver::ViewFactorRowStats& stats,
+                                           std::span<const double> net_flux_W_m2 = {});
 
 /// `check --vtk`: the input faces as read (before any repair) with cell arrays `finding` (kind
 /// index of the face's first finding, -1 for none), `findings` (how many) and `source_face`; the
