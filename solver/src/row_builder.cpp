@@ -7,6 +7,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -95,15 +96,26 @@ RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool re
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
       reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
-double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
-                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+namespace {
+
+/// exact_shadow_fv once the pair's candidates are in sc.candidates.
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st,
+                        Clock::time_point t0) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
-  point_shaft(cj, nj, poly, sc.shaft);
-  bvh.candidates(sc.shaft, j, i, sc.candidates);
   // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
   // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
   // (the patches beside the receiver on its own wall, beside the shooter on its own): dropped.
   sc.occluders.clear();
+  // The input faces of the candidates, and whether every candidate of each was kept.
+  constexpr std::size_t kMaxFaces = 16;
+  std::int32_t face[kMaxFaces];
+  bool face_kept[kMaxFaces];
+  std::size_t faces = 0;
+  bool faces_known = true;
   for (const auto k : sc.candidates) {
     const PolygonView q = polygon_of(s, k);
     bool front_r = false, front_s = false;
@@ -113,21 +125,124 @@ double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std
       front_s = front_s || dot(ni, v - ci) > plane_eps;
     }
     if (front_r && front_s) sc.occluders.push_back(q);
+    const std::int32_t f = bvh.face_of(k);
+    if (f < 0) continue;
+    std::size_t a = 0;
+    while (a < faces && face[a] != f) ++a;
+    if (a == faces) {
+      if (faces == kMaxFaces) { faces_known = false; continue; }
+      face[faces] = f;
+      face_kept[faces++] = true;
+    }
+    face_kept[a] = face_kept[a] && front_r && front_s;
   }
   if (sc.occluders.empty()) {
     ++st.shadow_empty_shaft;
+    st.shadow_empty_s += since(t0);
     return F;
   }
+  // An input face whose polygon hides the whole shooter with a margin, and whose candidates were
+  // all kept: its patches inside the shaft are among the occluders (a patch outside the shaft's
+  // box test cannot reach inside the pyramid), their shadows tile the face's, so the clipping
+  // would end Covered (0) after subtracting them one by one.
+  for (std::size_t a = 0; a < faces && faces_known; ++a)
+    if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]), 2 * plane_eps)) {
+      st.shadow_occluders += sc.occluders.size();
+      ++st.shadow_covered;
+      st.shadow_covered_s += since(t0);
+      return 0.0;
+    }
   ShadowStats one;
   const double fv = occluded_point_to_polygon(cj, nj, poly, sc.occluders, sc.shadow, &one);
   st.shadow_occluders += sc.occluders.size();
+  const double dt = since(t0);
   switch (one.last) {
-    case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; return F;  // nothing hidden: the kernel's value
-    case ShadowOutcome::Covered: ++st.shadow_covered; return 0.0;
-    case ShadowOutcome::Partial: ++st.shadow_partial; return fv;
+    case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; st.shadow_unoccluded_s += dt; return F;  // the kernel's value
+    case ShadowOutcome::Covered: ++st.shadow_covered; st.shadow_covered_s += dt; return 0.0;
+    case ShadowOutcome::Partial: ++st.shadow_partial; st.shadow_partial_s += dt; return fv;
   }
   return fv;
 }
+
+}  // namespace
+
+double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+  const auto t0 = Clock::now();
+  point_shaft(s.centroid(j), s.normal(j), poly, sc.shaft);
+  bvh.candidates(sc.shaft, j, i, sc.candidates);
+  return fv_of_candidates(s, bvh, j, i, poly, F, plane_eps, sc, st, t0);
+}
+
+void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
+                        const std::uint32_t* idx, const double* F, std::size_t m, double plane_eps,
+                        BlockShadowScratch& sc, SolveStats& st, double* fv) {
+  // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
+  // and shaft stay thin): one shaft query per group.
+  constexpr std::size_t kShadowGroup = 64;
+  std::size_t g[kShadowGroup];
+  for (std::size_t k0 = 0; k0 < m;) {
+    sc.x.clear();
+    sc.n.clear();
+    std::size_t count = 0;
+    for (; k0 < m && count < kShadowGroup; ++k0)
+      if (F[k0] > 0) {
+        g[count++] = k0;
+        sc.x.push_back(s.centroid(idx[k0]));
+        sc.n.push_back(s.normal(idx[k0]));
+      }
+    if (count == 0) break;
+    const auto t_group = Clock::now();
+    points_shaft(sc.x, sc.n, poly, sc.shaft);
+    bvh.candidates(sc.shaft, i, i, sc.candidates);
+    if (sc.candidates.empty()) {  // no pair of the group has a candidate: the kernel's F each
+      st.shadow_empty_shaft += count;
+      for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
+      st.shadow_group_s += since(t_group);
+      continue;
+    }
+    st.shadow_group_s += since(t_group);
+    for (std::size_t q = 0; q < count; ++q) {
+      const std::size_t k = g[q];
+      const std::uint32_t j = idx[k];
+      const auto t0 = Clock::now();
+      point_shaft(s.centroid(j), s.normal(j), poly, sc.pair.shaft);
+      bvh.filter(sc.pair.shaft, sc.candidates, j, i, sc.pair.candidates);
+      fv[k] = fv_of_candidates(s, bvh, j, i, poly, F[k], plane_eps, sc.pair, st, t0);
+    }
+  }
+}
+
+}  // namespace detail
+
+Expected<std::vector<double>> exact_shadow_coupling(const partition::FrozenScene& s) {
+  auto bvh = detail::occluder_bvh(s);
+  if (!bvh) return bvh.error();
+  const std::size_t N = s.size();
+  const auto n32 = static_cast<std::uint32_t>(N);
+  const double plane_eps = tol::kPlaneSideRel * s.diagonal;
+  std::vector<double> M(N * N, 0.0);
+  // Row by row as RowBuilder::build_many computes them (the same block factors and shadow blocks).
+  tbb::parallel_for(std::uint32_t{0}, n32, [&](std::uint32_t i) {
+    static thread_local detail::BlockShadowScratch sc;
+    SolveStats st;
+    const Vec3 ci = s.centroid(i), ni = s.normal(i);
+    const auto poly = detail::polygon_of(s, i);
+    for (std::uint32_t b0 = 0; b0 < n32; b0 += 256) {
+      const std::uint32_t b1 = std::min(n32, b0 + 256);
+      std::uint8_t cls[256];
+      std::uint32_t idx[256];
+      double F[256], fv[256];
+      const std::size_t m = detail::block_factors(s, b0, b1, i, ci, ni, poly, plane_eps, cls, idx, F);
+      detail::exact_shadow_block(s, *bvh, i, poly, idx, F, m, plane_eps, sc, st, fv);
+      for (std::size_t k = 0; k < m; ++k)
+        if (F[k] > 0) M[std::size_t{idx[k]} * N + i] = fv[k];
+    }
+  });
+  return M;
+}
+
+namespace detail {
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
   if (!reuse_rays_) return nullptr;
@@ -268,10 +383,11 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     bool symmetric[256];
     std::uint64_t reused = 0, near_contact = 0;
     if (shadows_) {
-      static thread_local PatchShadowScratch shadow_scratch;
-      SolveStats& st = shadow_per_task[task];
+      static thread_local BlockShadowScratch shadow_scratch;
+      double fv[256];
+      exact_shadow_block(s_, *shadows_, si, poly, idx, F, m, plane_eps_, shadow_scratch, shadow_per_task[task], fv);
       for (std::size_t k = 0; k < m; ++k)
-        if (F[k] > 0) row_fv[idx[k] - b0] = exact_shadow_fv(s_, *shadows_, idx[k], si, poly, F[k], plane_eps_, shadow_scratch, st);
+        if (F[k] > 0) row_fv[idx[k] - b0] = fv[k];
     }
     for (std::size_t k = 0; k < (shadows_ ? 0 : m); ++k) {
       if (!(F[k] > 0)) continue;
