@@ -66,9 +66,14 @@ BOOST_AUTO_TEST_CASE(outputs_onto_inputs_are_refused_and_the_inputs_kept) {
   BOOST_TEST(slurp(obj) == obj_before);
   BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
   // viewfactors and check refuse the same way.
-  const auto vf = run("viewfactors " + obj.string() + " -q -o " + obj.string());
+  // (-o onto the .obj is refused for its extension before that: no matrix format is .obj.)
+  const auto vf = run("viewfactors " + obj.string() + " -q -o " + (folder() / "vf.csv").string() + " --report " +
+                      obj.string());
   BOOST_TEST(vf.code == 2);
-  BOOST_TEST(vf.err.find("-o names an input") != std::string::npos, vf.err);
+  BOOST_TEST(vf.err.find("--report names an input") != std::string::npos, vf.err);
+  const auto vf_o = run("viewfactors " + obj.string() + " -q -o " + obj.string());
+  BOOST_TEST(vf_o.code == 2);
+  BOOST_TEST(vf_o.err.find("'.obj' is none of them") != std::string::npos, vf_o.err);
   const auto ck = run("check " + obj.string() + " -q --report " + (folder() / "cornell_box.mtl").string());
   BOOST_TEST(ck.code == 2);
   BOOST_TEST(ck.err.find("--report names an input") != std::string::npos, ck.err);
