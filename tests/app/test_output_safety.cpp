@@ -66,9 +66,14 @@ BOOST_AUTO_TEST_CASE(outputs_onto_inputs_are_refused_and_the_inputs_kept) {
   BOOST_TEST(slurp(obj) == obj_before);
   BOOST_TEST(slurp(folder() / "cornell_box.mtl") == mtl_before);
   // viewfactors and check refuse the same way.
-  const auto vf = run("viewfactors " + obj.string() + " -q -o " + obj.string());
+  // (-o onto the .obj is refused for its extension before that: no matrix format is .obj.)
+  const auto vf = run("viewfactors " + obj.string() + " -q -o " + (folder() / "vf.csv").string() + " --report " +
+                      obj.string());
   BOOST_TEST(vf.code == 2);
-  BOOST_TEST(vf.err.find("-o names an input") != std::string::npos, vf.err);
+  BOOST_TEST(vf.err.find("--report names an input") != std::string::npos, vf.err);
+  const auto vf_o = run("viewfactors " + obj.string() + " -q -o " + obj.string());
+  BOOST_TEST(vf_o.code == 2);
+  BOOST_TEST(vf_o.err.find("'.obj' is none of them") != std::string::npos, vf_o.err);
   const auto ck = run("check " + obj.string() + " -q --report " + (folder() / "cornell_box.mtl").string());
   BOOST_TEST(ck.code == 2);
   BOOST_TEST(ck.err.find("--report names an input") != std::string::npos, ck.err);
@@ -190,11 +195,8 @@ BOOST_AUTO_TEST_CASE(the_vtp_and_its_report_are_replaced_together) {
 // way) size the row cache, and a cache the system cannot back degrades to rebuilding rows.
 // AddressSanitizer reserves terabytes of address space, so the limits cannot apply under it.
 BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
-#if defined(__SANITIZE_ADDRESS__)
-  BOOST_TEST_MESSAGE("skipped under AddressSanitizer");
-#else
-  if (std::system("prlimit --version >/dev/null 2>&1") != 0) {
-    BOOST_TEST_MESSAGE("prlimit not installed: skipped");
+  if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
+    BOOST_TEST_MESSAGE("skipped: " << why);
     return;
   }
   // A closed unit cube lit from one face: 6912 patches at 0.06 m, 478 MB of rows when all cached.
@@ -225,7 +227,6 @@ BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
   BOOST_TEST(report.find("\"rows_not_stored\": 0") == std::string::npos);
   BOOST_TEST(report.find("\"converged\": true") != std::string::npos);
   BOOST_TEST(slurp(folder() / "cube.vtp") == all_rows_vtp);
-#endif
 }
 
 BOOST_AUTO_TEST_CASE(numbers_that_would_silently_do_nothing_are_refused) {

@@ -257,7 +257,7 @@ BOOST_AUTO_TEST_CASE(outputs_are_checked_before_the_solve) {
   BOOST_TEST(png.code == 2);
   BOOST_TEST(png.err.find("accepted: .vtp") != std::string::npos, png.err);
   BOOST_TEST(!fs::exists(dir() / "x.json"));
-  BOOST_TEST(run_cli("viewfactors " + cornell() + " -o " + (dir() / "v.npy").string()).code == 2);  // .npy needs --dense
+  BOOST_TEST(run_cli("viewfactors " + cornell() + " -o " + (dir() / "v.txt").string()).code == 2);  // not a matrix format
   BOOST_TEST(run_cli("check " + cornell() + " --vtk " + (dir() / "c.csv").string()).code == 2);
   // A missing folder is created (with a note) before the solve.
   const fs::path deep = dir() / "new" / "folder" / "c.vtp";
