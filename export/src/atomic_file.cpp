@@ -1,5 +1,6 @@
 #include <cellrad/export/atomic_file.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstring>
@@ -136,6 +137,43 @@ Status write_atomically(const fs::path& path, const std::function<Status(const f
   return fsync_path(path.has_parent_path() ? path.parent_path() : fs::path("."), O_RDONLY | O_DIRECTORY);
 }
 
+namespace {
+
+/// The temporary holds what was meant: its size, and its first kVerifyBytes read back. Unit:
+/// bytes. Reason: the header is what a reader checks first (VTK's XML declaration, NumPy's magic
+/// and shape, the CSV's column names); a file system that lost or garbled the start of a write
+/// without an error is caught before the rename, at the cost of one small read.
+constexpr std::size_t kVerifyBytes = 4096;
+
+Status verify_written(const fs::path& tmp, const fs::path& path, std::string_view bytes) {
+  std::error_code ec;
+  const auto size = fs::file_size(tmp, ec);
+  if (ec || size != bytes.size())
+    return Error{ErrorKind::Io, "the written file has " + std::to_string(ec ? 0 : size) + " bytes, not " + std::to_string(bytes.size()),
+                 path.string(), 0};
+  const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    return io_error("cannot read back the written file", path, err);
+  }
+  char head[kVerifyBytes];
+  const std::size_t want = std::min(bytes.size(), kVerifyBytes);
+  std::size_t got = 0;
+  while (got < want) {
+    const ssize_t n = ::read(fd, head + got, want - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    got += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  if (got != want || std::memcmp(head, bytes.data(), want) != 0)
+    return Error{ErrorKind::Io, "the written file does not read back as written (its first " + std::to_string(want) + " bytes)",
+                 path.string(), 0};
+  return {};
+}
+
+}  // namespace
+
 Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
   return write_atomically(path, [&](const fs::path& tmp) -> Status {
     // Messages name the target: the temporary is removed, `path` is what the user asked for.
@@ -161,7 +199,7 @@ Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
       const int err = errno;
       return io_error("cannot write", path, err);
     }
-    return {};
+    return verify_written(tmp, path, bytes);
   });
 }
 

@@ -194,6 +194,22 @@ BOOST_AUTO_TEST_CASE(the_vtp_and_its_report_are_replaced_together) {
 // Memory limits the process runs under (ulimit -v here; a cgroup's memory.max is read the same
 // way) size the row cache, and a cache the system cannot back degrades to rebuilding rows.
 // AddressSanitizer reserves terabytes of address space, so the limits cannot apply under it.
+// A file larger than the memory the process may use is refused with its size, not parsed from
+// the part that fit (the OFF reader used to accept a truncated 604 MB file under --as=1100M).
+BOOST_AUTO_TEST_CASE(a_file_too_large_for_the_memory_limit_is_refused_not_truncated) {
+  if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
+    BOOST_TEST_MESSAGE("skipped: " << why);
+    return;
+  }
+  const auto off = folder() / "huge.off";
+  std::ofstream(off) << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  fs::resize_file(off, 2ll << 30);  // sparse: 2 GiB by its size, garbage (zeros) after the mesh
+  const auto r = ::cellrad::testing::run_cellrad_limited(folder(), 1ll << 30, "check " + off.string() + " -q");
+  BOOST_TEST(r.code == 1, r.err);
+  BOOST_TEST(r.err.find("out of memory: reading the file needs 2048 MiB") != std::string::npos, r.err);
+  fs::remove(off);
+}
+
 BOOST_AUTO_TEST_CASE(the_row_cache_respects_the_process_memory_limit) {
   if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
     BOOST_TEST_MESSAGE("skipped: " << why);

@@ -40,7 +40,8 @@ struct OutputTarget {
 [[nodiscard]] Status write_atomically(const std::filesystem::path& path,
                                       const std::function<Status(const std::filesystem::path&)>& write);
 
-/// Writes `bytes` to `path` atomically with POSIX write(2), every short write and error checked.
+/// Writes `bytes` to `path` atomically with POSIX write(2), every short write and error checked,
+/// then reads back the temporary's size and first 4 KiB and compares them before the rename.
 [[nodiscard]] Status write_bytes_atomically(const std::filesystem::path& path, std::string_view bytes);
 
 /// Writes `text` to `path` atomically (write_bytes_atomically).
