@@ -31,6 +31,21 @@ Vec3 newell(std::span<const Vec3> v) {
   return N;
 }
 
+/// Keeps the plane u·x = c + t of a shaft when every point's t = u·x − c lies in [lo, hi] on one
+/// side of it (within the slack), moved out to the farthest point, so that every point is inside
+/// and a box rejected by more than the slack is that far from the hull.
+void add_supporting_plane(Shaft& s, const Vec3& u, double c, double lo, double hi) {
+  if (lo >= -s.slack_m) {
+    s.normal.push_back(u);
+    s.offset.push_back(c + lo);
+    s.strict.push_back(0);
+  } else if (hi <= s.slack_m) {
+    s.normal.push_back(u * -1.0);
+    s.offset.push_back(-c - hi);
+    s.strict.push_back(0);
+  }
+}
+
 /// The box of `a` ∪ `b` and its slack; then the supporting planes of conv(a ∪ b) among the
 /// planes through an edge of one set and a corner of the other, and through each polygon itself
 /// (these are all the hull's face planes for two convex polygons, or a point and a polygon).
@@ -60,17 +75,7 @@ Shaft hull_shaft(std::span<const Vec3> a, bool a_is_polygon, std::span<const Vec
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
-    // Moved out to the farthest point (by at most the slack), so that every point is inside it
-    // and a box rejected by more than the slack is that far from the hull.
-    if (lo >= -s.slack_m) {
-      s.normal.push_back(u);
-      s.offset.push_back(c + lo);
-      s.strict.push_back(0);
-    } else if (hi <= s.slack_m) {
-      s.normal.push_back(u * -1.0);
-      s.offset.push_back(-c - hi);
-      s.strict.push_back(0);
-    }
+    add_supporting_plane(s, u, c, lo, hi);
   };
   auto edges_with = [&](std::span<const Vec3> poly, std::span<const Vec3> pts) {
     for (std::size_t k = 0; k < poly.size(); ++k)
@@ -243,15 +248,7 @@ void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const Polygo
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
-      if (lo >= -s.slack_m) {
-        s.normal.push_back(u);
-        s.offset.push_back(c + lo);
-        s.strict.push_back(0);
-      } else if (hi <= s.slack_m) {
-        s.normal.push_back(u * -1.0);
-        s.offset.push_back(-c - hi);
-        s.strict.push_back(0);
-      }
+      add_supporting_plane(s, u, c, lo, hi);
   };
   for (std::size_t k = 0; k < P.count; ++k) {
     const Vec3 p0 = corner(k), e = corner(k + 1 == P.count ? 0 : k + 1) - p0;
