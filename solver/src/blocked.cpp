@@ -6,6 +6,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <deque>
 #include <memory>
@@ -62,6 +63,7 @@ struct CellState {
   std::unordered_map<std::uint32_t, CopyList<V>> copy_lists;  // by shooter id
   std::deque<std::uint32_t> queue;                            // shots with a copy waiting here
   double unshot = 0;  // Σ ΔB·A over bands, exact as of the cell's last visit
+  double best = 0;    // its best patch's unshot power as it left its last visit
 };
 
 /// Each iteration visits the cells in order. In cell l: first the queued copies from other cells
@@ -87,9 +89,9 @@ class Schedule {
   Expected<Solution> run() {
     const auto t_start = Clock::now();
     auto& sol = run_.sol;
-    bool done = false;
+    bool done = false, all_cells = false;
     while (!done) {
-      bool worked = false;
+      bool worked = false, held_back = false;
       for (std::uint32_t l = 0; l < cells_.size() && !done; ++l) {
         auto& cell = cells_[l];
         worked = worked || !cell.queue.empty();
@@ -102,18 +104,33 @@ class Schedule {
         const auto& range = s_.cells[l];
         const auto [best, best_power, sum] = detail::select_shooter(run_.power, range.begin, range.end);
         cell.unshot = sum;
-        double total = in_flight_;
-        for (const auto& c : cells_) total += c.unshot;
+        cell.best = best_power;
+        double total = in_flight_, top = 0;
+        for (const auto& c : cells_) {
+          total += c.unshot;
+          top = std::max(top, c.best);
+        }
         sol.unshot_fraction = run_.fraction(total);
         if (sol.unshot_fraction < o_.tolerance) { sol.converged = true; done = true; break; }
         if (sol.shots >= o_.max_shots) { done = true; break; }
         if (run_.poll(o_.monitor, [this] { return flight(); })) { done = true; break; }
         if (best == range.end) continue;
+        // Only shots within kBlockedShootFraction of the largest: `top` never overstates the largest
+        // (a cell's best is as of its last visit, and only grows until its next).
+        if (!all_cells && best_power < tol::kBlockedShootFraction * top) { held_back = true; continue; }
         shoot_local(l, best);
+        // A cell's powers change only while it is visited (copies wait in its queue): its best
+        // after the shot holds until its next visit, when copies can only have raised it.
+        cell.best = detail::select_shooter(run_.power, range.begin, range.end).best_power;
         worked = true;
         ++sol.shots;
       }
-      if (!done && !worked) { sol.converged = true; done = true; }  // nothing left anywhere
+      if (!done && !worked) {
+        if (held_back && !all_cells) { all_cells = true; continue; }  // a sweep without the threshold
+        sol.converged = true;  // nothing left anywhere
+        done = true;
+      }
+      all_cells = false;
     }
     return run_.finish(t_start, build_s_, flight());
   }

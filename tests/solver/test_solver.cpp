@@ -256,6 +256,7 @@ BOOST_AUTO_TEST_SUITE_END()
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/solve.h>
 
+#include <algorithm>
 #include <atomic>
 #include <functional>
 #include <map>
@@ -473,6 +474,63 @@ BOOST_AUTO_TEST_CASE(sealed_cells_forward_no_copies) {
   for (auto i = p->scene.cells[0].begin; i < p->scene.cells[0].end; ++i) lit = std::max(lit, sol.radiosity[0][i]);
   BOOST_TEST(lit > 0.1);
   BOOST_TEST(std::fabs(sol.energy.escaped) <= 0.02 * sol.energy.emitted);  // closed room: closure error only
+}
+
+/// Per cell: power the cell's patches receive (Σ H·A over bands), W.
+std::vector<double> received_per_cell(const partition::FrozenScene& s, const Solution& sol) {
+  std::vector<double> w(s.cells.size(), 0.0);
+  for (std::size_t c = 0; c < s.cells.size(); ++c)
+    for (auto i = s.cells[c].begin; i < s.cells[c].end; ++i)
+      for (int b = 0; b < 3; ++b) w[c] += sol.irradiance[b][i] * s.area[i];
+  return w;
+}
+
+// scripts/make_building.py --rooms 2x2 --lit first (--doors 0 for the sealed one): four 4x3x4 m
+// rooms behind 0.2 m wall slabs, only room (0, 0) lit; one cell per room, every cell plane inside a
+// slab. The building is closed, so `escaped` is only the centroid rule's closure error, which on
+// these meshes is negative (row sums a little above 1): a gap or a missing face would make it
+// positive. Without doors nothing reaches the other rooms; with doors it does, and the diagonal
+// room (two doors away) gets far less than the two beside the lit one.
+BOOST_AUTO_TEST_CASE(a_closed_building_leaks_nothing_and_light_goes_through_doors_only) {
+  for (const char* scene : {"tests/building_2x2_sealed.obj", "tests/building_2x2.obj"}) {
+    BOOST_TEST_INFO(scene);
+    auto p = pipeline::prepare(data(scene), {.patch_size = 0.5, .grid = "2x1x2"});
+    BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
+    const auto& s = p->scene;
+    BOOST_REQUIRE(s.cells.size() == 4u);
+    std::size_t lit = s.cells.size();
+    for (std::size_t c = 0; c < s.cells.size(); ++c)
+      for (auto i = s.cells[c].begin; i < s.cells[c].end; ++i)
+        if (s.emission[0][i] > 0) lit = c;
+    BOOST_REQUIRE(lit < s.cells.size());
+    const auto st = solve(s, 1e-3);
+    const auto bl = blocked(s, {.tolerance = 1e-3});
+    const auto ws = received_per_cell(s, st), wb = received_per_cell(s, bl);
+    const bool sealed = std::string(scene).find("sealed") != std::string::npos;
+    for (const Solution* sol : {&st, &bl}) {
+      check_ledger(*sol);
+      BOOST_TEST(sol->energy.escaped <= 0.005 * sol->energy.emitted);
+      BOOST_TEST(sol->energy.escaped >= -0.03 * sol->energy.emitted);
+    }
+    std::vector<double> others;
+    for (std::size_t c = 0; c < s.cells.size(); ++c) {
+      if (c == lit) continue;
+      if (sealed) {
+        BOOST_TEST(ws[c] == 0.0);
+        BOOST_TEST(wb[c] == 0.0);
+      } else {
+        BOOST_TEST(ws[c] > 1e-3 * ws[lit]);
+        BOOST_TEST(std::fabs(wb[c] - ws[c]) <= 0.05 * ws[c]);  // the masks keep the door open
+      }
+      others.push_back(ws[c]);
+    }
+    if (sealed) {
+      BOOST_TEST(bl.stats.copies_forwarded == 0u);  // every mask of the lit room is all zero
+    } else {
+      std::sort(others.begin(), others.end());
+      BOOST_TEST(others[0] < 0.3 * others[1]);  // the diagonal room: through two doors
+    }
+  }
 }
 
 BOOST_AUTO_TEST_CASE(mean_residual_is_small_and_shrinks_with_tolerance) {

@@ -72,4 +72,13 @@ inline constexpr double kAreaFFAdmissibleRadii = 3.0;
 /// Reason: 4e-15 is ~20 ulps of 1, the rounding floor of summing a few dozen factors.
 inline constexpr double kClosureRowSumTol = 4e-15;
 
+/// The blocked solver's cell shoots its best patch only when that patch's unshot power is at least
+/// this fraction of the largest any cell had at its last visit. Unit: 1 (power ratio). Reason:
+/// Figure 3 shoots every cell's local maximum, however small; with many cells most of those shots
+/// carry almost nothing and each still sends copies everywhere its light may go (Cornell box at
+/// 0.1 m, 64 cells: 4022 shots for 483 patches, 192 k copies; the standard solver: 1165 shots).
+/// 1/2 keeps each sweep's shots within a factor 2 of the global maximum, the standard solver's
+/// choice, while a sweep still shoots in every cell whose light matters.
+inline constexpr double kBlockedShootFraction = 0.5;
+
 }  // namespace cellrad::tol
