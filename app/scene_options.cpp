@@ -129,7 +129,7 @@ void add_scene_options(CLI::App& sub, SceneArgs& a) {
                  "longest patch edge in metres; 0 keeps input faces whole (default: bbox diagonal / 40)")
       ->check(finite_in(0, 1e12));
   sub.add_option("--partitions", a.partitions,
-                 "P equal cells (P >= 1), or 'auto' (one cell's solver data in half the L2 cache)")
+                 "P equal cells (P >= 1), or 'auto': cells sized so one cell's solver data fills half the L2 cache, kept (blocked solver) only if the first 200 blocked shots see empty masks stop at least half the copies, else one cell (standard solver)")
       ->default_val("1");
   sub.add_option("--grid", a.grid, "cells per axis as PXxPYxPZ (overrides --partitions)");
   sub.add_option("--threads", a.threads, "worker threads (default 0: all cores)")

@@ -148,6 +148,11 @@ nlohmann::json partition_report(const pipeline::PreparedScene& p) {
                            {"l2_from_system", p.auto_choice->l2_from_system},
                            {"bytes_per_patch", p.auto_choice->bytes_per_patch},
                            {"reasoning", p.auto_choice->reasoning}};
+  if (p.auto_probe)
+    j["partition_auto"]["probe"] = {{"partitions", p.auto_probe->partitions}, {"shots", p.auto_probe->shots},
+                                    {"copies_processed", p.auto_probe->copies_processed},
+                                    {"copies_stopped_by_empty_mask", p.auto_probe->copies_stopped},
+                                    {"blocked", p.auto_probe->blocked}, {"seconds", p.auto_probe->seconds}};
   return j;
 }
 
@@ -366,6 +371,7 @@ int run(const SolveArgs& a) {
                 ms.patch_size_m, sol->bands, sol->bands == 1 ? "" : "s");
     std::printf("  cells            %zu  (grid %dx%dx%d, %zu faces clipped)\n", scene.cells.size(),
                 scene.grid[0], scene.grid[1], scene.grid[2], p.clip.clipped_faces);
+    if (p.auto_choice) std::printf("  partitions auto  %s\n", p.auto_choice->reasoning.c_str());
     std::printf("  shots            %lld  (%s, unshot fraction %.3e, tolerance %.1e)\n",
                 static_cast<long long>(sol->shots), sol->converged ? "converged" : "NOT converged",
                 sol->unshot_fraction, a.tolerance);

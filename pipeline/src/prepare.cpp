@@ -3,9 +3,13 @@
 #include <cellrad/meshing/scene_reader.h>
 #include <cellrad/core/quote.h>
 #include <cellrad/solver/footprint.h>
+#include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>
 
 #include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
 
 namespace cellrad::pipeline {
 namespace {
@@ -70,23 +74,59 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
     return bad_input("", 0, "--partitions must be >= 1 or 'auto'");
   }
   grid.box = box;
-  auto clipped = partition::clip_to_grid(pieces->patches, grid, box.diagonal());
-  out.clip = clipped.stats;
-  double part_s = since(t);
-
-  auto meshed = meshing::mesh_pieces(clipped.pieces, L, pieces->stats);
-  out.mesh = meshed.stats;
+  double part_s = 0;
+  // Clip into the grid's cells, mesh each piece, freeze (again, when auto's probe drops the grid).
+  auto cut = [&](const partition::Grid& g) -> Status {
+    auto clipped = partition::clip_to_grid(pieces->patches, g, box.diagonal());
+    out.clip = clipped.stats;
+    part_s += since(t);
+    auto meshed = meshing::mesh_pieces(clipped.pieces, L, pieces->stats);
+    out.mesh = meshed.stats;
+    mesh_s += since(t);
+    // Each patch lies in the cell of the piece it was meshed from.
+    std::vector<std::uint32_t> patch_cell(meshed.patches.size());
+    for (std::size_t k = 0; k < patch_cell.size(); ++k) patch_cell[k] = clipped.cell[meshed.patches.piece[k]];
+    auto frozen = partition::freeze(out.input, meshed.patches, patch_cell, g);
+    if (!frozen) return frozen.error();
+    out.scene = std::move(frozen->scene);
+    out.freeze = frozen->stats;
+    part_s += since(t);
+    return {};
+  };
+  if (auto st = cut(grid); !st) return st.error();
+  if (out.auto_choice && out.scene.cells.size() > 1) {
+    // The L2 rule sized the cells; whether blocking pays is what the first shots say.
+    AutoProbe pr;
+    pr.partitions = static_cast<int>(out.scene.cells.size());
+    const auto t0 = std::chrono::steady_clock::now();
+    auto sol = solver::solve_blocked(out.scene, {.tolerance = 0, .max_shots = kAutoProbeShots});
+    if (!sol) return sol.error();
+    pr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    pr.shots = sol->shots;
+    pr.copies_processed = sol->stats.copies_processed;
+    pr.copies_stopped = sol->stats.copies_stopped;
+    pr.blocked = pr.copies_processed > 0 &&
+                 double(pr.copies_stopped) >= kAutoStoppedFraction * double(pr.copies_processed);
+    std::ostringstream why;
+    why << "; probe: the first " << pr.shots << " blocked shots on those " << pr.partitions << " cells: "
+        << pr.copies_stopped << " of " << pr.copies_processed << " copies stopped by empty masks ("
+        << std::fixed << std::setprecision(1)
+        << (pr.copies_processed ? 100.0 * double(pr.copies_stopped) / double(pr.copies_processed) : 0.0) << " %), "
+        << std::defaultfloat
+        << (pr.blocked ? "at least " : "below ") << std::lround(100 * kAutoStoppedFraction) << " % -> "
+        << (pr.blocked ? "blocked solver on P = " + std::to_string(pr.partitions)
+                       : std::string("standard solver (P = 1): walls between the cells would save little"));
+    out.auto_choice->reasoning += why.str();
+    t = std::chrono::steady_clock::now();  // the probe is timed on its own (AutoProbe::seconds)
+    if (!pr.blocked) {
+      out.auto_choice->partitions = 1;
+      grid = partition::grid_for(box, 1);
+      grid.box = box;
+      if (auto st = cut(grid); !st) return st.error();
+    }
+    out.auto_probe = pr;
+  }
   out.findings = std::move(pieces->findings);
-  mesh_s += since(t);
-
-  // Each patch lies in the cell of the piece it was meshed from.
-  std::vector<std::uint32_t> patch_cell(meshed.patches.size());
-  for (std::size_t k = 0; k < patch_cell.size(); ++k) patch_cell[k] = clipped.cell[meshed.patches.piece[k]];
-  auto frozen = partition::freeze(out.input, meshed.patches, patch_cell, grid);
-  if (!frozen) return frozen.error();
-  out.scene = std::move(frozen->scene);
-  out.freeze = frozen->stats;
-  part_s += since(t);
   out.mesh_s = mesh_s;
   out.partition_s = part_s;
   return out;

@@ -168,4 +168,25 @@ BOOST_AUTO_TEST_CASE(a_grid_beyond_4096_cells_is_refused_at_once) {
   BOOST_TEST(casters.size() == 4096u);
 }
 
+// `--partitions auto` keeps the L2 rule's cells only when the first blocked shots see empty masks
+// stop most copies; in a single room nothing walls the cells off, so it must fall back to one cell
+// (the standard solver) and say why. Where the L2 rule already gives one cell there is no probe.
+BOOST_AUTO_TEST_CASE(auto_never_picks_blocked_on_single_rooms) {
+  for (const char* scene : {"cornell_box.obj", "room_model.obj", "largeroom_model.obj"}) {
+    BOOST_TEST_INFO(scene);
+    auto pr = pipeline::prepare(data(scene), {.partitions = 0});
+    BOOST_REQUIRE_MESSAGE(pr.ok(), (pr.ok() ? std::string() : pr.error().to_string()));
+    BOOST_REQUIRE(pr->auto_choice.has_value());
+    BOOST_TEST(pr->scene.cells.size() == 1u);
+    BOOST_TEST(pr->auto_choice->partitions == 1);
+    if (pr->auto_probe) {
+      BOOST_TEST(!pr->auto_probe->blocked);
+      BOOST_TEST(pr->auto_probe->partitions > 1);
+      BOOST_TEST(pr->auto_probe->shots > 0);
+      BOOST_TEST(double(pr->auto_probe->copies_stopped) < pipeline::kAutoStoppedFraction * double(pr->auto_probe->copies_processed));
+      BOOST_TEST(pr->auto_choice->reasoning.find("standard solver (P = 1)") != std::string::npos);
+    }
+  }
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -11,6 +11,7 @@
 #include <cellrad/partition/freeze.h>
 #include <cellrad/partition/grid.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -23,6 +24,26 @@ namespace cellrad::pipeline {
 /// and its rows O(N^2) in memory, so past 10^6 patches a run takes hours: say so before it starts.
 inline constexpr double kMaxPatches = 2147483648.0;
 inline constexpr double kLargePatchCount = 1e6;
+
+/// `--partitions auto`'s second step: the first kAutoProbeShots shots of the blocked solver on the
+/// L2 rule's grid; blocked is kept when empty masks stop at least kAutoStoppedFraction of the copies
+/// processed, else the scene is cut again into one cell (the standard solver). Units: shots; 1.
+/// Reason: a copy stopped by an empty mask is the work blocking saves (walls between cells); on
+/// single rooms almost none stop (cornell_box, room_model, largeroom_model: 0–7 %), on the
+/// buildings of scripts/make_building.py most do once cells are rooms. 200 shots cost a few
+/// seconds at 10^5 patches (the solve they decide takes minutes) and cover every lamp of a
+/// 72-room building; the first shots are the brightest, so they see where most light goes.
+inline constexpr std::int64_t kAutoProbeShots = 200;
+inline constexpr double kAutoStoppedFraction = 0.5;
+
+/// What the probe of `--partitions auto` saw (set when the L2 rule asked for more than one cell).
+struct AutoProbe {
+  int partitions = 1;                    // the L2 rule's P, probed
+  std::int64_t shots = 0;
+  std::uint64_t copies_processed = 0, copies_stopped = 0;
+  bool blocked = false;                  // kept P cells (else one cell, the standard solver)
+  double seconds = 0;
+};
 
 struct PrepareOptions {
   double patch_size = -1;  // m; 0 keeps pieces whole; < 0: bounding-box diagonal / 40
@@ -41,7 +62,9 @@ struct PreparedScene {
   std::vector<meshing::Finding> findings;  // the triage's, sorted by face, then kind
   partition::ClipStats clip;
   partition::FreezeStats freeze;
-  std::optional<partition::AutoPartition> auto_choice;  // set when partitions = auto
+  std::optional<partition::AutoPartition> auto_choice;  // set when partitions = auto (its
+                                                        // partitions and reasoning: the final choice)
+  std::optional<AutoProbe> auto_probe;                  // auto with P > 1: the probe's counts
   double estimated_patches = 0;        // before meshing (meshing::estimate_patch_count)
   std::vector<std::string> notes;      // warnings for the user (a very large mesh), printed by the app
   double load_s = 0, mesh_s = 0, partition_s = 0;
