@@ -533,6 +533,19 @@ BOOST_AUTO_TEST_CASE(a_closed_building_leaks_nothing_and_light_goes_through_door
   }
 }
 
+// Figure 3 shoots every cell's local maximum, however small: with 27 cells on the Cornell box at
+// 0.1 m that took 1882 shots where the standard solver on the same patches takes 1285 (1.46×).
+// Shooting only within kBlockedShootFraction of the largest brings it to 1432 (1.11×).
+BOOST_AUTO_TEST_CASE(many_cells_do_not_multiply_the_shots) {
+  const auto p = prepared(data("cornell_box.obj"), 0.1, 27);
+  BOOST_REQUIRE(p.scene.cells.size() == 27u);
+  const auto st = solve(p.scene, 1e-3);
+  const auto bl = blocked(p.scene, {.tolerance = 1e-3});
+  BOOST_TEST(bl.converged);
+  check_ledger(bl);
+  BOOST_TEST(double(bl.shots) <= 1.25 * double(st.shots));
+}
+
 BOOST_AUTO_TEST_CASE(mean_residual_is_small_and_shrinks_with_tolerance) {
   const auto p = prepared(data("cornell_box.obj"), 0.06, 1);
   const auto loose = solve(p.scene, 1e-2), tight = solve(p.scene, 1e-5);
