@@ -102,9 +102,11 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+/// `faces_tested`: the caller has found that no input face of the candidates hides the shooter
+/// (occluder_hides_point), so the face test below is skipped.
 double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
                         const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st,
-                        Clock::time_point t0) {
+                        Clock::time_point t0, bool faces_tested = false) {
   const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
   // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
   // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
@@ -145,7 +147,7 @@ double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, st
   // all kept: its patches inside the shaft are among the occluders (a patch outside the shaft's
   // box test cannot reach inside the pyramid), their shadows tile the face's, so the clipping
   // would end Covered (0) after subtracting them one by one.
-  for (std::size_t a = 0; a < faces && faces_known; ++a)
+  for (std::size_t a = 0; a < faces && faces_known && !faces_tested; ++a)
     if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]), 2 * plane_eps)) {
       st.shadow_occluders += sc.occluders.size();
       ++st.shadow_covered;
@@ -201,14 +203,44 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
       st.shadow_group_s += since(t_group);
       continue;
     }
+    bvh.make_runs(sc.candidates, sc.runs);
+    // The input faces (tiled hulls) among the group's candidates, once each.
+    sc.faces.clear();
+    for (const auto c : sc.candidates)
+      if (const std::int32_t f = bvh.face_of(c); f >= 0 && std::find(sc.faces.begin(), sc.faces.end(), f) == sc.faces.end())
+        sc.faces.push_back(f);
+    sc.face_tests.clear();
+    for (const auto f : sc.faces) sc.face_tests.emplace_back(bvh.face_polygon(f));
+    const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
     st.shadow_group_s += since(t_group);
+    std::size_t last_hider = 0;  // neighbouring receivers are mostly hidden by the same face
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t k = g[q];
       const std::uint32_t j = idx[k];
       const auto t0 = Clock::now();
-      point_shaft(s.centroid(j), s.normal(j), poly, sc.pair.shaft);
-      bvh.filter(sc.pair.shaft, sc.candidates, j, i, sc.pair.candidates);
-      fv[k] = fv_of_candidates(s, bvh, j, i, poly, F[k], plane_eps, sc.pair, st, t0);
+      // A face that hides the shooter from this receiver with a margin: its patches in the
+      // point's shaft are among the candidates and pass the front tests (they meet the pyramid
+      // more than the margin in front of both planes), their shadows tile the face's, so the
+      // clipping ends Covered (0): decided before the point's shaft and filter.
+      const Vec3 cj = s.centroid(j), nj = s.normal(j);
+      bool hidden = false;
+      for (std::size_t a = 0; a < sc.faces.size() && !hidden; ++a) {
+        const std::size_t f = (last_hider + a) % sc.faces.size();
+        if (sc.face_tests[f].may_hide(cj, p0) &&
+            occluder_hides_point(cj, nj, poly, bvh.face_polygon(sc.faces[f]), 2 * plane_eps)) {
+          hidden = true;
+          last_hider = f;
+        }
+      }
+      if (hidden) {
+        fv[k] = 0.0;
+        ++st.shadow_covered;
+        st.shadow_covered_s += since(t0);
+        continue;
+      }
+      point_shaft(cj, nj, poly, sc.pair.shaft);
+      bvh.filter(sc.pair.shaft, sc.runs, j, i, sc.pair.candidates);
+      fv[k] = fv_of_candidates(s, bvh, j, i, poly, F[k], plane_eps, sc.pair, st, t0, true);
     }
   }
 }

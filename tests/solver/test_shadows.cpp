@@ -812,8 +812,9 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
   auto bvh = ShaftBvh::build(sc);
   BOOST_REQUIRE(bvh.ok());
   ShadowScratch scratch;
-  std::vector<std::uint32_t> group_c, own, filtered, brute;
-  int compared = 0, shadowed = 0, rejected_by_group = 0;
+  std::vector<std::uint32_t> group_c, own, filtered, brute, by_runs;
+  CandidateRuns runs;
+  int compared = 0, shadowed = 0, rejected_by_group = 0, runs_rejected = 0;
   for (std::uint32_t j = 1; j < polys.size(); j += 7) {
     const PolygonView P = polys[j].view();
     for (const std::uint32_t stride : {1u, 2u}) {  // every patch, or the squares only (one normal)
@@ -831,10 +832,15 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
       bvh->candidates(group, j, j, group_c);
       shaft_candidates_brute(sc, group, j, j, brute);  // the tree walk (plane masking) = every box tested
       BOOST_TEST(group_c == brute);
+      bvh->make_runs(group_c, runs);
+      BOOST_TEST(runs.ids == group_c);
       for (std::size_t q = 0; q < ids.size(); ++q) {
         const Shaft ps = point_shaft(xs[q], ns[q], P);
         bvh->candidates(ps, ids[q], j, own);
         bvh->filter(ps, group_c, ids[q], j, filtered);
+        bvh->filter(ps, runs, ids[q], j, by_runs);  // the solver's filter: runs' boxes first
+        BOOST_TEST(by_runs == filtered);
+        runs_rejected += static_cast<int>(group_c.size() > filtered.size());
         for (const auto k : filtered) BOOST_TEST(std::binary_search(own.begin(), own.end(), k));
         rejected_by_group += static_cast<int>(own.size() - filtered.size());
         std::vector<PolygonView> a, b;
@@ -851,6 +857,7 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
                                       << " point candidates the group shaft left out");
   BOOST_TEST(compared > 300);
   BOOST_TEST(shadowed > 30);  // the comparison is not only between empty sets
+  BOOST_TEST(runs_rejected > 100);  // and the runs' filter did reject candidates
 }
 
 BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_gives_zero_everywhere) {
@@ -877,6 +884,22 @@ BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_give
     part_partial = part_partial || occluded_point_to_polygon(x, kUp, S.view(), occ_part, s) > 0;
   }
   BOOST_TEST(part_partial);
+  // The solver's pre-test (one segment, no margin) passes wherever the test passes, and fails
+  // where that segment misses the occluder.
+  int pre_only = 0, hidden = 0;
+  for (int k = 0; k < 400; ++k) {
+    const Vec3 x{U(rng) * 3 - 0.2, U(rng) * 3 - 0.2, 0};
+    for (const Pg* q : {&hide, &part}) {
+      const bool full = occluder_hides_point(x, kUp, S.view(), q->view());
+      const bool pre = HidePretest(q->view()).may_hide(x, S.at(0));
+      BOOST_TEST((!full || pre));
+      pre_only += pre && !full;
+      hidden += full;
+    }
+  }
+  BOOST_TEST(hidden > 0);
+  BOOST_TEST(pre_only > 0);
+  BOOST_TEST(!HidePretest(hide.view()).may_hide({0.9, 0.9, 0}, S.at(0)));  // beside the occluder
   // An occluder beside the segments, or on the receiver's side of nothing, hides nothing.
   BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), rect(1, 2, 1, 2, 0.5, false).view()));
 }

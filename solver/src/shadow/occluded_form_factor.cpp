@@ -494,6 +494,35 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
 
 }  // namespace
 
+HidePretest::HidePretest(const PolygonView& Q) {
+  if (Q.count < 3) return;
+  const Vec3 N = newell(Q);
+  const double l = length(N);
+  if (!(l > 0)) return;
+  nQ_ = N / l;  // as hides() computes them
+  auto at = [&](std::size_t k) { return Vec3{Q.x[k], Q.y[k], Q.z[k]}; };
+  q0_ = at(0);
+  for (std::size_t k = 0; k < Q.count; ++k) {
+    const Vec3 e0 = at(k), e1 = at(k + 1 == Q.count ? 0 : k + 1);
+    const Vec3 inward = cross(nQ_, e1 - e0);
+    const double il = length(inward);
+    if (!(il > 0)) return;  // hides() refuses such a Q
+    e0_.push_back(e0);
+    inward_.push_back(inward / il);
+  }
+  ok_ = true;
+}
+
+bool HidePretest::may_hide(const Vec3& x, const Vec3& p) const {
+  if (!ok_) return false;
+  const double hr = dot(nQ_, x - q0_), hp = dot(nQ_, p - q0_);
+  if (!((hr > 0 && hp < 0) || (hr < 0 && hp > 0))) return false;
+  const Vec3 c = x + (p - x) * (hr / (hr - hp));
+  for (std::size_t k = 0; k < e0_.size(); ++k)
+    if (!(dot(inward_[k], c - e0_[k]) > 0)) return false;
+  return true;
+}
+
 bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q, double min_margin_m) {
   return hides(&x, 1, n, P, Q, min_margin_m);
 }

@@ -229,8 +229,20 @@ void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const Polygo
   if (P.count < 3) return;
   // The planes through an edge of P and a corner of the points' box that have P and the box on
   // one side, moved out to the farthest of those corners.
+  // Along an axis where the box is flat (the points of one axis-aligned wall) its corners and
+  // edges come in identical pairs, which would give identical planes: only one of each is used
+  // (the same region, the same candidates; a third of the planes or fewer to test).
   Vec3 box[8];
-  for (int c = 0; c < 8; ++c) box[c] = {c & 1 ? xhi.x : xlo.x, c & 2 ? xhi.y : xlo.y, c & 4 ? xhi.z : xlo.z};
+  int corners = 0, flat = 0;
+  for (int a = 0; a < 3; ++a)
+    if (xlo[a] == xhi[a]) flat |= 1 << a;
+  int corner_id[8];
+  for (int c = 0; c < 8; ++c) {
+    if (c & flat) continue;
+    corner_id[c] = corners;
+    box[corners++] = {c & 1 ? xhi.x : xlo.x, c & 2 ? xhi.y : xlo.y, c & 4 ? xhi.z : xlo.z};
+  }
+  const std::span<const Vec3> used(box, static_cast<std::size_t>(corners));
   auto consider = [&](const Vec3& p0, const Vec3& e, const Vec3& q) {
       const Vec3 m = cross(e, q - p0);
       const double l = length(m);
@@ -243,7 +255,7 @@ void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const Polygo
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
-      for (const Vec3& b : box) {
+      for (const Vec3& b : used) {
         const double v = dot(u, b) - c;
         lo = std::min(lo, v);
         hi = std::max(hi, v);
@@ -252,13 +264,15 @@ void points_shaft(std::span<const Vec3> x, std::span<const Vec3> n, const Polygo
   };
   for (std::size_t k = 0; k < P.count; ++k) {
     const Vec3 p0 = corner(k), e = corner(k + 1 == P.count ? 0 : k + 1) - p0;
-    for (const Vec3& q : box) consider(p0, e, q);
+    for (const Vec3& q : used) consider(p0, e, q);
   }
-  // And through an edge of the box and a corner of P (the box's 12 edges: corners c and c + 2^a).
+  // And through an edge of the box and a corner of P (the box's 12 edges: corners c and c + 2^a;
+  // none along a flat axis, where they have no length).
   for (int c = 0; c < 8; ++c)
     for (int a = 0; a < 3; ++a)
-      if (!(c & (1 << a)))
-        for (std::size_t k = 0; k < P.count; ++k) consider(box[c], box[c | (1 << a)] - box[c], corner(k));
+      if (!(c & (1 << a)) && !(c & flat) && !(flat & (1 << a)))
+        for (std::size_t k = 0; k < P.count; ++k)
+          consider(box[corner_id[c]], box[corner_id[c | (1 << a)]] - box[corner_id[c]], corner(k));
   // P's plane exactly as point_shaft makes it, when every point is in front of it (then each
   // point shaft has this plane, with the same orientation and offset).
   Vec3 N;
@@ -581,6 +595,57 @@ void ShaftBvh::candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint
     stack[top++] = {nd.index, en.mask};
   }
   std::sort(out.begin(), out.end());
+}
+
+void ShaftBvh::make_runs(std::span<const std::uint32_t> in, CandidateRuns& r) const {
+  // Runs of at most kRunMax consecutive candidates (patch ids: a face's patches are numbered
+  // together, so consecutive ids are mostly neighbours): eight box tests saved per rejected run,
+  // at most one more test per kept one.
+  constexpr std::size_t kRunMax = 8;
+  r.ids.assign(in.begin(), in.end());
+  r.end.clear();
+  for (auto& v : r.lo) v.clear();
+  for (auto& v : r.hi) v.clear();
+  for (std::size_t b = 0; b < in.size();) {
+    const std::size_t e = std::min(in.size(), b + kRunMax);
+    double lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = lo_[a][in[b]];
+      hi[a] = hi_[a][in[b]];
+    }
+    for (std::size_t k = b + 1; k < e; ++k)
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], lo_[a][in[k]]);
+        hi[a] = std::max(hi[a], hi_[a][in[k]]);
+      }
+    for (int a = 0; a < 3; ++a) {
+      r.lo[a].push_back(lo[a]);
+      r.hi[a].push_back(hi[a]);
+    }
+    r.end.push_back(static_cast<std::uint32_t>(e));
+    b = e;
+  }
+}
+
+void ShaftBvh::filter(const Shaft& shaft, const CandidateRuns& r, std::uint32_t exclude_a, std::uint32_t exclude_b,
+                      std::vector<std::uint32_t>& out) const {
+  out.clear();
+  const PlaneMask all = full_mask(shaft.normal.size());
+  std::size_t b = 0;
+  for (std::size_t run = 0; run < r.end.size(); ++run) {
+    const std::size_t e = r.end[run];
+    const double rlo[3] = {r.lo[0][run], r.lo[1][run], r.lo[2][run]}, rhi[3] = {r.hi[0][run], r.hi[1][run], r.hi[2][run]};
+    PlaneMask mask = all;
+    if (box_meets_masked(shaft, rlo, rhi, mask))
+      for (std::size_t k = b; k < e; ++k) {
+        const std::uint32_t i = r.ids[k];
+        if (i == exclude_a || i == exclude_b) continue;
+        const double lo[3] = {lo_[0][i], lo_[1][i], lo_[2][i]}, hi[3] = {hi_[0][i], hi_[1][i], hi_[2][i]};
+        PlaneMask m = mask;
+        if (box_meets_masked(shaft, lo, hi, m)) out.push_back(i);
+      }
+    b = e;
+  }
 }
 
 }  // namespace cellrad::solver

@@ -91,6 +91,22 @@ struct ShadowScratch {
 [[nodiscard]] bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q,
                                         double min_margin_m = 0);
 
+/// A necessary condition of occluder_hides_point(x, n, P, Q, ·), with what depends on Q alone
+/// computed once: the segment from x to one corner p of P crosses Q's plane strictly inside Q
+/// (the same arithmetic as occluder_hides_point's test of that segment, without its margin, so
+/// every (x, P) it rejects occluder_hides_point rejects too). A few dot products: the pre-test
+/// of a receiver against each input face of its group's candidates.
+class HidePretest {
+ public:
+  explicit HidePretest(const PolygonView& Q);
+  [[nodiscard]] bool may_hide(const Vec3& x, const Vec3& p) const;
+
+ private:
+  bool ok_ = false;
+  Vec3 nQ_, q0_;
+  std::vector<Vec3> e0_, inward_;  // per edge: its start and unit inward normal in Q's plane
+};
+
 /// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.
 struct GaussRule {
   std::vector<double> node, weight;

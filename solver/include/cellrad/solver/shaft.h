@@ -69,6 +69,15 @@ void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& sh
 /// occlude. Ascending ids. Parallel (TBB).
 [[nodiscard]] std::vector<std::uint32_t> possible_occluders(const partition::FrozenScene& scene, double eps_m);
 
+/// A block's candidates (ascending ids, from ShaftBvh::candidates) cut into runs of consecutive
+/// entries, each with the box of its members' boxes (ShaftBvh::make_runs): the per-point filter
+/// tests a run's box before its members', and skips the members when the run's box is rejected.
+struct CandidateRuns {
+  std::vector<std::uint32_t> ids;      // the candidates, ascending
+  std::vector<std::uint32_t> end;      // run r holds ids[r == 0 ? 0 : end[r-1], end[r])
+  std::vector<double> lo[3], hi[3];    // run r's box
+};
+
 /// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
 class ShaftBvh {
  public:
@@ -87,6 +96,19 @@ class ShaftBvh {
   /// The ids of `in` (kept in their order) other than exclude_a, exclude_b whose boxes may meet
   /// `shaft`: the per-pair step under a block's candidates (points_shaft), no tree walk.
   void filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a, std::uint32_t exclude_b,
+              std::vector<std::uint32_t>& out) const;
+
+  /// `in` (ascending ids of this BVH) as runs of up to 8 consecutive entries for the filter
+  /// below (a face's patches are numbered together, so a run is mostly neighbouring patches
+  /// that one test rejects at once).
+  void make_runs(std::span<const std::uint32_t> in, CandidateRuns& out) const;
+
+  /// The same ids as filter(shaft, runs.ids, ...), bit for bit: a run whose box the shaft
+  /// rejects (box_may_meet_shaft) contains only boxes it rejects (a box inside another reaches
+  /// no farther along any plane normal, in floating point too: the corner sums are monotone in
+  /// the coordinates), and the planes a run's box passes wholly are not tested for its members
+  /// (the plane masking of candidates()). The per-point filter of the solver's exact shadows.
+  void filter(const Shaft& shaft, const CandidateRuns& runs, std::uint32_t exclude_a, std::uint32_t exclude_b,
               std::vector<std::uint32_t>& out) const;
 
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
