@@ -59,7 +59,6 @@ struct BlockShadowScratch {
   std::vector<std::uint32_t> candidates;    // its candidates, ascending
   CandidateRuns runs;                       // the same as runs for the per-point filter
   std::vector<std::int32_t> faces;          // the input faces (ShaftBvh::face_of) among them
-  std::vector<HidePretest> face_tests;      // and their pre-tests
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals
 };
 

@@ -209,8 +209,6 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
     for (const auto c : sc.candidates)
       if (const std::int32_t f = bvh.face_of(c); f >= 0 && std::find(sc.faces.begin(), sc.faces.end(), f) == sc.faces.end())
         sc.faces.push_back(f);
-    sc.face_tests.clear();
-    for (const auto f : sc.faces) sc.face_tests.emplace_back(bvh.face_polygon(f));
     const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
     st.shadow_group_s += since(t_group);
     std::size_t last_hider = 0;  // neighbouring receivers are mostly hidden by the same face
@@ -226,7 +224,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
       bool hidden = false;
       for (std::size_t a = 0; a < sc.faces.size() && !hidden; ++a) {
         const std::size_t f = (last_hider + a) % sc.faces.size();
-        if (sc.face_tests[f].may_hide(cj, p0) &&
+        if (bvh.face_pretest(sc.faces[f]).may_hide(cj, p0) &&
             occluder_hides_point(cj, nj, poly, bvh.face_polygon(sc.faces[f]), 2 * plane_eps)) {
           hidden = true;
           last_hider = f;

@@ -76,6 +76,8 @@ struct CandidateRuns {
   std::vector<std::uint32_t> ids;      // the candidates, ascending
   std::vector<std::uint32_t> end;      // run r holds ids[r == 0 ? 0 : end[r-1], end[r])
   std::vector<double> lo[3], hi[3];    // run r's box
+  std::vector<std::uint32_t> super_end;       // runs in super-runs of up to 8 (the same way)
+  std::vector<double> super_lo[3], super_hi[3];
 };
 
 /// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
@@ -98,16 +100,16 @@ class ShaftBvh {
   void filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a, std::uint32_t exclude_b,
               std::vector<std::uint32_t>& out) const;
 
-  /// `in` (ascending ids of this BVH) as runs of up to 8 consecutive entries for the filter
-  /// below (a face's patches are numbered together, so a run is mostly neighbouring patches
-  /// that one test rejects at once).
+  /// `in` (ascending ids of this BVH) as runs of up to 8 consecutive entries, and those in
+  /// super-runs of up to 8 runs, for the filter below (a face's patches are numbered together,
+  /// so a run is mostly neighbouring patches that one test rejects at once).
   void make_runs(std::span<const std::uint32_t> in, CandidateRuns& out) const;
 
   /// The same ids as filter(shaft, runs.ids, ...), bit for bit: a run whose box the shaft
   /// rejects (box_may_meet_shaft) contains only boxes it rejects (a box inside another reaches
   /// no farther along any plane normal, in floating point too: the corner sums are monotone in
   /// the coordinates), and the planes a run's box passes wholly are not tested for its members
-  /// (the plane masking of candidates()). The per-point filter of the solver's exact shadows.
+  /// (the plane masking of candidates()); the same for a super-run and its runs. The per-point filter of the solver's exact shadows.
   void filter(const Shaft& shaft, const CandidateRuns& runs, std::uint32_t exclude_a, std::uint32_t exclude_b,
               std::vector<std::uint32_t>& out) const;
 
@@ -118,6 +120,8 @@ class ShaftBvh {
   /// (kFaceTileRel): then the face's patches tile it, and whatever the hull hides the patches
   /// hide together. An empty view otherwise. Face id: face_of(i) (or -1).
   [[nodiscard]] std::int32_t face_of(std::uint32_t i) const { return i < face_of_.size() ? face_of_[i] : -1; }
+  /// HidePretest of face_polygon(f), built with the BVH.
+  [[nodiscard]] const HidePretest& face_pretest(std::int32_t f) const { return face_pretest_[static_cast<std::size_t>(f)]; }
   [[nodiscard]] PolygonView face_polygon(std::int32_t f) const {
     const auto b = face_offset_[static_cast<std::size_t>(f)], e = face_offset_[static_cast<std::size_t>(f) + 1];
     return {face_x_.data() + b, face_y_.data() + b, face_z_.data() + b, e - b};
@@ -138,6 +142,7 @@ class ShaftBvh {
   std::vector<std::int32_t> face_of_;                   // per patch: its face polygon, or -1
   std::vector<std::uint32_t> face_offset_;              // face polygon f: corners [offset[f], offset[f+1])
   std::vector<double> face_x_, face_y_, face_z_;
+  std::vector<HidePretest> face_pretest_;
 };
 
 /// Working memory of occluded_point_to_patch (one per thread).
