@@ -108,6 +108,7 @@ Expected<Obstruction> apply_obstructions(Rows& r, const pipeline::PreparedScene&
       if (in.materials[m].name == n) material[m] = found = true;
     if (!found) return bad_input(scene, 0, "--obstruction " + n + ": no group or material of that name in the scene");
   }
+  for (std::size_t m = 0; m < in.materials.size(); ++m) material[m] = material[m] || in.materials[m].obstruction;
   Obstruction o;
   std::vector<char> face_out(in.face_count(), 0);
   for (std::size_t f = 0; f < in.face_count(); ++f) {
@@ -285,13 +286,15 @@ int run(const ViewFactorArgs& a) {
                           "this one is open"));
   Rows rows = make_rows(p, a.by == "group");
   std::optional<Obstruction> obstruction;
-  if (!a.obstructions.empty()) {
+  // Obstruction-only surfaces: named by --obstruction, or marked in a JSON scene ("obstruction": true).
+  std::vector<std::string> obstruction_names = a.obstructions;
+  for (const auto& m : p.input.materials)
+    if (m.obstruction) obstruction_names.push_back(m.name);
+  if (!obstruction_names.empty()) {
     if (a.enforce_closure)
       return fail(bad_input(scene_path.string(), 0,
-                            "--enforce-closure and --obstruction: the rows do not see the obstruction-only surfaces, "
-                            "so their sums are not 1"));
-    if (!a.vtk.empty())
-      return fail(bad_input(scene_path.string(), 0, "--vtk is not available with --obstruction yet"));
+                            "--enforce-closure and obstruction-only surfaces (--obstruction, or \"obstruction\": true "
+                            "in the scene): the rows do not see them, so their sums are not 1"));
     auto o = apply_obstructions(rows, p, a.obstructions, scene_path.string());
     if (!o) return fail(o.error());
     obstruction = std::move(*o);
@@ -405,7 +408,7 @@ int run(const ViewFactorArgs& a) {
   if (m.error.empty()) j["error_estimate_note"] = kNoEstimate;
   j["enclosure"] = enclosure;
   if (obstruction)
-    j["obstruction"] = {{"names", a.obstructions},
+    j["obstruction"] = {{"names", obstruction_names},
                         {"faces", obstruction->obstruction_faces},
                         {"patches", obstruction->obstruction_patches},
                         {a.by == "group" ? "row_group" : "row_face", obstruction->kept},
@@ -525,7 +528,8 @@ Command add_viewfactors(CLI::App& app) {
                   "<file>.json names every row (area, group, material, face, file:line) "
                   "(default: out/<scene>_viewfactors.csv, or .npy with --dense)");
   sub->add_flag("--dense", a->dense, "default output .npy (the full matrix); refused with a sparse -o extension");
-  sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate");
+  sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate (obstruction-only faces: "
+                  "obstruction = 1, zero values, row -1)");
   sub->add_option("--report", a->report, "JSON report (default: the output path with .json)");
   sub->add_option("--pair-report", a->pair_report, "CSV of how each pair was computed: order, depth, rays");
   sub->add_option("--by", a->by, "rows: face (every input face) or group (OBJ g/o groups)")
@@ -546,7 +550,8 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("--obstruction", a->obstructions,
                   "NAME of an OBJ group or material whose faces only block: occluders for the shadows, no rows or "
                   "columns in the matrix (row sums then exclude them; rows renumbered, the report's "
-                  "obstruction.row_face|row_group gives each row's face or group); repeatable")
+                  "obstruction.row_face|row_group gives each row's face or group); repeatable. A JSON scene's mesh "
+                  "entry with \"obstruction\": true is marked the same way")
       ->allow_extra_args(false)
       ->take_all();
   sub->add_flag("--enforce-closure", a->enforce_closure,

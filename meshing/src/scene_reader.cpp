@@ -189,7 +189,7 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
     const EntryError err{file, i < lines.size() ? lines[i] : 0, "meshes[" + std::to_string(i) + "]"};
     const json& e = meshes[i];
     if (!e.is_object()) return err("must be an object with at least 'file'");
-    static constexpr std::string_view known[] = {"file", "name", "reflectance", "emission", "transform", "translate", "scale", "comment"};
+    static constexpr std::string_view known[] = {"file", "name", "reflectance", "emission", "transform", "translate", "scale", "obstruction", "comment"};
     for (const auto& [k, v] : e.items())
       if (std::find(std::begin(known), std::end(known), k) == std::end(known)) return err("unknown key " + quote(k));
     if (!e.contains("file") || !e["file"].is_string() || e["file"].get<std::string>().empty()) return err("'file' must be a file name");
@@ -217,6 +217,8 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
       if (!r) return r.error();
       emission = *r;
     }
+    if (e.contains("obstruction") && !e["obstruction"].is_boolean()) return err("'obstruction' must be true or false");
+    const bool obstruction = e.value("obstruction", false);
     auto tf = transform_of(e, err);
     if (!tf) return tf.error();
     const std::string name = e.contains("name") ? (e["name"].is_string() ? e["name"].get<std::string>() : std::string())
@@ -231,10 +233,12 @@ Expected<InputScene> read_scene_file(const std::filesystem::path& path, const Re
       mat.name = name;
       if (rho) mat.reflectance = *rho;
       if (emission) mat.emission = *emission;
+      mat.obstruction = obstruction;
       out.materials.push_back(mat);
     } else {
       for (auto mat : m.materials) {
         mat.name = name + "/" + mat.name;
+        mat.obstruction = obstruction;
         out.materials.push_back(mat);
       }
     }

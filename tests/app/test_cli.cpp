@@ -200,6 +200,47 @@ BOOST_AUTO_TEST_CASE(exact_shadows_from_the_cli) {
   BOOST_TEST(!fs::exists(none));
 }
 
+BOOST_AUTO_TEST_CASE(viewfactors_obstruction_from_the_json_scene_and_with_vtk) {
+  // Two unit squares 1 apart and a centred 0.5 x 0.5 screen midway. The screen marked
+  // "obstruction": true in the scene gives the same matrix, byte for byte, as --obstruction screen
+  // on the unmarked scene: 2 rows, the plate-to-plate factor the closed form's (0.0995062946, not
+  // the unblocked 0.1998). --vtk now goes with it: the screen's face is written with obstruction 1.
+  write("plate_lo.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+  write("plate_hi.off", "OFF\n4 1 0\n0 0 1\n0 1 1\n1 1 1\n1 0 1\n4 0 1 2 3\n");
+  write("screen.off", "OFF\n4 1 0\n0.25 0.25 0.5\n0.75 0.25 0.5\n0.75 0.75 0.5\n0.25 0.75 0.5\n4 0 1 2 3\n");
+  const std::string plates = R"({"file": "plate_lo.off", "emission": 1}, {"file": "plate_hi.off"})";
+  write("marked.json", "{\"meshes\": [" + plates + R"(, {"file": "screen.off", "obstruction": true}]})");
+  write("unmarked.json", "{\"meshes\": [" + plates + R"(, {"file": "screen.off"}]})");
+  const std::string opts = " -q --shadows exact --ff-tol 1e-9";
+  const auto m = dir() / "marked_vf.csv", u = dir() / "unmarked_vf.csv", vtp = dir() / "marked_vf.vtp";
+  const auto rm = run_cli("viewfactors " + (dir() / "marked.json").string() + opts + " -o " + m.string() + " --vtk " + vtp.string());
+  BOOST_TEST_INFO(rm.err);
+  BOOST_REQUIRE(rm.code == 0);
+  BOOST_REQUIRE(run_cli("viewfactors " + (dir() / "unmarked.json").string() + opts + " --obstruction screen -o " + u.string()).code == 0);
+  BOOST_TEST(slurp(m) == slurp(u));
+  const auto j = nlohmann::json::parse(slurp(dir() / "marked_vf.json"));
+  BOOST_TEST(j["rows"].get<int>() == 2);
+  BOOST_TEST(j["obstruction"]["names"].get<std::vector<std::string>>() == std::vector<std::string>{"screen"});
+  std::istringstream in(slurp(m));
+  std::string line;
+  double F01 = -1;
+  std::getline(in, line);
+  while (std::getline(in, line))
+    if (line.rfind("0,1,", 0) == 0) F01 = std::stod(line.substr(4));
+  BOOST_TEST(std::fabs(F01 - 0.0995062946) < 1e-8, F01);
+  const std::string v = slurp(vtp);
+  BOOST_TEST(v.find("Name=\"obstruction\"") != std::string::npos);
+  BOOST_TEST(v.find("NumberOfPolys=\"3\"") != std::string::npos);  // the screen's face is in it
+  // Without obstruction-only faces the .vtp has no such array (unchanged output).
+  const auto plain = dir() / "unmarked_vf.vtp";
+  BOOST_REQUIRE(run_cli("viewfactors " + (dir() / "unmarked.json").string() + opts + " -o " + u.string() + " --vtk " + plain.string()).code == 0);
+  BOOST_TEST(slurp(plain).find("Name=\"obstruction\"") == std::string::npos);
+  // --enforce-closure with a marked surface is refused as with --obstruction.
+  const auto none = dir() / "marked_closure.csv";
+  BOOST_TEST(run_cli("viewfactors " + (dir() / "marked.json").string() + opts + " --enforce-closure -o " + none.string()).code == 2);
+  BOOST_TEST(!fs::exists(none));
+}
+
 BOOST_AUTO_TEST_CASE(viewfactors_of_the_unit_cube_match_the_catalog) {
   // Howell C-14 (perpendicular unit squares sharing an edge) and C-11 (parallel, opposite).
   const double adjacent = 0.20004377607540316, opposite = 0.19982489569838731;

@@ -534,6 +534,35 @@ BOOST_AUTO_TEST_CASE(scene_file_combines_meshes_with_materials_and_transforms) {
   BOOST_REQUIRE(!t.error);
   for (std::size_t i = 0; i < t.mesh.patches.size(); ++i)
     if (t.mesh.patches.source_face[i] == 2) BOOST_TEST(newell(t.mesh.patches, i).z > 0);
+  BOOST_TEST(!s->materials[s->face_material[0]].obstruction);  // not asked for
+}
+
+BOOST_AUTO_TEST_CASE(scene_file_marks_obstruction_only_meshes) {
+  // "obstruction": true marks every material of the entry (an OBJ's MTL materials too); a value
+  // that is not a boolean is refused at the entry's line.
+  write_file("part.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+  write_file("room.mtl", "newmtl red\nKd 0.6 0.1 0.1\nnewmtl blue\nKd 0.1 0.1 0.6\n");
+  write_file("room.obj", "mtllib room.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\nusemtl blue\nf 1 3 2\n");
+  const auto p = write_file("obstruction.json", R"({"meshes": [
+    {"file": "part.off", "emission": 1},
+    {"file": "part.off", "name": "screen", "obstruction": true, "translate": [0, 0, 1]},
+    {"file": "room.obj", "obstruction": true, "translate": [0, 0, 2]}
+  ]})");
+  auto s = read_scene(p);
+  BOOST_REQUIRE_MESSAGE(s.ok(), (s.ok() ? "" : s.error().to_string()));
+  BOOST_REQUIRE(s->face_count() == 4u);
+  BOOST_TEST(!s->materials[s->face_material[0]].obstruction);
+  BOOST_TEST(s->materials[s->face_material[1]].obstruction);
+  BOOST_TEST(s->materials[s->face_material[1]].name == "screen");
+  BOOST_TEST(s->materials[s->face_material[2]].obstruction);
+  BOOST_TEST(s->materials[s->face_material[3]].obstruction);
+  BOOST_TEST(s->materials[s->face_material[3]].name == "room/blue");
+  const auto bad = write_file("obstruction_bad.json", "{\"meshes\": [\n  {\"file\": \"part.off\", \"emission\": 1},\n"
+                                                      "  {\"file\": \"part.off\", \"obstruction\": 1}\n]}");
+  auto e = read_scene(bad);
+  BOOST_REQUIRE(!e.ok());
+  BOOST_TEST(e.error().message.find("'obstruction' must be true or false") != std::string::npos, e.error().message);
+  BOOST_TEST(e.error().line == 3);
 }
 
 // Issue 16: what a reader echoes of a bad file is short and inert; a UTF-8 byte-order mark is

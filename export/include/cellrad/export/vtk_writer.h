@@ -54,7 +54,9 @@ struct SolveVtpOptions {
 /// `viewfactors --vtk`: the input faces (input coordinates) with their row's `row_sum`,
 /// `reciprocity_error`, `error_estimate`, `row_area` (m²), and `face`, `row`; faces that
 /// produced no patch are left out. Row of a face: row_of_patch of its patches in `scene`. With
-/// `net_flux_W_m2` (one per row: the grey-body solution), also `net_flux_W_m2`.
+/// `net_flux_W_m2` (one per row: the grey-body solution), also `net_flux_W_m2`. Faces whose
+/// patches are solver::kObstructionOnly (they block, no row) are written with every value 0 and
+/// `row` -1, and then an Int32 array `obstruction` (1 for them, 0 for the others) is added.
 [[nodiscard]] Status write_view_factor_vtp(const std::filesystem::path& path, const meshing::InputScene& input,
                                            const partition::FrozenScene& scene,
                                            std::span<const std::uint32_t> row_of_patch,

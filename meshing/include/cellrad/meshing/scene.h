@@ -14,6 +14,8 @@ struct Material {
   Rgb reflectance{0.5, 0.5, 0.5};  // ρ per band, each in [0, 1)
   Rgb emission{0.0, 0.0, 0.0};     // E per band, emitted radiosity in W/m², >= 0
   int line = 0;                    // line of `newmtl` in its MTL file (0: default material)
+  bool obstruction = false;        // JSON scene entry `"obstruction": true`: `viewfactors` keeps its
+                                   // faces as occluders without rows (as --obstruction NAME does)
   [[nodiscard]] bool emits() const { return emission[0] > 0 || emission[1] > 0 || emission[2] > 0; }
 };
 
