@@ -470,6 +470,20 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
     if (!(dot(nP, r[a] - at(P, 0)) > margin)) return false;
   }
   const Vec3 q0 = at(Q, 0);
+  // Q's unit inward edge normals, once (the same values for every segment).
+  constexpr std::size_t kLocalEdges = 16;
+  Vec3 local[2 * kLocalEdges];
+  std::vector<Vec3> heap(Q.count > kLocalEdges ? 2 * Q.count : 0);
+  Vec3* e0s = Q.count > kLocalEdges ? heap.data() : local;
+  Vec3* inwards = e0s + Q.count;
+  for (std::size_t k = 0; k < Q.count; ++k) {
+    const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
+    const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
+    const double l = length(inward);
+    if (!(l > 0)) return false;
+    e0s[k] = e0;
+    inwards[k] = inward / l;
+  }
   for (std::size_t a = 0; a < nr; ++a) {
     const double hr = dot(nQ, r[a] - q0);
     for (std::size_t b = 0; b < P.count; ++b) {
@@ -480,13 +494,8 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
       const Vec3 c = r[a] + (p - r[a]) * (hr / (hr - hp));  // where the segment meets Q's plane
       // Well inside both strict shaft planes (so the patches there are candidates, and kept).
       if (!(dot(nP, c - at(P, 0)) > margin) || !(dot(nR, c - r[a]) > margin)) return false;
-      for (std::size_t k = 0; k < Q.count; ++k) {
-        const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
-        const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
-        const double l = length(inward);
-        if (!(l > 0)) return false;
-        if (!(dot(inward / l, c - e0) > margin)) return false;
-      }
+      for (std::size_t k = 0; k < Q.count; ++k)
+        if (!(dot(inwards[k], c - e0s[k]) > margin)) return false;
     }
   }
   return true;
