@@ -209,6 +209,8 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
     for (const auto c : sc.candidates)
       if (const std::int32_t f = bvh.face_of(c); f >= 0 && std::find(sc.faces.begin(), sc.faces.end(), f) == sc.faces.end())
         sc.faces.push_back(f);
+    // Only faces whose plane has the whole shooter strictly on one side can hide it.
+    std::erase_if(sc.faces, [&](std::int32_t f) { return !bvh.face_pretest(f).may_hide_from(poly); });
     const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
     st.shadow_group_s += since(t_group);
     std::size_t last_hider = 0;  // neighbouring receivers are mostly hidden by the same face

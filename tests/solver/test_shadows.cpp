@@ -900,6 +900,11 @@ BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_give
   BOOST_TEST(hidden > 0);
   BOOST_TEST(pre_only > 0);
   BOOST_TEST(!HidePretest(hide.view()).may_hide({0.9, 0.9, 0}, S.at(0)));  // beside the occluder
+  // The shooter wholly on one side of the occluder's plane, or not (a shooter crossing z = 0.5).
+  BOOST_TEST(HidePretest(hide.view()).may_hide_from(S.view()));
+  const Pg crossing = rect(0.4, 0.6, 0.4, 0.6, 0.5, true);  // in the occluder's plane
+  BOOST_TEST(!HidePretest(hide.view()).may_hide_from(crossing.view()));
+  BOOST_TEST(!occluder_hides_point(R.at(2), kUp, crossing.view(), hide.view()));
   // An occluder beside the segments, or on the receiver's side of nothing, hides nothing.
   BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), rect(1, 2, 1, 2, 0.5, false).view()));
 }

@@ -522,6 +522,18 @@ HidePretest::HidePretest(const PolygonView& Q) {
   ok_ = true;
 }
 
+bool HidePretest::may_hide_from(const PolygonView& P) const {
+  if (!ok_ || P.count == 0) return false;
+  // hides() needs |hp| > margin > 0 at every corner, all of one sign (opposite to the receiver's).
+  bool all_pos = true, all_neg = true;
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const double hp = dot(nQ_, Vec3{P.x[k], P.y[k], P.z[k]} - q0_);
+    all_pos = all_pos && hp > 0;
+    all_neg = all_neg && hp < 0;
+  }
+  return all_pos || all_neg;
+}
+
 bool HidePretest::may_hide(const Vec3& x, const Vec3& p) const {
   if (!ok_) return false;
   const double hr = dot(nQ_, x - q0_), hp = dot(nQ_, p - q0_);

@@ -100,6 +100,9 @@ class HidePretest {
  public:
   explicit HidePretest(const PolygonView& Q);
   [[nodiscard]] bool may_hide(const Vec3& x, const Vec3& p) const;
+  /// Whether every corner of P lies strictly on one side of Q's plane (the same arithmetic):
+  /// if not, occluder_hides_point(·, ·, P, Q, ·) is false for every point.
+  [[nodiscard]] bool may_hide_from(const PolygonView& P) const;
 
  private:
   bool ok_ = false;
