@@ -470,6 +470,20 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
     if (!(dot(nP, r[a] - at(P, 0)) > margin)) return false;
   }
   const Vec3 q0 = at(Q, 0);
+  // Q's unit inward edge normals, once (the same values for every segment).
+  constexpr std::size_t kLocalEdges = 16;
+  Vec3 local[2 * kLocalEdges];
+  std::vector<Vec3> heap(Q.count > kLocalEdges ? 2 * Q.count : 0);
+  Vec3* e0s = Q.count > kLocalEdges ? heap.data() : local;
+  Vec3* inwards = e0s + Q.count;
+  for (std::size_t k = 0; k < Q.count; ++k) {
+    const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
+    const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
+    const double l = length(inward);
+    if (!(l > 0)) return false;
+    e0s[k] = e0;
+    inwards[k] = inward / l;
+  }
   for (std::size_t a = 0; a < nr; ++a) {
     const double hr = dot(nQ, r[a] - q0);
     for (std::size_t b = 0; b < P.count; ++b) {
@@ -480,19 +494,55 @@ bool hides(const Vec3* r, std::size_t nr, const Vec3& nR, const PolygonView& P, 
       const Vec3 c = r[a] + (p - r[a]) * (hr / (hr - hp));  // where the segment meets Q's plane
       // Well inside both strict shaft planes (so the patches there are candidates, and kept).
       if (!(dot(nP, c - at(P, 0)) > margin) || !(dot(nR, c - r[a]) > margin)) return false;
-      for (std::size_t k = 0; k < Q.count; ++k) {
-        const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
-        const Vec3 inward = cross(nQ, e1 - e0);  // Q's corners run counter-clockwise about nQ
-        const double l = length(inward);
-        if (!(l > 0)) return false;
-        if (!(dot(inward / l, c - e0) > margin)) return false;
-      }
+      for (std::size_t k = 0; k < Q.count; ++k)
+        if (!(dot(inwards[k], c - e0s[k]) > margin)) return false;
     }
   }
   return true;
 }
 
 }  // namespace
+
+HidePretest::HidePretest(const PolygonView& Q) {
+  if (Q.count < 3) return;
+  const Vec3 N = newell(Q);
+  const double l = length(N);
+  if (!(l > 0)) return;
+  nQ_ = N / l;  // as hides() computes them
+  auto at = [&](std::size_t k) { return Vec3{Q.x[k], Q.y[k], Q.z[k]}; };
+  q0_ = at(0);
+  for (std::size_t k = 0; k < Q.count; ++k) {
+    const Vec3 e0 = at(k), e1 = at(k + 1 == Q.count ? 0 : k + 1);
+    const Vec3 inward = cross(nQ_, e1 - e0);
+    const double il = length(inward);
+    if (!(il > 0)) return;  // hides() refuses such a Q
+    e0_.push_back(e0);
+    inward_.push_back(inward / il);
+  }
+  ok_ = true;
+}
+
+bool HidePretest::may_hide_from(const PolygonView& P) const {
+  if (!ok_ || P.count == 0) return false;
+  // hides() needs |hp| > margin > 0 at every corner, all of one sign (opposite to the receiver's).
+  bool all_pos = true, all_neg = true;
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const double hp = dot(nQ_, Vec3{P.x[k], P.y[k], P.z[k]} - q0_);
+    all_pos = all_pos && hp > 0;
+    all_neg = all_neg && hp < 0;
+  }
+  return all_pos || all_neg;
+}
+
+bool HidePretest::may_hide(const Vec3& x, const Vec3& p) const {
+  if (!ok_) return false;
+  const double hr = dot(nQ_, x - q0_), hp = dot(nQ_, p - q0_);
+  if (!((hr > 0 && hp < 0) || (hr < 0 && hp > 0))) return false;
+  const Vec3 c = x + (p - x) * (hr / (hr - hp));
+  for (std::size_t k = 0; k < e0_.size(); ++k)
+    if (!(dot(inward_[k], c - e0_[k]) > 0)) return false;
+  return true;
+}
 
 bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q, double min_margin_m) {
   return hides(&x, 1, n, P, Q, min_margin_m);
