@@ -7,6 +7,7 @@
 #include <cellrad/export/paraview_script.h>
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/prepare.h>
+#include <cellrad/solver/effects.h>
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/solve.h>
@@ -36,6 +37,7 @@ struct SolveArgs {
   std::string shadows = "ray";   // "ray" or "exact"
   BlockedArgs blocked;
   bool residual = false;
+  bool force_effects = false;  // --force-effects: simulate every effect whatever the scene
   bool quiet = false;
   TriageArgs triage;
   ProgressArgs progress;
@@ -177,6 +179,39 @@ exporting::SolveVtpOptions vtp_options(const SolveArgs& a, const fs::path& vtp, 
   return o;
 }
 
+/// The report's `effects`: each effect on/off, the reason, the analysis' work, and what the solve
+/// did without it.
+nlohmann::json effects_report(const solver::EffectAnalysis& e, bool applied, const std::string& method,
+                              const solver::SolveStats& ss) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& x : e.effects) {
+    nlohmann::json work = nlohmann::json::object();
+    for (const auto& [k, v] : x.work) work[k] = v;
+    if (applied && x.name == "occlusion") work["solve_pairs_without_visibility"] = ss.pairs_visibility_skipped;
+    if (applied && x.name == "unreachable_light") work["solve_receiver_blocks_skipped"] = ss.receiver_blocks_skipped;
+    list.push_back({{"name", x.name}, {"on", x.on || (x.skippable && !applied)}, {"reason", x.reason}, {"work", work}});
+  }
+  nlohmann::json j = {{"applied", applied}, {"forced", e.forced}, {"seconds", e.seconds}, {"list", list}};
+  if (!applied && !e.forced) j["not_applied_because"] = "the " + method + " solver simulates every effect";
+  return j;
+}
+
+void print_effects(const solver::EffectAnalysis& e, bool applied, const std::string& method,
+                   const solver::SolveStats& ss) {
+  std::printf("  effects          analysed in %.3f s%s\n", e.seconds,
+              e.forced   ? "; --force-effects: every effect simulated"
+              : !applied ? ("; not applied: the " + method + " solver simulates every effect").c_str()
+                         : "");
+  for (const auto& x : e.effects) {
+    std::string extra;
+    if (applied && x.name == "occlusion" && !x.on)
+      extra = " [" + std::to_string(ss.pairs_visibility_skipped) + " pairs without a ray or shaft]";
+    if (applied && x.name == "unreachable_light" && !x.on)
+      extra = " [" + std::to_string(ss.receiver_blocks_skipped) + " receiver blocks skipped]";
+    std::printf("    %-17s %-3s %s%s\n", x.name.c_str(), x.on || (x.skippable && !applied) ? "on" : "off", x.reason.c_str(), extra.c_str());
+  }
+}
+
 /// --faces-output, after the solve.
 Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p, const solver::Solution& sol) {
   if (a.faces.empty()) return {};
@@ -236,6 +271,12 @@ int run(const SolveArgs& a) {
       .blocked = blocked_options(a.blocked, a.tolerance, a.max_shots)};
   so.blocked.shadows = so.shooting.shadows;
   const std::string method = solver::chosen_method(scene, so) == solver::Method::Blocked ? "blocked" : "standard";
+  // What the scene calls for; the standard solver leaves out the rest (the blocked solver's
+  // cells and masks are not analysed: it simulates every effect).
+  auto effects = solver::analyse_effects(scene, {.force = a.force_effects});
+  if (!effects) return fail(effects.error());
+  const bool effects_applied = method == "standard" && !a.force_effects;
+  if (method == "standard") solver::apply_effects(*effects, so.shooting);
   snapshots.set_context(p.input, scene, vtp_options(a, vtp, p, method));
   // Progress lines and snapshots between shots; SIGINT / SIGTERM stop the solve after its
   // current shot, and from here on never cut a write short.
@@ -317,10 +358,12 @@ int run(const SolveArgs& a) {
                                      {"unoccluded", ss.shadow_unoccluded_s}, {"covered", ss.shadow_covered_s},
                                      {"partial", ss.shadow_partial_s}}}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
+  j["effects"] = effects_report(*effects, effects_applied, method, ss);
   j.update(partition_report(p));
   j["timings_s"] = t;
   j["timings_s"]["solve_build_interactions"] = ss.build_s;
   j["timings_s"]["solve_shoot"] = ss.shoot_s;
+  j["timings_s"]["effects"] = effects->seconds;
   if (residual) {
     j["timings_s"]["residual"] = residual->seconds;
     j["mean_residual"] = residual->mean_residual;
@@ -332,6 +375,8 @@ int run(const SolveArgs& a) {
   j["solver_stats"] = {{"interaction_lists", ss.interaction_lists}, {"pairs_tested", ss.pairs_tested},
                        {"rays", ss.rays}, {"rays_reused", ss.rays_reused}, {"interactions", ss.interactions},
                        {"receiver_updates", ss.receiver_updates},
+                       {"pairs_visibility_skipped", ss.pairs_visibility_skipped},
+                       {"receiver_blocks_skipped", ss.receiver_blocks_skipped},
                        {"pairs_below_ray_resolution", ss.pairs_below_ray_resolution}};
   j["row_cache"] = {{"budget_MiB", a.blocked.cache_mb < 0 ? solver::default_cache_mb() : a.blocked.cache_mb},
                     {"hits", ss.cache_hits}, {"misses", ss.cache_misses}, {"bytes", ss.cache_bytes}, {"pair_table_bytes", ss.pair_table_bytes},
@@ -371,6 +416,7 @@ int run(const SolveArgs& a) {
                 sol->unshot_fraction, a.tolerance);
     std::printf("  solver           %s%s\n", method.c_str(),
                 method == "blocked" ? (" (" + a.blocked.describe() + ")").c_str() : "");
+    print_effects(*effects, effects_applied, method, ss);
     std::printf("  energy [W]       emitted %.6g  absorbed %.6g  escaped %.6g  unshot %.6g  in flight %.3g\n",
                 sol->energy.emitted, sol->energy.absorbed, sol->energy.escaped, sol->energy.unshot, sol->energy.in_flight);
     if (method == "blocked")
@@ -438,6 +484,9 @@ Command add_solve(CLI::App& app) {
       ->default_val("ray")->check(CLI::IsMember({"ray", "exact"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
+  sub->add_flag("--force-effects", args->force_effects,
+                "simulate every effect (occlusion, interreflection, unreachable patches) even where the effect "
+                "analysis finds the scene does not call for it; the analysis is still printed and reported");
   add_triage_options(*sub, args->triage, "triage: ");
   sub->add_flag("-q,--quiet", args->quiet, "no summary on stdout, no progress on stderr");
   sub->add_option("--crease-angle", args->crease_angle,

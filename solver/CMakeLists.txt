@@ -20,6 +20,7 @@ add_library(cellrad_solver
   src/grey_body.cpp
   src/shoot.cpp
   src/solve.cpp
+  src/effects.cpp
   src/facing.cpp
   src/clip.cpp
   src/kernel/dispatch.cpp

@@ -48,7 +48,7 @@ option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see
 if(CELLRAD_FUZZ)
   add_subdirectory(fuzz)
 endif()
-target_sources(test_solver PRIVATE solver/test_shadows.cpp solver/test_exact_shadows_solve.cpp)
+target_sources(test_solver PRIVATE solver/test_shadows.cpp solver/test_exact_shadows_solve.cpp solver/test_effects.cpp)
 # The dense reference solve of the exact-shadow system (Eigen, header-only, this suite only).
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 target_sources(test_solver PRIVATE solver/test_exact_shadows_system.cpp)

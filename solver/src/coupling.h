@@ -294,6 +294,15 @@ class RowBuilder {
                   std::uint32_t end, const RayCaster& rays, SolveStats& stats);
   /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
   bool reserve(std::uint64_t bytes, SolveStats& stats);
+  /// Effects left out (ShootingOptions::occlusion, ::receivers): `occlusion` false gives every
+  /// facing pair V = 1 (with `exact`, as exact shadows with an empty shaft: F; else as an open
+  /// ray: F where the pair has a ray, 0 where nothing of the shooter is in front of the receiver's
+  /// plane); `receivers` (per patch, 0: never lit) skips blocks of receivers that are all 0.
+  void set_effects(bool occlusion, bool exact, const std::vector<std::uint8_t>* receivers) {
+    occlusion_ = occlusion;
+    occlusion_exact_ = exact;
+    receivers_ = receivers;
+  }
 
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
@@ -321,6 +330,8 @@ class RowBuilder {
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
   const ShaftBvh* shadows_;
+  bool occlusion_ = true, occlusion_exact_ = false;
+  const std::vector<std::uint8_t>* receivers_ = nullptr;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<std::uint32_t> task_recv_;  // a batch's entries, 256 slots per (row, block) task
   std::vector<double> task_fv_;

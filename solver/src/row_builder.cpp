@@ -344,6 +344,7 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   std::vector<std::uint32_t> task_count(tasks, 0);
   std::vector<std::uint64_t> rays_per_task(tasks, 0), reused_per_task(tasks, 0), near_per_task(tasks, 0);
   std::vector<SolveStats> shadow_per_task(shadows_ ? tasks : 0);
+  std::vector<std::uint64_t> visibility_skipped_per_task(tasks, 0), skipped_blocks_per_task(tasks, 0);
   PairVisibility* pv = pairs_for(begin, end, stats);
   const auto& bounds = bounds_for(begin, end);
   // Only rows built by earlier batches hold answers (the rows of this batch are being written,
@@ -363,6 +364,12 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     std::uint64_t cast = 0;
     const std::uint32_t b0 = begin + static_cast<std::uint32_t>(blk * 256);
     const std::uint32_t b1 = std::min<std::uint32_t>(end, b0 + 256);
+    // No patch of the block can be lit, so none faces any shooter: skipped before its bounds test
+    // (which rejects such blocks too when their normals agree; a block of mixed normals it cannot).
+    if (receivers_ && std::all_of(receivers_->begin() + b0, receivers_->begin() + b1, [](std::uint8_t r) { return r == 0; })) {
+      skipped_blocks_per_task[task] = 1;
+      return;
+    }
     if (block_faces_away(bounds[blk], ci, ni, poly)) return;
     std::fill(row_fv, row_fv + (b1 - b0), 0.0);
     // Which receivers of this block face the shooter (vectorised), then the ones that see the
@@ -382,14 +389,26 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     double hit_F[256];
     bool symmetric[256];
     std::uint64_t reused = 0, near_contact = 0;
-    if (shadows_) {
+    if (!occlusion_) {  // nothing can occlude: V = 1, as an empty shaft or an open ray decides it
+      std::uint64_t skipped = 0;
+      for (std::size_t k = 0; k < m; ++k) {
+        if (!(F[k] > 0)) continue;
+        const std::uint32_t j = idx[k];
+        if (!occlusion_exact_ && !ray_endpoints(s_.centroid(j), s_.normal(j), ci, ni, poly,
+                                                (cls[j - b0] & kSeesCentroid) != 0, ray_offset_, from[0], to[0]))
+          continue;
+        row_fv[j - b0] = F[k];
+        ++skipped;
+      }
+      visibility_skipped_per_task[task] = skipped;
+    } else if (shadows_) {
       static thread_local BlockShadowScratch shadow_scratch;
       double fv[256];
       exact_shadow_block(s_, *shadows_, si, poly, idx, F, m, plane_eps_, shadow_scratch, shadow_per_task[task], fv);
       for (std::size_t k = 0; k < m; ++k)
         if (F[k] > 0) row_fv[idx[k] - b0] = fv[k];
     }
-    for (std::size_t k = 0; k < (shadows_ ? 0 : m); ++k) {
+    for (std::size_t k = 0; k < (shadows_ || !occlusion_ ? 0 : m); ++k) {
       if (!(F[k] > 0)) continue;
       const std::uint32_t j = idx[k];
       const Vec3 cj = s_.centroid(j), nj = s_.normal(j);
@@ -435,6 +454,9 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
     stats.rays_reused += reused_per_task[task];
     stats.pairs_tested += rays_per_task[task] + reused_per_task[task];
     stats.pairs_below_ray_resolution += near_per_task[task];
+    stats.pairs_visibility_skipped += visibility_skipped_per_task[task];
+    stats.pairs_tested += visibility_skipped_per_task[task];
+    stats.receiver_blocks_skipped += skipped_blocks_per_task[task];
   }
   for (const auto& t : shadow_per_task) {
     add_shadow_counts(stats, t);

@@ -24,8 +24,11 @@ class BatchedRows {
  public:
   BatchedRows(const partition::FrozenScene& s, const ShootingOptions& opt, const RayCaster& rays,
               const std::vector<double>& power, const ShaftBvh* shadows)
-      : n_(s.size()), opt_(opt), rays_(rays), power_(power), builder_(s, opt.cache_mb, opt.reuse_rays, shadows), rows_(n_),
-        phase_(n_, kNone), batch_size_(static_cast<std::size_t>(std::max(1, opt.row_batch))) {}
+      : n_(s.size()), opt_(opt), rays_(rays), power_(power),
+        builder_(s, opt.cache_mb, opt.reuse_rays && opt.occlusion, shadows), rows_(n_), phase_(n_, kNone),
+        batch_size_(static_cast<std::size_t>(std::max(1, opt.row_batch))) {
+    builder_.set_effects(opt.occlusion, opt.shadows == Shadows::Exact, opt.receivers);
+  }
 
   /// The row `best` shoots through (LOOP2): built the first time it shoots, or every time when
   /// the row cache had no room for it. Adds the wall time spent building or waiting to build_s.
@@ -117,6 +120,8 @@ class BatchedRows {
     st.interactions += bg_stats_.interactions;
     st.cache_rows_unstored += bg_stats_.cache_rows_unstored;
     st.pairs_below_ray_resolution += bg_stats_.pairs_below_ray_resolution;
+    st.pairs_visibility_skipped += bg_stats_.pairs_visibility_skipped;
+    st.receiver_blocks_skipped += bg_stats_.receiver_blocks_skipped;
     detail::add_shadow_counts(st, bg_stats_);
     st.cache_bytes = std::max(st.cache_bytes, bg_stats_.cache_bytes);
     st.pair_table_bytes = std::max(st.pair_table_bytes, bg_stats_.pair_table_bytes);
@@ -152,7 +157,10 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   auto& sol = run.sol;
   // Exact shadows: candidate occluders come from a BVH over the patches' boxes (shaft culling).
   std::optional<ShaftBvh> bvh;
-  if (opt.shadows == Shadows::Exact) {
+  if (opt.receivers && opt.receivers->size() != n)
+    return bad_input("", 0, "solve: the receivers mask has " + std::to_string(opt.receivers->size()) +
+                                " entries for " + std::to_string(n) + " patches");
+  if (opt.shadows == Shadows::Exact && opt.occlusion) {
     auto b = detail::occluder_bvh(s);
     if (!b) return b.error();
     bvh.emplace(std::move(*b));

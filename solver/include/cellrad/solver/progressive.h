@@ -52,6 +52,11 @@ struct ShootingOptions {
   bool speculate = true;               // build the next batch while shooting (same results)
   Shadows shadows = Shadows::Ray;      // visibility of each (receiver centroid, shooter) pair
   const SolveMonitor* monitor = nullptr;  // progress calls and the stop token (nullptr: none)
+  // Effects the scene does not call for (solver/effects.h decides; the defaults simulate all):
+  bool occlusion = true;  // false: V = 1 for every facing pair, no ray and no shaft: only right
+                          // where no patch can occlude (possible_occluders is empty)
+  const std::vector<std::uint8_t>* receivers = nullptr;  // per patch, 0: no light can reach it, so
+                          // row builds skip blocks of 256 receivers that are all 0; nullptr: all
 };
 
 /// The memory this process may use, bytes: the smallest of physical memory, RLIMIT_AS,
@@ -95,6 +100,10 @@ struct SolveStats {
   // query per 64 receivers; all of an empty group's pairs), then each pair's own test and clipping
   // by its outcome.
   double shadow_group_s = 0, shadow_empty_s = 0, shadow_unoccluded_s = 0, shadow_covered_s = 0, shadow_partial_s = 0;
+  // Effects skipped (ShootingOptions::occlusion, ::receivers).
+  std::uint64_t pairs_visibility_skipped = 0;  // facing pairs given V = 1 without a ray or shaft
+  std::uint64_t receiver_blocks_skipped = 0;   // (row, 256-receiver block) builds skipped: no
+                                               // patch of the block can receive light
   // Blocked solver only.
   std::uint64_t copies_forwarded = 0;   // copies sent to a neighbour cell
   std::uint64_t copies_stopped = 0;     // copies whose mask became all zero in a cell: not forwarded

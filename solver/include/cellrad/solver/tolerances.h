@@ -72,4 +72,20 @@ inline constexpr double kAreaFFAdmissibleRadii = 3.0;
 /// Reason: 4e-15 is ~20 ulps of 1, the rounding floor of summing a few dozen factors.
 inline constexpr double kClosureRowSumTol = 4e-15;
 
+/// Effect analysis (unreachable light): an input face's patches count as one plane when their
+/// normals differ from the first's by at most this. Unit: 1 (length of a difference of unit
+/// normals). Reason: the face-level test must imply the patch-level facing test's answer, which
+/// has the band kPlaneSideRel·diag; a normal error δ moves a plane distance by ≤ δ·diag, so
+/// 1e-12 (100× the rounding of one face's normals, ~1e-16 to 1e-14) keeps that error under 1 %
+/// of the band. A face whose patches differ by more (a triangulated non-planar face) is treated
+/// as facing everything: never left out.
+inline constexpr double kEffectsCoplanarNormal = 1e-12;
+
+/// Effect analysis (unreachable light): the most (reached face, other face) tests the search for
+/// unreachable faces may make before it gives up and keeps every patch. Unit: face pairs.
+/// Reason: the search is O(F²) in the worst case; 5·10⁷ tests take ~0.2 s on one core, below a
+/// coarse solve of a scene with that many faces, while every data scene (at most ~10⁴ faces)
+/// finishes well inside it.
+inline constexpr long long kEffectsMaxFacePairs = 50'000'000;
+
 }  // namespace cellrad::tol
