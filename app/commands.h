@@ -31,6 +31,7 @@ Command add_check(CLI::App& app);
 Command add_bench(CLI::App& app);
 Command add_viewfactors(CLI::App& app);
 Command add_render(CLI::App& app);
+Command add_sweep(CLI::App& app);
 
 /// Every subcommand, registered on `app` (main and the CLI fuzz target build the same CLI).
 std::vector<Command> add_commands(CLI::App& app);

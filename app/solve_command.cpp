@@ -6,6 +6,7 @@
 #include <cellrad/export/face_table.h>
 #include <cellrad/export/paraview_script.h>
 #include <cellrad/export/vtk_writer.h>
+#include <cellrad/pipeline/accuracy.h>
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/effects.h>
 #include <cellrad/solver/residual.h>
@@ -38,6 +39,8 @@ struct SolveArgs {
   BlockedArgs blocked;
   bool residual = false;
   bool force_effects = false;  // --force-effects: simulate every effect whatever the scene
+  double target_error = 0;     // --target-error E (0: not given): patch size, tolerance and
+                               // shadows from the sweeps' rules (pipeline/accuracy.h)
   bool quiet = false;
   TriageArgs triage;
   ProgressArgs progress;
@@ -220,7 +223,17 @@ Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p, const s
   return exporting::write_face_table(a.faces, p.input, *table);
 }
 
-int run(const SolveArgs& a) {
+int run(const SolveArgs& given) {
+  SolveArgs a = given;
+  // --target-error: the cheapest measured setting within it replaces patch size, tolerance, shadows.
+  std::optional<pipeline::AccuracyChoice> target;
+  if (a.target_error > 0) {
+    target = pipeline::choose_accuracy(a.target_error);
+    a.tolerance = target->rule.tolerance;
+    a.shadows = target->rule.shadows == solver::Shadows::Exact ? "exact" : "ray";
+    if (!target->met)
+      std::fprintf(stderr, "cellrad: warning: --target-error %.3g: %s\n", a.target_error, target->why.c_str());
+  }
   std::optional<tbb::global_control> threads;
   if (a.scene.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, a.scene.threads);
   const fs::path scene_path(a.scene.scene);
@@ -235,6 +248,10 @@ int run(const SolveArgs& a) {
   auto triage = a.triage.options();
   if (!triage) return fail(triage.error());
   popt->triage = *triage;
+  if (target) {
+    popt->patch_size = -1;
+    popt->patch_divisions = target->rule.patch_divisions;
+  }
   auto prepared = pipeline::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
   const auto& p = *prepared;
@@ -359,6 +376,11 @@ int run(const SolveArgs& a) {
                                      {"partial", ss.shadow_partial_s}}}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j["effects"] = effects_report(*effects, effects_applied, method, ss);
+  if (target)
+    j["target_error"] = {{"target", a.target_error}, {"met_by_a_rule", target->met},
+                         {"expected_error", target->rule.expected_error},
+                         {"patch_divisions", target->rule.patch_divisions}, {"tolerance", target->rule.tolerance},
+                         {"shadows", a.shadows}, {"why", target->why}};
   j.update(partition_report(p));
   j["timings_s"] = t;
   j["timings_s"]["solve_build_interactions"] = ss.build_s;
@@ -417,6 +439,9 @@ int run(const SolveArgs& a) {
     std::printf("  solver           %s%s\n", method.c_str(),
                 method == "blocked" ? (" (" + a.blocked.describe() + ")").c_str() : "");
     print_effects(*effects, effects_applied, method, ss);
+    if (target)
+      std::printf("  target error     %.3g: %s; expected worst group power error %.2g\n", a.target_error,
+                  target->why.c_str(), target->rule.expected_error);
     std::printf("  energy [W]       emitted %.6g  absorbed %.6g  escaped %.6g  unshot %.6g  in flight %.3g\n",
                 sol->energy.emitted, sol->energy.absorbed, sol->energy.escaped, sol->energy.unshot, sol->energy.in_flight);
     if (method == "blocked")
@@ -484,6 +509,12 @@ Command add_solve(CLI::App& app) {
       ->default_val("ray")->check(CLI::IsMember({"ray", "exact"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
+  auto* target = sub->add_option("--target-error", args->target_error,
+                                 "pick patch size, tolerance and shadows: the cheapest setting whose worst group power "
+                                 "error stayed within E in the sweeps (docs/accuracy.md); prints which, why and the "
+                                 "error to expect")
+                     ->check(finite_in(1e-9, 1));
+  for (const char* o : {"--patch-size", "--tolerance", "--shadows"}) target->excludes(o);
   sub->add_flag("--force-effects", args->force_effects,
                 "simulate every effect (occlusion, interreflection, unreachable patches) even where the effect "
                 "analysis finds the scene does not call for it; the analysis is still printed and reported");

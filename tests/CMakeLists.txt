@@ -25,7 +25,7 @@ if(TARGET OpenMeshCore)
   target_link_libraries(test_meshing PRIVATE OpenMeshCore)
 endif()
 cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::partition)
-cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp LIBS cellrad::pipeline)
+cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp pipeline/test_accuracy.cpp LIBS cellrad::pipeline)
 cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp solver/test_kernel_paths.cpp
   LIBS cellrad::pipeline)
 target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp solver/test_grey_body.cpp)
@@ -41,7 +41,7 @@ endforeach()
 cellrad_test(test_export SOURCES export/test_export.cpp export/test_solve_vtp.cpp
   LIBS cellrad::pipeline cellrad::export nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 cellrad_test(test_app SOURCES app/test_cli.cpp app/test_hard_cases_cli.cpp app/test_output_safety.cpp app/test_solve_outputs.cpp
-  app/test_progress_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
+  app/test_progress_cli.cpp app/test_accuracy_cli.cpp LIBS nlohmann_json::nlohmann_json VTK::IOXML VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_app cellrad)
 
 option(CELLRAD_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; see scripts/fuzz.sh)" OFF)

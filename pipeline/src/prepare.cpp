@@ -42,8 +42,10 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
   if (!std::isfinite(opt.patch_size)) return bad_input("", 0, "--patch-size must be a finite number");
   auto pieces = meshing::convex_pieces(out.input, opt.triage);
   if (!pieces) return pieces.error();
-  const double L = opt.patch_size < 0 ? meshing::default_patch_size(out.input) : opt.patch_size;
   const auto box = meshing::face_bounds(out.input);
+  const double L = opt.patch_size >= 0       ? opt.patch_size
+                   : opt.patch_divisions > 0 ? box.diagonal() / opt.patch_divisions
+                                             : meshing::default_patch_size(out.input);
   double mesh_s = since(t);
 
   // Before anything is allocated: how many patches, and whether their frozen arrays fit the

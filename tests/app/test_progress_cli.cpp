@@ -245,7 +245,7 @@ BOOST_AUTO_TEST_CASE(unknown_commands_and_version_everywhere) {
   const auto r = run_cli("sovle x.obj");
   BOOST_TEST(r.code == 2);
   BOOST_TEST(r.err.find("unknown command 'sovle'; commands: solve, check, bench, viewfactors, render") != std::string::npos, r.err);
-  for (const char* sub : {"", "solve", "check", "viewfactors", "bench", "bench partitions", "render"}) {
+  for (const char* sub : {"", "solve", "check", "viewfactors", "bench", "bench partitions", "render", "sweep"}) {
     const auto v = run_cli(std::string(sub) + " --version");
     BOOST_TEST(v.code == 0, sub);
     BOOST_TEST(v.out.find("cellrad 0.1.0") != std::string::npos, sub);

@@ -26,6 +26,7 @@ inline constexpr double kLargePatchCount = 1e6;
 
 struct PrepareOptions {
   double patch_size = -1;  // m; 0 keeps pieces whole; < 0: bounding-box diagonal / 40
+  double patch_divisions = 0;  // > 0, with patch_size < 0: the patch size is the diagonal / this
   int partitions = 1;      // P >= 1 cells, or 0 for auto (from the L2 size)
   std::string grid;        // "PXxPYxPZ": overrides `partitions` when set
   bool require_emitter = true;

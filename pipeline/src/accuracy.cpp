@@ -1,0 +1,52 @@
+// The rules of `solve --target-error`, from the sweeps of docs/accuracy.md (worst group power
+// error against the exact-shadow reference at diagonal / 40, tolerance 1e-7; max over the scenes).
+#include <cellrad/pipeline/accuracy.h>
+
+#include <array>
+#include <cstdio>
+
+namespace cellrad::pipeline {
+namespace {
+
+// Measured by `cellrad sweep data/cornell_box.obj --threads 2` and `cellrad sweep
+// data/room_model.obj --threads 2 --tolerances 1e-2,1e-3` (docs/accuracy.md): settings on the
+// room's Pareto front (the harder scene), each slower than the one before. The last two are on
+// the reference's own mesh, so their numbers hold the visibility and tolerance error only, not
+// the discretisation error below diagonal / 40 (docs/accuracy.md says how large that may be).
+constexpr std::array<AccuracyRule, 4> kRules{{
+    {10, 1e-3, solver::Shadows::Ray, 0.115, "cornell_box 1.92e-2, room_model 1.15e-1"},
+    {20, 1e-3, solver::Shadows::Ray, 5.54e-2, "cornell_box 1.19e-2, room_model 5.54e-2"},
+    {40, 1e-3, solver::Shadows::Ray, 1.65e-2, "cornell_box 8.16e-4, room_model 1.65e-2"},
+    {40, 1e-3, solver::Shadows::Exact, 3.46e-3, "cornell_box 1.54e-3, room_model 3.46e-3"},
+}};
+
+std::string sci(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2g", x);
+  return b;
+}
+
+std::string describe(const AccuracyRule& r) {
+  return "patch size diagonal / " + sci(r.patch_divisions) + ", tolerance " + sci(r.tolerance) + ", shadows " +
+         (r.shadows == solver::Shadows::Exact ? "exact" : "ray");
+}
+
+}  // namespace
+
+std::span<const AccuracyRule> accuracy_rules() { return kRules; }
+
+AccuracyChoice choose_accuracy(double target_error) {
+  for (const auto& r : kRules)
+    if (r.expected_error <= target_error)
+      return {r, true,
+              describe(r) + ": the cheapest setting whose worst group power error was within " + sci(target_error) +
+                  " on every scene swept (" + r.measured + "; docs/accuracy.md)"};
+  const AccuracyRule* best = &kRules[0];
+  for (const auto& r : kRules)
+    if (r.expected_error < best->expected_error) best = &r;
+  return {*best, false,
+          describe(*best) + ": no swept setting reached " + sci(target_error) + " on every scene; this one came closest (" +
+              best->measured + "), so expect about " + sci(best->expected_error)};
+}
+
+}  // namespace cellrad::pipeline
