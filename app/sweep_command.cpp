@@ -114,9 +114,12 @@ Expected<std::vector<T>> numbers(const std::string& s, const char* option, doubl
     } catch (const std::exception&) {
       return bad_input("", 0, std::string(option) + ": '" + it + "' is not a number");
     }
-    if (!(v >= lo && v <= hi) || (std::is_integral_v<T> && v != std::floor(v)))
-      return bad_input("", 0, std::string(option) + ": " + it + " is outside [" + std::to_string(lo) + ", " +
-                                  std::to_string(hi) + "]" + (std::is_integral_v<T> ? " or not an integer" : ""));
+    if (!(v >= lo && v <= hi) || (std::is_integral_v<T> && v != std::floor(v))) {
+      char range[64];
+      std::snprintf(range, sizeof range, "[%g, %g]", lo, hi);
+      return bad_input("", 0, std::string(option) + ": " + it + " is outside " + range +
+                                  (std::is_integral_v<T> ? " or not an integer" : ""));
+    }
     out.push_back(static_cast<T>(v));
   }
   return out;
