@@ -1,12 +1,12 @@
 // Effect analysis: what the scene calls for, decided from the frozen arrays before the solve.
 #include <cellrad/solver/effects.h>
-#include <cellrad/solver/shaft.h>
 #include <cellrad/solver/tolerances.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <unordered_map>
 
 namespace cellrad::solver {
@@ -114,6 +114,33 @@ Reach reachable_faces(const partition::FrozenScene& s, double eps) {
   return r;
 }
 
+/// Whether some patch may occlude, by possible_occluders' own rule and arithmetic (some scene
+/// point strictly, by eps, behind the patch's plane; the bounding box's lowest corner first), but
+/// stopping at the first such patch: a room's walls are decided by the box alone and its first
+/// furniture patch ends the search. nullopt when kEffectsMaxPointTests run out first (a large
+/// convex scene, where every patch scans every point): occlusion then stays on.
+std::optional<bool> any_possible_occluder(const partition::FrozenScene& s, double eps, std::uint64_t& tests) {
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (std::size_t k = 0; k < s.px.size(); ++k) {
+    const Vec3 p{s.px[k], s.py[k], s.pz[k]};
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  for (std::size_t p = 0; p < s.size(); ++p) {
+    const Vec3 n = s.normal(p);
+    const double d = dot(n, s.centroid(p));
+    const Vec3 low{n.x >= 0 ? lo.x : hi.x, n.y >= 0 ? lo.y : hi.y, n.z >= 0 ? lo.z : hi.z};
+    ++tests;
+    if (dot(n, low) - d >= -eps) continue;
+    if (static_cast<long long>(tests + s.px.size()) > tol::kEffectsMaxPointTests) return std::nullopt;
+    for (std::size_t k = 0; k < s.px.size(); ++k) {
+      ++tests;
+      if (n.x * s.px[k] + n.y * s.py[k] + n.z * s.pz[k] - d < -eps) return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 Expected<EffectAnalysis> analyse_effects(const partition::FrozenScene& s, const EffectOptions& options) {
@@ -128,15 +155,17 @@ Expected<EffectAnalysis> analyse_effects(const partition::FrozenScene& s, const 
 
   // Occlusion: a patch can lie strictly between a receiver point and a shooter point only if some
   // of the scene is strictly behind its plane (the exact-shadow BVH's own rule).
-  const auto occluders = possible_occluders(s, eps);
-  a.occlusion = !occluders.empty();
+  std::uint64_t point_tests = 0;
+  const auto occluder = any_possible_occluder(s, eps, point_tests);
+  a.occlusion = !occluder || *occluder;
   a.effects.push_back(
       {"occlusion", a.occlusion || options.force, true,
-       a.occlusion ? std::to_string(occluders.size()) + " of " + std::to_string(N) +
-                         " patches have scene points behind their plane and may occlude"
-                   : "no patch has any of the scene behind its plane (a convex enclosure): nothing can occlude, "
-                     "every facing pair sees all of the other, no ray or shaft" + forced,
-       {{"patches_tested", N}, {"possible_occluders", occluders.size()}}});
+       !occluder  ? "not decided: the search passed its budget of " + std::to_string(tol::kEffectsMaxPointTests) +
+                       " point tests; simulated"
+       : a.occlusion ? "some patch has scene points behind its plane and may occlude"
+                     : "no patch has any of the scene behind its plane (a convex enclosure): nothing can occlude, "
+                       "every facing pair sees all of the other, no ray or shaft" + forced,
+       {{"point_tests", point_tests}}});
 
   // Interreflection: light reflects only off patches with some ρ > 0.
   std::uint64_t reflecting = 0, emitting = 0;

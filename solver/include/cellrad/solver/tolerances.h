@@ -88,4 +88,10 @@ inline constexpr double kEffectsCoplanarNormal = 1e-12;
 /// finishes well inside it.
 inline constexpr long long kEffectsMaxFacePairs = 50'000'000;
 
+/// Effect analysis (occlusion): the most point-against-plane tests the search for a possible
+/// occluder may make before it gives up and keeps occlusion on. Unit: tests. Reason: in a convex
+/// scene every patch scans every shared point (N·P); 10⁸ tests take ~0.1 s on one core, while a
+/// room decides at its first furniture patch (its walls by the bounding box alone, one test each).
+inline constexpr long long kEffectsMaxPointTests = 100'000'000;
+
 }  // namespace cellrad::tol
