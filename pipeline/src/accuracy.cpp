@@ -8,16 +8,21 @@
 namespace cellrad::pipeline {
 namespace {
 
-// Measured by `cellrad sweep data/cornell_box.obj --threads 2` and `cellrad sweep
-// data/room_model.obj --threads 2 --tolerances 1e-2,1e-3` (docs/accuracy.md): settings on the
-// room's Pareto front (the harder scene), each slower than the one before. The last two are on
-// the reference's own mesh, so their numbers hold the visibility and tolerance error only, not
-// the discretisation error below diagonal / 40 (docs/accuracy.md says how large that may be).
+// Measured by `cellrad sweep` on the data scenes (docs/accuracy.md): cornell_box (--threads 2),
+// room_model (--tolerances 1e-2,1e-3), bunny_room and largeroom_model (--divisions 10,20,40
+// --tolerances 1e-3); the expected error is the largest over the scenes measured. Settings on the
+// room's Pareto front, each slower than the one before. The diag/40 rules are on the reference's
+// own mesh, so their numbers hold the visibility and tolerance error only, not the discretisation
+// error below diagonal / 40 (docs/accuracy.md says how large that may be).
 constexpr std::array<AccuracyRule, 4> kRules{{
-    {10, 1e-3, solver::Shadows::Ray, 0.115, "cornell_box 1.92e-2, room_model 1.15e-1"},
-    {20, 1e-3, solver::Shadows::Ray, 5.54e-2, "cornell_box 1.19e-2, room_model 5.54e-2"},
-    {40, 1e-3, solver::Shadows::Ray, 1.65e-2, "cornell_box 8.16e-4, room_model 1.65e-2"},
-    {40, 1e-3, solver::Shadows::Exact, 3.46e-3, "cornell_box 1.54e-3, room_model 3.46e-3"},
+    {10, 1e-3, solver::Shadows::Ray, 1.45e-1,
+     "cornell_box 1.92e-2, room_model 1.15e-1, bunny_room 2.20e-2, largeroom_model 1.45e-1"},
+    {20, 1e-3, solver::Shadows::Ray, 1.44e-1,
+     "cornell_box 1.19e-2, room_model 5.54e-2, bunny_room 3.85e-3, largeroom_model 1.44e-1"},
+    {40, 1e-3, solver::Shadows::Ray, 1.65e-2,
+     "cornell_box 8.16e-4, room_model 1.65e-2, bunny_room 1.73e-3, largeroom_model 1.44e-2"},
+    {40, 1e-3, solver::Shadows::Exact, 3.46e-3,
+     "cornell_box 1.54e-3, room_model 3.46e-3, bunny_room 2.21e-3; largeroom_model not measured"},
 }};
 
 std::string sci(double x) {

@@ -54,12 +54,12 @@ BOOST_AUTO_TEST_CASE(solve_reports_its_effects_and_forcing_changes_nothing_here)
 
 BOOST_AUTO_TEST_CASE(target_error_picks_a_rule_and_refuses_manual_settings) {
   const fs::path vtp = dir() / "t.vtp";
-  const auto r = run_cli("solve " + cornell() + " --target-error 0.1 -q -o " + vtp.string());
+  const auto r = run_cli("solve " + cornell() + " --target-error 0.15 -q -o " + vtp.string());
   BOOST_REQUIRE_MESSAGE(r.code == 0, r.err);
   const auto j = nlohmann::json::parse(slurp(fs::path(vtp).replace_extension(".json")));
   BOOST_TEST(j["target_error"]["met_by_a_rule"].get<bool>());
-  BOOST_TEST(j["target_error"]["expected_error"].get<double>() <= 0.1);
-  BOOST_TEST(j["target_error"]["patch_divisions"].get<double>() == 20.0);
+  BOOST_TEST(j["target_error"]["expected_error"].get<double>() <= 0.15);
+  BOOST_TEST(j["target_error"]["patch_divisions"].get<double>() == 10.0);  // the cheapest rule, 1.45e-1
   BOOST_TEST(j["tolerance"].get<double>() == 1e-3);
   BOOST_TEST(run_cli("solve " + cornell() + " --target-error 0.1 --patch-size 0.1 -o " + vtp.string()).code == 2);
   BOOST_TEST(run_cli("solve " + cornell() + " --target-error 0 -o " + vtp.string()).code == 2);
