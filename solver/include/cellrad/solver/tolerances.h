@@ -81,4 +81,26 @@ inline constexpr double kClosureRowSumTol = 4e-15;
 /// choice, while a sweep still shoots in every cell whose light matters.
 inline constexpr double kBlockedShootFraction = 0.5;
 
+/// Effect analysis (unreachable light): an input face's patches count as one plane when their
+/// normals differ from the first's by at most this. Unit: 1 (length of a difference of unit
+/// normals). Reason: the face-level test must imply the patch-level facing test's answer, which
+/// has the band kPlaneSideRel·diag; a normal error δ moves a plane distance by ≤ δ·diag, so
+/// 1e-12 (100× the rounding of one face's normals, ~1e-16 to 1e-14) keeps that error under 1 %
+/// of the band. A face whose patches differ by more (a triangulated non-planar face) is treated
+/// as facing everything: never left out.
+inline constexpr double kEffectsCoplanarNormal = 1e-12;
+
+/// Effect analysis (unreachable light): the most (reached face, other face) tests the search for
+/// unreachable faces may make before it gives up and keeps every patch. Unit: face pairs.
+/// Reason: the search is O(F²) in the worst case; 5·10⁷ tests take ~0.2 s on one core, below a
+/// coarse solve of a scene with that many faces, while every data scene (at most ~10⁴ faces)
+/// finishes well inside it.
+inline constexpr long long kEffectsMaxFacePairs = 50'000'000;
+
+/// Effect analysis (occlusion): the most point-against-plane tests the search for a possible
+/// occluder may make before it gives up and keeps occlusion on. Unit: tests. Reason: in a convex
+/// scene every patch scans every shared point (N·P); 10⁸ tests take ~0.1 s on one core, while a
+/// room decides at its first furniture patch (its walls by the bounding box alone, one test each).
+inline constexpr long long kEffectsMaxPointTests = 100'000'000;
+
 }  // namespace cellrad::tol
