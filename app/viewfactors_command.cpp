@@ -40,6 +40,7 @@ struct ViewFactorArgs {
   ProgressArgs progress;
   int order = 3;
   double tolerance = 1e-6;
+  double abs_tolerance = 0;
   int vis_samples = 16;
   std::string shadows = "sampled";
   std::vector<std::string> obstructions;  // groups or materials that only block
@@ -51,6 +52,7 @@ struct ViewFactorArgs {
   std::string heat_flux, exchange_factors;
   CLI::Option* order_opt = nullptr;
   CLI::Option* tol_opt = nullptr;
+  CLI::Option* abs_tol_opt = nullptr;
 };
 
 /// Rows: input faces (index = face index in file order) or the OBJ groups some face is in
@@ -177,6 +179,14 @@ std::string gigabytes(double bytes) {
   return b;
 }
 
+/// The summary's note of --ff-abs-tol ("" when not set).
+std::string abs_note(double abs_tol) {
+  if (!(abs_tol > 0)) return "";
+  char buf[48];
+  std::snprintf(buf, sizeof buf, " or %.1e absolute", abs_tol);
+  return buf;
+}
+
 /// Fixed-order runs carry no estimate: the adaptive rule compares a pair's factor at two orders,
 /// which a fixed order does not compute.
 constexpr const char* kNoEstimate = "fixed order: no error estimate (one order per pair, nothing to compare it "
@@ -246,10 +256,15 @@ int run(const ViewFactorArgs& a) {
   if (!a.exchange_factors.empty())
     if (auto f = exporting::matrix_format(a.exchange_factors); !f) return fail(f.error());
 
-  // --ff-order alone means a fixed order; --ff-tol (> 0) means adaptive; neither: adaptive 1e-6.
+  // --ff-order alone means a fixed order; --ff-tol (> 0) or --ff-abs-tol means adaptive; neither:
+  // adaptive 1e-6.
   solver::ViewFactorOptions opt;
   opt.pair.order = a.order;
-  opt.pair.tolerance = (a.order_opt->count() > 0 && a.tol_opt->count() == 0) ? 0.0 : a.tolerance;
+  opt.pair.tolerance =
+      (a.order_opt->count() > 0 && a.tol_opt->count() == 0 && a.abs_tol_opt->count() == 0) ? 0.0 : a.tolerance;
+  opt.pair.absolute_tolerance = a.abs_tolerance;
+  if (a.abs_tolerance > 0 && !(opt.pair.tolerance > 0))
+    return fail(bad_input("", 0, "--ff-abs-tol needs the adaptive mode: --ff-tol 0 asks for a fixed order"));
   opt.pair.vis_samples = a.vis_samples;
   opt.pair.exact_shadows = a.shadows == "exact";
   opt.pair_methods = !a.pair_report.empty();
@@ -413,6 +428,7 @@ int run(const ViewFactorArgs& a) {
   j["method"] = {{"mode", opt.pair.tolerance > 0 ? "adaptive" : "fixed order"},
                  {"ff_order", opt.pair.order},
                  {"ff_tol", opt.pair.tolerance},
+                 {"ff_abs_tol", opt.pair.absolute_tolerance},
                  {"vis_samples", opt.pair.vis_samples},
                  {"shadows", a.shadows},
                  {"patch_size_m", a.patch_size}};
@@ -473,7 +489,8 @@ int run(const ViewFactorArgs& a) {
                 a.by == "group" ? "groups" : "faces", "", p.scene.size(), enclosure ? "yes" : "no");
     std::printf("  findings         %s\n", finding_line.c_str());
     if (opt.pair.tolerance > 0)
-      std::printf("  method           adaptive, EPS %.1e, order %d, %s\n", opt.pair.tolerance, opt.pair.order,
+      std::printf("  method           adaptive, EPS %.1e%s, order %d, %s\n", opt.pair.tolerance,
+                  abs_note(opt.pair.absolute_tolerance).c_str(), opt.pair.order,
                   a.shadows == "exact" ? "exact shadows" : (std::to_string(opt.pair.vis_samples) + " visibility samples").c_str());
     else
       std::printf("  method           fixed order %d, %s\n", opt.pair.order,
@@ -535,6 +552,10 @@ Command add_viewfactors(CLI::App& app) {
                      ->default_val(3)->check(CLI::Range(1, solver::kMaxFormFactorOrder));
   a->tol_opt = sub->add_option("--ff-tol", a->tolerance, "adaptive subdivision to relative error EPS (0: fixed order)")
                    ->default_val(1e-6)->check(finite_in(0, 0.5));
+  a->abs_tol_opt = sub->add_option("--ff-abs-tol", a->abs_tolerance,
+                                   "adaptive: a pair also stops when its error estimate is below this absolute error "
+                                   "of F (default 0: relative only); far pairs then stop at a lower order")
+                       ->default_val(0.0)->check(finite_in(0, 0.5));
   sub->add_option("--vis-samples", a->vis_samples,
                   "rays from each receiver point to S stratified shooter points, for pairs something may occlude "
                   "(0: ignore occluders)")

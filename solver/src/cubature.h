@@ -7,6 +7,7 @@
 #include <cellrad/core/hash.h>
 #include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/pair_form_factor.h>
+#include <cellrad/solver/tolerances.h>
 
 #include <algorithm>
 #include <array>
@@ -138,6 +139,26 @@ struct Scratch {
 /// A leaf's error bound: its level disagreement where that is trustworthy, else also its area
 /// (the kernel lies in [0, 1], so neither rule nor truth can be further apart than that).
 double leaf_error(const Scratch::Leaf& L, const std::vector<std::array<Vec3, 2>>& edges);
+
+/// The absolute part of the adaptive stopping rule, a form factor: E <= max(EPS·|F|, this).
+inline double absolute_floor(const FormFactorOptions& o) {
+  return std::max(tol::kAreaFFAbsFloor, o.absolute_tolerance);
+}
+
+/// The ladder: the first receiver order q in [1, o.order] a far pair tries (the rule of order q on
+/// the whole receiver against order q + 1), the lowest whose predicted error (r/d)^(2q) is within
+/// tol::kAreaFFLadderMargin × max(EPS, A_abs / F_max) (r: the receiver's radius about its corner
+/// mean, d: the corner means' distance minus both radii, F_max = A_S/(π d²)); 0: none (fixed
+/// order, d <= 0, or no order predicted enough). Geometry only: the same on the pair path and
+/// the matrix's batched path.
+int ladder_order(const PolygonView& R, const PolygonView& S, double area_S, const FormFactorOptions& o);
+
+/// The ladder's rung q on a root cell: the leaf of the rule of order q (coarse) against q + 1
+/// (fine, with its rounding bound), whether it meets the tolerance, and the pair's result.
+Scratch::Leaf rung_leaf(const Cell& root, double coarse, double fine, double fine_round,
+                        const std::vector<std::array<Vec3, 2>>& edges);
+bool rung_accepts(const Scratch::Leaf& L, const FormFactorOptions& o, double area);
+PairFormFactor rung_result(const Scratch::Leaf& L, int q, double area);
 
 /// F_{R→S} with the plane-side tolerance eps (m) and the pair's visibility; o.order in range.
 PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFactorOptions& o, double eps,

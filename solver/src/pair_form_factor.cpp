@@ -96,6 +96,65 @@ bool admissible(const Cell& c, const std::vector<std::array<Vec3, 2>>& edges) {
 
 }  // namespace
 
+namespace {
+/// The corner mean and the largest corner distance from it (rounded up: a bound).
+void corner_ball(const PolygonView& P, Vec3& c, double& r) {
+  c = {};
+  for (std::size_t k = 0; k < P.count; ++k) c += Vec3{P.x[k], P.y[k], P.z[k]};
+  c = c / static_cast<double>(P.count);
+  double r2 = 0;
+  for (std::size_t k = 0; k < P.count; ++k) {
+    const Vec3 d = Vec3{P.x[k], P.y[k], P.z[k]} - c;
+    r2 = std::max(r2, dot(d, d));
+  }
+  r = std::sqrt(r2) * (1 + 1e-12);
+}
+}  // namespace
+
+int ladder_order(const PolygonView& R, const PolygonView& S, double area_S, const FormFactorOptions& o) {
+  if (!(o.tolerance > 0) || R.count < 3 || S.count < 3) return 0;
+  Vec3 cR, cS;
+  double rR = 0, rS = 0;
+  corner_ball(R, cR, rR);
+  corner_ball(S, cS, rS);
+  const double d = length(cR - cS) - rR - rS;
+  if (!(d > 0)) return 0;
+  const double h2 = (rR / d) * (rR / d);
+  const double F_max = area_S / (kPi * d * d);
+  const double allowed = tol::kAreaFFLadderMargin * std::max(o.tolerance, o.absolute_tolerance / F_max);
+  double predicted = h2;
+  for (int q = 1; q <= o.order && q < kMaxFormFactorOrder; ++q, predicted *= h2)
+    if (predicted <= allowed) return q;
+  return 0;
+}
+
+/// The ladder's rung q: the rule of order q on the cell (coarse) against order q + 1 (fine); the
+/// error bound of the fine one as a leaf's (leaf_error), in the leaf's fields.
+Scratch::Leaf rung_leaf(const Cell& root, double coarse, double fine, double fine_round,
+                        const std::vector<std::array<Vec3, 2>>& edges) {
+  Scratch::Leaf L;
+  L.cell = root;
+  L.coarse = coarse;
+  L.fine = fine;
+  L.round = fine_round;
+  L.err = leaf_error(L, edges);
+  return L;
+}
+
+bool rung_accepts(const Scratch::Leaf& L, const FormFactorOptions& o, double area) {
+  return L.err <= std::max(o.tolerance * std::fabs(L.fine), absolute_floor(o) * area);
+}
+
+PairFormFactor rung_result(const Scratch::Leaf& L, int q, double area) {
+  PairFormFactor r;
+  const double sum_rounding = gamma_n(4.0 * static_cast<double>(rule_size(L.cell, q + 1)) + 8) * std::fabs(L.fine);
+  r.F = std::min(1.0, L.fine / area);
+  r.error_estimate = (L.err + L.round + sum_rounding) / area;
+  r.method.order = q + 1;
+  r.method.depth = 0;
+  return r;
+}
+
 /// A leaf's error bound: its level disagreement where that is trustworthy, else also its area
 /// (the kernel lies in [0, 1], so neither rule nor truth can be further apart than that).
 double leaf_error(const Scratch::Leaf& L, const std::vector<std::array<Vec3, 2>>& edges) {
@@ -336,7 +395,7 @@ void refine(PairContext& c, std::uint64_t& evals, double& I, double& E) {
   runI.add(I);
   runE.add(E);
   int depth = s.roots[0].depth + 1;
-  const double floor_int = tol::kAreaFFAbsFloor * c.R.area;
+  const double floor_int = absolute_floor(o) * c.R.area;
   const long long step_cost = static_cast<long long>(16 * rule_size(s.roots[0], o.order));
   bool converged = true;
   while (true) {
@@ -363,7 +422,7 @@ void refine(PairContext& c, std::uint64_t& evals, double& I, double& E) {
   leaf_totals(s, I, E);
   c.out.method.depth = depth;
   c.out.method.converged = converged;
-  c.out.method.evaluations = evals;
+  c.out.method.evaluations += evals;  // after the ladder's try, if any
 }
 
 /// Adaptive step 3 (shadowed pairs): visibility at every leaf's fine points (the leaves the
@@ -406,6 +465,37 @@ double shadowed_leaves(PairContext& c) {
   return value;
 }
 
+/// The ladder for a far pair (ladder_order): rungs q, q + 1, ... up to Q, each the rule of order q
+/// on the receiver against order q + 1, until one meets the tolerance (the matrix's batched path
+/// forms the first rung's sums the same way). False: the pair is subdivided at Q.
+bool ladder_pair(PairContext& c) {
+  Scratch& s = c.s;
+  if (c.touching || c.shadow || c.out.method.clipped || (s.R.size() != 3 && s.R.size() != 4)) return false;
+  const int q0 = ladder_order(c.R.polygon, c.S.polygon, c.S.area, c.o);
+  if (q0 == 0) return false;
+  Cell root;
+  root.quad = s.R.size() == 4;
+  for (std::size_t k = 0; k < s.R.size(); ++k) root.c[k] = s.R[k];
+  s.cells.assign(1, root);
+  std::vector<double> vals, rnds;
+  std::uint64_t evals = 0;
+  eval_cells(s, s.cells, q0, c.nr, vals, rnds, evals);
+  double coarse = vals[0];
+  for (int q = q0; q <= c.o.order && q < kMaxFormFactorOrder; ++q) {
+    eval_cells(s, s.cells, q + 1, c.nr, vals, rnds, evals);
+    const Scratch::Leaf L = rung_leaf(root, coarse, vals[0], rnds[0], s.near_edges);
+    if (rung_accepts(L, c.o, c.R.area)) {
+      const std::uint64_t spent = c.out.method.evaluations + evals;
+      c.out = rung_result(L, q, c.R.area);
+      c.out.method.evaluations = spent;
+      return true;
+    }
+    coarse = vals[0];
+  }
+  c.out.method.evaluations += evals;
+  return false;
+}
+
 /// Adaptive: refine, then shadow, then F and its error bound.
 void adaptive_pair(PairContext& c) {
   Scratch& s = c.s;
@@ -443,8 +533,11 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
   if (c.shadow && !vis.shadows) s.sampler.set(s.S);
   if (vis.shadows) c.hidden = pair_occluders(R, S, vis, s);
   c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
-  if (adaptive) adaptive_pair(c);
-  else fixed_order_pair(c);
+  if (adaptive) {
+    if (!ladder_pair(c)) adaptive_pair(c);
+  } else {
+    fixed_order_pair(c);
+  }
   return out;
 }
 

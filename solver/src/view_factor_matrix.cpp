@@ -65,6 +65,7 @@ struct ShooterScratch {
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
+  std::vector<std::vector<std::uint32_t>> clean_at;  // adaptive: those receivers by ladder order
   std::vector<double> K, Kabs;
   std::vector<Vec3> corners;
   ShooterGeom geom;
@@ -117,12 +118,16 @@ class MatrixBuilder {
   [[nodiscard]] bool shadowed(std::size_t j, std::size_t i) const;
   [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i) const;
   [[nodiscard]] PatchRef patch_ref(std::size_t p) const;
+  const std::vector<std::array<Vec3, 2>>& near_edges(std::size_t i, std::size_t j, ShooterScratch& ss) const;
   void add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col, LocalStats& st) const;
   void pair_path(std::size_t j, std::size_t i, bool shadow, const Column& col, ShooterScratch& ss,
                  LocalStats& st) const;
   void run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset, std::size_t stride,
-                  ShooterScratch& ss) const;
-  void first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+                  const std::vector<std::uint32_t>& clean, ShooterScratch& ss) const;
+  void first_level(std::size_t i, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
+                   LocalStats& st) const;
+  void rung(std::size_t i, int q, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
+            LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void shoot(std::size_t i, const Column& col);
 
@@ -141,10 +146,15 @@ class MatrixBuilder {
   std::vector<std::uint32_t> rule_offset_;
   PointBatch rules_;
   std::vector<double> rule_w_;
-  // Adaptive: 5 cells per patch (its rule, its four children's): first_offset_[5p + c] .. [5p + c + 1].
-  std::vector<std::uint32_t> first_offset_;
-  PointBatch first_;
-  std::vector<double> first_w_;
+  // Adaptive: rules of triangle and quad receivers, `cells` per patch: rule k of patch p is
+  // points[offset[cells·p + k]] .. [offset[cells·p + k + 1]].
+  struct Rules {
+    std::vector<std::uint32_t> offset;
+    PointBatch points;
+    std::vector<double> w;
+  };
+  Rules first_;                // the first level at Q: the rule and its four children's (5 cells)
+  std::vector<Rules> rungs_;   // the ladder's rung q: the rules of order q and q + 1 (2 cells)
   std::vector<std::uint32_t> occluders_;
   bool sample_vis_ = false, cull_ = true;
   std::optional<RayCaster> caster_;
@@ -188,29 +198,44 @@ void MatrixBuilder::fixed_order_rules() {
   }
 }
 
-// Every triangle or quad receiver's first level (its rule and its four children's) once, so far
-// pairs, which the first level settles, go through the batched kernel too.
+// Every triangle or quad receiver's first level (its rule and its four children's) and the
+// ladder's rungs (its rules of order q and q + 1, q <= Q) once, so far pairs, which these settle,
+// go through the batched kernel too.
 void MatrixBuilder::first_level_rules() {
-  first_offset_.assign(5 * N_ + 1, 0);
   std::vector<Vec3> pts;
   std::vector<double> w;
-  for (std::size_t p = 0; p < N_; ++p) {
-    const auto nc = scene_.corners(p);
-    for (int c = 0; c < 5; ++c) {
-      if (nc == 3 || nc == 4) {
-        Cell root;
-        root.quad = nc == 4;
+  // The cells' rules of every patch into r; cells_of(root) lists (cell, order) per rule.
+  auto build = [&](Rules& r, std::size_t per_patch, auto cells_of) {
+    r.offset.assign(per_patch * N_ + 1, 0);
+    for (std::size_t p = 0; p < N_; ++p) {
+      const auto nc = scene_.corners(p);
+      Cell root;
+      root.quad = nc == 4;
+      if (nc == 3 || nc == 4)
         for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[p] + k);
-        const Cell cell = c == 0 ? root : detail::children(root)[c - 1];
-        pts.clear();
-        w.clear();
-        detail::cell_rule(cell, o_.order, pts, w);
-        for (const auto& q : pts) first_.push(q, scene_.normal(p));
-        first_w_.insert(first_w_.end(), w.begin(), w.end());
+      const auto list = cells_of(root);
+      for (std::size_t c = 0; c < per_patch; ++c) {
+        if (nc == 3 || nc == 4) {
+          pts.clear();
+          w.clear();
+          detail::cell_rule(list[c].first, list[c].second, pts, w);
+          for (const auto& x : pts) r.points.push(x, scene_.normal(p));
+          r.w.insert(r.w.end(), w.begin(), w.end());
+        }
+        r.offset[per_patch * p + c + 1] = static_cast<std::uint32_t>(r.points.size());
       }
-      first_offset_[5 * p + c + 1] = static_cast<std::uint32_t>(first_.size());
     }
-  }
+  };
+  build(first_, 5, [&](const Cell& root) {
+    std::array<std::pair<Cell, int>, 5> l;
+    l[0] = {root, o_.order};
+    const auto ch = detail::children(root);
+    for (int c = 0; c < 4; ++c) l[1 + c] = {ch[c], o_.order};
+    return l;
+  });
+  rungs_.assign(static_cast<std::size_t>(o_.order) + 1, Rules{});
+  for (int q = 1; q <= o_.order && q < kMaxFormFactorOrder; ++q)
+    build(rungs_[q], 2, [&](const Cell& root) { return std::array<std::pair<Cell, int>, 2>{{{root, q}, {root, q + 1}}}; });
 }
 
 // Possible occluders: patches with some scene point strictly behind their plane. A segment
@@ -288,6 +313,23 @@ PatchRef MatrixBuilder::patch_ref(std::size_t p) const {
                   scene_.normal(p), scene_.area[p], static_cast<std::uint32_t>(p)};
 }
 
+// The shooter i's edges off the receiver j's plane, as integrate_pair lists them (in ss).
+const std::vector<std::array<Vec3, 2>>& MatrixBuilder::near_edges(std::size_t i, std::size_t j,
+                                                                  ShooterScratch& ss) const {
+  auto& edges = ss.pair.near_edges;
+  edges.clear();
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  const Vec3 nr = scene_.normal(j);
+  const double dR = dot(nr, scene_.corner(scene_.corner_offset[j]));
+  for (std::size_t k = 0; k < m; ++k) {
+    const Vec3 a = scene_.corner(scene_.corner_offset[i] + k);
+    const Vec3 b = scene_.corner(scene_.corner_offset[i] + (k + 1 == m ? 0 : k + 1));
+    if (std::fabs(dot(nr, a) - dR) <= eps_ && std::fabs(dot(nr, b) - dR) <= eps_) continue;
+    edges.push_back({a, b});
+  }
+  return edges;
+}
+
 void MatrixBuilder::add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col,
                              LocalStats& st) const {
   const auto I = row_of_patch_[j];
@@ -316,16 +358,17 @@ void MatrixBuilder::pair_path(std::size_t j, std::size_t i, bool shadow, const C
 // The kernel over the clean receivers' points (`stride` offsets per receiver in `offset`), run by
 // run of consecutive receivers straight from the rule arrays (no copies), into ss.K and ss.Kabs.
 void MatrixBuilder::run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset,
-                               std::size_t stride, ShooterScratch& ss) const {
+                               std::size_t stride, const std::vector<std::uint32_t>& clean,
+                               ShooterScratch& ss) const {
   std::size_t M = 0;
-  for (auto j : ss.clean) M += offset[stride * (j + 1)] - offset[stride * j];
+  for (auto j : clean) M += offset[stride * (j + 1)] - offset[stride * j];
   ss.K.resize(M);
   ss.Kabs.resize(M);
   std::size_t q = 0;
-  for (std::size_t a = 0; a < ss.clean.size();) {
+  for (std::size_t a = 0; a < clean.size();) {
     std::size_t b = a + 1;
-    while (b < ss.clean.size() && ss.clean[b] == ss.clean[b - 1] + 1) ++b;
-    const auto k0 = offset[stride * ss.clean[a]], k1 = offset[stride * (ss.clean[b - 1] + 1)];
+    while (b < clean.size() && clean[b] == clean[b - 1] + 1) ++b;
+    const auto k0 = offset[stride * clean[a]], k1 = offset[stride * (clean[b - 1] + 1)];
     kernel::active().form_factors_bounded(ss.geom.view(), points.view(k0, k1 - k0), ss.K.data() + q,
                                           ss.Kabs.data() + q);
     q += k1 - k0;
@@ -333,18 +376,21 @@ void MatrixBuilder::run_kernel(const PointBatch& points, const std::vector<std::
   }
 }
 
-// Adaptive, batched: the first level of every candidate receiver; a pair it settles gets exactly
-// integrate_pair's result (same cells, same sums), the others go through integrate_pair.
-void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
-  run_kernel(first_, first_offset_, 5, ss);
+// Adaptive, batched: the first level at order q of every candidate receiver whose ladder order is
+// q; a pair it settles gets exactly integrate_pair's result (same cells, same sums), the others go
+// through integrate_pair.
+void MatrixBuilder::first_level(std::size_t i, const std::vector<std::uint32_t>& clean, const Column& col,
+                                ShooterScratch& ss, LocalStats& st) const {
+  const auto& F1 = first_;
+  run_kernel(F1.points, F1.offset, 5, clean, ss);
   std::size_t q = 0;
   const auto m = static_cast<std::size_t>(scene_.corners(i));
-  for (auto j : ss.clean) {
+  for (auto j : clean) {
     double v[5] = {0, 0, 0, 0, 0}, rnd[5] = {0, 0, 0, 0, 0};
     for (int c = 0; c < 5; ++c)
-      for (auto k = first_offset_[5 * j + c]; k < first_offset_[5 * j + c + 1]; ++k, ++q) {
-        v[c] += first_w_[k] * ss.K[q];
-        rnd[c] += first_w_[k] * detail::kernel_rounding(ss.Kabs[q], m);
+      for (auto k = F1.offset[5 * j + c]; k < F1.offset[5 * j + c + 1]; ++k, ++q) {
+        v[c] += F1.w[k] * ss.K[q];
+        rnd[c] += F1.w[k] * detail::kernel_rounding(ss.Kabs[q], m);
       }
     Scratch::Leaf L;
     const auto nc = scene_.corners(j);
@@ -352,20 +398,9 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
     for (std::size_t k = 0; k < nc; ++k) L.cell.c[k] = scene_.corner(scene_.corner_offset[j] + k);
     L.coarse = v[0];
     for (int c = 0; c < 4; ++c) { L.child[c] = v[1 + c]; L.fine += L.child[c]; L.round += rnd[1 + c]; }
-    // The shooter's edges off the receiver's plane, as integrate_pair lists them.
-    auto& edges = ss.pair.near_edges;
-    edges.clear();
-    const Vec3 nr = scene_.normal(j);
-    const double dR = dot(nr, scene_.corner(scene_.corner_offset[j]));
-    for (std::size_t k = 0; k < m; ++k) {
-      const Vec3 a = scene_.corner(scene_.corner_offset[i] + k);
-      const Vec3 b = scene_.corner(scene_.corner_offset[i] + (k + 1 == m ? 0 : k + 1));
-      if (std::fabs(dot(nr, a) - dR) <= eps_ && std::fabs(dot(nr, b) - dR) <= eps_) continue;
-      edges.push_back({a, b});
-    }
-    L.err = detail::leaf_error(L, edges);
+    L.err = detail::leaf_error(L, near_edges(i, j, ss));
     const double A = scene_.area[j];
-    if (!(L.err <= std::max(o_.tolerance * std::fabs(L.fine), tol::kAreaFFAbsFloor * A))) {
+    if (!(L.err <= std::max(o_.tolerance * std::fabs(L.fine), detail::absolute_floor(o_) * A))) {
       pair_path(j, i, false, col, ss, st);
       continue;
     }
@@ -376,7 +411,38 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
     r.error_estimate = (L.err + L.round + sum_rounding) / A;
     r.method.order = o_.order;
     r.method.depth = 1;
-    r.method.evaluations = first_offset_[5 * j + 5] - first_offset_[5 * j];
+    r.method.evaluations = F1.offset[5 * j + 5] - F1.offset[5 * j];
+    add_pair(j, r, false, col, st);
+  }
+}
+
+// The ladder's rung q, batched: the rules of order q and q + 1 of every receiver whose ladder
+// starts at q; a pair it settles gets exactly integrate_pair's result (same rules, same sums), the
+// others go through integrate_pair (which climbs on).
+void MatrixBuilder::rung(std::size_t i, int q_order, const std::vector<std::uint32_t>& clean, const Column& col,
+                         ShooterScratch& ss, LocalStats& st) const {
+  const auto& Rq = rungs_[q_order];
+  run_kernel(Rq.points, Rq.offset, 2, clean, ss);
+  std::size_t q = 0;
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  for (auto j : clean) {
+    double v[2] = {0, 0}, rnd = 0;
+    for (int c = 0; c < 2; ++c)
+      for (auto k = Rq.offset[2 * j + c]; k < Rq.offset[2 * j + c + 1]; ++k, ++q) {
+        v[c] += Rq.w[k] * ss.K[q];
+        if (c == 1) rnd += Rq.w[k] * detail::kernel_rounding(ss.Kabs[q], m);
+      }
+    Cell root;
+    const auto nc = scene_.corners(j);
+    root.quad = nc == 4;
+    for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[j] + k);
+    const auto L = detail::rung_leaf(root, v[0], v[1], rnd, near_edges(i, j, ss));
+    if (!detail::rung_accepts(L, o_, scene_.area[j])) {
+      pair_path(j, i, false, col, ss, st);
+      continue;
+    }
+    auto r = detail::rung_result(L, q_order, scene_.area[j]);
+    r.method.evaluations = Rq.offset[2 * j + 2] - Rq.offset[2 * j];
     add_pair(j, r, false, col, st);
   }
 }
@@ -384,7 +450,7 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
 // The batched fixed-order path: Σ_q w_q K_q per clean receiver in rule order, then / A_j (the sum
 // integrate_pair forms).
 void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const {
-  run_kernel(rules_, rule_offset_, 1, ss);
+  run_kernel(rules_, rule_offset_, 1, ss.clean, ss);
   st.evals += ss.K.size();
   st.depth(0, ss.clean.size());
   std::size_t q = 0;
@@ -410,6 +476,9 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
   ss.clean.clear();
+  ss.clean_at.resize(adaptive_ ? rungs_.size() : 0);
+  for (auto& l : ss.clean_at) l.clear();
+  const PatchRef shooter = patch_ref(i);
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
@@ -421,14 +490,23 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
     ++facing;
     const bool shadow = shadowed(j, i);
     const bool batched = c == detail::kPairClean && !shadow &&
-                         (!adaptive_ || (first_offset_[5 * j + 5] > first_offset_[5 * j] && first_level_candidate(j, i)));
-    if (batched) ss.clean.push_back(static_cast<std::uint32_t>(j));
-    else pair_path(j, i, shadow, col, ss, st);
+                         (!adaptive_ || (first_.offset[5 * j + 5] > first_.offset[5 * j] && first_level_candidate(j, i)));
+    if (!batched) {
+      pair_path(j, i, shadow, col, ss, st);
+      continue;
+    }
+    // adaptive: the ladder's first rung (0: none, the first level at Q)
+    const int q = adaptive_ ? detail::ladder_order(patch_ref(j).polygon, shooter.polygon, shooter.area, o_) : 0;
+    (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
   }
   st.facing += facing;
-  if (ss.clean.empty()) return;
-  if (adaptive_) first_level(i, col, ss, st);
-  else fixed_order_batch(col, ss, st);
+  if (!adaptive_) {
+    if (!ss.clean.empty()) fixed_order_batch(col, ss, st);
+    return;
+  }
+  for (int q = 1; q < static_cast<int>(ss.clean_at.size()); ++q)
+    if (!ss.clean_at[q].empty()) rung(i, q, ss.clean_at[q], col, ss, st);
+  if (!ss.clean.empty()) first_level(i, ss.clean, col, ss, st);
 }
 
 // Each column is written by one task in a fixed order: identical for any thread count. A row of

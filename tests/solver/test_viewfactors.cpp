@@ -246,6 +246,44 @@ BOOST_AUTO_TEST_CASE(error_estimate_bounds_the_true_error_over_the_ladder) {
       }
 }
 
+BOOST_AUTO_TEST_CASE(far_pairs_take_a_lower_order_and_the_estimate_still_bounds_the_error) {
+  // Small squares 1 apart (the ladder's far pairs): the rule over the whole receiver at the order
+  // the separation predicts, against the next order. Over orders, relative and absolute
+  // tolerances, the estimate is never below the true error and meets the tolerance; most pairs
+  // are settled on the ladder (depth 0, no subdivision), and an absolute tolerance above EPS·F
+  // lets a pair stop with fewer kernel evaluations than the relative one alone.
+  int ladder = 0, cases = 0;
+  for (double a : {0.05, 0.1, 0.2})
+    for (int Q : {2, 3, 4})
+      for (double eps : {1e-3, 1e-4, 1e-6, 1e-8})
+        for (double abs_tol : {0.0, 1e-7, 1e-9}) {
+          const auto [R, S] = parallel_pair(a, a, 1);
+          const double golden = catalog_parallel(a, a, 1);
+          FormFactorOptions o;
+          o.order = Q;
+          o.tolerance = eps;
+          o.absolute_tolerance = abs_tol;
+          const auto r = area_form_factor(R.ref(), S.ref(), o);
+          const double err = std::fabs(r.F - golden);
+          BOOST_TEST_INFO_SCOPE("a=" << a << " Q=" << Q << " EPS=" << eps << " abs=" << abs_tol << " F=" << r.F
+                                     << " order " << r.method.order << " evals " << r.method.evaluations);
+          BOOST_TEST(r.error_estimate >= err);
+          BOOST_TEST(r.method.converged);
+          BOOST_TEST(r.error_estimate <= std::max({eps * r.F, abs_tol, tol::kAreaFFAbsFloor}) + 1e-13);
+          ladder += r.method.depth == 0;
+          ++cases;
+          if (abs_tol > 0) {
+            o.absolute_tolerance = 0;
+            const auto rel = area_form_factor(R.ref(), S.ref(), o);
+            BOOST_TEST(r.method.evaluations <= rel.method.evaluations);
+            if (a == 0.05 && Q == 3 && eps == 1e-8 && abs_tol == 1e-7)  // order 2 against 3, not 3 against 4
+              BOOST_TEST(r.method.evaluations < rel.method.evaluations);
+          }
+        }
+  BOOST_TEST_MESSAGE(ladder << " of " << cases << " far pairs settled on the ladder");
+  BOOST_TEST(2 * ladder > cases);
+}
+
 BOOST_AUTO_TEST_SUITE_END()
 
 // ---------------------------------------------------------------------------------------------
@@ -455,19 +493,22 @@ BOOST_AUTO_TEST_CASE(matrices_do_not_depend_on_thread_count) {
   const auto p = prepare_obj("vf_threads.obj", kObstructed, 0.25);
   std::vector<std::uint32_t> self(p.scene.size());
   for (std::size_t k = 0; k < self.size(); ++k) self[k] = static_cast<std::uint32_t>(k);
-  for (double eps : {0.0, 1e-5}) {
+  for (double eps : {0.0, 1e-5, 1e-3}) {
     ViewFactorOptions o;
-    o.pair.order = 2;
+    o.pair.order = 3;
     o.pair.tolerance = eps;
+    o.pair.absolute_tolerance = eps == 1e-3 ? 1e-6 : 0.0;  // the ladder's lower orders taken often
     o.pair.vis_samples = 9;
-    std::vector<MatrixBuffer> runs;
+    std::vector<MatrixBuffer> runs, errors;
     for (int t : {1, 2}) {
       tbb::global_control c(tbb::global_control::max_allowed_parallelism, t);
       auto m = view_factor_matrix(p.scene, self, self.size(), o);
       BOOST_REQUIRE(m.ok());
       runs.push_back(m->exchange);
+      errors.push_back(m->error);
     }
     BOOST_TEST((runs[0] == runs[1]));  // bitwise
+    BOOST_TEST((errors[0] == errors[1]));
   }
 }
 
@@ -484,10 +525,11 @@ BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
   for (std::size_t k = 0; k < self.size(); ++k) self[k] = static_cast<std::uint32_t>(k);
   auto caster = RayCaster::build(s);
   BOOST_REQUIRE(caster.ok());
-  for (double eps : {0.0, 1e-4}) {
+  for (double eps : {0.0, 1e-4, 1e-2}) {
     ViewFactorOptions o;
     o.pair.order = 2;
     o.pair.tolerance = eps;
+    o.pair.absolute_tolerance = eps == 1e-2 ? 1e-4 : 0.0;  // far pairs at the ladder's order 1
     o.pair.vis_samples = 4;
     auto mm = view_factor_matrix(s, self, self.size(), o);
     BOOST_REQUIRE(mm.ok());

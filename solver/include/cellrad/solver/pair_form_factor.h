@@ -13,8 +13,17 @@
 //   tolerance EPS  global adaptive subdivision of the receiver (quads into 4 by their bilinear
 //                  map, triangles into 4 by midpoints): the cell with the largest disagreement
 //                  between its own rule and its four children's is split next, until the sum of
-//                  disagreements is below max(EPS·|F|, tol::kAreaFFAbsFloor). Refinement
+//                  disagreements is below max(EPS·|F|, abs tolerance, tol::kAreaFFAbsFloor). Refinement
 //                  concentrates at a shared edge by itself, so such pairs converge.
+//                  A far pair (unclipped, not touching, unshadowed, a triangle or quad receiver)
+//                  first climbs the ladder: the receiver rule of order q on the whole receiver
+//                  against order q + 1, from the lowest q <= Q its separation predicts is enough
+//                  (tol::kAreaFFLadderMargin) up to Q; it keeps order q + 1 at the first rung
+//                  where their disagreement meets the tolerance (it is the error estimate, the
+//                  rule's disagreement with a less accurate one, as for a refined cell), else it
+//                  is subdivided at Q as above.
+//   abs tolerance  a pair also stops when its error bound is below this (F units): far pairs
+//                  with small F then stop at a low order (thermal use: an absolute error per entry).
 //   vis samples S  for a pair that something may occlude: S rays from each receiver point to S
 //                  stratified shooter points, jittered by a hash of the two patch ids (the same
 //                  for any thread count and run). The blocked rays estimate the blocked part B
@@ -43,6 +52,8 @@ inline constexpr int kMaxFormFactorOrder = 16;
 struct FormFactorOptions {
   int order = 1;             // Q in [1, kMaxFormFactorOrder]: receiver points per direction
   double tolerance = 0;      // EPS > 0: adaptive subdivision to this relative error; 0: fixed order
+  double absolute_tolerance = 0;  // adaptive: a pair also stops when its error bound is <= this (a
+                                  // form factor; 0: relative only, above tol::kAreaFFAbsFloor)
   int vis_samples = 0;       // S >= 0: rays per receiver point for pairs that may be occluded
   bool exact_shadows = false;  // view-factor matrices: occluders clipped out of the shooter at each
                                // receiver point (occluded_form_factor.h) instead of S rays

@@ -66,6 +66,16 @@ inline constexpr long long kAreaFFMaxEvaluations = 1LL << 22;
 /// reaches the edge can agree with its children while both miss the layer.
 inline constexpr double kAreaFFAdmissibleRadii = 3.0;
 
+/// The adaptive form factor's ladder (far pairs): the first receiver order q it tries is the
+/// lowest with (r/d)^(2q) <= this × max(EPS, A_abs / F_max), r the receiver's radius, d a lower
+/// bound of the pair's distance (corner means' distance minus both radii), F_max = A_S/(π d²) >=
+/// the point kernel. Unit: 1 (a fraction of the requested relative error). Reason: a q-point
+/// Gauss rule per direction over the receiver errs by ~3 (r/d)^(2q) relative to F where the
+/// kernel varies on the scale d at worst (its derivatives those of 1/d⁴); a half of the
+/// tolerance then usually passes the check at the first try. Only a predictor: an order is kept
+/// only when its disagreement with the next order meets the tolerance.
+inline constexpr double kAreaFFLadderMargin = 0.5;
+
 /// `--enforce-closure` rescales the symmetrised exchange matrix until every row sum is within
 /// this of 1 (or within γ(rows), the rounding bound of a row's sum, if that is larger; it also
 /// stops when an iteration no longer halves the worst row). Unit: 1 (row sum of view factors).
