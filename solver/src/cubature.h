@@ -150,8 +150,13 @@ inline double absolute_floor(const FormFactorOptions& o) {
 /// tol::kAreaFFLadderMargin × max(EPS, A_abs / F_max) (r: the receiver's radius about its corner
 /// mean, d: the corner means' distance minus both radii, F_max = A_S/(π d²)); 0: none (fixed
 /// order, d <= 0, or no order predicted enough). Geometry only: the same on the pair path and
-/// the matrix's batched path.
-int ladder_order(const PolygonView& R, const PolygonView& S, double area_S, const FormFactorOptions& o);
+/// the matrix's batched path (which keeps each patch's corner ball).
+struct CornerBall {
+  Vec3 c;        // the corner mean
+  double r = 0;  // the largest corner distance from it, rounded up (a bound)
+};
+CornerBall corner_ball(const PolygonView& P);
+int ladder_order(const CornerBall& R, const CornerBall& S, double area_S, const FormFactorOptions& o);
 
 /// The ladder's rung q on a root cell: the leaf of the rule of order q (coarse) against q + 1
 /// (fine, with its rounding bound), whether it meets the tolerance, and the pair's result.

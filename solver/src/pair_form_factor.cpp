@@ -72,11 +72,12 @@ double unoccluded_fraction(Scratch& s, const Vec3& x, const Vec3& nr, const Vec3
   return K > 0 ? std::clamp(1 - B / K, 0.0, 1.0) : 1.0;
 }
 
-double segment_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
+double segment_distance2(const Vec3& p, const Vec3& a, const Vec3& b) {
   const Vec3 d = b - a;
   const double L2 = dot(d, d);
   const double t = L2 > 0 ? std::clamp(dot(p - a, d) / L2, 0.0, 1.0) : 0.0;
-  return length(p - (a + d * t));
+  const Vec3 e = p - (a + d * t);
+  return dot(e, e);
 }
 
 /// A cell's disagreement between levels measures its error only when the kernel is smooth on it:
@@ -87,39 +88,35 @@ bool admissible(const Cell& c, const std::vector<std::array<Vec3, 2>>& edges) {
   Vec3 m;
   for (int k = 0; k < n; ++k) m += c.c[k];
   m = m / n;
-  double r = 0;
-  for (int k = 0; k < n; ++k) r = std::max(r, length(c.c[k] - m));
+  double r2 = 0;  // squared: no square roots on this per-leaf path
+  for (int k = 0; k < n; ++k) r2 = std::max(r2, dot(c.c[k] - m, c.c[k] - m));
+  const double limit2 = tol::kAreaFFAdmissibleRadii * tol::kAreaFFAdmissibleRadii * r2;
   for (const auto& e : edges)
-    if (segment_distance(m, e[0], e[1]) < tol::kAreaFFAdmissibleRadii * r) return false;
+    if (segment_distance2(m, e[0], e[1]) < limit2) return false;
   return true;
 }
 
 }  // namespace
 
-namespace {
-/// The corner mean and the largest corner distance from it (rounded up: a bound).
-void corner_ball(const PolygonView& P, Vec3& c, double& r) {
-  c = {};
-  for (std::size_t k = 0; k < P.count; ++k) c += Vec3{P.x[k], P.y[k], P.z[k]};
-  c = c / static_cast<double>(P.count);
+CornerBall corner_ball(const PolygonView& P) {
+  CornerBall b;
+  if (P.count == 0) return b;
+  for (std::size_t k = 0; k < P.count; ++k) b.c += Vec3{P.x[k], P.y[k], P.z[k]};
+  b.c = b.c / static_cast<double>(P.count);
   double r2 = 0;
   for (std::size_t k = 0; k < P.count; ++k) {
-    const Vec3 d = Vec3{P.x[k], P.y[k], P.z[k]} - c;
+    const Vec3 d = Vec3{P.x[k], P.y[k], P.z[k]} - b.c;
     r2 = std::max(r2, dot(d, d));
   }
-  r = std::sqrt(r2) * (1 + 1e-12);
+  b.r = std::sqrt(r2) * (1 + 1e-12);
+  return b;
 }
-}  // namespace
 
-int ladder_order(const PolygonView& R, const PolygonView& S, double area_S, const FormFactorOptions& o) {
-  if (!(o.tolerance > 0) || R.count < 3 || S.count < 3) return 0;
-  Vec3 cR, cS;
-  double rR = 0, rS = 0;
-  corner_ball(R, cR, rR);
-  corner_ball(S, cS, rS);
-  const double d = length(cR - cS) - rR - rS;
+int ladder_order(const CornerBall& R, const CornerBall& S, double area_S, const FormFactorOptions& o) {
+  if (!(o.tolerance > 0)) return 0;
+  const double d = length(R.c - S.c) - R.r - S.r;
   if (!(d > 0)) return 0;
-  const double h2 = (rR / d) * (rR / d);
+  const double h2 = (R.r / d) * (R.r / d);
   const double F_max = area_S / (kPi * d * d);
   const double allowed = tol::kAreaFFLadderMargin * std::max(o.tolerance, o.absolute_tolerance / F_max);
   double predicted = h2;
@@ -471,7 +468,7 @@ double shadowed_leaves(PairContext& c) {
 bool ladder_pair(PairContext& c) {
   Scratch& s = c.s;
   if (c.touching || c.shadow || c.out.method.clipped || (s.R.size() != 3 && s.R.size() != 4)) return false;
-  const int q0 = ladder_order(c.R.polygon, c.S.polygon, c.S.area, c.o);
+  const int q0 = ladder_order(corner_ball(c.R.polygon), corner_ball(c.S.polygon), c.S.area, c.o);
   if (q0 == 0) return false;
   Cell root;
   root.quad = s.R.size() == 4;

@@ -36,6 +36,9 @@ constexpr std::size_t kMaxCulledOccluders = 256;
 // Shooters of one row run in parallel in chunks of this many partial columns (memory: chunk ×
 // rows doubles per row). A performance setting; the sums are in patch order for any value.
 constexpr std::size_t kShooterChunk = 32;
+// The mirrored half of a symmetric matrix is copied in tiles of this many rows and columns
+// (2 × 64² doubles stay in L2). A performance setting.
+constexpr std::size_t kMirrorTile = 64;
 
 struct Box {
   Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
@@ -106,6 +109,8 @@ class MatrixBuilder {
   Status prepare(ViewFactorStats& stats);
   /// Column J (the patches of row J as shooters) of m.
   void fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods);
+  /// symmetric_: the entries above the diagonal from those below.
+  void mirror_upper(ViewFactorMatrix& m) const;
   /// The per-thread statistics into the matrix's.
   void collect_stats(ViewFactorStats& S);
 
@@ -129,7 +134,7 @@ class MatrixBuilder {
   void rung(std::size_t i, int q, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
             LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
-  void shoot(std::size_t i, const Column& col);
+  void shoot(std::size_t i, const Column& col, std::uint32_t first_row = 0);
 
   const partition::FrozenScene& scene_;
   std::span<const std::uint32_t> row_of_patch_;
@@ -138,9 +143,15 @@ class MatrixBuilder {
   std::size_t N_;
   double eps_;  // plane-side tolerance, m
   bool adaptive_;
+  // Adaptive and every row one patch: each unordered pair is integrated once (receiver: the
+  // higher row), its exchange area and estimate written to both entries; pair statistics count it
+  // twice. Not at a fixed order: there a row sums to 1 to rounding only when all its entries
+  // integrate over its own receiver points (the point kernel closes in an enclosure).
+  bool symmetric_ = false;
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
   std::vector<double> plane_d_, radius_;
+  std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
   std::vector<std::uint32_t> rule_offset_;
@@ -246,8 +257,13 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
+  symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
-  if (adaptive_) first_level_rules();
+  if (adaptive_) {
+    first_level_rules();
+    ball_.resize(N_);
+    for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
+  }
   else fixed_order_rules();
   find_occluders();
   stats.possible_occluders = occluders_.size();
@@ -335,12 +351,13 @@ void MatrixBuilder::add_pair(std::size_t j, const PairFormFactor& r, bool shadow
   const auto I = row_of_patch_[j];
   col.acc[I] += scene_.area[j] * r.F;
   if (col.eacc) col.eacc[I] += scene_.area[j] * r.error_estimate;
-  st.clipped += r.method.clipped;
-  st.shadowed += shadow;
+  const std::uint64_t n = symmetric_ ? 2 : 1;  // ordered pairs this computation stands for
+  st.clipped += n * r.method.clipped;
+  st.shadowed += n * shadow;
   st.rays += r.method.rays;
   st.evals += r.method.evaluations;
-  st.not_converged += !r.method.converged;
-  st.depth(r.method.depth);
+  st.not_converged += n * !r.method.converged;
+  st.depth(r.method.depth, n);
   if (col.ord) {
     col.ord[I] = std::max(col.ord[I], static_cast<std::uint8_t>(r.method.order));
     col.dep[I] = std::max(col.dep[I], static_cast<std::uint8_t>(r.method.depth));
@@ -452,7 +469,7 @@ void MatrixBuilder::rung(std::size_t i, int q_order, const std::vector<std::uint
 void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const {
   run_kernel(rules_, rule_offset_, 1, ss.clean, ss);
   st.evals += ss.K.size();
-  st.depth(0, ss.clean.size());
+  st.depth(0, (symmetric_ ? 2 : 1) * ss.clean.size());
   std::size_t q = 0;
   for (auto j : ss.clean) {
     double sum = 0;
@@ -465,7 +482,8 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 
 // Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
 // the geometry only.
-void MatrixBuilder::shoot(std::size_t i, const Column& col) {
+// Receivers in rows below first_row are skipped (symmetric_: their entries are mirrored).
+void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_row) {
   auto& ss = scratch_.local();
   auto& st = stats_.local();
   ss.cls.resize(N_);
@@ -482,7 +500,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
-    if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly) continue;
+    if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly || row_of_patch_[j] < first_row) continue;
     if (c == detail::kPairExact) {
       c = detail::classify_patch_pair(scene_, plane_d_.data(), j, i, eps_);
       if (c == detail::kPairZero) continue;
@@ -496,10 +514,10 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
       continue;
     }
     // adaptive: the ladder's first rung (0: none, the first level at Q)
-    const int q = adaptive_ ? detail::ladder_order(patch_ref(j).polygon, shooter.polygon, shooter.area, o_) : 0;
+    const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
     (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
   }
-  st.facing += facing;
+  st.facing += (symmetric_ ? 2 : 1) * facing;
   if (!adaptive_) {
     if (!ss.clean.empty()) fixed_order_batch(col, ss, st);
     return;
@@ -516,9 +534,17 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
   Column col{&m.exchange[J * rows], adaptive_ ? &m.error[J * rows] : nullptr,
              pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
              pair_methods ? &m.rays[J * rows] : nullptr};
+  const auto& shooters = patches_of_row_[J];
+  if (symmetric_) {
+    // Column J's rows >= J only: entries (I, J) with I > J are integrated here (receiver I);
+    // mirror_upper copies them to (J, I) once every column is done.
+    std::fill(col.acc + J, col.acc + rows, 0.0);
+    if (col.eacc) std::fill(col.eacc + J, col.eacc + rows, 0.0);
+    shoot(shooters[0], col, static_cast<std::uint32_t>(J + 1));
+    return;  // the entries above the diagonal: mirror_upper, after every column
+  }
   std::fill(col.acc, col.acc + rows, 0.0);
   if (col.eacc) std::fill(col.eacc, col.eacc + rows, 0.0);
-  const auto& shooters = patches_of_row_[J];
   if (shooters.size() == 1) {
     shoot(shooters[0], col);
     return;
@@ -545,6 +571,26 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
         }
     }
   }
+}
+
+// symmetric_: entry (J, I) = (I, J) for I > J, in tiles (both reads and writes stay in cache),
+// in parallel; every entry written once, so for any thread count the same.
+void MatrixBuilder::mirror_upper(ViewFactorMatrix& m) const {
+  if (!symmetric_) return;
+  const std::size_t n = rows_, T = kMirrorTile, tiles = (n + T - 1) / T;
+  tbb::parallel_for(std::size_t{0}, tiles, [&](std::size_t tc) {  // tile column: the written columns
+    for (std::size_t tr = 0; tr <= tc; ++tr)
+      for (std::size_t c = tc * T; c < std::min(n, (tc + 1) * T); ++c)
+        for (std::size_t r = tr * T; r < std::min(c, (tr + 1) * T); ++r) {  // (r, c) above the diagonal
+          m.exchange[c * n + r] = m.exchange[r * n + c];
+          if (!m.error.empty()) m.error[c * n + r] = m.error[r * n + c];
+          if (!m.order.empty()) {
+            m.order[c * n + r] = m.order[r * n + c];
+            m.depth[c * n + r] = m.depth[r * n + c];
+            m.rays[c * n + r] = m.rays[r * n + c];
+          }
+        }
+  });
 }
 
 void MatrixBuilder::collect_stats(ViewFactorStats& S) {
@@ -621,6 +667,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
       }
     }
   });
+  builder.mirror_upper(m);
   builder.collect_stats(m.stats);
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;

@@ -518,7 +518,9 @@ BOOST_AUTO_TEST_SUITE(viewfactors)
 
 BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
   // The matrix batches far pairs through precomputed rules; every entry must still be exactly
-  // what area_form_factor gives for that pair (fixed and adaptive, occluded or not).
+  // what area_form_factor gives for that pair (fixed and adaptive, occluded or not). Adaptive
+  // with rows of one patch: each pair integrated once with the higher row as receiver, the other
+  // entry its mirror (bit for bit), so the matrix is exactly symmetric.
   const auto p = prepare_obj("vf_same.obj", kObstructed, 0.3);
   const auto& s = p.scene;
   std::vector<std::uint32_t> self(s.size());
@@ -546,13 +548,17 @@ BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
         };
         const auto f0 = area_form_factor(ref(j), ref(i), fo);
         const auto f1 = area_form_factor(ref(j), ref(i), fo, {&*caster, tol::kRayOffsetRel * s.diagonal});
-        const double got = mm->exchange[i * s.size() + j] / s.area[j];
         BOOST_TEST_INFO_SCOPE("eps=" << eps << " j=" << j << " i=" << i);
+        if (eps > 0) {  // adaptive: (i, j) the mirror of (j, i)
+          BOOST_TEST(mm->exchange[i * s.size() + j] == mm->exchange[j * s.size() + i]);
+          if (j < i) continue;
+        }
+        const double got = mm->exchange[i * s.size() + j] / s.area[j];
         BOOST_TEST((got == s.area[j] * f0.F / s.area[j] || got == s.area[j] * f1.F / s.area[j]));
         shadowed += got == s.area[j] * f1.F / s.area[j] && f1.F != f0.F;
         ++checked;
       }
-    BOOST_TEST(checked > 100u);
+    BOOST_TEST(checked > 50u);
     BOOST_TEST(shadowed > 0u);
   }
 }

@@ -70,7 +70,9 @@ struct ViewFactorMatrix {
   std::size_t rows = 0;
   std::vector<double> area;      // per row, m²
   /// Column-major exchange areas: exchange[J·rows + I] = A_I·F_IJ (m²). Reciprocity makes it
-  /// symmetric; the column layout is what the computation writes contiguously.
+  /// symmetric; adaptive with every row one patch, it is so exactly: each pair is integrated once (the
+  /// higher row's patch the receiver) and written to both entries, as is its estimate. The
+  /// column layout is what the computation writes contiguously.
   MatrixBuffer exchange;
   MatrixBuffer error;            // same layout: estimate of |error of A_I·F_IJ| (m²); empty if not estimated
   std::vector<std::uint8_t> order, depth;  // same layout, when pair_methods: max over patch pairs
@@ -86,7 +88,8 @@ struct ViewFactorMatrix {
   }
 };
 
-/// All F_IJ between the rows, in parallel over TBB (results identical for any thread count).
+/// All F_IJ between the rows, in parallel over TBB (results identical for any thread count);
+/// adaptive with rows of one patch each: every pair once, mirrored (ViewFactorMatrix::exchange).
 /// Rays are cast only for pairs that some patch could occlude (a patch with scene points behind
 /// its plane, in front of both, overlapping the pair's bounding box). Obstruction-only patches
 /// (row_of_patch[p] == kObstructionOnly) are occluders and nothing else. `reuse`: a previous matrix
