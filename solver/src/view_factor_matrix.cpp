@@ -14,6 +14,10 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -610,6 +614,18 @@ void MatrixBuilder::collect_stats(ViewFactorStats& S) {
   });
 }
 
+/// Asks for transparent huge pages over a large buffer not yet touched (Linux, THP in madvise
+/// mode): a 222 MiB matrix then faults in 2 MiB pages, not 57 k pages of 4 KiB (the faults were
+/// ~17 % of a 20 × 20 cube's run, perf). Advice only: nothing changes if it is refused.
+void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
+  const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+  const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#endif
+}
+
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
 /// buffers left uninitialised: each column's task zeroes its own, so the pages of a large matrix
 /// are first touched in parallel.
@@ -625,8 +641,13 @@ ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const s
   for (std::size_t p = 0; p < scene.size(); ++p)
     if (row_of_patch[p] != kObstructionOnly) m.area[row_of_patch[p]] += scene.area[p];
   m.exchange.resize(rows * rows);
-  if (adaptive) m.error.resize(rows * rows);
-  else m.error.clear();
+  advise_huge_pages(m.exchange.data(), m.exchange.size() * sizeof(double));
+  if (adaptive) {
+    m.error.resize(rows * rows);
+    advise_huge_pages(m.error.data(), m.error.size() * sizeof(double));
+  } else {
+    m.error.clear();
+  }
   if (pair_methods) {
     m.order.assign(rows * rows, 0);
     m.depth.assign(rows * rows, 0);
