@@ -278,6 +278,31 @@ std::vector<double> read_mtx(const fs::path& path, std::size_t& n) {
   return F;
 }
 
+BOOST_AUTO_TEST_CASE(viewfactors_absolute_tolerance_bounds_every_estimate) {
+  // --ff-abs-tol A: every pair's estimate is within max(EPS·F, A) plus rounding, and the report
+  // says so; with --ff-order alone it still means adaptive; with --ff-tol 0 it is refused.
+  const std::string cube = ::cellrad::testing::data("tests/white_furnace.obj").string();
+  const auto out = dir() / "cube_abs.csv";
+  const auto r = run_cli("viewfactors " + cube + " -q --ff-order 2 --ff-abs-tol 1e-3 -o " + out.string());
+  BOOST_TEST_INFO(r.err);
+  BOOST_REQUIRE(r.code == 0);
+  const auto j = nlohmann::json::parse(slurp(dir() / "cube_abs.json"));
+  BOOST_TEST(j["method"]["mode"].get<std::string>() == "adaptive");
+  BOOST_TEST(j["method"]["ff_abs_tol"].get<double>() == 1e-3);
+  BOOST_TEST(j["error_estimate_max"].get<double>() <= 1e-3 + 1e-12);
+  // the same at the relative 1e-6 alone takes more kernel evaluations (the touching faces refine)
+  const auto rel = run_cli("viewfactors " + cube + " -q --ff-order 2 --ff-tol 1e-6 -o " + (dir() / "cube_rel.csv").string());
+  BOOST_REQUIRE(rel.code == 0);
+  const auto jr = nlohmann::json::parse(slurp(dir() / "cube_rel.json"));
+  BOOST_TEST(j["pair_stats"]["kernel_evaluations"].get<std::uint64_t>() <
+             jr["pair_stats"]["kernel_evaluations"].get<std::uint64_t>());
+  BOOST_TEST(jr["error_estimate_max"].get<double>() < 1e-6);
+  const auto bad = run_cli("viewfactors " + cube + " -q --ff-tol 0 --ff-abs-tol 1e-3 -o " + (dir() / "cube_abs0.csv").string());
+  BOOST_TEST(bad.code != 0);
+  BOOST_TEST(bad.err.find("--ff-abs-tol needs the adaptive mode") != std::string::npos);
+  BOOST_TEST(!fs::exists(dir() / "cube_abs0.csv"));
+}
+
 BOOST_AUTO_TEST_CASE(viewfactors_outputs_name_every_surface_and_its_area) {
   write("named_cube.obj", named_cube(false));
   const std::string scene = (dir() / "named_cube.obj").string();
