@@ -69,12 +69,14 @@ inline constexpr double kAreaFFAdmissibleRadii = 3.0;
 /// The adaptive form factor's ladder (far pairs): the first receiver order q it tries is the
 /// lowest with (r/d)^(2q) <= this × max(EPS, A_abs / F_max), r the receiver's radius, d a lower
 /// bound of the pair's distance (corner means' distance minus both radii), F_max = A_S/(π d²) >=
-/// the point kernel. Unit: 1 (a fraction of the requested relative error). Reason: a q-point
-/// Gauss rule per direction over the receiver errs by ~3 (r/d)^(2q) relative to F where the
-/// kernel varies on the scale d at worst (its derivatives those of 1/d⁴); a half of the
-/// tolerance then usually passes the check at the first try. Only a predictor: an order is kept
-/// only when its disagreement with the next order meets the tolerance.
-inline constexpr double kAreaFFLadderMargin = 0.5;
+/// the point kernel. Unit: 1 (a multiple of the requested relative error). Reason: (r/d)^(2q) is
+/// the worst case of a q-point Gauss rule on a kernel varying on the scale d; real pairs do
+/// better (the corner-mean distance is a lower bound, the cosines are below 1), and a start too
+/// low costs only that rung. On the 30 × 30 cube (5400 faces, --ff-abs-tol 1e-7, one run each)
+/// 0.5, 2 and 8 took 178, 138 and 106 M kernel evaluations; the default --ff-tol 1e-6 203 M at 2
+/// and 189 M at 8. Only a predictor: an order is kept only when its disagreement with the next
+/// order meets the tolerance.
+inline constexpr double kAreaFFLadderMargin = 8.0;
 
 /// `--enforce-closure` rescales the symmetrised exchange matrix until every row sum is within
 /// this of 1 (or within γ(rows), the rounding bound of a row's sum, if that is larger; it also
