@@ -14,6 +14,10 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -36,6 +40,9 @@ constexpr std::size_t kMaxCulledOccluders = 256;
 // Shooters of one row run in parallel in chunks of this many partial columns (memory: chunk ×
 // rows doubles per row). A performance setting; the sums are in patch order for any value.
 constexpr std::size_t kShooterChunk = 32;
+// The mirrored half of a symmetric matrix is copied in tiles of this many rows and columns
+// (2 × 64² doubles stay in L2). A performance setting.
+constexpr std::size_t kMirrorTile = 64;
 
 struct Box {
   Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
@@ -65,6 +72,7 @@ struct ShooterScratch {
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
+  std::vector<std::vector<std::uint32_t>> clean_at;  // adaptive: those receivers by ladder order
   std::vector<double> K, Kabs;
   std::vector<Vec3> corners;
   ShooterGeom geom;
@@ -105,6 +113,8 @@ class MatrixBuilder {
   Status prepare(ViewFactorStats& stats);
   /// Column J (the patches of row J as shooters) of m.
   void fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods);
+  /// symmetric_: the entries above the diagonal from those below.
+  void mirror_upper(ViewFactorMatrix& m) const;
   /// The per-thread statistics into the matrix's.
   void collect_stats(ViewFactorStats& S);
 
@@ -117,14 +127,18 @@ class MatrixBuilder {
   [[nodiscard]] bool shadowed(std::size_t j, std::size_t i) const;
   [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i) const;
   [[nodiscard]] PatchRef patch_ref(std::size_t p) const;
+  const std::vector<std::array<Vec3, 2>>& near_edges(std::size_t i, std::size_t j, ShooterScratch& ss) const;
   void add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col, LocalStats& st) const;
   void pair_path(std::size_t j, std::size_t i, bool shadow, const Column& col, ShooterScratch& ss,
                  LocalStats& st) const;
   void run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset, std::size_t stride,
-                  ShooterScratch& ss) const;
-  void first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+                  const std::vector<std::uint32_t>& clean, ShooterScratch& ss) const;
+  void first_level(std::size_t i, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
+                   LocalStats& st) const;
+  void rung(std::size_t i, int q, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
+            LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
-  void shoot(std::size_t i, const Column& col);
+  void shoot(std::size_t i, const Column& col, std::uint32_t first_row = 0);
 
   const partition::FrozenScene& scene_;
   std::span<const std::uint32_t> row_of_patch_;
@@ -133,18 +147,29 @@ class MatrixBuilder {
   std::size_t N_;
   double eps_;  // plane-side tolerance, m
   bool adaptive_;
+  // Adaptive and every row one patch: each unordered pair is integrated once (receiver: the
+  // higher row), its exchange area and estimate written to both entries; pair statistics count it
+  // twice. Not at a fixed order: there a row sums to 1 to rounding only when all its entries
+  // integrate over its own receiver points (the point kernel closes in an enclosure).
+  bool symmetric_ = false;
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
   std::vector<double> plane_d_, radius_;
+  std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
   std::vector<std::uint32_t> rule_offset_;
   PointBatch rules_;
   std::vector<double> rule_w_;
-  // Adaptive: 5 cells per patch (its rule, its four children's): first_offset_[5p + c] .. [5p + c + 1].
-  std::vector<std::uint32_t> first_offset_;
-  PointBatch first_;
-  std::vector<double> first_w_;
+  // Adaptive: rules of triangle and quad receivers, `cells` per patch: rule k of patch p is
+  // points[offset[cells·p + k]] .. [offset[cells·p + k + 1]].
+  struct Rules {
+    std::vector<std::uint32_t> offset;
+    PointBatch points;
+    std::vector<double> w;
+  };
+  Rules first_;                // the first level at Q: the rule and its four children's (5 cells)
+  std::vector<Rules> rungs_;   // the ladder's rung q: the rules of order q and q + 1 (2 cells)
   std::vector<std::uint32_t> occluders_;
   bool sample_vis_ = false, cull_ = true;
   std::optional<RayCaster> caster_;
@@ -188,29 +213,44 @@ void MatrixBuilder::fixed_order_rules() {
   }
 }
 
-// Every triangle or quad receiver's first level (its rule and its four children's) once, so far
-// pairs, which the first level settles, go through the batched kernel too.
+// Every triangle or quad receiver's first level (its rule and its four children's) and the
+// ladder's rungs (its rules of order q and q + 1, q <= Q) once, so far pairs, which these settle,
+// go through the batched kernel too.
 void MatrixBuilder::first_level_rules() {
-  first_offset_.assign(5 * N_ + 1, 0);
   std::vector<Vec3> pts;
   std::vector<double> w;
-  for (std::size_t p = 0; p < N_; ++p) {
-    const auto nc = scene_.corners(p);
-    for (int c = 0; c < 5; ++c) {
-      if (nc == 3 || nc == 4) {
-        Cell root;
-        root.quad = nc == 4;
+  // The cells' rules of every patch into r; cells_of(root) lists (cell, order) per rule.
+  auto build = [&](Rules& r, std::size_t per_patch, auto cells_of) {
+    r.offset.assign(per_patch * N_ + 1, 0);
+    for (std::size_t p = 0; p < N_; ++p) {
+      const auto nc = scene_.corners(p);
+      Cell root;
+      root.quad = nc == 4;
+      if (nc == 3 || nc == 4)
         for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[p] + k);
-        const Cell cell = c == 0 ? root : detail::children(root)[c - 1];
-        pts.clear();
-        w.clear();
-        detail::cell_rule(cell, o_.order, pts, w);
-        for (const auto& q : pts) first_.push(q, scene_.normal(p));
-        first_w_.insert(first_w_.end(), w.begin(), w.end());
+      const auto list = cells_of(root);
+      for (std::size_t c = 0; c < per_patch; ++c) {
+        if (nc == 3 || nc == 4) {
+          pts.clear();
+          w.clear();
+          detail::cell_rule(list[c].first, list[c].second, pts, w);
+          for (const auto& x : pts) r.points.push(x, scene_.normal(p));
+          r.w.insert(r.w.end(), w.begin(), w.end());
+        }
+        r.offset[per_patch * p + c + 1] = static_cast<std::uint32_t>(r.points.size());
       }
-      first_offset_[5 * p + c + 1] = static_cast<std::uint32_t>(first_.size());
     }
-  }
+  };
+  build(first_, 5, [&](const Cell& root) {
+    std::array<std::pair<Cell, int>, 5> l;
+    l[0] = {root, o_.order};
+    const auto ch = detail::children(root);
+    for (int c = 0; c < 4; ++c) l[1 + c] = {ch[c], o_.order};
+    return l;
+  });
+  rungs_.assign(static_cast<std::size_t>(o_.order) + 1, Rules{});
+  for (int q = 1; q <= o_.order && q < kMaxFormFactorOrder; ++q)
+    build(rungs_[q], 2, [&](const Cell& root) { return std::array<std::pair<Cell, int>, 2>{{{root, q}, {root, q + 1}}}; });
 }
 
 // Possible occluders: patches with some scene point strictly behind their plane. A segment
@@ -221,8 +261,13 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
+  symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
-  if (adaptive_) first_level_rules();
+  if (adaptive_) {
+    first_level_rules();
+    ball_.resize(N_);
+    for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
+  }
   else fixed_order_rules();
   find_occluders();
   stats.possible_occluders = occluders_.size();
@@ -288,17 +333,35 @@ PatchRef MatrixBuilder::patch_ref(std::size_t p) const {
                   scene_.normal(p), scene_.area[p], static_cast<std::uint32_t>(p)};
 }
 
+// The shooter i's edges off the receiver j's plane, as integrate_pair lists them (in ss).
+const std::vector<std::array<Vec3, 2>>& MatrixBuilder::near_edges(std::size_t i, std::size_t j,
+                                                                  ShooterScratch& ss) const {
+  auto& edges = ss.pair.near_edges;
+  edges.clear();
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  const Vec3 nr = scene_.normal(j);
+  const double dR = dot(nr, scene_.corner(scene_.corner_offset[j]));
+  for (std::size_t k = 0; k < m; ++k) {
+    const Vec3 a = scene_.corner(scene_.corner_offset[i] + k);
+    const Vec3 b = scene_.corner(scene_.corner_offset[i] + (k + 1 == m ? 0 : k + 1));
+    if (std::fabs(dot(nr, a) - dR) <= eps_ && std::fabs(dot(nr, b) - dR) <= eps_) continue;
+    edges.push_back({a, b});
+  }
+  return edges;
+}
+
 void MatrixBuilder::add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col,
                              LocalStats& st) const {
   const auto I = row_of_patch_[j];
   col.acc[I] += scene_.area[j] * r.F;
   if (col.eacc) col.eacc[I] += scene_.area[j] * r.error_estimate;
-  st.clipped += r.method.clipped;
-  st.shadowed += shadow;
+  const std::uint64_t n = symmetric_ ? 2 : 1;  // ordered pairs this computation stands for
+  st.clipped += n * r.method.clipped;
+  st.shadowed += n * shadow;
   st.rays += r.method.rays;
   st.evals += r.method.evaluations;
-  st.not_converged += !r.method.converged;
-  st.depth(r.method.depth);
+  st.not_converged += n * !r.method.converged;
+  st.depth(r.method.depth, n);
   if (col.ord) {
     col.ord[I] = std::max(col.ord[I], static_cast<std::uint8_t>(r.method.order));
     col.dep[I] = std::max(col.dep[I], static_cast<std::uint8_t>(r.method.depth));
@@ -316,16 +379,17 @@ void MatrixBuilder::pair_path(std::size_t j, std::size_t i, bool shadow, const C
 // The kernel over the clean receivers' points (`stride` offsets per receiver in `offset`), run by
 // run of consecutive receivers straight from the rule arrays (no copies), into ss.K and ss.Kabs.
 void MatrixBuilder::run_kernel(const PointBatch& points, const std::vector<std::uint32_t>& offset,
-                               std::size_t stride, ShooterScratch& ss) const {
+                               std::size_t stride, const std::vector<std::uint32_t>& clean,
+                               ShooterScratch& ss) const {
   std::size_t M = 0;
-  for (auto j : ss.clean) M += offset[stride * (j + 1)] - offset[stride * j];
+  for (auto j : clean) M += offset[stride * (j + 1)] - offset[stride * j];
   ss.K.resize(M);
   ss.Kabs.resize(M);
   std::size_t q = 0;
-  for (std::size_t a = 0; a < ss.clean.size();) {
+  for (std::size_t a = 0; a < clean.size();) {
     std::size_t b = a + 1;
-    while (b < ss.clean.size() && ss.clean[b] == ss.clean[b - 1] + 1) ++b;
-    const auto k0 = offset[stride * ss.clean[a]], k1 = offset[stride * (ss.clean[b - 1] + 1)];
+    while (b < clean.size() && clean[b] == clean[b - 1] + 1) ++b;
+    const auto k0 = offset[stride * clean[a]], k1 = offset[stride * (clean[b - 1] + 1)];
     kernel::active().form_factors_bounded(ss.geom.view(), points.view(k0, k1 - k0), ss.K.data() + q,
                                           ss.Kabs.data() + q);
     q += k1 - k0;
@@ -333,18 +397,21 @@ void MatrixBuilder::run_kernel(const PointBatch& points, const std::vector<std::
   }
 }
 
-// Adaptive, batched: the first level of every candidate receiver; a pair it settles gets exactly
-// integrate_pair's result (same cells, same sums), the others go through integrate_pair.
-void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
-  run_kernel(first_, first_offset_, 5, ss);
+// Adaptive, batched: the first level at order q of every candidate receiver whose ladder order is
+// q; a pair it settles gets exactly integrate_pair's result (same cells, same sums), the others go
+// through integrate_pair.
+void MatrixBuilder::first_level(std::size_t i, const std::vector<std::uint32_t>& clean, const Column& col,
+                                ShooterScratch& ss, LocalStats& st) const {
+  const auto& F1 = first_;
+  run_kernel(F1.points, F1.offset, 5, clean, ss);
   std::size_t q = 0;
   const auto m = static_cast<std::size_t>(scene_.corners(i));
-  for (auto j : ss.clean) {
+  for (auto j : clean) {
     double v[5] = {0, 0, 0, 0, 0}, rnd[5] = {0, 0, 0, 0, 0};
     for (int c = 0; c < 5; ++c)
-      for (auto k = first_offset_[5 * j + c]; k < first_offset_[5 * j + c + 1]; ++k, ++q) {
-        v[c] += first_w_[k] * ss.K[q];
-        rnd[c] += first_w_[k] * detail::kernel_rounding(ss.Kabs[q], m);
+      for (auto k = F1.offset[5 * j + c]; k < F1.offset[5 * j + c + 1]; ++k, ++q) {
+        v[c] += F1.w[k] * ss.K[q];
+        rnd[c] += F1.w[k] * detail::kernel_rounding(ss.Kabs[q], m);
       }
     Scratch::Leaf L;
     const auto nc = scene_.corners(j);
@@ -352,20 +419,9 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
     for (std::size_t k = 0; k < nc; ++k) L.cell.c[k] = scene_.corner(scene_.corner_offset[j] + k);
     L.coarse = v[0];
     for (int c = 0; c < 4; ++c) { L.child[c] = v[1 + c]; L.fine += L.child[c]; L.round += rnd[1 + c]; }
-    // The shooter's edges off the receiver's plane, as integrate_pair lists them.
-    auto& edges = ss.pair.near_edges;
-    edges.clear();
-    const Vec3 nr = scene_.normal(j);
-    const double dR = dot(nr, scene_.corner(scene_.corner_offset[j]));
-    for (std::size_t k = 0; k < m; ++k) {
-      const Vec3 a = scene_.corner(scene_.corner_offset[i] + k);
-      const Vec3 b = scene_.corner(scene_.corner_offset[i] + (k + 1 == m ? 0 : k + 1));
-      if (std::fabs(dot(nr, a) - dR) <= eps_ && std::fabs(dot(nr, b) - dR) <= eps_) continue;
-      edges.push_back({a, b});
-    }
-    L.err = detail::leaf_error(L, edges);
+    L.err = detail::leaf_error(L, near_edges(i, j, ss));
     const double A = scene_.area[j];
-    if (!(L.err <= std::max(o_.tolerance * std::fabs(L.fine), tol::kAreaFFAbsFloor * A))) {
+    if (!(L.err <= std::max(o_.tolerance * std::fabs(L.fine), detail::absolute_floor(o_) * A))) {
       pair_path(j, i, false, col, ss, st);
       continue;
     }
@@ -376,7 +432,38 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
     r.error_estimate = (L.err + L.round + sum_rounding) / A;
     r.method.order = o_.order;
     r.method.depth = 1;
-    r.method.evaluations = first_offset_[5 * j + 5] - first_offset_[5 * j];
+    r.method.evaluations = F1.offset[5 * j + 5] - F1.offset[5 * j];
+    add_pair(j, r, false, col, st);
+  }
+}
+
+// The ladder's rung q, batched: the rules of order q and q + 1 of every receiver whose ladder
+// starts at q; a pair it settles gets exactly integrate_pair's result (same rules, same sums), the
+// others go through integrate_pair (which climbs on).
+void MatrixBuilder::rung(std::size_t i, int q_order, const std::vector<std::uint32_t>& clean, const Column& col,
+                         ShooterScratch& ss, LocalStats& st) const {
+  const auto& Rq = rungs_[q_order];
+  run_kernel(Rq.points, Rq.offset, 2, clean, ss);
+  std::size_t q = 0;
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  for (auto j : clean) {
+    double v[2] = {0, 0}, rnd = 0;
+    for (int c = 0; c < 2; ++c)
+      for (auto k = Rq.offset[2 * j + c]; k < Rq.offset[2 * j + c + 1]; ++k, ++q) {
+        v[c] += Rq.w[k] * ss.K[q];
+        if (c == 1) rnd += Rq.w[k] * detail::kernel_rounding(ss.Kabs[q], m);
+      }
+    Cell root;
+    const auto nc = scene_.corners(j);
+    root.quad = nc == 4;
+    for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[j] + k);
+    const auto L = detail::rung_leaf(root, v[0], v[1], rnd, near_edges(i, j, ss));
+    if (!detail::rung_accepts(L, o_, scene_.area[j])) {
+      pair_path(j, i, false, col, ss, st);
+      continue;
+    }
+    auto r = detail::rung_result(L, q_order, scene_.area[j]);
+    r.method.evaluations = Rq.offset[2 * j + 2] - Rq.offset[2 * j];
     add_pair(j, r, false, col, st);
   }
 }
@@ -384,9 +471,9 @@ void MatrixBuilder::first_level(std::size_t i, const Column& col, ShooterScratch
 // The batched fixed-order path: Σ_q w_q K_q per clean receiver in rule order, then / A_j (the sum
 // integrate_pair forms).
 void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const {
-  run_kernel(rules_, rule_offset_, 1, ss);
+  run_kernel(rules_, rule_offset_, 1, ss.clean, ss);
   st.evals += ss.K.size();
-  st.depth(0, ss.clean.size());
+  st.depth(0, (symmetric_ ? 2 : 1) * ss.clean.size());
   std::size_t q = 0;
   for (auto j : ss.clean) {
     double sum = 0;
@@ -399,7 +486,8 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 
 // Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
 // the geometry only.
-void MatrixBuilder::shoot(std::size_t i, const Column& col) {
+// Receivers in rows below first_row are skipped (symmetric_: their entries are mirrored).
+void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_row) {
   auto& ss = scratch_.local();
   auto& st = stats_.local();
   ss.cls.resize(N_);
@@ -410,10 +498,13 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
   ss.clean.clear();
+  ss.clean_at.resize(adaptive_ ? rungs_.size() : 0);
+  for (auto& l : ss.clean_at) l.clear();
+  const PatchRef shooter = patch_ref(i);
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
-    if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly) continue;
+    if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly || row_of_patch_[j] < first_row) continue;
     if (c == detail::kPairExact) {
       c = detail::classify_patch_pair(scene_, plane_d_.data(), j, i, eps_);
       if (c == detail::kPairZero) continue;
@@ -421,14 +512,23 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col) {
     ++facing;
     const bool shadow = shadowed(j, i);
     const bool batched = c == detail::kPairClean && !shadow &&
-                         (!adaptive_ || (first_offset_[5 * j + 5] > first_offset_[5 * j] && first_level_candidate(j, i)));
-    if (batched) ss.clean.push_back(static_cast<std::uint32_t>(j));
-    else pair_path(j, i, shadow, col, ss, st);
+                         (!adaptive_ || (first_.offset[5 * j + 5] > first_.offset[5 * j] && first_level_candidate(j, i)));
+    if (!batched) {
+      pair_path(j, i, shadow, col, ss, st);
+      continue;
+    }
+    // adaptive: the ladder's first rung (0: none, the first level at Q)
+    const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
+    (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
   }
-  st.facing += facing;
-  if (ss.clean.empty()) return;
-  if (adaptive_) first_level(i, col, ss, st);
-  else fixed_order_batch(col, ss, st);
+  st.facing += (symmetric_ ? 2 : 1) * facing;
+  if (!adaptive_) {
+    if (!ss.clean.empty()) fixed_order_batch(col, ss, st);
+    return;
+  }
+  for (int q = 1; q < static_cast<int>(ss.clean_at.size()); ++q)
+    if (!ss.clean_at[q].empty()) rung(i, q, ss.clean_at[q], col, ss, st);
+  if (!ss.clean.empty()) first_level(i, ss.clean, col, ss, st);
 }
 
 // Each column is written by one task in a fixed order: identical for any thread count. A row of
@@ -438,9 +538,17 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
   Column col{&m.exchange[J * rows], adaptive_ ? &m.error[J * rows] : nullptr,
              pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
              pair_methods ? &m.rays[J * rows] : nullptr};
+  const auto& shooters = patches_of_row_[J];
+  if (symmetric_) {
+    // Column J's rows >= J only: entries (I, J) with I > J are integrated here (receiver I);
+    // mirror_upper copies them to (J, I) once every column is done.
+    std::fill(col.acc + J, col.acc + rows, 0.0);
+    if (col.eacc) std::fill(col.eacc + J, col.eacc + rows, 0.0);
+    shoot(shooters[0], col, static_cast<std::uint32_t>(J + 1));
+    return;  // the entries above the diagonal: mirror_upper, after every column
+  }
   std::fill(col.acc, col.acc + rows, 0.0);
   if (col.eacc) std::fill(col.eacc, col.eacc + rows, 0.0);
-  const auto& shooters = patches_of_row_[J];
   if (shooters.size() == 1) {
     shoot(shooters[0], col);
     return;
@@ -469,6 +577,26 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
   }
 }
 
+// symmetric_: entry (J, I) = (I, J) for I > J, in tiles (both reads and writes stay in cache),
+// in parallel; every entry written once, so for any thread count the same.
+void MatrixBuilder::mirror_upper(ViewFactorMatrix& m) const {
+  if (!symmetric_) return;
+  const std::size_t n = rows_, T = kMirrorTile, tiles = (n + T - 1) / T;
+  tbb::parallel_for(std::size_t{0}, tiles, [&](std::size_t tc) {  // tile column: the written columns
+    for (std::size_t tr = 0; tr <= tc; ++tr)
+      for (std::size_t c = tc * T; c < std::min(n, (tc + 1) * T); ++c)
+        for (std::size_t r = tr * T; r < std::min(c, (tr + 1) * T); ++r) {  // (r, c) above the diagonal
+          m.exchange[c * n + r] = m.exchange[r * n + c];
+          if (!m.error.empty()) m.error[c * n + r] = m.error[r * n + c];
+          if (!m.order.empty()) {
+            m.order[c * n + r] = m.order[r * n + c];
+            m.depth[c * n + r] = m.depth[r * n + c];
+            m.rays[c * n + r] = m.rays[r * n + c];
+          }
+        }
+  });
+}
+
 void MatrixBuilder::collect_stats(ViewFactorStats& S) {
   const auto n = static_cast<std::uint64_t>(
       std::count_if(row_of_patch_.begin(), row_of_patch_.end(), [](std::uint32_t r) { return r != kObstructionOnly; }));
@@ -486,6 +614,18 @@ void MatrixBuilder::collect_stats(ViewFactorStats& S) {
   });
 }
 
+/// Asks for transparent huge pages over a large buffer not yet touched (Linux, THP in madvise
+/// mode): a 222 MiB matrix then faults in 2 MiB pages, not 57 k pages of 4 KiB (the faults were
+/// ~17 % of a 20 × 20 cube's run, perf). Advice only: nothing changes if it is refused.
+void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
+  const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+  const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#endif
+}
+
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
 /// buffers left uninitialised: each column's task zeroes its own, so the pages of a large matrix
 /// are first touched in parallel.
@@ -501,8 +641,13 @@ ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const s
   for (std::size_t p = 0; p < scene.size(); ++p)
     if (row_of_patch[p] != kObstructionOnly) m.area[row_of_patch[p]] += scene.area[p];
   m.exchange.resize(rows * rows);
-  if (adaptive) m.error.resize(rows * rows);
-  else m.error.clear();
+  advise_huge_pages(m.exchange.data(), m.exchange.size() * sizeof(double));
+  if (adaptive) {
+    m.error.resize(rows * rows);
+    advise_huge_pages(m.error.data(), m.error.size() * sizeof(double));
+  } else {
+    m.error.clear();
+  }
   if (pair_methods) {
     m.order.assign(rows * rows, 0);
     m.depth.assign(rows * rows, 0);
@@ -543,6 +688,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
       }
     }
   });
+  builder.mirror_upper(m);
   builder.collect_stats(m.stats);
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
