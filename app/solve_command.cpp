@@ -346,6 +346,21 @@ int run(const SolveArgs& a) {
     j["blocked_stats"] = {{"copies_forwarded", ss.copies_forwarded}, {"copies_stopped_by_empty_mask", ss.copies_stopped},
                           {"copies_left_scene", ss.copies_left_scene}, {"copies_processed", ss.copies_processed},
                           {"copy_cache_hits", ss.copy_cache_hits}, {"mask_rays", ss.mask_rays}};
+  // Blocked: each cell's memory at the end (its rows within its share of --cache-mb).
+  std::uint64_t cell_max = 0, cell_sum = 0;
+  if (!sol->cells.empty()) {
+    j["cells"] = nlohmann::json::array();
+    for (const auto& c : sol->cells) {
+      const std::uint64_t total = c.geometry + c.rows + c.pair_table + c.masks;
+      cell_max = std::max(cell_max, total);
+      cell_sum += total;
+      j["cells"].push_back({{"patches", c.patches},
+                            {"rows_dropped", c.rows_dropped},
+                            {"memory_bytes", {{"geometry", c.geometry}, {"rows", c.rows}, {"rows_peak", c.rows_peak},
+                                              {"row_share", c.row_share}, {"pair_table", c.pair_table},
+                                              {"masks", c.masks}, {"total", total}}}});
+    }
+  }
   j["warnings"] = {{"dropped_degenerate_faces", ms.dropped_degenerate},
                    {"dropped_self_intersecting_faces", ms.dropped_self_intersecting},
                    {"non_planar_faces_triangulated", ms.non_planar_triangulated},
@@ -383,6 +398,9 @@ int run(const SolveArgs& a) {
       std::printf("  copies           %llu forwarded, %llu stopped by empty masks, %llu left the scene\n",
                   static_cast<unsigned long long>(ss.copies_forwarded), static_cast<unsigned long long>(ss.copies_stopped),
                   static_cast<unsigned long long>(ss.copies_left_scene));
+    if (!sol->cells.empty())
+      std::printf("  cell memory      max %.2f MiB, sum %.2f MiB over %zu cells (geometry, rows, pair tables, masks)\n",
+                  double(cell_max) / (1024.0 * 1024.0), double(cell_sum) / (1024.0 * 1024.0), sol->cells.size());
     if (a.shadows == "exact")
       std::printf("  exact shadows    pairs: %llu empty shaft, %llu unoccluded, %llu covered, %llu partial\n",
                   static_cast<unsigned long long>(ss.shadow_empty_shaft), static_cast<unsigned long long>(ss.shadow_unoccluded),

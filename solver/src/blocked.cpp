@@ -1,6 +1,7 @@
 // The blocked solver (the paper's Figure 3): the schedule over the cells, for any visibility
 // between them (cell_visibility.h).
 #include <cellrad/solver/blocked.h>
+#include <cellrad/solver/footprint.h>
 #include <cellrad/solver/visibility.h>
 #include <cellrad/solver/tolerances.h>
 
@@ -9,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <deque>
+#include <map>
 #include <memory>
 #include <optional>
 #include <unordered_map>
@@ -46,19 +48,50 @@ struct CopyList {
   std::vector<double> fv;
   detail::RowSums sums;
   typename V::Exits exits;
-  bool stored = false;  // receivers kept within the row-cache budget (else rebuilt per copy)
+  bool stored = false;    // receivers kept in the cell's cache (else rebuilt per copy)
+  std::uint64_t tick = 0;  // its key in the cell's cache while stored
 };
 
 /// A patch's own shots: its row within its cell and where its light leaves the cell.
 template <class V>
 struct LocalList {
-  detail::Row row;
+  detail::Row row;          // stored: kept in the cell's cache (its scratch vectors hold it)
+  std::uint64_t tick = 0;   // the row's key in the cell's cache while stored
   std::optional<typename V::Exits> exits;
   std::shared_ptr<const ShooterGeometry> geometry;
 };
 
+/// A cell's row cache: its own rows and the copy lists it received, within its share of the
+/// budget; when a new list does not fit, the least recently shot are dropped first (rebuilt,
+/// identically, at their next shot).
+struct CellCache {
+  struct Entry {
+    bool local;        // a row of the cell's own patch (else a copy list)
+    std::uint32_t id;  // the patch, or the copy's shooter
+    std::uint64_t bytes;
+  };
+  std::map<std::uint64_t, Entry> by_last_shot;  // tick of the last shot -> list
+  std::uint64_t share = 0;  // for the lists: the budget's share by patch count less the pair table
+  std::uint64_t used = 0, peak = 0, dropped = 0;
+};
+
+/// Bytes of a list's exits (the masks it keeps), for the report.
+std::uint64_t exits_bytes(const detail::PortalMasks::Exits& e) {
+  std::uint64_t b = e.forward.capacity() * sizeof(e.forward[0]);
+  for (const auto& [cell, map] : e.forward)
+    b += map.bits.w.capacity() * 8 + map.fine_index.capacity() * 4 + map.fine_bits.capacity() * 8;
+  return b;
+}
+std::uint64_t exits_bytes(const detail::OctahedralMasks::Exits& e) {
+  std::uint64_t b = (e.open.w.capacity() + e.closed.w.capacity()) * 8 + e.forward.capacity() * sizeof(e.forward[0]);
+  for (const auto& [cell, mask] : e.forward) b += mask.w.capacity() * 8;
+  return b;
+}
+std::uint64_t exits_bytes(const detail::ExactVisibility::Exits& e) { return e.capacity() * sizeof(e[0]); }
+
 template <class V>
 struct CellState {
+  CellCache cache;
   std::vector<LocalList<V>> local;                            // per patch of the cell
   std::unordered_map<std::uint32_t, CopyList<V>> copy_lists;  // by shooter id
   std::deque<std::uint32_t> queue;                            // shots with a copy waiting here
@@ -78,7 +111,19 @@ class Schedule {
       : s_(s), o_(o), cell_rays_(cell_rays), vis_(vis), plane_eps_(tol::kPlaneSideRel * s.diagonal),
         off_(tol::kRayOffsetRel * s.diagonal), run_(s), builder_(s, o.cache_mb, o.reuse_rays, shadows),
         shadows_(shadows) {
+    builder_.leave_rows_to_caller();
     cells_.resize(s_.cells.size());
+    // The budget split by patch count; the rows get a cell's share less the pair table its rows
+    // may claim (set aside from the start: it is claimed at the cell's first own shot, often
+    // after copies from other cells have filled the cache).
+    const double budget = (o.cache_mb < 0 ? default_cache_mb() : o.cache_mb) * 1024.0 * 1024.0;
+    const bool pair_tables = o.reuse_rays && !shadows;
+    for (std::size_t l = 0; l < s_.cells.size(); ++l) {
+      const std::uint32_t n = s_.cells[l].size();
+      const auto share = static_cast<std::uint64_t>(budget * double(n) / double(s_.size()));
+      const std::uint64_t table = pair_tables ? detail::PairVisibility::bytes_for(n) : 0;
+      cells_[l].cache.share = share - std::min(share, table);
+    }
     for (std::size_t l = 0; l < s_.cells.size(); ++l) {
       cells_[l].local.resize(s_.cells[l].size());
       for (std::size_t i = s_.cells[l].begin; i < s_.cells[l].end; ++i)
@@ -132,10 +177,87 @@ class Schedule {
       }
       all_cells = false;
     }
-    return run_.finish(t_start, build_s_, flight());
+    auto out = run_.finish(t_start, build_s_, flight());
+    if (out) {
+      out->cells = memory();
+      out->stats.cache_bytes = 0;
+      for (const auto& m : out->cells) out->stats.cache_bytes += m.rows;
+    }
+    return out;
   }
 
  private:
+  /// Drops cell l's least recently shot lists until `bytes` more fit its share; false (nothing
+  /// dropped) when they cannot fit even in an empty cache.
+  bool make_room(std::uint32_t l, std::uint64_t bytes) {
+    auto& cell = cells_[l];
+    auto& c = cell.cache;
+    const std::uint64_t share = c.share;
+    if (bytes > share) return false;
+    while (c.used + bytes > share && !c.by_last_shot.empty()) {
+      const auto [tick, e] = *c.by_last_shot.begin();
+      c.by_last_shot.erase(c.by_last_shot.begin());
+      c.used -= e.bytes;
+      ++c.dropped;
+      if (e.local) {
+        auto& row = cell.local[e.id - s_.cells[l].begin].row;
+        row.clear();
+        row.stored = false;
+      } else {
+        auto& list = cell.copy_lists.at(e.id);
+        std::vector<std::uint32_t>().swap(list.receiver);  // not `= {}`, which keeps the capacity
+        std::vector<double>().swap(list.fv);
+        list.stored = false;
+      }
+    }
+    return c.used + bytes <= share;
+  }
+
+  /// Keeps a just-built list of `count` entries in cell l's cache if it fits; returns its tick (0: not kept).
+  std::uint64_t keep(std::uint32_t l, bool local, std::uint32_t id, std::size_t count) {
+    const std::uint64_t bytes = count * (sizeof(std::uint32_t) + sizeof(double));
+    auto& c = cells_[l].cache;
+    if (!make_room(l, bytes)) {
+      ++run_.sol.stats.cache_rows_unstored;
+      return 0;
+    }
+    c.used += bytes;
+    c.peak = std::max(c.peak, c.used);
+    c.by_last_shot.emplace(++tick_, CellCache::Entry{local, id, bytes});
+    return tick_;
+  }
+
+  /// A cached list was shot again: it becomes cell l's most recently shot.
+  std::uint64_t touch(std::uint32_t l, std::uint64_t tick) {
+    auto& c = cells_[l].cache;
+    auto node = c.by_last_shot.extract(tick);
+    node.key() = ++tick_;
+    c.by_last_shot.insert(std::move(node));
+    return tick_;
+  }
+
+  std::vector<CellMemory> memory() const {
+    std::vector<CellMemory> out(cells_.size());
+    for (std::uint32_t l = 0; l < cells_.size(); ++l) {
+      const auto& r = s_.cells[l];
+      const auto& cell = cells_[l];
+      auto& m = out[l];
+      m.patches = r.size();
+      std::size_t corners = 0;
+      for (auto i = r.begin; i < r.end; ++i) corners += s_.corners(i);
+      m.geometry = r.size() == 0 ? 0 : r.size() * bytes_per_patch(double(corners) / double(r.size()));
+      m.rows = cell.cache.used;
+      m.rows_peak = cell.cache.peak;
+      m.row_share = cell.cache.share;
+      m.pair_table = builder_.pair_table_bytes(r.begin, r.end);
+      m.rows_dropped = cell.cache.dropped;
+      for (const auto& list : cell.local)
+        if (list.exits) m.masks += exits_bytes(*list.exits);
+      for (const auto& [id, list] : cell.copy_lists) m.masks += exits_bytes(list.exits);
+    }
+    return out;
+  }
+
   /// W per band of the shots whose copies are still travelling.
   std::array<double, 3> flight() const {
     std::array<double, 3> f{};
@@ -260,9 +382,12 @@ class Schedule {
       // cell stays in the cell, so the cell's own patches are all that can block it.
       const auto t0 = Clock::now();
       builder_.build(i, s_.cells[l].begin, s_.cells[l].end, cell_rays_[l], row, stats);
+      list.tick = keep(l, true, static_cast<std::uint32_t>(i), row.count);
+      row.stored = list.tick != 0;
       build_s_ += detail::seconds_since(t0);
     } else {
       ++stats.cache_hits;
+      list.tick = touch(l, list.tick);
     }
     const auto dB = detail::take_unshot(run_.shots, i);
     std::array<double, 3> power{};
@@ -309,6 +434,7 @@ class Schedule {
     auto it = cells_[l].copy_lists.find(g.id);
     if (it != cells_[l].copy_lists.end() && it->second.stored) {
       ++stats.copy_cache_hits;
+      it->second.tick = touch(l, it->second.tick);
       return it->second;
     }
     const bool known = it != cells_[l].copy_lists.end();  // exits known, receivers not stored
@@ -318,14 +444,11 @@ class Schedule {
     receivers(l, g, shot.wave, e.receiver, e.fv);
     e.sums = detail::row_sums(s_, e.receiver.data(), e.fv.data(), e.receiver.size());
     ++stats.cache_misses;
-    if (known) {
-      build_s_ += detail::seconds_since(t0);
-      return it->second;
-    }
-    e.exits = vis_.copy_exits(l, g, shot.wave, stats);
-    e.stored = builder_.reserve(e.receiver.size() * (sizeof(std::uint32_t) + sizeof(double)), stats);
+    if (!known) e.exits = vis_.copy_exits(l, g, shot.wave, stats);
+    e.tick = keep(l, false, g.id, e.receiver.size());
+    e.stored = e.tick != 0;
     build_s_ += detail::seconds_since(t0);
-    return cells_[l].copy_lists.emplace(g.id, std::move(e)).first->second;
+    return known ? it->second : cells_[l].copy_lists.emplace(g.id, std::move(e)).first->second;
   }
 
   /// A copy of `id` is shot into cell l's patches; the last copy of a wave sends the next wave.
@@ -373,6 +496,7 @@ class Schedule {
   const ShaftBvh* shadows_;  // exact shadows (with exact visibility): copies' F·V as the rows'
   std::vector<CellState<V>> cells_;
   std::vector<Shot<V>> shots_;
+  std::uint64_t tick_ = 0;  // shots of cached lists so far (the caches' clock)
   double in_flight_ = 0;  // Σ over bands, W
   double build_s_ = 0;
 };

@@ -292,8 +292,13 @@ class RowBuilder {
   /// and on the answers recorded by earlier batches (never on the thread count or task order).
   void build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
                   std::uint32_t end, const RayCaster& rays, SolveStats& stats);
-  /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
+  /// Claims `bytes` of the budget for a list kept elsewhere.
   bool reserve(std::uint64_t bytes, SolveStats& stats);
+  /// The caller keeps the rows (the blocked solver's per-cell caches): every row built is left in
+  /// its scratch vectors with `stored` false, and the budget covers only the pair tables.
+  void leave_rows_to_caller() { arena_rows_ = false; }
+  /// Bytes of the pair table of the receivers [begin, end) (0: none, or it did not fit).
+  [[nodiscard]] std::uint64_t pair_table_bytes(std::uint32_t begin, std::uint32_t end) const;
 
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
@@ -320,6 +325,7 @@ class RowBuilder {
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
+  bool arena_rows_ = true;  // rows within the budget go to the arena (false: leave_rows_to_caller)
   const ShaftBvh* shadows_;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit
   std::vector<std::uint32_t> task_recv_;  // a batch's entries, 256 slots per (row, block) task

@@ -244,6 +244,11 @@ Expected<std::vector<double>> exact_shadow_coupling(const partition::FrozenScene
 
 namespace detail {
 
+std::uint64_t RowBuilder::pair_table_bytes(std::uint32_t begin, std::uint32_t end) const {
+  const auto it = pairs_.find(begin);
+  return it == pairs_.end() || !it->second ? 0 : PairVisibility::bytes_for(end - begin);
+}
+
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
   if (!reuse_rays_) return nullptr;
   auto it = pairs_.find(begin);
@@ -464,7 +469,7 @@ void RowBuilder::store_rows(Row* const* rows, std::size_t count, std::size_t blo
     }
     row.built = true;
     row.count = nonzero[r];
-    row.stored = reserve(nonzero[r] * (sizeof(std::uint32_t) + sizeof(double)), stats);
+    row.stored = arena_rows_ && reserve(nonzero[r] * (sizeof(std::uint32_t) + sizeof(double)), stats);
     if (row.stored) {
       try {
         out_receiver[r] = static_cast<std::uint32_t*>(arena_.allocate(nonzero[r] * sizeof(std::uint32_t)));

@@ -253,6 +253,7 @@ BOOST_AUTO_TEST_SUITE_END()
 // ---------------------------------------------------------------------------------------------
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/blocked.h>
+#include <cellrad/solver/footprint.h>
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/solve.h>
 
@@ -533,6 +534,48 @@ BOOST_AUTO_TEST_CASE(a_closed_building_leaks_nothing_and_light_goes_through_door
   }
 }
 
+// Per-cell row caches: each cell gets the budget's share by patch count (less its pair table) and
+// drops its least recently shot lists when a new one does not fit. Rows are rebuilt identically,
+// so a budget that drops lists gives bitwise the result of one that keeps them all; no cell's
+// rows ever exceed its share, and the report's row bytes are the stored entries' 12 bytes each.
+BOOST_AUTO_TEST_CASE(per_cell_row_caches_stay_within_their_share_and_change_nothing) {
+  auto p = pipeline::prepare(data("tests/building_2x2.obj"), {.patch_size = 0.5, .grid = "2x1x2"});
+  BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
+  const auto& s = p->scene;
+  BOOST_REQUIRE(s.cells.size() == 4u);
+  const auto large = blocked(s, {.tolerance = 1e-3, .cache_mb = 1024});
+  const auto tiny = blocked(s, {.tolerance = 1e-3, .cache_mb = 0.25});
+  BOOST_TEST(large.shots == tiny.shots);
+  for (int b = 0; b < 3; ++b) BOOST_TEST((large.radiosity[b] == tiny.radiosity[b]));
+  BOOST_REQUIRE(large.cells.size() == s.cells.size());
+  BOOST_REQUIRE(tiny.cells.size() == s.cells.size());
+  std::uint64_t dropped_large = 0, dropped_tiny = 0, rows = 0, geometry = 0, shares = 0;
+  for (const Solution* sol : {&large, &tiny})
+    for (std::size_t c = 0; c < s.cells.size(); ++c) {
+      const auto& m = sol->cells[c];
+      BOOST_TEST(m.patches == s.cells[c].size());
+      BOOST_TEST(m.rows <= m.rows_peak);
+      BOOST_TEST(m.rows_peak <= m.row_share);
+      BOOST_TEST(m.masks > 0u);  // every cell shot, and its shots' exits are kept
+      (sol == &large ? dropped_large : dropped_tiny) += m.rows_dropped;
+      if (sol == &tiny) shares += m.row_share + m.pair_table;
+      if (sol == &large) {
+        rows += m.rows;
+        geometry += m.geometry;
+      }
+    }
+  BOOST_TEST(dropped_large == 0u);
+  BOOST_TEST(dropped_tiny > 0u);  // the small budget did drop lists (else the test shows nothing)
+  BOOST_TEST(shares <= std::uint64_t(0.25 * 1024 * 1024));
+  // Nothing dropped: every list was built once and is still stored, 12 bytes an entry.
+  BOOST_TEST(rows == 12 * large.stats.interactions);
+  BOOST_TEST(large.stats.cache_bytes == rows);
+  std::size_t corners = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) corners += s.corners(i);
+  const double expected = double(s.size()) * double(bytes_per_patch(double(corners) / double(s.size())));
+  BOOST_TEST(std::fabs(double(geometry) - expected) <= 0.01 * expected);
+}
+
 // Figure 3 shoots every cell's local maximum, however small: with 27 cells on the Cornell box at
 // 0.1 m that took 1882 shots where the standard solver on the same patches takes 1285 (1.46×).
 // Shooting only within kBlockedShootFraction of the largest brings it to 1432 (1.11×).
@@ -577,7 +620,10 @@ BOOST_AUTO_TEST_CASE(a_tiny_budget_changes_time_not_results) {
   for (int b = 0; b < 3; ++b) BOOST_TEST(s_tiny->radiosity[b] == s_full->radiosity[b]);
   const auto b_full = blocked(p.scene, {.tolerance = 1e-3});
   const auto b_tiny = blocked(p.scene, {.tolerance = 1e-3, .cache_mb = 0.05});
-  BOOST_TEST(b_tiny.stats.cache_rows_unstored > 0u);
+  // The blocked solver's cells keep what fits their share and drop the least recently shot.
+  std::uint64_t dropped = 0;
+  for (const auto& c : b_tiny.cells) dropped += c.rows_dropped;
+  BOOST_TEST(b_tiny.stats.cache_rows_unstored + dropped > 0u);
   for (int b = 0; b < 3; ++b) BOOST_TEST(b_tiny.radiosity[b] == b_full.radiosity[b]);
   BOOST_TEST(b_tiny.stats.cache_hits < b_full.stats.cache_hits);
 }

@@ -107,6 +107,19 @@ struct SolveStats {
   double shoot_s = 0;                   // time selecting shooters and updating receivers
 };
 
+/// Blocked solver only: what one cell holds at the end of the solve, bytes. Its rows and copy
+/// lists live in its own cache, within its share of the row-cache budget.
+struct CellMemory {
+  std::uint32_t patches = 0;
+  std::uint64_t geometry = 0;      // the cell's patches' solver arrays (bytes_per_patch each)
+  std::uint64_t rows = 0;          // cached rows and copy lists (receiver + F·V, 12 B an entry)
+  std::uint64_t rows_peak = 0;     // the most they held at once
+  std::uint64_t row_share = 0;     // the budget's share by patch count, less the pair table
+  std::uint64_t pair_table = 0;    // reverse-pair answers of the cell's own rows
+  std::uint64_t masks = 0;         // exits (masks, next cells) kept for its shooters and copies
+  std::uint64_t rows_dropped = 0;  // cached lists dropped, least recently shot first, to fit the share
+};
+
 struct Solution {
   int bands = 3;  // bands actually solved; radiosity always has three (copies for grey)
   std::array<std::vector<double>, 3> radiosity;  // B per patch, W/m²
@@ -119,6 +132,7 @@ struct Solution {
   double unshot_fraction = 1.0;  // unshot power / emitted power at the end
   EnergyLedger energy;
   SolveStats stats;
+  std::vector<CellMemory> cells;  // blocked solver only, one per cell
 };
 
 /// Shoots from the patch with the largest unshot power ΔB·A (ties: lowest id) to every patch
