@@ -102,6 +102,47 @@ BOOST_AUTO_TEST_CASE(solve_writes_vtp_and_report_with_the_documented_keys) {
   BOOST_TEST(j["energy_W"]["emitted"].get<double>() == 6.0, boost::test_tools::tolerance(1e-12));
 }
 
+// The blocked solver's report: each cell's memory, its parts summing to its total, its rows within
+// its share, and (nothing dropped at 1024 MiB) the rows exactly the 12 bytes of every entry built.
+BOOST_AUTO_TEST_CASE(memory_per_cell_in_the_blocked_report) {
+  const std::string scene = ::cellrad::testing::data("tests/building_2x2.obj").string() +
+                            " --patch-size 0.5 --grid 2x1x2 -q";
+  auto report = [&](const std::string& name, const std::string& extra) {
+    const auto r = run_cli("solve " + scene + " -o " + (dir() / (name + ".vtp")).string() + " " + extra);
+    BOOST_TEST_INFO(r.err);
+    BOOST_REQUIRE(r.code == 0);
+    return nlohmann::json::parse(slurp(dir() / (name + ".json")));
+  };
+  for (const double mb : {1024.0, 0.25}) {
+    const auto j = report(mb > 1 ? "cells_large" : "cells_tiny", "--solver blocked --cache-mb " + std::to_string(mb));
+    BOOST_REQUIRE(j["cells"].size() == 4u);
+    std::uint64_t rows = 0, patches = 0, budget = 0, dropped = 0;
+    for (const auto& c : j["cells"]) {
+      const auto& m = c["memory_bytes"];
+      auto at = [&](const char* k) { return m[k].get<std::uint64_t>(); };
+      BOOST_TEST(at("total") == at("geometry") + at("rows") + at("pair_table") + at("masks"));
+      BOOST_TEST(at("rows") <= at("rows_peak"));
+      BOOST_TEST(at("rows_peak") <= at("row_share"));
+      BOOST_TEST(at("geometry") > 0u);
+      rows += at("rows");
+      budget += at("row_share") + at("pair_table");
+      patches += c["patches"].get<std::uint64_t>();
+      dropped += c["rows_dropped"].get<std::uint64_t>();
+    }
+    BOOST_TEST(patches == j["patches"].get<std::uint64_t>());
+    BOOST_TEST(double(budget) <= mb * 1024 * 1024);
+    BOOST_TEST(rows == j["row_cache"]["bytes"].get<std::uint64_t>());
+    if (mb > 1) {
+      BOOST_TEST(dropped == 0u);
+      BOOST_TEST(rows == 12 * j["solver_stats"]["interactions"].get<std::uint64_t>());
+    } else {
+      BOOST_TEST(dropped > 0u);
+    }
+  }
+  const auto standard = report("cells_standard", "--solver standard");
+  BOOST_TEST(!standard.contains("cells"));
+}
+
 BOOST_AUTO_TEST_CASE(ray_reuse_counters_and_timings_in_the_report) {
   const std::string scene = ::cellrad::testing::data("cornell_box.obj").string() + " --patch-size 0.08 --tolerance 1e-3";
   auto report = [&](const std::string& name, const std::string& extra) {
