@@ -447,6 +447,10 @@ class Schedule {
     if (!known) e.exits = vis_.copy_exits(l, g, shot.wave, stats);
     e.tick = keep(l, false, g.id, e.receiver.size());
     e.stored = e.tick != 0;
+    if (e.stored) {  // the cache counts 12 bytes an entry: no spare capacity
+      e.receiver.shrink_to_fit();
+      e.fv.shrink_to_fit();
+    }
     build_s_ += detail::seconds_since(t0);
     return known ? it->second : cells_[l].copy_lists.emplace(g.id, std::move(e)).first->second;
   }
