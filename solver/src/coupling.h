@@ -294,7 +294,7 @@ class RowBuilder {
   /// and on the answers recorded by earlier batches (never on the thread count or task order).
   void build_many(const std::size_t* shooters, Row* const* rows, std::size_t count, std::uint32_t begin,
                   std::uint32_t end, const RayCaster& rays, SolveStats& stats);
-  /// Claims `bytes` of the budget for a list kept elsewhere (the blocked solver's copy lists).
+  /// Claims `bytes` of the budget for a list kept elsewhere.
   bool reserve(std::uint64_t bytes, SolveStats& stats);
   /// Effects left out (ShootingOptions::occlusion, ::receivers): `occlusion` false gives every
   /// facing pair V = 1 (with `exact`, as exact shadows with an empty shaft: F; else as an open
@@ -305,6 +305,11 @@ class RowBuilder {
     occlusion_exact_ = exact;
     receivers_ = receivers;
   }
+  /// The caller keeps the rows (the blocked solver's per-cell caches): every row built is left in
+  /// its scratch vectors with `stored` false, and the budget covers only the pair tables.
+  void leave_rows_to_caller() { arena_rows_ = false; }
+  /// Bytes of the pair table of the receivers [begin, end) (0: none, or it did not fit).
+  [[nodiscard]] std::uint64_t pair_table_bytes(std::uint32_t begin, std::uint32_t end) const;
 
  private:
   PairVisibility* pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats);
@@ -331,6 +336,7 @@ class RowBuilder {
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
+  bool arena_rows_ = true;  // rows within the budget go to the arena (false: leave_rows_to_caller)
   const ShaftBvh* shadows_;
   bool occlusion_ = true, occlusion_exact_ = false;
   const std::vector<std::uint8_t>* receivers_ = nullptr;
