@@ -10,7 +10,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 using ::cellrad::testing::Run;
@@ -19,11 +18,7 @@ using ::cellrad::testing::slurp;
 namespace {
 
 const fs::path& dir() {
-  static const fs::path d = [] {
-    auto p = fs::temp_directory_path() / ("cellrad_accuracy_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = ::cellrad::testing::scratch("accuracy");
   return d;
 }
 

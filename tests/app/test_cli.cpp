@@ -16,18 +16,13 @@
 #include <string>
 #include <vector>
 #include <sys/wait.h>
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 
 namespace {
 
 const fs::path& dir() {
-  static const fs::path d = [] {
-    auto p = fs::temp_directory_path() / ("cellrad_cli_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = ::cellrad::testing::scratch("cli");
   return d;
 }
 

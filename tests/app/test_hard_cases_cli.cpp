@@ -23,7 +23,6 @@
 #include <sstream>
 #include <string>
 #include <sys/wait.h>
-#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -32,11 +31,7 @@ using nlohmann::json;
 namespace {
 
 const fs::path& dir() {
-  static const fs::path d = [] {
-    auto p = fs::temp_directory_path() / ("cellrad_hard_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = ::cellrad::testing::scratch("hard");
   return d;
 }
 

@@ -32,11 +32,7 @@ using ::cellrad::testing::slurp;
 namespace {
 
 const fs::path& dir() {
-  static const fs::path d = [] {
-    auto p = ::cellrad::testing::scratch() / "progress_cli";
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = ::cellrad::testing::scratch("progress_cli");
   return d;
 }
 

@@ -18,7 +18,6 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 using ::cellrad::testing::Run;
@@ -27,11 +26,7 @@ using ::cellrad::testing::slurp;
 namespace {
 
 const fs::path& dir() {
-  static const fs::path d = [] {
-    auto p = fs::temp_directory_path() / ("cellrad_outputs_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = ::cellrad::testing::scratch("outputs");
   return d;
 }
 

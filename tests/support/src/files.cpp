@@ -17,6 +17,12 @@ std::filesystem::path scratch() {
   return dir;
 }
 
+std::filesystem::path scratch(const std::string& sub) {
+  auto d = scratch() / sub;
+  std::filesystem::create_directories(d);
+  return d;
+}
+
 std::filesystem::path write_file(const std::string& name, const std::string& text) {
   const auto p = scratch() / name;
   std::ofstream(p) << text;

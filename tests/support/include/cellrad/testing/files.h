@@ -12,6 +12,9 @@ namespace cellrad::testing {
 /// A fresh scratch directory per test process (under the system temporary folder).
 [[nodiscard]] std::filesystem::path scratch();
 
+/// scratch()/sub, created: a suite's own folder, apart from the other suites of the same process.
+[[nodiscard]] std::filesystem::path scratch(const std::string& sub);
+
 /// Writes `text` to scratch()/name and returns the path.
 std::filesystem::path write_file(const std::string& name, const std::string& text);
 
