@@ -232,10 +232,15 @@ def main():
               f"{len(s.faces)} faces; about {n} patches at --patch-size {a.patch_size}; "
               f"one cell per room: --grid {a.rooms[0]}x{a.floors}x{a.rooms[1]}"]
     tmp_obj, tmp_mtl = out.with_suffix(".obj.tmp"), out.with_suffix(".mtl.tmp")
-    write_mtl(tmp_mtl, header[:1], MATS)
-    write_obj(tmp_obj, out.with_suffix(".mtl").name, header, s.faces)
-    tmp_mtl.replace(out.with_suffix(".mtl"))
-    tmp_obj.replace(out)
+    try:  # both files complete before either replaces an old one; a failure leaves the old ones
+        write_mtl(tmp_mtl, header[:1], MATS)
+        write_obj(tmp_obj, out.with_suffix(".mtl").name, header, s.faces)
+        tmp_mtl.replace(out.with_suffix(".mtl"))
+        tmp_obj.replace(out)
+    except OSError as e:
+        tmp_mtl.unlink(missing_ok=True)
+        tmp_obj.unlink(missing_ok=True)
+        raise SystemExit(f"make_building.py: cannot write {out}: {e.strerror or e}")
     print(f"{out}: {header[2]}")
 
 
