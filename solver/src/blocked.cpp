@@ -107,7 +107,7 @@ template <CellVisibilityStrategy V>
 class Schedule {
  public:
   Schedule(const partition::FrozenScene& s, const BlockedOptions& o, const std::vector<RayCaster>& cell_rays, V& vis,
-           const ShaftBvh* shadows)
+           const OccluderSet* shadows)
       : s_(s), o_(o), cell_rays_(cell_rays), vis_(vis), plane_eps_(tol::kPlaneSideRel * s.diagonal),
         off_(tol::kRayOffsetRel * s.diagonal), run_(s), builder_(s, o.cache_mb, o.reuse_rays, shadows),
         shadows_(shadows) {
@@ -309,7 +309,7 @@ class Schedule {
       bool open[256];
       std::size_t n_rays = 0;
       if (shadows_) {  // exact shadows: the pair's F·V exactly as the standard solver's row has it
-        static thread_local PatchShadowScratch shadow_scratch;
+        static thread_local detail::PairShadowScratch shadow_scratch;
         SolveStats& st = shadow_stats[blk];
         for (std::size_t k = 0; k < m; ++k)
           if (F[k] > 0)
@@ -497,7 +497,7 @@ class Schedule {
   double plane_eps_, off_;
   detail::ShootingRun run_;
   detail::RowBuilder builder_;
-  const ShaftBvh* shadows_;  // exact shadows (with exact visibility): copies' F·V as the rows'
+  const OccluderSet* shadows_;  // exact shadows (with exact visibility): copies' F·V as the rows'
   std::vector<CellState<V>> cells_;
   std::vector<Shot<V>> shots_;
   std::uint64_t tick_ = 0;  // shots of cached lists so far (the caches' clock)
@@ -507,7 +507,7 @@ class Schedule {
 
 template <class V>
 Expected<Solution> run_schedule(const partition::FrozenScene& s, const BlockedOptions& o,
-                                const std::vector<RayCaster>& cell_rays, V vis, const ShaftBvh* shadows = nullptr) {
+                                const std::vector<RayCaster>& cell_rays, V vis, const OccluderSet* shadows = nullptr) {
   return Schedule<V>(s, o, cell_rays, vis, shadows).run();
 }
 
@@ -532,7 +532,7 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
   if (options.visibility == CellVisibility::Exact) {
     auto exact = detail::ExactVisibility::make(ctx);
     if (!exact) return exact.error();
-    std::optional<ShaftBvh> bvh;
+    std::optional<OccluderSet> bvh;
     if (options.shadows == Shadows::Exact) {
       auto b = detail::occluder_bvh(scene);
       if (!b) return b.error();

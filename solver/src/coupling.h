@@ -37,39 +37,76 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
   return true;
 }
 
-/// F·V of receiver j (centroid, normal) towards shooter i (polygon `poly`) with exact shadows:
-/// `F` (the kernel's value) when the shaft holds no candidate occluder, else the occluded point
-/// factor; counts the outcome in `st`. Shared by the rows and the blocked solver's copies.
-double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
-                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st);
+/// One thread's per-shooter bounds of the occluders (exact shadows): for the current shooter,
+/// each occluder's penumbra planes (penumbra_planes) and whether it may hide the shooter at all
+/// (HidePretest::may_hide_from), computed the first time the occluder is asked for and kept
+/// until the shooter changes. A pure function of (shooter, occluder): results do not depend on
+/// which receivers asked first.
+struct ShooterOccluders {
+  struct Info {
+    std::uint32_t b = 0, e = 0;  // planes [b, e)
+    bool may_hide = false;
+  };
+  const OccluderSet* set = nullptr;
+  std::uint32_t shooter = 0xffffffffu;
+  std::vector<std::int32_t> slot;     // per occluder: -1 not yet computed, -2 cannot block, else info index
+  std::vector<std::uint32_t> touched; // the occluders whose slot is set
+  std::vector<Info> info;
+  std::vector<SidePlane> planes;
+  /// Forgets the previous shooter's bounds when (set, shooter) changes.
+  void use(const OccluderSet& s, std::uint32_t i);
+  /// The bounds of occluder o for the shooter (polygon S, normal nS, centroid cS), or null when
+  /// o has no corner more than plane_eps in front of S's plane (it cannot block).
+  const Info* get(std::uint32_t o, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps);
+  [[nodiscard]] std::span<const SidePlane> planes_of(const Info& in) const {
+    return {planes.data() + in.b, in.e - in.b};
+  }
+};
 
-/// The exact-shadow BVH of the solvers (standard and blocked alike, so they stay bit-identical):
-/// over the possible occluders only, with the facing decisions' band kPlaneSideRel·diag. A patch
-/// with the whole scene on or in front of its plane (a convex room's wall) cannot lie strictly
-/// between a receiver point and a shooter point, so leaving it out changes no factor; it only
-/// turns many pairs into empty shafts (Cornell box: only the blocks' patches remain).
-inline Expected<ShaftBvh> occluder_bvh(const partition::FrozenScene& s) {
-  return ShaftBvh::build(s, possible_occluders(s, tol::kPlaneSideRel * s.diagonal));
+/// Working memory of exact_shadow_fv (one per thread).
+struct PairShadowScratch {
+  PatchShadowScratch pair;
+  ShooterOccluders vol;
+};
+
+/// F·V of receiver j (centroid, normal) towards shooter i (polygon `poly`) with exact shadows:
+/// `F` (the kernel's value) when no occluder's penumbra holds the receiver, 0 when one occluder's
+/// umbra does, else the occluded point factor over the occluders whose penumbra holds it; counts
+/// the outcome in `st`. The blocked solver's copies (one pair at a time: its candidates from the
+/// pair's point shaft).
+double exact_shadow_fv(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PairShadowScratch& sc, SolveStats& st);
+
+/// The exact-shadow occluders of the solvers (standard and blocked alike): the possible
+/// occluders only, with the facing decisions' band kPlaneSideRel·diag, as face polygons where a
+/// face's patches tile it. A patch with the whole scene on or in front of its plane (a convex
+/// room's wall) cannot lie strictly between a receiver point and a shooter point, so leaving it
+/// out changes no factor (Cornell box: only the blocks' faces remain).
+inline Expected<OccluderSet> occluder_bvh(const partition::FrozenScene& s) {
+  const auto subset = possible_occluders(s, tol::kPlaneSideRel * s.diagonal);
+  auto b = ShaftBvh::build(s, subset);
+  if (!b) return b.error();
+  return OccluderSet::build(s, *b, subset);
 }
 
 /// Working memory of exact_shadow_block (one per thread).
 struct BlockShadowScratch {
-  PatchShadowScratch pair;
-  Shaft shaft;                              // the block's points_shaft
-  std::vector<std::uint32_t> candidates;    // its candidates, ascending
-  CandidateRuns runs;                       // the same as runs for the per-point filter
-  std::vector<std::int32_t> faces;          // the input faces (ShaftBvh::face_of) among them
+  PairShadowScratch pair;
+  Shaft shaft;                              // the group's points_shaft
+  std::vector<std::uint32_t> candidates;    // its candidate occluders, ascending
+  std::vector<std::uint32_t> kept;          // those whose penumbra may hold some of the group
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals
 };
 
 /// exact_shadow_fv for the `m` receivers idx[k] of one block (F[k] their kernel factors; those
-/// not > 0 are skipped, fv[k] left alone) towards shooter i, into fv[k], bit for bit the same:
-/// one points_shaft query for the block, then each receiver's point shaft tested against the
-/// block's candidates only; a block whose shaft is empty gives every pair the kernel's F with no
-/// per-pair work (counted as empty shafts).
-void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
-                        const std::uint32_t* idx, const double* F, std::size_t m, double plane_eps,
-                        BlockShadowScratch& sc, SolveStats& st, double* fv);
+/// not > 0 are skipped, fv[k] left alone) towards shooter i, into fv[k]: per group of 64
+/// receivers one points_shaft query for candidate occluders, those whose penumbra planes put the
+/// group's box wholly outside dropped, then per receiver its own penumbra and umbra tests and
+/// the clip of the occluders whose penumbra holds it. A group with no candidate left gives every
+/// pair the kernel's F with no per-pair work (counted as empty shafts).
+void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t i,
+                        const PolygonView& poly, const std::uint32_t* idx, const double* F, std::size_t m,
+                        double plane_eps, BlockShadowScratch& sc, SolveStats& st, double* fv);
 
 /// Adds the exact-shadow outcome counters of `from` into `into`.
 inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
@@ -286,7 +323,7 @@ class RowBuilder {
  public:
   /// `shadows`: when set, exact shadows (occluded point factors over this BVH) instead of rays.
   RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays = true,
-             const ShaftBvh* shadows = nullptr);
+             const OccluderSet* shadows = nullptr);
   void build(std::size_t shooter, std::uint32_t begin, std::uint32_t end, const RayCaster& rays, Row& row,
              SolveStats& stats);
   /// The rows of `count` shooters at once, in parallel over (receiver block, row): one parallel
@@ -337,7 +374,7 @@ class RowBuilder {
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
   bool arena_rows_ = true;  // rows within the budget go to the arena (false: leave_rows_to_caller)
-  const ShaftBvh* shadows_;
+  const OccluderSet* shadows_;
   bool occlusion_ = true, occlusion_exact_ = false;
   const std::vector<std::uint8_t>* receivers_ = nullptr;
   std::map<std::uint32_t, std::unique_ptr<PairVisibility>> pairs_;  // by range begin; null: did not fit

@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "coupling.h"
+#include "shadow/shadow_tolerances.h"
 #include "facing.h"
 
 namespace cellrad::solver {
@@ -91,72 +92,83 @@ PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m)
 
 void PairVisibility::Free::operator()(std::uint64_t* p) const { ::munmap(p, bytes); }
 
-RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays, const ShaftBvh* shadows)
+RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays, const OccluderSet* shadows)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
       reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
+void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
+  if (set == &s && shooter == i) return;
+  if (set != &s) {
+    slot.assign(s.size(), -1);
+    touched.clear();
+  }
+  for (const auto o : touched) slot[o] = -1;
+  touched.clear();
+  info.clear();
+  planes.clear();
+  set = &s;
+  shooter = i;
+}
+
+const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const PolygonView& S, const Vec3& nS,
+                                                    const Vec3& cS, double plane_eps) {
+  std::int32_t& k = slot[o];
+  if (k == -1) {
+    touched.push_back(o);
+    const auto b = static_cast<std::uint32_t>(planes.size());
+    if (!penumbra_planes(S, nS, cS, set->polygon(o), plane_eps, planes)) {
+      k = -2;
+    } else {
+      k = static_cast<std::int32_t>(info.size());
+      info.push_back({b, static_cast<std::uint32_t>(planes.size()), set->pretest(o).may_hide_from(S)});
+    }
+  }
+  return k < 0 ? nullptr : &info[static_cast<std::size_t>(k)];
+}
+
 namespace {
 
-/// exact_shadow_fv once the pair's candidates are in sc.candidates.
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+/// How far (m) a point must lie on the shooter's side of a penumbra plane to drop the occluder.
+double penumbra_slack(const partition::FrozenScene& s) { return shadow_tol::kPenumbraSlackRel * s.diagonal; }
 
-/// `faces_tested`: the caller has found that no input face of the candidates hides the shooter
-/// (occluder_hides_point), so the face test below is skipped.
-double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
-                        const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st,
-                        Clock::time_point t0, bool faces_tested = false) {
-  const Vec3 cj = s.centroid(j), nj = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
-  // The shaft's boxes are conservative; a candidate with no corner strictly (by plane_eps, the
-  // facing decisions' band) in front of the receiver's plane and of the shooter's cannot block
-  // (the patches beside the receiver on its own wall, beside the shooter on its own): dropped.
-  sc.occluders.clear();
-  // The input faces of the candidates, and whether every candidate of each was kept.
-  constexpr std::size_t kMaxFaces = 16;
-  std::int32_t face[kMaxFaces];
-  bool face_kept[kMaxFaces];
-  std::size_t faces = 0;
-  bool faces_known = true;
-  for (const auto k : sc.candidates) {
-    const PolygonView q = polygon_of(s, k);
-    bool front_r = false, front_s = false;
-    for (std::size_t c = 0; c < q.count; ++c) {
-      const Vec3 v{q.x[c], q.y[c], q.z[c]};
-      front_r = front_r || dot(nj, v - cj) > plane_eps;
-      front_s = front_s || dot(ni, v - ci) > plane_eps;
-    }
-    if (front_r && front_s) sc.occluders.push_back(q);
-    const std::int32_t f = bvh.face_of(k);
-    if (f < 0) continue;
-    std::size_t a = 0;
-    while (a < faces && face[a] != f) ++a;
-    if (a == faces) {
-      if (faces == kMaxFaces) { faces_known = false; continue; }
-      face[faces] = f;
-      face_kept[faces++] = true;
-    }
-    face_kept[a] = face_kept[a] && front_r && front_s;
-  }
-  if (sc.occluders.empty()) {
-    ++st.shadow_empty_shaft;
-    st.shadow_empty_s += since(t0);
-    return F;
-  }
-  // An input face whose polygon hides the whole shooter with a margin, and whose candidates were
-  // all kept: its patches inside the shaft are among the occluders (a patch outside the shaft's
-  // box test cannot reach inside the pyramid), their shadows tile the face's, so the clipping
-  // would end Covered (0) after subtracting them one by one.
-  for (std::size_t a = 0; a < faces && faces_known && !faces_tested; ++a)
-    if (face_kept[a] && occluder_hides_point(cj, nj, poly, bvh.face_polygon(face[a]), 2 * plane_eps)) {
-      st.shadow_occluders += sc.occluders.size();
+/// The pair (receiver j: centroid x, normal n) against the candidate occluders `ids` (ascending,
+/// each with bounds in sc.vol for this shooter): those whose penumbra holds x and that have a
+/// corner strictly (by plane_eps, the facing decisions' band) in front of x's tangent plane go
+/// to the clip, unless one of them hides the shooter from x with a margin (Covered, no clip).
+double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> ids, const Vec3& x, const Vec3& n,
+                       const PolygonView& poly, double F, double plane_eps, double slack, PairShadowScratch& sc,
+                       SolveStats& st, Clock::time_point t0) {
+  const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
+  auto& occluders = sc.pair.occluders;
+  occluders.clear();
+  for (const std::uint32_t o : ids) {
+    const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[o])];
+    if (outside_penumbra(sc.vol.planes_of(in), x, slack)) continue;
+    const PolygonView q = occ.polygon(o);
+    bool front_r = false;
+    for (std::size_t c = 0; c < q.count && !front_r; ++c) front_r = dot(n, Vec3{q.x[c], q.y[c], q.z[c]} - x) > plane_eps;
+    if (!front_r) continue;
+    // In O's umbra: O hides all of the shooter from x with a margin, so the clip would end
+    // Covered (0) once O is subtracted (occluder_hides_point).
+    if (in.may_hide && occ.pretest(o).may_hide(x, p0) && occluder_hides_point(x, n, poly, q, 2 * plane_eps)) {
+      st.shadow_occluders += occluders.size() + 1;
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);
       return 0.0;
     }
+    occluders.push_back(q);
+  }
+  if (occluders.empty()) {
+    ++st.shadow_empty_shaft;
+    st.shadow_empty_s += since(t0);
+    return F;
+  }
   ShadowStats one;
-  const double fv = occluded_point_to_polygon(cj, nj, poly, sc.occluders, sc.shadow, &one);
-  st.shadow_occluders += sc.occluders.size();
+  const double fv = occluded_point_to_polygon(x, n, poly, occluders, sc.pair.shadow, &one);
+  st.shadow_occluders += occluders.size();
   const double dt = since(t0);
   switch (one.last) {
     case ShadowOutcome::Unoccluded: ++st.shadow_unoccluded; st.shadow_unoccluded_s += dt; return F;  // the kernel's value
@@ -168,20 +180,26 @@ double fv_of_candidates(const partition::FrozenScene& s, const ShaftBvh& bvh, st
 
 }  // namespace
 
-double exact_shadow_fv(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t j, std::uint32_t i,
-                       const PolygonView& poly, double F, double plane_eps, PatchShadowScratch& sc, SolveStats& st) {
+double exact_shadow_fv(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t j, std::uint32_t i,
+                       const PolygonView& poly, double F, double plane_eps, PairShadowScratch& sc, SolveStats& st) {
   const auto t0 = Clock::now();
-  point_shaft(s.centroid(j), s.normal(j), poly, sc.shaft);
-  bvh.candidates(sc.shaft, j, i, sc.candidates);
-  return fv_of_candidates(s, bvh, j, i, poly, F, plane_eps, sc, st, t0);
+  const Vec3 x = s.centroid(j), n = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
+  point_shaft(x, n, poly, sc.pair.shaft);
+  occ.bvh().candidates(sc.pair.shaft, 0xffffffffu, 0xffffffffu, sc.pair.candidates);
+  sc.vol.use(occ, i);
+  std::erase_if(sc.pair.candidates, [&](std::uint32_t o) { return !sc.vol.get(o, poly, ni, ci, plane_eps); });
+  return fv_of_occluders(occ, sc.pair.candidates, x, n, poly, F, plane_eps, penumbra_slack(s), sc, st, t0);
 }
 
-void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, std::uint32_t i, const PolygonView& poly,
-                        const std::uint32_t* idx, const double* F, std::size_t m, double plane_eps,
-                        BlockShadowScratch& sc, SolveStats& st, double* fv) {
+void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t i,
+                        const PolygonView& poly, const std::uint32_t* idx, const double* F, std::size_t m,
+                        double plane_eps, BlockShadowScratch& sc, SolveStats& st, double* fv) {
   // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
   // and shaft stay thin): one shaft query per group.
   constexpr std::size_t kShadowGroup = 64;
+  const double slack = penumbra_slack(s);
+  const Vec3 ci = s.centroid(i), ni = s.normal(i);
+  sc.pair.vol.use(occ, i);
   std::size_t g[kShadowGroup];
   for (std::size_t k0 = 0; k0 < m;) {
     sc.x.clear();
@@ -196,51 +214,29 @@ void exact_shadow_block(const partition::FrozenScene& s, const ShaftBvh& bvh, st
     if (count == 0) break;
     const auto t_group = Clock::now();
     points_shaft(sc.x, sc.n, poly, sc.shaft);
-    bvh.candidates(sc.shaft, i, i, sc.candidates);
-    if (sc.candidates.empty()) {  // no pair of the group has a candidate: the kernel's F each
+    occ.bvh().candidates(sc.shaft, 0xffffffffu, 0xffffffffu, sc.candidates);
+    // Of those, the occluders that can block the shooter and whose penumbra may reach the
+    // group's box (a box wholly on the shooter's side of one separating plane is outside it).
+    sc.kept.clear();
+    Vec3 lo = sc.x[0], hi = sc.x[0];
+    for (const Vec3& p : sc.x) {
+      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+    }
+    for (const std::uint32_t o : sc.candidates)
+      if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
+          in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack))
+        sc.kept.push_back(o);
+    if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
       st.shadow_empty_shaft += count;
       for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
       st.shadow_group_s += since(t_group);
       continue;
     }
-    bvh.make_runs(sc.candidates, sc.runs);
-    // The input faces (tiled hulls) among the group's candidates, once each.
-    sc.faces.clear();
-    for (const auto c : sc.candidates)
-      if (const std::int32_t f = bvh.face_of(c); f >= 0 && std::find(sc.faces.begin(), sc.faces.end(), f) == sc.faces.end())
-        sc.faces.push_back(f);
-    // Only faces whose plane has the whole shooter strictly on one side can hide it.
-    std::erase_if(sc.faces, [&](std::int32_t f) { return !bvh.face_pretest(f).may_hide_from(poly); });
-    const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
     st.shadow_group_s += since(t_group);
-    std::size_t last_hider = 0;  // neighbouring receivers are mostly hidden by the same face
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t k = g[q];
-      const std::uint32_t j = idx[k];
-      const auto t0 = Clock::now();
-      // A face that hides the shooter from this receiver with a margin: its patches in the
-      // point's shaft are among the candidates and pass the front tests (they meet the pyramid
-      // more than the margin in front of both planes), their shadows tile the face's, so the
-      // clipping ends Covered (0): decided before the point's shaft and filter.
-      const Vec3 cj = s.centroid(j), nj = s.normal(j);
-      bool hidden = false;
-      for (std::size_t a = 0; a < sc.faces.size() && !hidden; ++a) {
-        const std::size_t f = (last_hider + a) % sc.faces.size();
-        if (bvh.face_pretest(sc.faces[f]).may_hide(cj, p0) &&
-            occluder_hides_point(cj, nj, poly, bvh.face_polygon(sc.faces[f]), 2 * plane_eps)) {
-          hidden = true;
-          last_hider = f;
-        }
-      }
-      if (hidden) {
-        fv[k] = 0.0;
-        ++st.shadow_covered;
-        st.shadow_covered_s += since(t0);
-        continue;
-      }
-      point_shaft(cj, nj, poly, sc.pair.shaft);
-      bvh.filter(sc.pair.shaft, sc.runs, j, i, sc.pair.candidates);
-      fv[k] = fv_of_candidates(s, bvh, j, i, poly, F[k], plane_eps, sc.pair, st, t0, true);
+      fv[k] = fv_of_occluders(occ, sc.kept, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st, Clock::now());
     }
   }
 }
@@ -389,10 +385,13 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
   // cost no read of the (large, strided) pair table.
   if (pv && recorded_.size() != s_.size()) recorded_.assign(s_.size(), 0);
   // Each receiver's value is computed independently, so the rows do not depend on threads.
-  tbb::parallel_for(std::size_t{0}, count * blocks, [&](std::size_t task) {
+  tbb::parallel_for(std::size_t{0}, count * blocks, [&](std::size_t t) {
     // Block-major: the rows of a batch take a receiver block in turn, so it is read from memory
     // once per batch rather than once per row (what matters once the receivers outgrow the cache).
-    const std::size_t blk = task / count, r = task % count;
+    // With exact shadows row-major instead: a thread's consecutive tasks then mostly share the
+    // shooter, whose occluder bounds (ShooterOccluders) it keeps. `task` names the slot either way.
+    const std::size_t blk = shadows_ ? t % blocks : t / count, r = shadows_ ? t / blocks : t % count;
+    const std::size_t task = blk * count + r;
     const std::size_t i = shooters[r];
     const auto si = static_cast<std::uint32_t>(i);
     const Vec3 ci = s_.centroid(i), ni = s_.normal(i);

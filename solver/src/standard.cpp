@@ -23,7 +23,7 @@ namespace {
 class BatchedRows {
  public:
   BatchedRows(const partition::FrozenScene& s, const ShootingOptions& opt, const RayCaster& rays,
-              const std::vector<double>& power, const ShaftBvh* shadows)
+              const std::vector<double>& power, const OccluderSet* shadows)
       : n_(s.size()), opt_(opt), rays_(rays), power_(power),
         builder_(s, opt.cache_mb, opt.reuse_rays && opt.occlusion, shadows), rows_(n_), phase_(n_, kNone),
         batch_size_(static_cast<std::size_t>(std::max(1, opt.row_batch))) {
@@ -156,7 +156,7 @@ Expected<Solution> solve_standard(const partition::FrozenScene& s, const Shootin
   detail::ShootingRun run(s);
   auto& sol = run.sol;
   // Exact shadows: candidate occluders come from a BVH over the patches' boxes (shaft culling).
-  std::optional<ShaftBvh> bvh;
+  std::optional<OccluderSet> bvh;
   if (opt.receivers && opt.receivers->size() != n)
     return bad_input("", 0, "solve: the receivers mask has " + std::to_string(opt.receivers->size()) +
                                 " entries for " + std::to_string(n) + " patches");

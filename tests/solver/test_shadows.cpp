@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <iomanip>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <thread>
 #include <vector>
@@ -907,6 +908,176 @@ BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_give
   BOOST_TEST(!occluder_hides_point(R.at(2), kUp, crossing.view(), hide.view()));
   // An occluder beside the segments, or on the receiver's side of nothing, hides nothing.
   BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), rect(1, 2, 1, 2, 0.5, false).view()));
+}
+
+namespace {
+
+/// A random convex polygon: 3..6 corners on an ellipse-like loop around `c` in the plane spanned
+/// by u, v (counter-clockwise about u × v), radius up to `r`.
+Pg random_convex(std::mt19937_64& rng, const Vec3& c, const Vec3& u, const Vec3& v, double r) {
+  std::uniform_real_distribution<double> U(0, 1);
+  const int n = 3 + static_cast<int>(U(rng) * 4);
+  std::vector<double> a(n);
+  for (auto& t : a) t = U(rng) * 2 * pi;
+  std::sort(a.begin(), a.end());
+  const double rx = r * (0.3 + 0.7 * U(rng)), ry = r * (0.3 + 0.7 * U(rng));
+  Pg p;
+  for (const double t : a) p.add(c + u * (rx * std::cos(t)) + v * (ry * std::sin(t)));
+  return p;
+}
+
+Vec3 random_unit(std::mt19937_64& rng) {
+  std::normal_distribution<double> N(0, 1);
+  while (true) {
+    const Vec3 d{N(rng), N(rng), N(rng)};
+    if (length(d) > 1e-3) return normalize(d);
+  }
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_triples) {
+  // Random shooter S (facing down from z ~ 1), occluder O (any orientation, between), receiver
+  // point x (any normal facing S). Whenever x lies outside O's penumbra planes, the clip with O
+  // finds no shadow (F is the kernel's, bit for bit); whenever the umbra test (the solver's:
+  // pretest, then occluder_hides_point with the margin) says covered, the clip finds 0.
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShadowScratch scratch;
+  const double diag = 4, eps = 1e-10 * diag, slack = 1e-8 * diag;
+  int outside = 0, inside_shadowed = 0, inside_lit = 0, covered = 0, partial_in = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const Vec3 nS = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), -1});
+    const Vec3 uS = normalize(cross(nS, Vec3{1, 0, 0})), vS = cross(nS, uS);
+    const Pg S = random_convex(rng, {0.5 * U(rng), 0.5 * U(rng), 1}, uS, vS, 0.6);  // uS × vS = nS
+    const Vec3 nO = random_unit(rng), uO = normalize(cross(nO, random_unit(rng))), vO = cross(nO, uO);
+    const Pg O = random_convex(rng, {0.6 * U(rng), 0.6 * U(rng), 0.5 + 0.3 * U(rng)}, uO, vO, 0.4);
+    Vec3 cS;
+    for (std::size_t k = 0; k < S.x.size(); ++k) cS += S.at(k) / static_cast<double>(S.x.size());
+    std::vector<SidePlane> planes;
+    if (!penumbra_planes(S.view(), nS, cS, O.view(), eps, planes)) {
+      // O has no corner in front of S's plane: it must never shadow a point in front of S.
+      const Vec3 x{U(rng), U(rng), -0.2};
+      BOOST_TEST(occ(x, kUp, S, {O}) == point_to_polygon(x, kUp, S.view()));
+      continue;
+    }
+    const HidePretest pre(O.view());
+    const bool may_hide = pre.may_hide_from(S.view());
+    for (int k = 0; k < 20; ++k) {
+      const Vec3 x{1.5 * U(rng), 1.5 * U(rng), 0.6 * U(rng) - 0.1};
+      Vec3 n = random_unit(rng);
+      if (dot(n, cS - x) < 0) n = n * -1.0;
+      const double F = point_to_polygon(x, n, S.view());
+      if (!(F > 0)) continue;
+      ShadowStats st;
+      const double Fo = occ(x, n, S, {O}, &st);
+      if (outside_penumbra(planes, x, slack)) {
+        ++outside;
+        BOOST_TEST((st.last == ShadowOutcome::Unoccluded && Fo == F));
+      } else {
+        (Fo < F ? inside_shadowed : inside_lit)++;
+        partial_in += st.last == ShadowOutcome::Partial;
+      }
+      if (may_hide && pre.may_hide(x, S.at(0)) && occluder_hides_point(x, n, S.view(), O.view(), 2 * eps)) {
+        ++covered;
+        BOOST_TEST((st.last == ShadowOutcome::Covered && Fo == 0.0));
+      }
+    }
+  }
+  BOOST_TEST_MESSAGE("outside " << outside << ", inside shadowed " << inside_shadowed << ", inside lit "
+                                << inside_lit << ", covered " << covered);
+  // Every class occurs, and the bound is not trivial: most shadowed points are inside, and a
+  // good share of the points the clip finds lit are outside (the planes do separate).
+  BOOST_TEST(outside > 5000);
+  BOOST_TEST(inside_shadowed > 1000);
+  BOOST_TEST(partial_in > 500);
+  BOOST_TEST(covered > 50);
+}
+
+BOOST_AUTO_TEST_CASE(penumbra_planes_of_a_square_occluder_are_the_separating_planes) {
+  // Shooter [-0.5, 0.5]² at z = 1 (down), occluder [-0.1, 0.1]² at z = 0.5 (up): O's plane and
+  // the planes through an edge of one and the opposite edge of the other (e.g. through y = 0.1
+  // at z = 0.5 and y = -0.5 at z = 1). The point below the centre is in the umbra's cone, a point
+  // far to the side, or above the occluder's plane, is outside.
+  const Pg S = rect(-0.5, 0.5, -0.5, 0.5, 1, true), O = rect(-0.1, 0.1, -0.1, 0.1, 0.5, false);
+  std::vector<SidePlane> planes;
+  BOOST_REQUIRE(penumbra_planes(S.view(), {0, 0, -1}, {0, 0, 1}, O.view(), 1e-10, planes));
+  BOOST_TEST(planes.size() >= 5u);
+  const double slack = 1e-8;
+  BOOST_TEST(!outside_penumbra(planes, {0, 0, 0}, slack));
+  BOOST_TEST(outside_penumbra(planes, {0, 0, 0.7}, slack));  // above O's plane, on S's side
+  // The separating plane through y = 0.1, z = 0.5 and y = -0.5, z = 1 meets z = 0 at y = 0.7:
+  // points beyond it see all of S past O; points just inside do not.
+  BOOST_TEST(outside_penumbra(planes, {0, 0.7 + 1e-6, 0}, slack));
+  BOOST_TEST(!outside_penumbra(planes, {0, 0.7 - 1e-6, 0}, slack));
+  ShadowScratch sc;
+  const std::vector<PolygonView> v{O.view()};
+  BOOST_TEST(occluded_point_to_polygon({0, 0.7 - 1e-3, 0}, kUp, S.view(), v, sc) <
+             point_to_polygon({0, 0.7 - 1e-3, 0}, kUp, S.view()));
+  // Boxes: one wholly beyond that plane (at z = -0.01 it passes y = 0.712) is outside, one
+  // straddling it is not.
+  BOOST_TEST(box_outside_penumbra(planes, {-0.1, 0.75, -0.01}, {0.1, 0.9, 0}, slack));
+  BOOST_TEST(!box_outside_penumbra(planes, {-0.1, 0.65, -0.01}, {0.1, 0.9, 0}, slack));
+  // An occluder behind the shooter's plane (above it) has no bound: it cannot block.
+  std::vector<SidePlane> none;
+  BOOST_TEST(!penumbra_planes(S.view(), {0, 0, -1}, {0, 0, 1}, rect(-0.1, 0.1, -0.1, 0.1, 1.5, false).view(), 1e-10,
+                              none));
+  BOOST_TEST(none.empty());
+}
+
+BOOST_AUTO_TEST_CASE(a_face_polygon_casts_the_shadow_of_its_patches) {
+  // An input face [-0.3, 0.3]² at z = 0.5 split into 3 × 3 patches (one source face): the
+  // occluder set holds it as one polygon, and its shadow equals the patches' shadow (to rounding)
+  // at random points below, partial and covered alike; a face whose patches leave a hole is kept
+  // as its patches.
+  std::vector<Pg> polys;
+  std::vector<std::uint32_t> face;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      polys.push_back(rect(-0.3 + 0.2 * a, -0.1 + 0.2 * a, -0.3 + 0.2 * b, -0.1 + 0.2 * b, 0.5, false));
+      face.push_back(0);
+    }
+  for (int a = 0; a < 3; ++a)  // face 1: an L of three patches at z = 0.3 (not its hull)
+    for (int b = 0; b < 2; ++b)
+      if (a == 0 || b == 0) {
+        polys.push_back(rect(0.5 + 0.1 * a, 0.6 + 0.1 * a, 0.1 * b, 0.1 + 0.1 * b, 0.3, false));
+        face.push_back(1);
+      }
+  auto sc = scene_of(polys);
+  sc.source_face = face;
+  std::vector<std::uint32_t> all(polys.size());
+  std::iota(all.begin(), all.end(), 0u);
+  auto bvh = ShaftBvh::build(sc, all);
+  BOOST_REQUIRE(bvh.ok());
+  auto set = OccluderSet::build(sc, *bvh, all);
+  BOOST_REQUIRE(set.ok());
+  BOOST_TEST(set->faces() == 1u);
+  BOOST_TEST(set->size() == 1u + 4u);  // the face, and face 1's four patches
+  const PolygonView hull = set->polygon(0);
+  BOOST_TEST(hull.count == 4u);
+  std::vector<PolygonView> patches;
+  for (std::size_t k = 0; k < 9; ++k) patches.push_back(polys[k].view());
+  const std::vector<PolygonView> one{hull};
+  const Pg S = rect(-0.5, 0.5, -0.5, 0.5, 1, true);
+  ShadowScratch s1, s2;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> U(-1, 1);
+  int partial = 0, covered = 0;
+  double worst = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Vec3 x{U(rng), U(rng), 0.4 * U(rng) - 0.1};
+    ShadowStats a, b;
+    const double Fp = occluded_point_to_polygon(x, kUp, S.view(), patches, s1, &a);
+    const double Ff = occluded_point_to_polygon(x, kUp, S.view(), one, s2, &b);
+    BOOST_TEST((a.last == ShadowOutcome::Covered) == (b.last == ShadowOutcome::Covered));
+    worst = std::max(worst, std::fabs(Fp - Ff) / std::max(point_to_polygon(x, kUp, S.view()), 1e-300));
+    partial += b.last == ShadowOutcome::Partial;
+    covered += b.last == ShadowOutcome::Covered;
+  }
+  BOOST_TEST_MESSAGE("face vs patches: worst change relative to the unoccluded F " << worst);
+  BOOST_TEST(worst < 1e-12);
+  BOOST_TEST(partial > 500);
+  BOOST_TEST(covered > 20);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

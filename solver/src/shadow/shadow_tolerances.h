@@ -121,6 +121,17 @@ inline constexpr double kHideMarginRel = 1e-8;
 /// is a real hole, and then the hull is not used (the patches are clipped one by one as before).
 inline constexpr double kFaceTileRel = 1e-12;
 
+/// Penumbra bounds (penumbra_planes): an occluder is irrelevant for a point x lying more than
+/// this fraction of the scene diagonal on the shooter's side of one of its separating planes.
+/// Unit: 1 (m / m of the diagonal). Reason: the planes are checked on every corner of both
+/// polygons to within their rounding (kDotRoundingRel of the coordinates' size, ~4e-15 of the
+/// diagonal in the recentred frame), and x's own evaluation carries the same; 1e-8 is 10^6 times
+/// that, so the only places a segment from such an x to the shooter can come within rounding
+/// of the occluder are within ~1e-6 of the segment's length from the shooter, in the shooter's
+/// part within rounding of the plane (a contact line, of zero area: the clip's bands give it
+/// nothing). A larger slack only sends more points to the clip, which then finds no shadow.
+inline constexpr double kPenumbraSlackRel = 1e-8;
+
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
 /// (a node on [-1, 1]). Reason: 4 ulps of 1; Newton converges quadratically, so the step after
 /// that is at rounding level.

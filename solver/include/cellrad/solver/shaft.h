@@ -145,6 +145,68 @@ class ShaftBvh {
   std::vector<HidePretest> face_pretest_;
 };
 
+/// The solver's occluders as convex polygons (exact shadows, round 4): each input face whose
+/// patches tile its convex hull (ShaftBvh::face_polygon) as that one polygon, every other patch
+/// of the BVH as itself. Whatever a face's patches hide from a point the hull hides too (they
+/// tile it), so one clip replaces one per patch; the factors change only by rounding.
+class OccluderSet {
+ public:
+  /// Over `bvh`'s patches (e.g. possible_occluders). Errors: as ShaftBvh::build.
+  [[nodiscard]] static Expected<OccluderSet> build(const partition::FrozenScene& scene, const ShaftBvh& bvh,
+                                                   std::span<const std::uint32_t> subset);
+  [[nodiscard]] std::size_t size() const { return polys_.size(); }
+  /// How many of the polygons are whole input faces (the rest are single patches).
+  [[nodiscard]] std::size_t faces() const { return faces_; }
+  [[nodiscard]] PolygonView polygon(std::uint32_t o) const {
+    const auto b = polys_.corner_offset[o];
+    return {polys_.vx.data() + b, polys_.vy.data() + b, polys_.vz.data() + b, polys_.corners(o)};
+  }
+  /// A BVH over the polygons' boxes: its candidates are polygon ids (not patch ids).
+  [[nodiscard]] const ShaftBvh& bvh() const { return bvh_; }
+  [[nodiscard]] const HidePretest& pretest(std::uint32_t o) const { return pretest_[o]; }
+
+ private:
+  partition::FrozenScene polys_;  // the polygons' corners only (area: 0 per polygon, for size())
+  ShaftBvh bvh_;
+  std::vector<HidePretest> pretest_;
+  std::size_t faces_ = 0;
+};
+
+/// A plane dot(m, y) = d (unit m, m) with the shooter on its positive side.
+struct SidePlane {
+  Vec3 m;
+  double d = 0;
+};
+
+/// The penumbra bound of the convex occluder O for the convex shooter S (unit normal nS, a point
+/// cS of its plane): appends to `out` the planes that separate S from O — O's own plane when S
+/// lies strictly on one side of it, and the planes through an edge of one polygon and a corner
+/// of the other with S on the positive and O on the other side (checked on every corner, to
+/// within the rounding of the check). False, and nothing appended, when O has no corner more
+/// than `eps_m` in front of S's plane: then O cannot stand between S and any point in front of it.
+/// A point more than the slack (shadow_tol::kPenumbraSlackRel) on S's side of one of the planes
+/// has no segment to S that meets O (penumbra.cpp: the proof), so O is irrelevant for it.
+bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
+                     std::vector<SidePlane>& out);
+
+/// Whether the point x lies more than `slack_m` on the positive side of one of `planes`.
+[[nodiscard]] inline bool outside_penumbra(std::span<const SidePlane> planes, const Vec3& x, double slack_m) {
+  for (const SidePlane& p : planes)
+    if (dot(p.m, x) - p.d > slack_m) return true;
+  return false;
+}
+
+/// Whether the whole box [lo, hi] lies more than `slack_m` on the positive side of one of `planes`.
+[[nodiscard]] inline bool box_outside_penumbra(std::span<const SidePlane> planes, const Vec3& lo, const Vec3& hi,
+                                               double slack_m) {
+  for (const SidePlane& p : planes) {
+    const double v = p.m.x * (p.m.x > 0 ? lo.x : hi.x) + p.m.y * (p.m.y > 0 ? lo.y : hi.y) +
+                     p.m.z * (p.m.z > 0 ? lo.z : hi.z);
+    if (v - p.d > slack_m) return true;
+  }
+  return false;
+}
+
 /// Working memory of occluded_point_to_patch (one per thread).
 struct PatchShadowScratch {
   Shaft shaft;

@@ -1,0 +1,121 @@
+// Occluders as face polygons and their penumbra bounds for one shooter (exact shadows, round 4).
+#include "shadow_tolerances.h"
+
+#include <cellrad/solver/shaft.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+namespace cellrad::solver {
+
+namespace st = shadow_tol;
+
+Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, const ShaftBvh& bvh,
+                                         std::span<const std::uint32_t> subset) {
+  OccluderSet o;
+  o.polys_.corner_offset.assign(1, 0);
+  auto add = [&](const PolygonView& q) {
+    for (std::size_t c = 0; c < q.count; ++c) {
+      o.polys_.vx.push_back(q.x[c]);
+      o.polys_.vy.push_back(q.y[c]);
+      o.polys_.vz.push_back(q.z[c]);
+    }
+    o.polys_.corner_offset.push_back(static_cast<std::uint32_t>(o.polys_.vx.size()));
+    o.polys_.area.push_back(0.0);
+  };
+  // Faces in the order of their first patch in `subset`, single patches where they come.
+  std::vector<std::uint8_t> face_done;
+  for (const std::uint32_t i : subset) {
+    if (i >= scene.size())
+      return bad_input("", 0, "occluder set: patch " + std::to_string(i) + " of the subset is not in the scene");
+    const std::int32_t f = bvh.face_of(i);
+    if (f < 0) {
+      const auto b = scene.corner_offset[i];
+      add({scene.vx.data() + b, scene.vy.data() + b, scene.vz.data() + b, scene.corners(i)});
+      continue;
+    }
+    const auto fu = static_cast<std::size_t>(f);
+    if (face_done.size() <= fu) face_done.resize(fu + 1, 0);
+    if (face_done[fu]) continue;
+    face_done[fu] = 1;
+    add(bvh.face_polygon(f));
+    ++o.faces_;
+  }
+  std::vector<std::uint32_t> all(o.polys_.size());
+  std::iota(all.begin(), all.end(), 0u);
+  if (!all.empty()) {
+    auto b = ShaftBvh::build(o.polys_, all);
+    if (!b) return b.error();
+    o.bvh_ = std::move(b.value());
+  }
+  o.pretest_.reserve(o.polys_.size());
+  for (std::uint32_t k = 0; k < o.polys_.size(); ++k) o.pretest_.emplace_back(o.polygon(k));
+  return o;
+}
+
+// Why a point x with dot(m, x) − d > slack for one of these planes cannot have O between it and
+// S. The plane is kept only when every corner of S evaluates to >= −τ and every corner of O to
+// <= τ (τ: the rounding of that evaluation). The half-space {y: dot(m, y) − d >= −τ} is convex and
+// holds every corner of S, so all of S (their convex hull); likewise O lies in {y: ... <= τ}. A
+// point y = (1 − t) x + t s of the segment from x to s ∈ S has, since the evaluation is affine,
+// dot(m, y) − d = (1 − t)(dot(m, x) − d) + t(dot(m, s) − d) > (1 − t)·slack − t·τ, which exceeds τ
+// unless t >= (slack − τ)/(slack + τ): the segment can meet O only within 2τ/slack of its length
+// from s, and only where s itself is within τ of the plane — S's contact with the plane, a line
+// or a point, where O touches S's region at most along a set of zero area (kPenumbraSlackRel).
+// So no part of S is hidden from x by O: O is irrelevant for x.
+bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
+                     std::vector<SidePlane>& out) {
+  if (S.count < 3 || O.count < 3) return false;
+  auto sv = [&](std::size_t k) { return Vec3{S.x[k], S.y[k], S.z[k]}; };
+  auto ov = [&](std::size_t k) { return Vec3{O.x[k], O.y[k], O.z[k]}; };
+  bool front = false;
+  double size = 0;  // the largest coordinate magnitude of the corners
+  for (std::size_t k = 0; k < O.count; ++k) {
+    front = front || dot(nS, ov(k) - cS) > eps_m;
+    size = std::max({size, std::fabs(O.x[k]), std::fabs(O.y[k]), std::fabs(O.z[k])});
+  }
+  if (!front) return false;
+  for (std::size_t k = 0; k < S.count; ++k)
+    size = std::max({size, std::fabs(S.x[k]), std::fabs(S.y[k]), std::fabs(S.z[k])});
+  // Keeps the plane through `p` with normal `m` (either orientation) when it separates.
+  auto consider = [&](Vec3 m, const Vec3& p) {
+    const double l = length(m);
+    if (!(l > 0)) return;
+    m = m / l;
+    const double d = dot(m, p);
+    // |m| = 1: the evaluation's rounding is bounded by kDotRoundingRel of (3 size + |d|).
+    const double tau = st::kDotRoundingRel * (3 * size + std::fabs(d));
+    double smin = INFINITY, smax = -INFINITY, omin = INFINITY, omax = -INFINITY;
+    for (std::size_t k = 0; k < S.count; ++k) {
+      const double f = dot(m, sv(k)) - d;
+      smin = std::min(smin, f);
+      smax = std::max(smax, f);
+    }
+    for (std::size_t k = 0; k < O.count; ++k) {
+      const double f = dot(m, ov(k)) - d;
+      omin = std::min(omin, f);
+      omax = std::max(omax, f);
+    }
+    // S wholly in the plane is S's own plane: O is in front of it (above), it separates nothing.
+    if (smin >= -tau && omax <= tau && smax > tau) out.push_back({m, d});
+    else if (smax <= tau && omin >= -tau && smin < -tau) out.push_back({m * -1.0, -d});
+  };
+  {
+    Vec3 N;
+    for (std::size_t k = 1; k + 1 < O.count; ++k) N += cross(ov(k) - ov(0), ov(k + 1) - ov(0));
+    consider(N, ov(0));
+  }
+  for (std::size_t e = 0; e < O.count; ++e) {
+    const Vec3 a = ov(e), b = ov(e + 1 == O.count ? 0 : e + 1);
+    for (std::size_t k = 0; k < S.count; ++k) consider(cross(b - a, sv(k) - a), a);
+  }
+  for (std::size_t e = 0; e < S.count; ++e) {
+    const Vec3 a = sv(e), b = sv(e + 1 == S.count ? 0 : e + 1);
+    for (std::size_t k = 0; k < O.count; ++k) consider(cross(b - a, ov(k) - a), a);
+  }
+  return true;
+}
+
+}  // namespace cellrad::solver
