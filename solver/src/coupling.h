@@ -45,14 +45,16 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
 struct ShooterOccluders {
   struct Info {
     std::uint32_t b = 0, e = 0;  // planes [b, e)
-    bool may_hide = false;
+    std::int32_t hide = -1;      // its umbra test (index into hide), or -1: it cannot hide the shooter
   };
   const OccluderSet* set = nullptr;
+  std::uint64_t set_id = 0;
   std::uint32_t shooter = 0xffffffffu;
   std::vector<std::int32_t> slot;     // per occluder: -1 not yet computed, -2 cannot block, else info index
   std::vector<std::uint32_t> touched; // the occluders whose slot is set
   std::vector<Info> info;
   std::vector<SidePlane> planes;
+  std::vector<HideTest> hide;
   /// Forgets the previous shooter's bounds when (set, shooter) changes.
   void use(const OccluderSet& s, std::uint32_t i);
   /// The bounds of occluder o for the shooter (polygon S, normal nS, centroid cS), or null when

@@ -14,9 +14,13 @@
 #include <fstream>
 #include <string>
 #include <new>
+#include <numeric>
 #include <sys/mman.h>
 #include <sys/resource.h>
 #include <unistd.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+#endif
 
 #include "coupling.h"
 #include "shadow/shadow_tolerances.h"
@@ -98,8 +102,8 @@ RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool re
       reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
 void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
-  if (set == &s && shooter == i) return;
-  if (set != &s) {
+  if (set_id == s.id() && shooter == i) return;
+  if (set_id != s.id()) {
     slot.assign(s.size(), -1);
     touched.clear();
   }
@@ -107,7 +111,9 @@ void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
   touched.clear();
   info.clear();
   planes.clear();
+  hide.clear();
   set = &s;
+  set_id = s.id();
   shooter = i;
 }
 
@@ -121,7 +127,12 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
       k = -2;
     } else {
       k = static_cast<std::int32_t>(info.size());
-      info.push_back({b, static_cast<std::uint32_t>(planes.size()), set->pretest(o).may_hide_from(S)});
+      std::int32_t h = -1;
+      if (set->pretest(o).may_hide_from(S)) {
+        h = static_cast<std::int32_t>(hide.size());
+        hide.emplace_back(S, set->polygon(o));
+      }
+      info.push_back({b, static_cast<std::uint32_t>(planes.size()), h});
     }
   }
   return k < 0 ? nullptr : &info[static_cast<std::size_t>(k)];
@@ -130,7 +141,40 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+// Per-pair stage times are read from the CPU's time-stamp counter where there is one (a few ns a
+// read; steady_clock through a VM's kvm-clock cost ~30 ns, ~10 % of the Cornell box's exact
+// solve at two reads per pair), in ticks, and scaled to seconds per block by the block's
+// steady-clock time (timed_in_ticks). Elsewhere steady_clock's own count stands in for ticks.
+using Tick = std::uint64_t;
+Tick now_ticks() {
+#if defined(__x86_64__) || defined(__i386__)
+  return __rdtsc();
+#else
+  return static_cast<Tick>(Clock::now().time_since_epoch().count());
+#endif
+}
+double since(Tick t0) { return static_cast<double>(now_ticks() - t0); }
+
+/// Runs body(loc) with a fresh SolveStats whose stage times it fills in ticks (since()), then adds
+/// loc into st with those times scaled to seconds by the call's steady-clock time.
+template <class Body>
+void timed_in_ticks(SolveStats& st, Body&& body) {
+  SolveStats loc;
+  const auto w0 = Clock::now();
+  const Tick k0 = now_ticks();
+  body(loc);
+  const double ticks = static_cast<double>(now_ticks() - k0);
+  const double wall = std::chrono::duration<double>(Clock::now() - w0).count();
+  const double scale = ticks > 0 ? wall / ticks : 0.0;
+  for (double* t : {&loc.shadow_group_s, &loc.shadow_empty_s, &loc.shadow_unoccluded_s, &loc.shadow_covered_s,
+                    &loc.shadow_partial_s})
+    *t *= scale;
+  add_shadow_counts(st, loc);
+}
+constexpr std::uint32_t kNoOccluder = 0xffffffffu;
+/// Occluder sets up to this size are not queried through their BVH: every occluder is a
+/// candidate of every group and the penumbra box test alone filters them (Cornell box: 10 faces).
+constexpr std::size_t kDirectOccluders = 32;
 /// How far (m) a point must lie on the shooter's side of a penumbra plane to drop the occluder.
 double penumbra_slack(const partition::FrozenScene& s) { return shadow_tol::kPenumbraSlackRel * s.diagonal; }
 
@@ -140,10 +184,22 @@ double penumbra_slack(const partition::FrozenScene& s) { return shadow_tol::kPen
 /// to the clip, unless one of them hides the shooter from x with a margin (Covered, no clip).
 double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> ids, const Vec3& x, const Vec3& n,
                        const PolygonView& poly, double F, double plane_eps, double slack, PairShadowScratch& sc,
-                       SolveStats& st, Clock::time_point t0) {
+                       SolveStats& st, Tick t0, std::uint32_t* hider = nullptr) {
   const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
   auto& occluders = sc.pair.occluders;
   occluders.clear();
+  // The occluder that hid the previous receiver first (neighbours are mostly hidden by the same
+  // one): any occluder hiding the shooter settles the pair as Covered, whichever is found.
+  if (hider && *hider != kNoOccluder) {
+    const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[*hider])];
+    if (in.hide >= 0 && occ.pretest(*hider).may_hide(x, p0) &&
+        sc.vol.hide[static_cast<std::size_t>(in.hide)].hides(x, n, 2 * plane_eps)) {
+      st.shadow_occluders += 1;
+      ++st.shadow_covered;
+      st.shadow_covered_s += since(t0);
+      return 0.0;
+    }
+  }
   for (const std::uint32_t o : ids) {
     const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[o])];
     if (outside_penumbra(sc.vol.planes_of(in), x, slack)) continue;
@@ -153,7 +209,9 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
     if (!front_r) continue;
     // In O's umbra: O hides all of the shooter from x with a margin, so the clip would end
     // Covered (0) once O is subtracted (occluder_hides_point).
-    if (in.may_hide && occ.pretest(o).may_hide(x, p0) && occluder_hides_point(x, n, poly, q, 2 * plane_eps)) {
+    if (in.hide >= 0 && occ.pretest(o).may_hide(x, p0) &&
+        sc.vol.hide[static_cast<std::size_t>(in.hide)].hides(x, n, 2 * plane_eps)) {
+      if (hider) *hider = o;
       st.shadow_occluders += occluders.size() + 1;
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);
@@ -182,63 +240,93 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
 
 double exact_shadow_fv(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t j, std::uint32_t i,
                        const PolygonView& poly, double F, double plane_eps, PairShadowScratch& sc, SolveStats& st) {
-  const auto t0 = Clock::now();
-  const Vec3 x = s.centroid(j), n = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
-  point_shaft(x, n, poly, sc.pair.shaft);
-  occ.bvh().candidates(sc.pair.shaft, 0xffffffffu, 0xffffffffu, sc.pair.candidates);
-  sc.vol.use(occ, i);
-  std::erase_if(sc.pair.candidates, [&](std::uint32_t o) { return !sc.vol.get(o, poly, ni, ci, plane_eps); });
-  return fv_of_occluders(occ, sc.pair.candidates, x, n, poly, F, plane_eps, penumbra_slack(s), sc, st, t0);
+  double fv = F;
+  timed_in_ticks(st, [&](SolveStats& loc) {
+    const Tick t0 = now_ticks();
+    const Vec3 x = s.centroid(j), n = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
+    point_shaft(x, n, poly, sc.pair.shaft);
+    occ.bvh().candidates(sc.pair.shaft, kNoOccluder, kNoOccluder, sc.pair.candidates);
+    sc.vol.use(occ, i);
+    std::erase_if(sc.pair.candidates, [&](std::uint32_t o) { return !sc.vol.get(o, poly, ni, ci, plane_eps); });
+    fv = fv_of_occluders(occ, sc.pair.candidates, x, n, poly, F, plane_eps, penumbra_slack(s), sc, loc, t0);
+  });
+  return fv;
 }
 
 void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t i,
                         const PolygonView& poly, const std::uint32_t* idx, const double* F, std::size_t m,
-                        double plane_eps, BlockShadowScratch& sc, SolveStats& st, double* fv) {
-  // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
-  // and shaft stay thin): one shaft query per group.
-  constexpr std::size_t kShadowGroup = 64;
-  const double slack = penumbra_slack(s);
-  const Vec3 ci = s.centroid(i), ni = s.normal(i);
-  sc.pair.vol.use(occ, i);
-  std::size_t g[kShadowGroup];
-  for (std::size_t k0 = 0; k0 < m;) {
-    sc.x.clear();
-    sc.n.clear();
-    std::size_t count = 0;
-    for (; k0 < m && count < kShadowGroup; ++k0)
-      if (F[k0] > 0) {
-        g[count++] = k0;
-        sc.x.push_back(s.centroid(idx[k0]));
-        sc.n.push_back(s.normal(idx[k0]));
+                        double plane_eps, BlockShadowScratch& sc, SolveStats& st_total, double* fv) {
+  timed_in_ticks(st_total, [&](SolveStats& st) {
+    // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
+    // and shaft stay thin): one shaft query per group.
+    constexpr std::size_t kShadowGroup = 64;
+    const double slack = penumbra_slack(s);
+    const Vec3 ci = s.centroid(i), ni = s.normal(i);
+    sc.pair.vol.use(occ, i);
+    std::size_t g[kShadowGroup];
+    for (std::size_t k0 = 0; k0 < m;) {
+      sc.x.clear();
+      sc.n.clear();
+      std::size_t count = 0;
+      for (; k0 < m && count < kShadowGroup; ++k0)
+        if (F[k0] > 0) {
+          g[count++] = k0;
+          sc.x.push_back(s.centroid(idx[k0]));
+          sc.n.push_back(s.normal(idx[k0]));
+        }
+      if (count == 0) break;
+      const auto t_group = now_ticks();
+      if (occ.size() <= kDirectOccluders) {
+        sc.candidates.resize(occ.size());
+        std::iota(sc.candidates.begin(), sc.candidates.end(), 0u);
+      } else {
+        points_shaft(sc.x, sc.n, poly, sc.shaft);
+        occ.bvh().candidates(sc.shaft, kNoOccluder, kNoOccluder, sc.candidates);
       }
-    if (count == 0) break;
-    const auto t_group = Clock::now();
-    points_shaft(sc.x, sc.n, poly, sc.shaft);
-    occ.bvh().candidates(sc.shaft, 0xffffffffu, 0xffffffffu, sc.candidates);
-    // Of those, the occluders that can block the shooter and whose penumbra may reach the
-    // group's box (a box wholly on the shooter's side of one separating plane is outside it).
-    sc.kept.clear();
-    Vec3 lo = sc.x[0], hi = sc.x[0];
-    for (const Vec3& p : sc.x) {
-      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-    }
-    for (const std::uint32_t o : sc.candidates)
-      if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
-          in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack))
-        sc.kept.push_back(o);
-    if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
-      st.shadow_empty_shaft += count;
-      for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
+      // Of those, the occluders that can block the shooter and whose penumbra may reach the
+      // group's box (a box wholly on the shooter's side of one separating plane is outside it).
+      sc.kept.clear();
+      Vec3 lo = sc.x[0], hi = sc.x[0];
+      for (const Vec3& p : sc.x) {
+        lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+        hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+      }
+      for (const std::uint32_t o : sc.candidates)
+        if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
+            in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack))
+          sc.kept.push_back(o);
+      if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
+        st.shadow_empty_shaft += count;
+        for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
+        st.shadow_group_s += since(t_group);
+        continue;
+      }
       st.shadow_group_s += since(t_group);
-      continue;
+      std::uint32_t hider = kNoOccluder;
+      const auto t0 = now_ticks();
+      fv[g[0]] = fv_of_occluders(occ, sc.kept, sc.x[0], sc.n[0], poly, F[g[0]], plane_eps, slack, sc.pair, st, t0, &hider);
+      if (hider != kNoOccluder && count > 1 && std::all_of(sc.n.begin(), sc.n.end(), [&](const Vec3& v) {
+            return v.x == sc.n[0].x && v.y == sc.n[0].y && v.z == sc.n[0].z;
+          })) {
+        // The first receiver lies in an occluder's umbra: when the group's box does too (all its
+        // receivers on planes of one normal), every pair of the group is Covered.
+        const Vec3 box[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {lo.x, hi.y, lo.z}, {hi.x, hi.y, lo.z},
+                             {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z}, {lo.x, hi.y, hi.z}, {hi.x, hi.y, hi.z}};
+        if (occluder_hides_points(box, sc.n[0], poly, occ.polygon(hider), 2 * plane_eps)) {
+          for (std::size_t q = 1; q < count; ++q) fv[g[q]] = 0.0;
+          st.shadow_covered += count - 1;
+          st.shadow_occluders += count - 1;
+          st.shadow_covered_s += since(t0);
+          continue;
+        }
+      }
+      for (std::size_t q = 1; q < count; ++q) {
+        const std::size_t k = g[q];
+        fv[k] = fv_of_occluders(occ, sc.kept, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st, now_ticks(),
+                                &hider);
+      }
     }
-    st.shadow_group_s += since(t_group);
-    for (std::size_t q = 0; q < count; ++q) {
-      const std::size_t k = g[q];
-      fv[k] = fv_of_occluders(occ, sc.kept, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st, Clock::now());
-    }
-  }
+  });
 }
 
 }  // namespace detail

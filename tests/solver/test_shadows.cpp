@@ -978,7 +978,15 @@ BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_tri
         (Fo < F ? inside_shadowed : inside_lit)++;
         partial_in += st.last == ShadowOutcome::Partial;
       }
-      if (may_hide && pre.may_hide(x, S.at(0)) && occluder_hides_point(x, n, S.view(), O.view(), 2 * eps)) {
+      // The solver's precomputed umbra test answers as occluder_hides_point does.
+      const bool hid = occluder_hides_point(x, n, S.view(), O.view(), 2 * eps);
+      BOOST_TEST(HideTest(S.view(), O.view()).hides(x, n, 2 * eps) == hid);
+      if (hid) {
+        // A tiny box around x (one normal) is hidden as a whole only when x is.
+        const Vec3 box[2] = {x, x + Vec3{1e-9, 1e-9, 1e-9}};
+        BOOST_TEST((!occluder_hides_points(box, n, S.view(), O.view(), 2 * eps) || hid));
+      }
+      if (may_hide && pre.may_hide(x, S.at(0)) && hid) {
         ++covered;
         BOOST_TEST((st.last == ShadowOutcome::Covered && Fo == 0.0));
       }
@@ -1023,6 +1031,26 @@ BOOST_AUTO_TEST_CASE(penumbra_planes_of_a_square_occluder_are_the_separating_pla
   BOOST_TEST(!penumbra_planes(S.view(), {0, 0, -1}, {0, 0, 1}, rect(-0.1, 0.1, -0.1, 0.1, 1.5, false).view(), 1e-10,
                               none));
   BOOST_TEST(none.empty());
+}
+
+BOOST_AUTO_TEST_CASE(a_box_of_receivers_is_hidden_as_a_whole_only_when_all_its_points_are) {
+  // Shooter [0.4, 0.6]² at z = 1 (down), occluder [0.15, 0.45]² at z = 0.5: it hides the shooter
+  // from all of [0, 0.2]² at z = 0 (the segments' crossings lie in [0.2, 0.4]²), not from
+  // [0, 0.4]² (from x > 0.3 the segment to the corner (0.6, 0.6) passes beyond 0.45).
+  const Pg S = rect(0.4, 0.6, 0.4, 0.6, 1, true), Q = rect(0.15, 0.45, 0.15, 0.45, 0.5, false);
+  const Vec3 in[4] = {{0, 0, 0}, {0.2, 0, 0}, {0, 0.2, 0}, {0.2, 0.2, 0}};
+  const Vec3 out[4] = {{0, 0, 0}, {0.4, 0, 0}, {0, 0.4, 0}, {0.4, 0.4, 0}};
+  BOOST_TEST(occluder_hides_points(in, kUp, S.view(), Q.view(), 0));
+  BOOST_TEST(!occluder_hides_points(out, kUp, S.view(), Q.view(), 0));
+  // And the clip agrees: 0 everywhere in the first box, light somewhere in the second.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  bool lit = false;
+  for (int k = 0; k < 300; ++k) {
+    BOOST_TEST(occ({0.2 * U(rng), 0.2 * U(rng), 0}, kUp, S, {Q}) == 0.0);
+    lit = lit || occ({0.3 + 0.1 * U(rng), 0.3 + 0.1 * U(rng), 0}, kUp, S, {Q}) > 0;
+  }
+  BOOST_TEST(lit);
 }
 
 BOOST_AUTO_TEST_CASE(a_face_polygon_casts_the_shadow_of_its_patches) {

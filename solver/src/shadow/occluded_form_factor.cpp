@@ -548,6 +548,73 @@ bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, co
   return hides(&x, 1, n, P, Q, min_margin_m);
 }
 
+HideTest::HideTest(const PolygonView& P, const PolygonView& Q) : P_(P), Q_(Q) {
+  if (P.count < 3 || Q.count < 3) return;
+  if (P.count > kMaxP || Q.count > kMaxQ) {
+    fallback_ = ok_ = true;
+    return;
+  }
+  auto at = [](const PolygonView& p, std::size_t k) { return Vec3{p.x[k], p.y[k], p.z[k]}; };
+  lo_ = hi_ = at(P, 0);
+  for (const PolygonView* p : {&P, &Q})
+    for (std::size_t k = 0; k < p->count; ++k) {
+      const Vec3 v = at(*p, k);
+      lo_ = {std::min(lo_.x, v.x), std::min(lo_.y, v.y), std::min(lo_.z, v.z)};
+      hi_ = {std::max(hi_.x, v.x), std::max(hi_.y, v.y), std::max(hi_.z, v.z)};
+    }
+  const Vec3 NP = newell(P), NQ = newell(Q);
+  const double lp = length(NP), lq = length(NQ);
+  if (!(lp > 0) || !(lq > 0)) return;
+  nP_ = NP / lp;
+  nQ_ = NQ / lq;
+  p0_ = at(P, 0);
+  q0_ = at(Q, 0);
+  np_ = static_cast<std::uint8_t>(P.count);
+  nq_ = static_cast<std::uint8_t>(Q.count);
+  for (std::size_t b = 0; b < P.count; ++b) {
+    p_[b] = at(P, b);
+    hp_[b] = dot(nQ_, p_[b] - q0_);
+  }
+  for (std::size_t k = 0; k < Q.count; ++k) {
+    const Vec3 e0 = at(Q, k), e1 = at(Q, k + 1 == Q.count ? 0 : k + 1);
+    const Vec3 inward = cross(nQ_, e1 - e0);
+    const double l = length(inward);
+    if (!(l > 0)) return;
+    e0_[k] = e0;
+    inward_[k] = inward / l;
+  }
+  ok_ = true;
+}
+
+bool HideTest::hides(const Vec3& x, const Vec3& n, double min_margin) const {
+  if (!ok_) return false;
+  if (fallback_) return occluder_hides_point(x, n, P_, Q_, min_margin);
+  // hides() for the one point x: the same box, margin and tests (cheapest first).
+  const Vec3 lo{std::min(lo_.x, x.x), std::min(lo_.y, x.y), std::min(lo_.z, x.z)};
+  const Vec3 hi{std::max(hi_.x, x.x), std::max(hi_.y, x.y), std::max(hi_.z, x.z)};
+  const double margin =
+      std::max(st::kHideMarginRel * (length(hi - lo) + std::max(length(lo), length(hi))), min_margin);
+  if (!(margin > 0)) return false;
+  const double hr = dot(nQ_, x - q0_);
+  if (!(hr > margin || hr < -margin)) return false;
+  if (!(dot(nP_, x - p0_) > margin)) return false;
+  for (std::size_t b = 0; b < np_; ++b) {
+    if (!(dot(n, p_[b] - x) > margin)) return false;
+    const double hp = hp_[b];
+    if (!((hr > margin && hp < -margin) || (hr < -margin && hp > margin))) return false;
+    const Vec3 c = x + (p_[b] - x) * (hr / (hr - hp));
+    for (std::size_t k = 0; k < nq_; ++k)
+      if (!(dot(inward_[k], c - e0_[k]) > margin)) return false;
+    if (!(dot(nP_, c - p0_) > margin) || !(dot(n, c - x) > margin)) return false;
+  }
+  return true;
+}
+
+bool occluder_hides_points(std::span<const Vec3> x, const Vec3& n, const PolygonView& P, const PolygonView& Q,
+                           double min_margin_m) {
+  return !x.empty() && hides(x.data(), x.size(), n, P, Q, min_margin_m);
+}
+
 bool occluder_hides_pair(const PolygonView& R, const PolygonView& P, const PolygonView& Q) {
   if (R.count < 3 || R.count > 64) return false;
   Vec3 r[64];

@@ -4,6 +4,7 @@
 #include <cellrad/solver/shaft.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -14,7 +15,9 @@ namespace st = shadow_tol;
 
 Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, const ShaftBvh& bvh,
                                          std::span<const std::uint32_t> subset) {
+  static std::atomic<std::uint64_t> serial{0};
   OccluderSet o;
+  o.id_ = ++serial;
   o.polys_.corner_offset.assign(1, 0);
   auto add = [&](const PolygonView& q) {
     for (std::size_t c = 0; c < q.count; ++c) {

@@ -91,6 +91,14 @@ struct ShadowScratch {
 [[nodiscard]] bool occluder_hides_point(const Vec3& x, const Vec3& n, const PolygonView& P, const PolygonView& Q,
                                         double min_margin_m = 0);
 
+/// occluder_hides_point for every point of the convex hull of the points `x` (all with the
+/// unit normal n, e.g. a box's corners around receivers of one plane orientation): the segments
+/// from the corners are tested, and for any point of the hull the crossing with Q's plane of its
+/// segment to a corner p of P lies in the convex hull of the corners' crossings (central
+/// projection from p onto Q's plane keeps convex combinations on one side of it), so inside Q.
+[[nodiscard]] bool occluder_hides_points(std::span<const Vec3> x, const Vec3& n, const PolygonView& P,
+                                         const PolygonView& Q, double min_margin_m = 0);
+
 /// A necessary condition of occluder_hides_point(x, n, P, Q, ·), with what depends on Q alone
 /// computed once: the segment from x to one corner p of P crosses Q's plane strictly inside Q
 /// (the same arithmetic as occluder_hides_point's test of that segment, without its margin, so
@@ -108,6 +116,28 @@ class HidePretest {
   bool ok_ = false;
   Vec3 nQ_, q0_;
   std::vector<Vec3> e0_, inward_;  // per edge: its start and unit inward normal in Q's plane
+};
+
+/// occluder_hides_point(x, n, P, Q, min_margin_m) for many points x with P and Q fixed (one
+/// shooter and one occluder: the solver's umbra test), with what depends on P and Q alone — their
+/// unit normals, Q's inward edge normals, each corner of P's height over Q's plane, the box of
+/// P ∪ Q — computed once: the same tests in the same arithmetic. Polygons with more corners than
+/// its inline storage fall back to occluder_hides_point itself.
+class HideTest {
+ public:
+  HideTest() = default;
+  HideTest(const PolygonView& P, const PolygonView& Q);
+  [[nodiscard]] bool hides(const Vec3& x, const Vec3& n, double min_margin_m) const;
+
+ private:
+  static constexpr std::size_t kMaxP = 8, kMaxQ = 8;
+  PolygonView P_{}, Q_{};
+  bool ok_ = false, fallback_ = false;
+  std::uint8_t np_ = 0, nq_ = 0;
+  Vec3 lo_, hi_, nP_, nQ_, p0_, q0_;
+  Vec3 p_[kMaxP];
+  double hp_[kMaxP] = {};
+  Vec3 e0_[kMaxQ], inward_[kMaxQ];
 };
 
 /// Gauss–Legendre rule on [-1, 1] with `order` points (1..64), nodes ascending.

@@ -164,8 +164,11 @@ class OccluderSet {
   /// A BVH over the polygons' boxes: its candidates are polygon ids (not patch ids).
   [[nodiscard]] const ShaftBvh& bvh() const { return bvh_; }
   [[nodiscard]] const HidePretest& pretest(std::uint32_t o) const { return pretest_[o]; }
+  /// Distinct for every set built in the process (per-thread caches key on it, not on the address).
+  [[nodiscard]] std::uint64_t id() const { return id_; }
 
  private:
+  std::uint64_t id_ = 0;
   partition::FrozenScene polys_;  // the polygons' corners only (area: 0 per polygon, for size())
   ShaftBvh bvh_;
   std::vector<HidePretest> pretest_;
