@@ -3,7 +3,8 @@
 # this one run:
 #   solve        cornell_box and largeroom_model at their default patch size: `solve --shadows
 #                ray` and `--shadows exact`, the solve time of each (cellrad's own report) and
-#                their ratio (goals: <= 2x on the Cornell box, <= 3x on largeroom_model), and the
+#                their ratio, and each process's user time (/usr/bin/time: load moves it less) and
+#                that ratio (goals: <= 2x on the Cornell box, <= 3x on largeroom_model), and the
 #                exact run's pairs per outcome, time per outcome (thread-seconds) and the pairs its
 #                empty shafts settled with no visibility work (next to the ray run's ray count).
 #   viewfactors  two unit squares 1 apart split 20 x 20 with a centred 0.5 x 0.5 double-sided
@@ -22,19 +23,22 @@ PY=/usr/bin/python3
 
 {
 echo "# bench/run_shadows.sh, $(date -u +%Y-%m-%dT%H:%MZ), $(git rev-parse --short HEAD), 1 thread"
-echo "# wall seconds from cellrad's reports (the machine may be shared: compare within one run)"
+echo "# wall seconds from cellrad's reports (the machine may be shared: compare within one run); load average at the start: $(cut -d' ' -f1-3 /proc/loadavg)"
 for scene in cornell_box largeroom_model; do
   for mode in ray exact; do
-    "$CELLRAD" solve "data/$scene.obj" --threads 1 --shadows "$mode" -o "$WORK/${scene}_$mode.vtp" -q
+    /usr/bin/time -f %U -o "$WORK/${scene}_$mode.user" \
+      "$CELLRAD" solve "data/$scene.obj" --threads 1 --shadows "$mode" -o "$WORK/${scene}_$mode.vtp" -q
   done
   $PY - "$WORK/${scene}_ray.json" "$WORK/${scene}_exact.json" "$scene" <<'EOF'
 import json, sys
 ray, exact = (json.load(open(p)) for p in sys.argv[1:3])
 scene = sys.argv[3]
+ur, ue = (float(open(p[:-5] + ".user").read().split()[-1]) for p in sys.argv[1:3])
 tr, te = ray["timings_s"]["solve"], exact["timings_s"]["solve"]
 ss = exact["shadow_stats"]
 t = ss["time_s"]
-print(f"solve {scene}: {exact['patches']} patches; ray {tr:.3f} s, exact {te:.3f} s, ratio {te / tr:.1f}")
+print(f"solve {scene}: {exact['patches']} patches; ray {tr:.3f} s, exact {te:.3f} s, ratio {te / tr:.1f}; "
+      f"process user time ray {ur:.2f} s, exact {ue:.2f} s, ratio {ue / ur:.1f}")
 print(f"  pairs   empty shaft {ss['pairs_empty_shaft']}, unoccluded {ss['pairs_unoccluded']}, "
       f"covered {ss['pairs_covered']}, partial {ss['pairs_partial']}; candidate occluders {ss['candidate_occluders']}")
 print(f"  time    group shafts {t['group_shafts']:.3f} s; per pair: empty {t['empty_shaft']:.3f}, unoccluded "

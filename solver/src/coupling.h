@@ -97,6 +97,7 @@ struct BlockShadowScratch {
   Shaft shaft;                              // the group's points_shaft
   std::vector<std::uint32_t> candidates;    // its candidate occluders, ascending
   std::vector<std::uint32_t> kept;          // those whose penumbra may hold some of the group
+  std::vector<std::uint32_t> sub;           // of those, the ones that may reach a sub-group
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals
 };
 

@@ -175,6 +175,8 @@ constexpr std::uint32_t kNoOccluder = 0xffffffffu;
 /// Occluder sets up to this size are not queried through their BVH: every occluder is a
 /// candidate of every group and the penumbra box test alone filters them (Cornell box: 10 faces).
 constexpr std::size_t kDirectOccluders = 32;
+/// Receivers per sub-group of a group of 64 (its own box test of the group's occluders).
+constexpr std::size_t kShadowSubgroup = 8;
 /// How far (m) a point must lie on the shooter's side of a penumbra plane to drop the occluder.
 double penumbra_slack(const partition::FrozenScene& s) { return shadow_tol::kPenumbraSlackRel * s.diagonal; }
 
@@ -263,6 +265,10 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
     const double slack = penumbra_slack(s);
     const Vec3 ci = s.centroid(i), ni = s.normal(i);
     sc.pair.vol.use(occ, i);
+    // Sets of up to kDirectOccluders skip the BVH. (One query per block of 256 receivers instead
+    // of one per group of 64 was tried: largeroom_model --patch-size 0.7, 21.1 s against 20.6 s
+    // user, no gain.)
+    const bool direct = occ.size() <= kDirectOccluders;
     std::size_t g[kShadowGroup];
     for (std::size_t k0 = 0; k0 < m;) {
       sc.x.clear();
@@ -276,7 +282,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         }
       if (count == 0) break;
       const auto t_group = now_ticks();
-      if (occ.size() <= kDirectOccluders) {
+      if (direct) {
         sc.candidates.resize(occ.size());
         std::iota(sc.candidates.begin(), sc.candidates.end(), 0u);
       } else {
@@ -320,10 +326,27 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
           continue;
         }
       }
-      for (std::size_t q = 1; q < count; ++q) {
-        const std::size_t k = g[q];
-        fv[k] = fv_of_occluders(occ, sc.kept, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st, now_ticks(),
-                                &hider);
+      // Sub-groups of kShadowSubgroup receivers: the group's occluders filtered again by the
+      // sub-group's box, so that each receiver tests only those whose penumbra may reach near it.
+      for (std::size_t a = 0; a < count; a += kShadowSubgroup) {
+        const std::size_t b = std::min(count, a + kShadowSubgroup);
+        const auto t_sub = now_ticks();
+        Vec3 slo = sc.x[a], shi = sc.x[a];
+        for (std::size_t q = a + 1; q < b; ++q) {
+          slo = {std::min(slo.x, sc.x[q].x), std::min(slo.y, sc.x[q].y), std::min(slo.z, sc.x[q].z)};
+          shi = {std::max(shi.x, sc.x[q].x), std::max(shi.y, sc.x[q].y), std::max(shi.z, sc.x[q].z)};
+        }
+        sc.sub.clear();
+        for (const std::uint32_t o : sc.kept)
+          if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
+                                    slo, shi, slack))
+            sc.sub.push_back(o);
+        st.shadow_group_s += since(t_sub);
+        for (std::size_t q = std::max<std::size_t>(a, 1); q < b; ++q) {
+          const std::size_t k = g[q];
+          fv[k] = fv_of_occluders(occ, sc.sub, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st,
+                                  now_ticks(), &hider);
+        }
       }
     }
   });

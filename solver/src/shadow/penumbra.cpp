@@ -90,20 +90,19 @@ bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const
     const double d = dot(m, p);
     // |m| = 1: the evaluation's rounding is bounded by kDotRoundingRel of (3 size + |d|).
     const double tau = st::kDotRoundingRel * (3 * size + std::fabs(d));
-    double smin = INFINITY, smax = -INFINITY, omin = INFINITY, omax = -INFINITY;
-    for (std::size_t k = 0; k < S.count; ++k) {
+    // The sign S takes (+1 or -1), from its first corner off the plane; O must then lie on the
+    // other side. Early exits: most candidate planes cut one polygon or the other.
+    double sign = 0;
+    for (std::size_t k = 0; k < S.count && sign == 0; ++k) {
       const double f = dot(m, sv(k)) - d;
-      smin = std::min(smin, f);
-      smax = std::max(smax, f);
+      sign = f > tau ? 1.0 : f < -tau ? -1.0 : 0.0;
     }
-    for (std::size_t k = 0; k < O.count; ++k) {
-      const double f = dot(m, ov(k)) - d;
-      omin = std::min(omin, f);
-      omax = std::max(omax, f);
-    }
-    // S wholly in the plane is S's own plane: O is in front of it (above), it separates nothing.
-    if (smin >= -tau && omax <= tau && smax > tau) out.push_back({m, d});
-    else if (smax <= tau && omin >= -tau && smin < -tau) out.push_back({m * -1.0, -d});
+    if (sign == 0) return;  // S wholly in the plane: S's own plane, O in front of it
+    for (std::size_t k = 0; k < S.count; ++k)
+      if (sign * (dot(m, sv(k)) - d) < -tau) return;
+    for (std::size_t k = 0; k < O.count; ++k)
+      if (sign * (dot(m, ov(k)) - d) > tau) return;
+    out.push_back({m * sign, d * sign});
   };
   {
     Vec3 N;
@@ -114,10 +113,10 @@ bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const
     const Vec3 a = ov(e), b = ov(e + 1 == O.count ? 0 : e + 1);
     for (std::size_t k = 0; k < S.count; ++k) consider(cross(b - a, sv(k) - a), a);
   }
-  for (std::size_t e = 0; e < S.count; ++e) {
-    const Vec3 a = sv(e), b = sv(e + 1 == S.count ? 0 : e + 1);
-    for (std::size_t k = 0; k < O.count; ++k) consider(cross(b - a, ov(k) - a), a);
-  }
+  // The planes through an edge of S and a corner of O separate too, and bound the penumbra near
+  // S; left out: on largeroom_model (--patch-size 0.7) they cost 20.5 s against 17.5 s user
+  // without them (the same factors: a looser bound only sends more points to the clip), and the
+  // Cornell box did not change (1.49 / 1.54 s).
   return true;
 }
 
