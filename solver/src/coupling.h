@@ -45,7 +45,8 @@ inline bool ray_endpoints(const Vec3& cj, const Vec3& nj, const Vec3& ci, const 
 struct ShooterOccluders {
   struct Info {
     std::uint32_t b = 0, e = 0;  // planes [b, e)
-    std::int32_t hide = -1;      // its umbra test (index into hide), or -1: it cannot hide the shooter
+    std::int32_t hide = -1;      // its umbra test (index into hide); -1: it cannot hide the shooter,
+                                 // -2: it may, the test not built yet
   };
   const OccluderSet* set = nullptr;
   std::uint64_t set_id = 0;
@@ -60,6 +61,9 @@ struct ShooterOccluders {
   /// The bounds of occluder o for the shooter (polygon S, normal nS, centroid cS), or null when
   /// o has no corner more than plane_eps in front of S's plane (it cannot block).
   const Info* get(std::uint32_t o, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps);
+  /// Whether occluder o (bounds already got) hides the shooter from x: its HideTest, built on
+  /// first use (occluder_hides_point's answer).
+  bool umbra_hides(std::uint32_t o, const PolygonView& S, const Vec3& x, const Vec3& n, double margin_m);
   [[nodiscard]] std::span<const SidePlane> planes_of(const Info& in) const {
     return {planes.data() + in.b, in.e - in.b};
   }

@@ -127,15 +127,23 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
       k = -2;
     } else {
       k = static_cast<std::int32_t>(info.size());
-      std::int32_t h = -1;
-      if (set->pretest(o).may_hide_from(S)) {
-        h = static_cast<std::int32_t>(hide.size());
-        hide.emplace_back(S, set->polygon(o));
-      }
+      // Its umbra test is built when a receiver first needs it (umbra_hides).
+      const std::int32_t h = set->pretest(o).may_hide_from(S) ? -2 : -1;
       info.push_back({b, static_cast<std::uint32_t>(planes.size()), h});
     }
   }
   return k < 0 ? nullptr : &info[static_cast<std::size_t>(k)];
+}
+
+bool ShooterOccluders::umbra_hides(std::uint32_t o, const PolygonView& S, const Vec3& x, const Vec3& n,
+                                   double margin_m) {
+  Info& in = info[static_cast<std::size_t>(slot[o])];
+  if (in.hide == -1) return false;
+  if (in.hide == -2) {
+    in.hide = static_cast<std::int32_t>(hide.size());
+    hide.emplace_back(S, set->polygon(o));
+  }
+  return hide[static_cast<std::size_t>(in.hide)].hides(x, n, margin_m);
 }
 
 namespace {
@@ -194,8 +202,7 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
   // one): any occluder hiding the shooter settles the pair as Covered, whichever is found.
   if (hider && *hider != kNoOccluder) {
     const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[*hider])];
-    if (in.hide >= 0 && occ.pretest(*hider).may_hide(x, p0) &&
-        sc.vol.hide[static_cast<std::size_t>(in.hide)].hides(x, n, 2 * plane_eps)) {
+    if (in.hide != -1 && occ.pretest(*hider).may_hide(x, p0) && sc.vol.umbra_hides(*hider, poly, x, n, 2 * plane_eps)) {
       st.shadow_occluders += 1;
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);
@@ -211,8 +218,7 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
     if (!front_r) continue;
     // In O's umbra: O hides all of the shooter from x with a margin, so the clip would end
     // Covered (0) once O is subtracted (occluder_hides_point).
-    if (in.hide >= 0 && occ.pretest(o).may_hide(x, p0) &&
-        sc.vol.hide[static_cast<std::size_t>(in.hide)].hides(x, n, 2 * plane_eps)) {
+    if (in.hide != -1 && occ.pretest(o).may_hide(x, p0) && sc.vol.umbra_hides(o, poly, x, n, 2 * plane_eps)) {
       if (hider) *hider = o;
       st.shadow_occluders += occluders.size() + 1;
       ++st.shadow_covered;
