@@ -813,9 +813,8 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
   auto bvh = ShaftBvh::build(sc);
   BOOST_REQUIRE(bvh.ok());
   ShadowScratch scratch;
-  std::vector<std::uint32_t> group_c, own, filtered, brute, by_runs;
-  CandidateRuns runs;
-  int compared = 0, shadowed = 0, rejected_by_group = 0, runs_rejected = 0;
+  std::vector<std::uint32_t> group_c, own, filtered, brute;
+  int compared = 0, shadowed = 0, rejected_by_group = 0;
   for (std::uint32_t j = 1; j < polys.size(); j += 7) {
     const PolygonView P = polys[j].view();
     for (const std::uint32_t stride : {1u, 2u}) {  // every patch, or the squares only (one normal)
@@ -833,15 +832,10 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
       bvh->candidates(group, j, j, group_c);
       shaft_candidates_brute(sc, group, j, j, brute);  // the tree walk (plane masking) = every box tested
       BOOST_TEST(group_c == brute);
-      bvh->make_runs(group_c, runs);
-      BOOST_TEST(runs.ids == group_c);
       for (std::size_t q = 0; q < ids.size(); ++q) {
         const Shaft ps = point_shaft(xs[q], ns[q], P);
         bvh->candidates(ps, ids[q], j, own);
         bvh->filter(ps, group_c, ids[q], j, filtered);
-        bvh->filter(ps, runs, ids[q], j, by_runs);  // the solver's filter: runs' boxes first
-        BOOST_TEST(by_runs == filtered);
-        runs_rejected += static_cast<int>(group_c.size() > filtered.size());
         for (const auto k : filtered) BOOST_TEST(std::binary_search(own.begin(), own.end(), k));
         rejected_by_group += static_cast<int>(own.size() - filtered.size());
         std::vector<PolygonView> a, b;
@@ -858,7 +852,6 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
                                       << " point candidates the group shaft left out");
   BOOST_TEST(compared > 300);
   BOOST_TEST(shadowed > 30);  // the comparison is not only between empty sets
-  BOOST_TEST(runs_rejected > 100);  // and the runs' filter did reject candidates
 }
 
 BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_gives_zero_everywhere) {

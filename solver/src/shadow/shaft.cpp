@@ -465,8 +465,6 @@ void ShaftBvh::build_faces(const partition::FrozenScene& scene) {
     face_offset_.push_back(static_cast<std::uint32_t>(face_x_.size()));
     for (std::size_t q = fb; q < e; ++q) face_of_[order[q]] = f;
   }
-  for (std::size_t f = 0; f + 1 < face_offset_.size(); ++f)
-    face_pretest_.emplace_back(face_polygon(static_cast<std::int32_t>(f)));
 }
 
 std::uint32_t ShaftBvh::build_node(std::uint32_t begin, std::uint32_t end, int depth) {
@@ -597,92 +595,6 @@ void ShaftBvh::candidates(const Shaft& shaft, std::uint32_t exclude_a, std::uint
     stack[top++] = {nd.index, en.mask};
   }
   std::sort(out.begin(), out.end());
-}
-
-namespace {
-
-/// Cuts [0, n) into pieces of up to kRunMax and appends each piece's end and the box of the
-/// boxes box_of(k) in it (k in the piece).
-template <class BoxOf>
-void cut_runs(std::size_t n, std::vector<std::uint32_t>& end, std::vector<double> (&lo)[3], std::vector<double> (&hi)[3],
-              BoxOf&& box_of) {
-  constexpr std::size_t kRunMax = 8;
-  end.clear();
-  for (int a = 0; a < 3; ++a) {
-    lo[a].clear();
-    hi[a].clear();
-  }
-  for (std::size_t b = 0; b < n;) {
-    const std::size_t e = std::min(n, b + kRunMax);
-    double l[3], h[3];
-    box_of(b, l, h);
-    for (std::size_t k = b + 1; k < e; ++k) {
-      double kl[3], kh[3];
-      box_of(k, kl, kh);
-      for (int a = 0; a < 3; ++a) {
-        l[a] = std::min(l[a], kl[a]);
-        h[a] = std::max(h[a], kh[a]);
-      }
-    }
-    for (int a = 0; a < 3; ++a) {
-      lo[a].push_back(l[a]);
-      hi[a].push_back(h[a]);
-    }
-    end.push_back(static_cast<std::uint32_t>(e));
-    b = e;
-  }
-}
-
-}  // namespace
-
-void ShaftBvh::make_runs(std::span<const std::uint32_t> in, CandidateRuns& r) const {
-  // Consecutive candidates (patch ids: a face's patches are numbered together, so mostly
-  // neighbours): up to eight box tests saved per rejected run, one more per kept one.
-  r.ids.assign(in.begin(), in.end());
-  cut_runs(in.size(), r.end, r.lo, r.hi, [&](std::size_t k, double* l, double* h) {
-    for (int a = 0; a < 3; ++a) {
-      l[a] = lo_[a][in[k]];
-      h[a] = hi_[a][in[k]];
-    }
-  });
-  cut_runs(r.end.size(), r.super_end, r.super_lo, r.super_hi, [&](std::size_t k, double* l, double* h) {
-    for (int a = 0; a < 3; ++a) {
-      l[a] = r.lo[a][k];
-      h[a] = r.hi[a][k];
-    }
-  });
-}
-
-void ShaftBvh::filter(const Shaft& shaft, const CandidateRuns& r, std::uint32_t exclude_a, std::uint32_t exclude_b,
-                      std::vector<std::uint32_t>& out) const {
-  out.clear();
-  const PlaneMask all = full_mask(shaft.normal.size());
-  std::size_t run = 0, b = 0;
-  for (std::size_t sup = 0; sup < r.super_end.size(); ++sup) {
-    const std::size_t run_e = r.super_end[sup];
-    const double slo[3] = {r.super_lo[0][sup], r.super_lo[1][sup], r.super_lo[2][sup]},
-                 shi[3] = {r.super_hi[0][sup], r.super_hi[1][sup], r.super_hi[2][sup]};
-    PlaneMask smask = all;
-    if (!box_meets_masked(shaft, slo, shi, smask)) {
-      run = run_e;
-      b = r.end[run_e - 1];
-      continue;
-    }
-    for (; run < run_e; ++run) {
-      const std::size_t e = r.end[run];
-      const double rlo[3] = {r.lo[0][run], r.lo[1][run], r.lo[2][run]}, rhi[3] = {r.hi[0][run], r.hi[1][run], r.hi[2][run]};
-      PlaneMask mask = smask;
-      if (box_meets_masked(shaft, rlo, rhi, mask))
-        for (std::size_t k = b; k < e; ++k) {
-          const std::uint32_t i = r.ids[k];
-          if (i == exclude_a || i == exclude_b) continue;
-          const double lo[3] = {lo_[0][i], lo_[1][i], lo_[2][i]}, hi[3] = {hi_[0][i], hi_[1][i], hi_[2][i]};
-          PlaneMask m = mask;
-          if (box_meets_masked(shaft, lo, hi, m)) out.push_back(i);
-        }
-      b = e;
-    }
-  }
 }
 
 }  // namespace cellrad::solver

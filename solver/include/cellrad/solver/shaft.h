@@ -69,17 +69,6 @@ void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& sh
 /// occlude. Ascending ids. Parallel (TBB).
 [[nodiscard]] std::vector<std::uint32_t> possible_occluders(const partition::FrozenScene& scene, double eps_m);
 
-/// A block's candidates (ascending ids, from ShaftBvh::candidates) cut into runs of consecutive
-/// entries, each with the box of its members' boxes (ShaftBvh::make_runs): the per-point filter
-/// tests a run's box before its members', and skips the members when the run's box is rejected.
-struct CandidateRuns {
-  std::vector<std::uint32_t> ids;      // the candidates, ascending
-  std::vector<std::uint32_t> end;      // run r holds ids[r == 0 ? 0 : end[r-1], end[r])
-  std::vector<double> lo[3], hi[3];    // run r's box
-  std::vector<std::uint32_t> super_end;       // runs in super-runs of up to 8 (the same way)
-  std::vector<double> super_lo[3], super_hi[3];
-};
-
 /// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
 class ShaftBvh {
  public:
@@ -96,21 +85,9 @@ class ShaftBvh {
                   std::vector<std::uint32_t>& out) const;
 
   /// The ids of `in` (kept in their order) other than exclude_a, exclude_b whose boxes may meet
-  /// `shaft`: the per-pair step under a block's candidates (points_shaft), no tree walk.
+  /// `shaft`: a point shaft's test of a group's candidates (points_shaft), no tree walk (the
+  /// reference the tests check points_shaft's guarantee with).
   void filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a, std::uint32_t exclude_b,
-              std::vector<std::uint32_t>& out) const;
-
-  /// `in` (ascending ids of this BVH) as runs of up to 8 consecutive entries, and those in
-  /// super-runs of up to 8 runs, for the filter below (a face's patches are numbered together,
-  /// so a run is mostly neighbouring patches that one test rejects at once).
-  void make_runs(std::span<const std::uint32_t> in, CandidateRuns& out) const;
-
-  /// The same ids as filter(shaft, runs.ids, ...), bit for bit: a run whose box the shaft
-  /// rejects (box_may_meet_shaft) contains only boxes it rejects (a box inside another reaches
-  /// no farther along any plane normal, in floating point too: the corner sums are monotone in
-  /// the coordinates), and the planes a run's box passes wholly are not tested for its members
-  /// (the plane masking of candidates()); the same for a super-run and its runs. The per-point filter of the solver's exact shadows.
-  void filter(const Shaft& shaft, const CandidateRuns& runs, std::uint32_t exclude_a, std::uint32_t exclude_b,
               std::vector<std::uint32_t>& out) const;
 
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
@@ -120,8 +97,6 @@ class ShaftBvh {
   /// (kFaceTileRel): then the face's patches tile it, and whatever the hull hides the patches
   /// hide together. An empty view otherwise. Face id: face_of(i) (or -1).
   [[nodiscard]] std::int32_t face_of(std::uint32_t i) const { return i < face_of_.size() ? face_of_[i] : -1; }
-  /// HidePretest of face_polygon(f), built with the BVH.
-  [[nodiscard]] const HidePretest& face_pretest(std::int32_t f) const { return face_pretest_[static_cast<std::size_t>(f)]; }
   [[nodiscard]] PolygonView face_polygon(std::int32_t f) const {
     const auto b = face_offset_[static_cast<std::size_t>(f)], e = face_offset_[static_cast<std::size_t>(f) + 1];
     return {face_x_.data() + b, face_y_.data() + b, face_z_.data() + b, e - b};
@@ -142,7 +117,6 @@ class ShaftBvh {
   std::vector<std::int32_t> face_of_;                   // per patch: its face polygon, or -1
   std::vector<std::uint32_t> face_offset_;              // face polygon f: corners [offset[f], offset[f+1])
   std::vector<double> face_x_, face_y_, face_z_;
-  std::vector<HidePretest> face_pretest_;
 };
 
 /// The solver's occluders as convex polygons (exact shadows, round 4): each input face whose
