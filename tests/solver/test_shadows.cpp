@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <iomanip>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <thread>
 #include <vector>
@@ -812,9 +813,8 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
   auto bvh = ShaftBvh::build(sc);
   BOOST_REQUIRE(bvh.ok());
   ShadowScratch scratch;
-  std::vector<std::uint32_t> group_c, own, filtered, brute, by_runs;
-  CandidateRuns runs;
-  int compared = 0, shadowed = 0, rejected_by_group = 0, runs_rejected = 0;
+  std::vector<std::uint32_t> group_c, own, filtered, brute;
+  int compared = 0, shadowed = 0, rejected_by_group = 0;
   for (std::uint32_t j = 1; j < polys.size(); j += 7) {
     const PolygonView P = polys[j].view();
     for (const std::uint32_t stride : {1u, 2u}) {  // every patch, or the squares only (one normal)
@@ -832,15 +832,10 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
       bvh->candidates(group, j, j, group_c);
       shaft_candidates_brute(sc, group, j, j, brute);  // the tree walk (plane masking) = every box tested
       BOOST_TEST(group_c == brute);
-      bvh->make_runs(group_c, runs);
-      BOOST_TEST(runs.ids == group_c);
       for (std::size_t q = 0; q < ids.size(); ++q) {
         const Shaft ps = point_shaft(xs[q], ns[q], P);
         bvh->candidates(ps, ids[q], j, own);
         bvh->filter(ps, group_c, ids[q], j, filtered);
-        bvh->filter(ps, runs, ids[q], j, by_runs);  // the solver's filter: runs' boxes first
-        BOOST_TEST(by_runs == filtered);
-        runs_rejected += static_cast<int>(group_c.size() > filtered.size());
         for (const auto k : filtered) BOOST_TEST(std::binary_search(own.begin(), own.end(), k));
         rejected_by_group += static_cast<int>(own.size() - filtered.size());
         std::vector<PolygonView> a, b;
@@ -857,7 +852,6 @@ BOOST_AUTO_TEST_CASE(a_group_shaft_filtered_per_point_gives_each_points_candidat
                                       << " point candidates the group shaft left out");
   BOOST_TEST(compared > 300);
   BOOST_TEST(shadowed > 30);  // the comparison is not only between empty sets
-  BOOST_TEST(runs_rejected > 100);  // and the runs' filter did reject candidates
 }
 
 BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_gives_zero_everywhere) {
@@ -907,6 +901,204 @@ BOOST_AUTO_TEST_CASE(an_occluder_hiding_the_shooter_from_the_whole_receiver_give
   BOOST_TEST(!occluder_hides_point(R.at(2), kUp, crossing.view(), hide.view()));
   // An occluder beside the segments, or on the receiver's side of nothing, hides nothing.
   BOOST_TEST(!occluder_hides_pair(R.view(), S.view(), rect(1, 2, 1, 2, 0.5, false).view()));
+}
+
+namespace {
+
+/// A random convex polygon: 3..6 corners on an ellipse-like loop around `c` in the plane spanned
+/// by u, v (counter-clockwise about u × v), radius up to `r`.
+Pg random_convex(std::mt19937_64& rng, const Vec3& c, const Vec3& u, const Vec3& v, double r) {
+  std::uniform_real_distribution<double> U(0, 1);
+  const int n = 3 + static_cast<int>(U(rng) * 4);
+  std::vector<double> a(n);
+  for (auto& t : a) t = U(rng) * 2 * pi;
+  std::sort(a.begin(), a.end());
+  const double rx = r * (0.3 + 0.7 * U(rng)), ry = r * (0.3 + 0.7 * U(rng));
+  Pg p;
+  for (const double t : a) p.add(c + u * (rx * std::cos(t)) + v * (ry * std::sin(t)));
+  return p;
+}
+
+Vec3 random_unit(std::mt19937_64& rng) {
+  std::normal_distribution<double> N(0, 1);
+  while (true) {
+    const Vec3 d{N(rng), N(rng), N(rng)};
+    if (length(d) > 1e-3) return normalize(d);
+  }
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_triples) {
+  // Random shooter S (facing down from z ~ 1), occluder O (any orientation, between), receiver
+  // point x (any normal facing S). Whenever x lies outside O's penumbra planes, the clip with O
+  // finds no shadow (F is the kernel's, bit for bit); whenever the umbra test (the solver's:
+  // pretest, then occluder_hides_point with the margin) says covered, the clip finds 0.
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShadowScratch scratch;
+  const double diag = 4, eps = 1e-10 * diag, slack = 1e-8 * diag;
+  int outside = 0, inside_shadowed = 0, inside_lit = 0, covered = 0, partial_in = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const Vec3 nS = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), -1});
+    const Vec3 uS = normalize(cross(nS, Vec3{1, 0, 0})), vS = cross(nS, uS);
+    const Pg S = random_convex(rng, {0.5 * U(rng), 0.5 * U(rng), 1}, uS, vS, 0.6);  // uS × vS = nS
+    const Vec3 nO = random_unit(rng), uO = normalize(cross(nO, random_unit(rng))), vO = cross(nO, uO);
+    const Pg O = random_convex(rng, {0.6 * U(rng), 0.6 * U(rng), 0.5 + 0.3 * U(rng)}, uO, vO, 0.4);
+    Vec3 cS;
+    for (std::size_t k = 0; k < S.x.size(); ++k) cS += S.at(k) / static_cast<double>(S.x.size());
+    std::vector<SidePlane> planes;
+    if (!penumbra_planes(S.view(), nS, cS, O.view(), eps, planes)) {
+      // O has no corner in front of S's plane: it must never shadow a point in front of S.
+      const Vec3 x{U(rng), U(rng), -0.2};
+      BOOST_TEST(occ(x, kUp, S, {O}) == point_to_polygon(x, kUp, S.view()));
+      continue;
+    }
+    const HidePretest pre(O.view());
+    const bool may_hide = pre.may_hide_from(S.view());
+    for (int k = 0; k < 20; ++k) {
+      const Vec3 x{1.5 * U(rng), 1.5 * U(rng), 0.6 * U(rng) - 0.1};
+      Vec3 n = random_unit(rng);
+      if (dot(n, cS - x) < 0) n = n * -1.0;
+      const double F = point_to_polygon(x, n, S.view());
+      if (!(F > 0)) continue;
+      ShadowStats st;
+      const double Fo = occ(x, n, S, {O}, &st);
+      if (outside_penumbra(planes, x, slack)) {
+        ++outside;
+        BOOST_TEST((st.last == ShadowOutcome::Unoccluded && Fo == F));
+      } else {
+        (Fo < F ? inside_shadowed : inside_lit)++;
+        partial_in += st.last == ShadowOutcome::Partial;
+      }
+      // The solver's precomputed umbra test answers as occluder_hides_point does.
+      const bool hid = occluder_hides_point(x, n, S.view(), O.view(), 2 * eps);
+      BOOST_TEST(HideTest(S.view(), O.view()).hides(x, n, 2 * eps) == hid);
+      if (hid) {
+        // A tiny box around x (one normal) is hidden as a whole only when x is.
+        const Vec3 box[2] = {x, x + Vec3{1e-9, 1e-9, 1e-9}};
+        BOOST_TEST((!occluder_hides_points(box, n, S.view(), O.view(), 2 * eps) || hid));
+      }
+      if (may_hide && pre.may_hide(x, S.at(0)) && hid) {
+        ++covered;
+        BOOST_TEST((st.last == ShadowOutcome::Covered && Fo == 0.0));
+      }
+    }
+  }
+  BOOST_TEST_MESSAGE("outside " << outside << ", inside shadowed " << inside_shadowed << ", inside lit "
+                                << inside_lit << ", covered " << covered);
+  // Every class occurs, and the bound is not trivial: most shadowed points are inside, and a
+  // good share of the points the clip finds lit are outside (the planes do separate).
+  BOOST_TEST(outside > 5000);
+  BOOST_TEST(inside_shadowed > 1000);
+  BOOST_TEST(partial_in > 500);
+  BOOST_TEST(covered > 50);
+}
+
+BOOST_AUTO_TEST_CASE(penumbra_planes_of_a_square_occluder_are_the_separating_planes) {
+  // Shooter [-0.5, 0.5]² at z = 1 (down), occluder [-0.1, 0.1]² at z = 0.5 (up): O's plane and
+  // the planes through an edge of one and the opposite edge of the other (e.g. through y = 0.1
+  // at z = 0.5 and y = -0.5 at z = 1). The point below the centre is in the umbra's cone, a point
+  // far to the side, or above the occluder's plane, is outside.
+  const Pg S = rect(-0.5, 0.5, -0.5, 0.5, 1, true), O = rect(-0.1, 0.1, -0.1, 0.1, 0.5, false);
+  std::vector<SidePlane> planes;
+  BOOST_REQUIRE(penumbra_planes(S.view(), {0, 0, -1}, {0, 0, 1}, O.view(), 1e-10, planes));
+  BOOST_TEST(planes.size() >= 5u);
+  const double slack = 1e-8;
+  BOOST_TEST(!outside_penumbra(planes, {0, 0, 0}, slack));
+  BOOST_TEST(outside_penumbra(planes, {0, 0, 0.7}, slack));  // above O's plane, on S's side
+  // The separating plane through y = 0.1, z = 0.5 and y = -0.5, z = 1 meets z = 0 at y = 0.7:
+  // points beyond it see all of S past O; points just inside do not.
+  BOOST_TEST(outside_penumbra(planes, {0, 0.7 + 1e-6, 0}, slack));
+  BOOST_TEST(!outside_penumbra(planes, {0, 0.7 - 1e-6, 0}, slack));
+  ShadowScratch sc;
+  const std::vector<PolygonView> v{O.view()};
+  BOOST_TEST(occluded_point_to_polygon({0, 0.7 - 1e-3, 0}, kUp, S.view(), v, sc) <
+             point_to_polygon({0, 0.7 - 1e-3, 0}, kUp, S.view()));
+  // Boxes: one wholly beyond that plane (at z = -0.01 it passes y = 0.712) is outside, one
+  // straddling it is not.
+  BOOST_TEST(box_outside_penumbra(planes, {-0.1, 0.75, -0.01}, {0.1, 0.9, 0}, slack));
+  BOOST_TEST(!box_outside_penumbra(planes, {-0.1, 0.65, -0.01}, {0.1, 0.9, 0}, slack));
+  // An occluder behind the shooter's plane (above it) has no bound: it cannot block.
+  std::vector<SidePlane> none;
+  BOOST_TEST(!penumbra_planes(S.view(), {0, 0, -1}, {0, 0, 1}, rect(-0.1, 0.1, -0.1, 0.1, 1.5, false).view(), 1e-10,
+                              none));
+  BOOST_TEST(none.empty());
+}
+
+BOOST_AUTO_TEST_CASE(a_box_of_receivers_is_hidden_as_a_whole_only_when_all_its_points_are) {
+  // Shooter [0.4, 0.6]² at z = 1 (down), occluder [0.15, 0.45]² at z = 0.5: it hides the shooter
+  // from all of [0, 0.2]² at z = 0 (the segments' crossings lie in [0.2, 0.4]²), not from
+  // [0, 0.4]² (from x > 0.3 the segment to the corner (0.6, 0.6) passes beyond 0.45).
+  const Pg S = rect(0.4, 0.6, 0.4, 0.6, 1, true), Q = rect(0.15, 0.45, 0.15, 0.45, 0.5, false);
+  const Vec3 in[4] = {{0, 0, 0}, {0.2, 0, 0}, {0, 0.2, 0}, {0.2, 0.2, 0}};
+  const Vec3 out[4] = {{0, 0, 0}, {0.4, 0, 0}, {0, 0.4, 0}, {0.4, 0.4, 0}};
+  BOOST_TEST(occluder_hides_points(in, kUp, S.view(), Q.view(), 0));
+  BOOST_TEST(!occluder_hides_points(out, kUp, S.view(), Q.view(), 0));
+  // And the clip agrees: 0 everywhere in the first box, light somewhere in the second.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  bool lit = false;
+  for (int k = 0; k < 300; ++k) {
+    BOOST_TEST(occ({0.2 * U(rng), 0.2 * U(rng), 0}, kUp, S, {Q}) == 0.0);
+    lit = lit || occ({0.3 + 0.1 * U(rng), 0.3 + 0.1 * U(rng), 0}, kUp, S, {Q}) > 0;
+  }
+  BOOST_TEST(lit);
+}
+
+BOOST_AUTO_TEST_CASE(a_face_polygon_casts_the_shadow_of_its_patches) {
+  // An input face [-0.3, 0.3]² at z = 0.5 split into 3 × 3 patches (one source face): the
+  // occluder set holds it as one polygon, and its shadow equals the patches' shadow (to rounding)
+  // at random points below, partial and covered alike; a face whose patches leave a hole is kept
+  // as its patches.
+  std::vector<Pg> polys;
+  std::vector<std::uint32_t> face;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      polys.push_back(rect(-0.3 + 0.2 * a, -0.1 + 0.2 * a, -0.3 + 0.2 * b, -0.1 + 0.2 * b, 0.5, false));
+      face.push_back(0);
+    }
+  for (int a = 0; a < 3; ++a)  // face 1: an L of three patches at z = 0.3 (not its hull)
+    for (int b = 0; b < 2; ++b)
+      if (a == 0 || b == 0) {
+        polys.push_back(rect(0.5 + 0.1 * a, 0.6 + 0.1 * a, 0.1 * b, 0.1 + 0.1 * b, 0.3, false));
+        face.push_back(1);
+      }
+  auto sc = scene_of(polys);
+  sc.source_face = face;
+  std::vector<std::uint32_t> all(polys.size());
+  std::iota(all.begin(), all.end(), 0u);
+  auto bvh = ShaftBvh::build(sc, all);
+  BOOST_REQUIRE(bvh.ok());
+  auto set = OccluderSet::build(sc, *bvh, all);
+  BOOST_REQUIRE(set.ok());
+  BOOST_TEST(set->faces() == 1u);
+  BOOST_TEST(set->size() == 1u + 4u);  // the face, and face 1's four patches
+  const PolygonView hull = set->polygon(0);
+  BOOST_TEST(hull.count == 4u);
+  std::vector<PolygonView> patches;
+  for (std::size_t k = 0; k < 9; ++k) patches.push_back(polys[k].view());
+  const std::vector<PolygonView> one{hull};
+  const Pg S = rect(-0.5, 0.5, -0.5, 0.5, 1, true);
+  ShadowScratch s1, s2;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> U(-1, 1);
+  int partial = 0, covered = 0;
+  double worst = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Vec3 x{U(rng), U(rng), 0.4 * U(rng) - 0.1};
+    ShadowStats a, b;
+    const double Fp = occluded_point_to_polygon(x, kUp, S.view(), patches, s1, &a);
+    const double Ff = occluded_point_to_polygon(x, kUp, S.view(), one, s2, &b);
+    BOOST_TEST((a.last == ShadowOutcome::Covered) == (b.last == ShadowOutcome::Covered));
+    worst = std::max(worst, std::fabs(Fp - Ff) / std::max(point_to_polygon(x, kUp, S.view()), 1e-300));
+    partial += b.last == ShadowOutcome::Partial;
+    covered += b.last == ShadowOutcome::Covered;
+  }
+  BOOST_TEST_MESSAGE("face vs patches: worst change relative to the unoccluded F " << worst);
+  BOOST_TEST(worst < 1e-12);
+  BOOST_TEST(partial > 500);
+  BOOST_TEST(covered > 20);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

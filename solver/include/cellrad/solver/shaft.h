@@ -69,17 +69,6 @@ void shaft_candidates_brute(const partition::FrozenScene& scene, const Shaft& sh
 /// occlude. Ascending ids. Parallel (TBB).
 [[nodiscard]] std::vector<std::uint32_t> possible_occluders(const partition::FrozenScene& scene, double eps_m);
 
-/// A block's candidates (ascending ids, from ShaftBvh::candidates) cut into runs of consecutive
-/// entries, each with the box of its members' boxes (ShaftBvh::make_runs): the per-point filter
-/// tests a run's box before its members', and skips the members when the run's box is rejected.
-struct CandidateRuns {
-  std::vector<std::uint32_t> ids;      // the candidates, ascending
-  std::vector<std::uint32_t> end;      // run r holds ids[r == 0 ? 0 : end[r-1], end[r])
-  std::vector<double> lo[3], hi[3];    // run r's box
-  std::vector<std::uint32_t> super_end;       // runs in super-runs of up to 8 (the same way)
-  std::vector<double> super_lo[3], super_hi[3];
-};
-
 /// A flat BVH over the patches' bounding boxes, built once; queries are const and thread-safe.
 class ShaftBvh {
  public:
@@ -96,21 +85,9 @@ class ShaftBvh {
                   std::vector<std::uint32_t>& out) const;
 
   /// The ids of `in` (kept in their order) other than exclude_a, exclude_b whose boxes may meet
-  /// `shaft`: the per-pair step under a block's candidates (points_shaft), no tree walk.
+  /// `shaft`: a point shaft's test of a group's candidates (points_shaft), no tree walk (the
+  /// reference the tests check points_shaft's guarantee with).
   void filter(const Shaft& shaft, std::span<const std::uint32_t> in, std::uint32_t exclude_a, std::uint32_t exclude_b,
-              std::vector<std::uint32_t>& out) const;
-
-  /// `in` (ascending ids of this BVH) as runs of up to 8 consecutive entries, and those in
-  /// super-runs of up to 8 runs, for the filter below (a face's patches are numbered together,
-  /// so a run is mostly neighbouring patches that one test rejects at once).
-  void make_runs(std::span<const std::uint32_t> in, CandidateRuns& out) const;
-
-  /// The same ids as filter(shaft, runs.ids, ...), bit for bit: a run whose box the shaft
-  /// rejects (box_may_meet_shaft) contains only boxes it rejects (a box inside another reaches
-  /// no farther along any plane normal, in floating point too: the corner sums are monotone in
-  /// the coordinates), and the planes a run's box passes wholly are not tested for its members
-  /// (the plane masking of candidates()); the same for a super-run and its runs. The per-point filter of the solver's exact shadows.
-  void filter(const Shaft& shaft, const CandidateRuns& runs, std::uint32_t exclude_a, std::uint32_t exclude_b,
               std::vector<std::uint32_t>& out) const;
 
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
@@ -120,8 +97,6 @@ class ShaftBvh {
   /// (kFaceTileRel): then the face's patches tile it, and whatever the hull hides the patches
   /// hide together. An empty view otherwise. Face id: face_of(i) (or -1).
   [[nodiscard]] std::int32_t face_of(std::uint32_t i) const { return i < face_of_.size() ? face_of_[i] : -1; }
-  /// HidePretest of face_polygon(f), built with the BVH.
-  [[nodiscard]] const HidePretest& face_pretest(std::int32_t f) const { return face_pretest_[static_cast<std::size_t>(f)]; }
   [[nodiscard]] PolygonView face_polygon(std::int32_t f) const {
     const auto b = face_offset_[static_cast<std::size_t>(f)], e = face_offset_[static_cast<std::size_t>(f) + 1];
     return {face_x_.data() + b, face_y_.data() + b, face_z_.data() + b, e - b};
@@ -142,8 +117,72 @@ class ShaftBvh {
   std::vector<std::int32_t> face_of_;                   // per patch: its face polygon, or -1
   std::vector<std::uint32_t> face_offset_;              // face polygon f: corners [offset[f], offset[f+1])
   std::vector<double> face_x_, face_y_, face_z_;
-  std::vector<HidePretest> face_pretest_;
 };
+
+/// The solver's occluders as convex polygons (exact shadows, round 4): each input face whose
+/// patches tile its convex hull (ShaftBvh::face_polygon) as that one polygon, every other patch
+/// of the BVH as itself. Whatever a face's patches hide from a point the hull hides too (they
+/// tile it), so one clip replaces one per patch; the factors change only by rounding.
+class OccluderSet {
+ public:
+  /// Over `bvh`'s patches (e.g. possible_occluders). Errors: as ShaftBvh::build.
+  [[nodiscard]] static Expected<OccluderSet> build(const partition::FrozenScene& scene, const ShaftBvh& bvh,
+                                                   std::span<const std::uint32_t> subset);
+  [[nodiscard]] std::size_t size() const { return polys_.size(); }
+  /// How many of the polygons are whole input faces (the rest are single patches).
+  [[nodiscard]] std::size_t faces() const { return faces_; }
+  [[nodiscard]] PolygonView polygon(std::uint32_t o) const {
+    const auto b = polys_.corner_offset[o];
+    return {polys_.vx.data() + b, polys_.vy.data() + b, polys_.vz.data() + b, polys_.corners(o)};
+  }
+  /// A BVH over the polygons' boxes: its candidates are polygon ids (not patch ids).
+  [[nodiscard]] const ShaftBvh& bvh() const { return bvh_; }
+  [[nodiscard]] const HidePretest& pretest(std::uint32_t o) const { return pretest_[o]; }
+  /// Distinct for every set built in the process (per-thread caches key on it, not on the address).
+  [[nodiscard]] std::uint64_t id() const { return id_; }
+
+ private:
+  std::uint64_t id_ = 0;
+  partition::FrozenScene polys_;  // the polygons' corners only (area: 0 per polygon, for size())
+  ShaftBvh bvh_;
+  std::vector<HidePretest> pretest_;
+  std::size_t faces_ = 0;
+};
+
+/// A plane dot(m, y) = d (unit m, m) with the shooter on its positive side.
+struct SidePlane {
+  Vec3 m;
+  double d = 0;
+};
+
+/// The penumbra bound of the convex occluder O for the convex shooter S (unit normal nS, a point
+/// cS of its plane): appends to `out` the planes that separate S from O — O's own plane when S
+/// lies strictly on one side of it, and the planes through an edge of O and a corner of S with S
+/// on the positive and O on the other side (checked on every corner, to within the rounding of
+/// the check; the planes through an edge of S and a corner of O are left out, penumbra.cpp). False, and nothing appended, when O has no corner more
+/// than `eps_m` in front of S's plane: then O cannot stand between S and any point in front of it.
+/// A point more than the slack (shadow_tol::kPenumbraSlackRel) on S's side of one of the planes
+/// has no segment to S that meets O (penumbra.cpp: the proof), so O is irrelevant for it.
+bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
+                     std::vector<SidePlane>& out);
+
+/// Whether the point x lies more than `slack_m` on the positive side of one of `planes`.
+[[nodiscard]] inline bool outside_penumbra(std::span<const SidePlane> planes, const Vec3& x, double slack_m) {
+  for (const SidePlane& p : planes)
+    if (dot(p.m, x) - p.d > slack_m) return true;
+  return false;
+}
+
+/// Whether the whole box [lo, hi] lies more than `slack_m` on the positive side of one of `planes`.
+[[nodiscard]] inline bool box_outside_penumbra(std::span<const SidePlane> planes, const Vec3& lo, const Vec3& hi,
+                                               double slack_m) {
+  for (const SidePlane& p : planes) {
+    const double v = p.m.x * (p.m.x > 0 ? lo.x : hi.x) + p.m.y * (p.m.y > 0 ? lo.y : hi.y) +
+                     p.m.z * (p.m.z > 0 ? lo.z : hi.z);
+    if (v - p.d > slack_m) return true;
+  }
+  return false;
+}
 
 /// Working memory of occluded_point_to_patch (one per thread).
 struct PatchShadowScratch {
