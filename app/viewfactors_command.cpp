@@ -156,11 +156,11 @@ nlohmann::json finite_or_null(double x) { return std::isfinite(x) ? nlohmann::js
 /// rest holds the scene, its patches, the per-row statistics and the writers' buffers.
 constexpr double kDenseMemoryShare = 0.8;
 
-/// The bytes view_factor_matrix allocates for `rows` rows: the exchange matrix, its error
-/// estimates when adaptive, and the per-pair methods when asked for (1 + 1 + 4 bytes an entry).
+/// The bytes view_factor_matrix allocates for `rows` rows: the exchange matrix and, with the
+/// pair report (pair methods), 1 + 1 + 4 bytes an entry and, adaptive, every entry's estimate (8).
 double dense_bytes(std::size_t rows, const solver::ViewFactorOptions& opt) {
   const double n2 = static_cast<double>(rows) * static_cast<double>(rows);
-  return n2 * (8.0 + (opt.pair.tolerance > 0 ? 8.0 : 0.0) + (opt.pair_methods ? 6.0 : 0.0));
+  return n2 * (8.0 + (opt.pair.tolerance > 0 && opt.pair_methods ? 8.0 : 0.0) + (opt.pair_methods ? 6.0 : 0.0));
 }
 
 std::string shortest(double x) {
@@ -318,10 +318,11 @@ int run(const ViewFactorArgs& a) {
   if (const double need = dense_bytes(rows.count, opt), have = solver::memory_limit_bytes(); need > kDenseMemoryShare * have)
     return fail(bad_input(scene_path.string(), 0,
                           "a " + std::to_string(rows.count) + "-row view-factor matrix asks for " + gigabytes(need) +
-                              " (" + std::to_string(rows.count) + "² × " + (opt.pair.tolerance > 0 ? "16" : "8") +
-                              " bytes" + (opt.pair_methods ? " + pair methods" : "") + "), more than 80 % of the " +
-                              gigabytes(have) + " this process may use; fewer rows (--by group), a coarser mesh "
-                              "or a fixed --ff-order (no error matrix) would fit"));
+                              " (" + std::to_string(rows.count) + "² × " +
+                              (opt.pair_methods ? (opt.pair.tolerance > 0 ? "22" : "14") : "8") + " bytes" +
+                              (opt.pair_methods ? ", with the pair report" : "") + "), more than 80 % of the " +
+                              gigabytes(have) + " this process may use; fewer rows (--by group) or a coarser mesh "
+                              "would fit" + (opt.pair_methods ? ", or no --pair-report" : "")));
 
   auto t0 = std::chrono::steady_clock::now();
   ProgressLine progress(a.progress, a.quiet, 0, 0);
@@ -418,9 +419,9 @@ int run(const ViewFactorArgs& a) {
   j["row_sum_min"] = finite_or_null(st.row_sum_min);
   j["row_sum_max"] = finite_or_null(st.row_sum_max);
   j["reciprocity_max_rel"] = st.reciprocity_max;
-  j["error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
-  j["row_error_estimate_max"] = m.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
-  if (m.error.empty()) j["error_estimate_note"] = kNoEstimate;
+  j["error_estimate_max"] = !m.estimated() ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
+  j["row_error_estimate_max"] = !m.estimated() ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
+  if (!m.estimated()) j["error_estimate_note"] = kNoEstimate;
   j["enclosure"] = enclosure;
   if (obstruction)
     j["obstruction"] = {{"names", obstruction_names},
@@ -507,7 +508,7 @@ int run(const ViewFactorArgs& a) {
       std::printf("  closure          largest adjustment %.3e (row sums were [%.9f, %.9f])\n", closure->max_abs_change,
                   before.row_sum_min, before.row_sum_max);
     std::printf("  reciprocity      max relative error %.3e\n", st.reciprocity_max);
-    if (!m.error.empty()) std::printf("  error estimate   max %.3e per factor, %.3e per row\n", st.error_max, st.row_error_max);
+    if (m.estimated()) std::printf("  error estimate   max %.3e per factor, %.3e per row\n", st.error_max, st.row_error_max);
     else std::printf("  error estimate   none: %s\n", kNoEstimate);
     std::printf("  pairs            %llu facing, %llu shadowed, %llu rays, %llu not converged, max depth %d\n",
                 static_cast<unsigned long long>(S.facing_pairs), static_cast<unsigned long long>(S.shadowed_pairs),

@@ -4,6 +4,7 @@ find_package(TBB REQUIRED)
 add_library(cellrad_solver
   src/form_factor.cpp
   src/cubature_rules.cpp
+  src/cubature_bound.cpp
   src/pair_form_factor.cpp
   src/view_factor_matrix.cpp
   src/closure.cpp

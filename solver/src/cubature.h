@@ -25,6 +25,20 @@ inline constexpr double kUnitRoundoff = std::numeric_limits<double>::epsilon() /
 /// pbrt's γ(n) = nu/(1 − nu): the relative error bound of n rounded operations.
 constexpr double gamma_n(double n) { return n * kUnitRoundoff / (1 - n * kUnitRoundoff); }
 
+/// Sums of error estimates in fixed point, units of 2^-kFixedPointBits (integer addition is
+/// associative: the same total in any order). Each term is rounded up, so the total stays a bound.
+__extension__ typedef unsigned __int128 U128;
+inline constexpr int kFixedPointBits = 50;
+/// e (clamped to [0, 2^13]: an estimate is a form factor, at most ~1) in units of 2^-50, rounded up.
+inline U128 fixed_point_up(double e) {
+  const double x = std::ceil(std::ldexp(std::clamp(e, 0.0, 8192.0), kFixedPointBits));
+  return static_cast<U128>(static_cast<std::uint64_t>(x));
+}
+/// The total back as a double, rounded up.
+inline double from_fixed_point_up(U128 v) {
+  return std::ldexp(static_cast<double>(v), -kFixedPointBits) * (1 + 2 * kUnitRoundoff);
+}
+
 // ---------------------------------------------------------------------------------------------
 // The batched point kernel (kernel/point_kernel.h through the CPU-path table).
 
@@ -77,6 +91,8 @@ struct Cell {
 double tri_area(const Vec3& a, const Vec3& b, const Vec3& c);
 double cell_area(const Cell& c);
 double polygon_area(const std::vector<Vec3>& P);
+/// The q-point Gauss–Legendre rule on [0, 1] (nodes ascending, weights summing to 1).
+void gauss01(int q, const double*& nodes, const double*& weights);
 /// Order Q on a cell: Q = 1 its area centroid; Q >= 2 Gauss on a quad, on the 3 kites of a triangle.
 void cell_rule(const Cell& cell, int Q, std::vector<Vec3>& pts, std::vector<double>& w);
 inline std::size_t rule_size(const Cell& cell, int Q) { return Q == 1 ? 1 : (cell.quad ? 1 : 3) * Q * Q; }

@@ -48,6 +48,11 @@ const GaussTable& gauss() {
 
 }  // namespace
 
+void gauss01(int q, const double*& nodes, const double*& weights) {
+  nodes = gauss().t[q].data();
+  weights = gauss().w[q].data();
+}
+
 // ---------------------------------------------------------------------------------------------
 // The batched point kernel.
 

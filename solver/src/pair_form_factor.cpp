@@ -10,6 +10,7 @@
 #include "clip.h"
 #include "coupling.h"
 #include "cubature.h"
+#include "cubature_bound.h"
 
 #include <algorithm>
 #include <cmath>
@@ -213,6 +214,7 @@ struct PairContext {
   PairFormFactor& out;
   Vec3 nr, ns;               // receiver and shooter normals
   double dR = 0;             // receiver plane offset nr·(corner 0)
+  double smin = 0, rmin = 0;  // lowest corner of S above R's plane, of R above S's (m)
   bool touching = false;     // each reaches the other's plane: adaptive starts one level down
   bool shadow = false;       // visibility is sampled
   std::uint64_t pair_seed = 0;
@@ -234,7 +236,7 @@ bool clip_pair(PairContext& c) {
   for (std::size_t k = 0; k < R.polygon.count; ++k) s.tmp[k] = {R.polygon.x[k], R.polygon.y[k], R.polygon.z[k]};
   const double dS = dot(c.ns, s.tmpS[0]);
   c.dR = dot(c.nr, s.tmp[0]);
-  double smin = 0, rmin = 0;
+  double &smin = c.smin, &rmin = c.rmin;
   const Clip cs = clip_to_plane(s.tmpS.data(), s.tmpS.size(), c.nr, c.dR, c.eps, s.S, s.sd, smin);
   if (cs == Clip::nothing) return false;
   const Clip cr = clip_to_plane(s.tmp.data(), s.tmp.size(), c.ns, dS, c.eps, s.R, s.sd, rmin);
@@ -493,6 +495,47 @@ bool ladder_pair(PairContext& c) {
   return false;
 }
 
+/// A far pair by the a-priori bound (cubature_bound.h): an unclipped, untouching, unshadowed pair
+/// with a parallelogram receiver evaluates the one q1 × q2 rule whose bound meets the tolerance
+/// (for the centroid estimate of F, then once more for the F found if that was too high) and
+/// reports the bound. False: no order meets it (the ladder and the subdivision take the pair).
+/// The matrix's batched path forms the same sums (view_factor_matrix.cpp).
+bool bounded_pair(PairContext& c) {
+  Scratch& s = c.s;
+  if (c.touching || c.shadow || c.out.method.clipped || s.R.size() != 4) return false;
+  const AffineCell A = affine_cell(s.R.data(), 4);
+  if (!A.ok) return false;
+  const Vec3 cS = corner_mean(s.S.data(), s.S.size());
+  const PairSeparation sep = pair_separation(A, s.R.data(), 4, c.ns, s.S.data(), s.S.size(), cS, c.smin, c.rmin, c.eps);
+  BoundedOrder b = choose_bounded(A, sep, c.S.area, c.R.area, centroid_estimate(A, c.nr, cS, c.ns, c.S.area), c.o);
+  std::uint64_t evals = 0;
+  for (int attempt = 0; attempt < 2 && b.q1 > 0; ++attempt) {
+    s.pts.clear();
+    s.w.clear();
+    affine_rule(A, b.q1, b.q2, s.pts, s.w);
+    s.batch.clear();
+    for (const auto& p : s.pts) s.batch.push(p, c.nr);
+    s.K.resize(s.batch.size());
+    s.Kabs.resize(s.batch.size());
+    eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
+    evals += s.batch.size();
+    double I = 0, round = 0;
+    for (std::size_t q = 0; q < s.batch.size(); ++q) {
+      I += s.w[q] * s.K[q];
+      round += s.w[q] * kernel_rounding(s.Kabs[q], s.shooter.m);
+    }
+    if (bounded_accepts(b, I, c.R.area, c.o)) {
+      const std::uint64_t spent = c.out.method.evaluations + evals;
+      c.out = bounded_result(b, I, round, c.R.area);
+      c.out.method.evaluations = spent;
+      return true;
+    }
+    b = choose_bounded(A, sep, c.S.area, c.R.area, std::fabs(I) / c.R.area, c.o);
+  }
+  c.out.method.evaluations += evals;
+  return false;
+}
+
 /// Adaptive: refine, then shadow, then F and its error bound.
 void adaptive_pair(PairContext& c) {
   Scratch& s = c.s;
@@ -531,7 +574,7 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
   if (vis.shadows) c.hidden = pair_occluders(R, S, vis, s);
   c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
   if (adaptive) {
-    if (!ladder_pair(c)) adaptive_pair(c);
+    if (!bounded_pair(c) && !ladder_pair(c)) adaptive_pair(c);
   } else {
     fixed_order_pair(c);
   }

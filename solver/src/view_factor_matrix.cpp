@@ -7,6 +7,7 @@
 #include <cellrad/solver/visibility.h>
 
 #include "cubature.h"
+#include "cubature_bound.h"
 #include "facing.h"
 #include "kernel/dispatch.h"
 
@@ -43,6 +44,9 @@ constexpr std::size_t kShooterChunk = 32;
 // The mirrored half of a symmetric matrix is copied in tiles of this many rows and columns
 // (2 × 64² doubles stay in L2). A performance setting.
 constexpr std::size_t kMirrorTile = 64;
+// The bounded rule's receivers go through the kernel in chunks of about this many points (memory:
+// 7 doubles a point per thread). A performance setting; the sums are per receiver in rule order.
+constexpr std::size_t kBoundedChunkPoints = 4096;
 
 struct Box {
   Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
@@ -67,8 +71,19 @@ struct LocalStats {
   }
 };
 
+/// A receiver the bounded rule takes (cubature_bound.h): its orders and bound.
+struct BoundedReceiver {
+  std::uint32_t j = 0;
+  detail::BoundedOrder b;
+};
+
 /// Per-thread working memory of the matrix.
 struct ShooterScratch {
+  std::vector<BoundedReceiver> bounded;  // this shooter's receivers on the bounded rule
+  PointBatch bpts;                       // their rules' points, a chunk at a time
+  std::vector<double> bw;
+  std::vector<Vec3> rule_pts;
+  std::vector<double> rule_w;
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
@@ -78,8 +93,9 @@ struct ShooterScratch {
   ShooterGeom geom;
 };
 
-/// One shooter's output column: acc[I] += A_j F_{j→i}, and when kept the error (eacc) and the
-/// per-pair methods (ord, dep, ray); null pointers are not kept.
+/// One shooter's output column: acc[I] += A_j F_{j→i}, the error estimates (eacc, a column of
+/// scratch: adaptive only) and, when kept, the per-pair methods (ord, dep, ray); null pointers
+/// are not kept.
 struct Column {
   double* acc = nullptr;
   double* eacc = nullptr;
@@ -113,10 +129,13 @@ class MatrixBuilder {
   Status prepare(ViewFactorStats& stats);
   /// Column J (the patches of row J as shooters) of m.
   void fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods);
+  void fill_column_values(std::size_t J, const Column& col);
   /// symmetric_: the entries above the diagonal from those below.
   void mirror_upper(ViewFactorMatrix& m) const;
   /// The per-thread statistics into the matrix's.
   void collect_stats(ViewFactorStats& S);
+  /// The per-row error sums and maxima into m (adaptive).
+  void collect_row_errors(ViewFactorMatrix& m);
 
  private:
   void patch_bounds();
@@ -125,7 +144,7 @@ class MatrixBuilder {
   void find_occluders();
   [[nodiscard]] bool may_block(std::size_t k, std::size_t j, std::size_t i, const Box& pair_box) const;
   [[nodiscard]] bool shadowed(std::size_t j, std::size_t i) const;
-  [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i) const;
+  [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i, double& smin, double& rmin) const;
   [[nodiscard]] PatchRef patch_ref(std::size_t p) const;
   const std::vector<std::array<Vec3, 2>>& near_edges(std::size_t i, std::size_t j, ShooterScratch& ss) const;
   void add_pair(std::size_t j, const PairFormFactor& r, bool shadow, const Column& col, LocalStats& st) const;
@@ -138,6 +157,9 @@ class MatrixBuilder {
   void rung(std::size_t i, int q, const std::vector<std::uint32_t>& clean, const Column& col, ShooterScratch& ss,
             LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col, ShooterScratch& ss,
+                     LocalStats& st) const;
   void shoot(std::size_t i, const Column& col, std::uint32_t first_row = 0);
 
   const partition::FrozenScene& scene_;
@@ -154,8 +176,10 @@ class MatrixBuilder {
   bool symmetric_ = false;
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
+  std::vector<double> area_of_row_;
   std::vector<double> plane_d_, radius_;
   std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
+  std::vector<detail::AffineCell> affine_;  // adaptive: each patch as a parallelogram (or not ok)
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
   std::vector<std::uint32_t> rule_offset_;
@@ -176,6 +200,14 @@ class MatrixBuilder {
   std::optional<ShaftBvh> shadows_;
   PairVisibility vis_;
 
+  /// Per thread: each row's Σ_J and max_J of the F-unit estimates F_error(I, J), the sums in
+  /// fixed point (integer addition: the same total in any order, so for any thread count).
+  struct RowErrors {
+    std::vector<detail::U128> sum;
+    std::vector<double> max;
+  };
+  void add_row_error(RowErrors& r, std::size_t I, double exchange_error) const;
+  tbb::enumerable_thread_specific<RowErrors> row_errors_;
   tbb::enumerable_thread_specific<ShooterScratch> scratch_;
   tbb::combinable<LocalStats> stats_;
 };
@@ -261,12 +293,22 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
+  area_of_row_.assign(rows_, 0.0);
+  for (std::size_t p = 0; p < N_; ++p)
+    if (row_of_patch_[p] != kObstructionOnly) area_of_row_[row_of_patch_[p]] += scene_.area[p];
   symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
   if (adaptive_) {
     first_level_rules();
     ball_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
+    affine_.resize(N_);
+    for (std::size_t p = 0; p < N_; ++p)
+      if (scene_.corners(p) == 4) {
+        Vec3 c[4];
+        for (std::size_t k = 0; k < 4; ++k) c[k] = scene_.corner(scene_.corner_offset[p] + k);
+        affine_[p] = detail::affine_cell(c, 4);
+      }
   }
   else fixed_order_rules();
   find_occluders();
@@ -317,10 +359,11 @@ bool MatrixBuilder::shadowed(std::size_t j, std::size_t i) const {
 
 // integrate_pair's own decisions for a clean pair, on the same planes (through corner 0): no
 // clipping either way, and not touching (which starts one level down).
-bool MatrixBuilder::first_level_candidate(std::size_t j, std::size_t i) const {
+bool MatrixBuilder::first_level_candidate(std::size_t j, std::size_t i, double& smin, double& rmin) const {
   const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
   const double dR = dot(nr, scene_.corner(scene_.corner_offset[j])), dS = dot(ns, scene_.corner(scene_.corner_offset[i]));
-  double smin = 1e300, rmin = 1e300;
+  smin = 1e300;
+  rmin = 1e300;
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) smin = std::min(smin, dot(nr, scene_.corner(c)) - dR);
   for (auto c = scene_.corner_offset[j]; c < scene_.corner_offset[j + 1]; ++c) rmin = std::min(rmin, dot(ns, scene_.corner(c)) - dS);
   if (smin < -eps_ || rmin < -eps_) return false;  // clipped
@@ -484,6 +527,55 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
   }
 }
 
+// The bounded rule, batched (integrate_pair's bounded_pair, the same rule and sums): the receivers'
+// points a chunk at a time through the kernel; a pair whose bound misses the tolerance for the F
+// found goes through integrate_pair.
+void MatrixBuilder::bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  std::size_t first = 0, points = 0;
+  for (std::size_t r = 0; r < ss.bounded.size(); ++r) {
+    points += static_cast<std::size_t>(ss.bounded[r].b.q1) * static_cast<std::size_t>(ss.bounded[r].b.q2);
+    if (points >= kBoundedChunkPoints || r + 1 == ss.bounded.size()) {
+      bounded_chunk(i, first, r + 1, col, ss, st);
+      first = r + 1;
+      points = 0;
+    }
+  }
+}
+
+void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col,
+                                  ShooterScratch& ss, LocalStats& st) const {
+  auto& P = ss.bpts;
+  P.clear();
+  ss.bw.clear();
+  for (std::size_t r = first; r < last; ++r) {
+    const auto j = ss.bounded[r].j;
+    ss.rule_pts.clear();
+    detail::affine_rule(affine_[j], ss.bounded[r].b.q1, ss.bounded[r].b.q2, ss.rule_pts, ss.bw);
+    for (const auto& x : ss.rule_pts) P.push(x, scene_.normal(j));
+  }
+  ss.K.resize(P.size());
+  ss.Kabs.resize(P.size());
+  kernel::active().form_factors_bounded(ss.geom.view(), P.view(), ss.K.data(), ss.Kabs.data());
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  std::size_t q = 0;
+  for (std::size_t r = first; r < last; ++r) {
+    const auto& br = ss.bounded[r];
+    const std::size_t n = static_cast<std::size_t>(br.b.q1) * static_cast<std::size_t>(br.b.q2);
+    double I = 0, round = 0;
+    for (std::size_t k = 0; k < n; ++k, ++q) {
+      I += ss.bw[q] * ss.K[q];
+      round += ss.bw[q] * detail::kernel_rounding(ss.Kabs[q], m);
+    }
+    const double A = scene_.area[br.j];
+    if (!detail::bounded_accepts(br.b, I, A, o_)) {
+      st.evals += n;  // spent here; integrate_pair evaluates again
+      pair_path(br.j, i, false, col, ss, st);
+      continue;
+    }
+    add_pair(br.j, detail::bounded_result(br.b, I, round, A), false, col, st);
+  }
+}
+
 // Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
 // the geometry only.
 // Receivers in rows below first_row are skipped (symmetric_: their entries are mirrored).
@@ -498,9 +590,11 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
   ss.clean.clear();
+  ss.bounded.clear();
   ss.clean_at.resize(adaptive_ ? rungs_.size() : 0);
   for (auto& l : ss.clean_at) l.clear();
   const PatchRef shooter = patch_ref(i);
+  const Vec3 cS = detail::corner_mean(ss.corners.data(), ss.corners.size());
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
@@ -511,11 +605,25 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     }
     ++facing;
     const bool shadow = shadowed(j, i);
+    double smin = 0, rmin = 0;
     const bool batched = c == detail::kPairClean && !shadow &&
-                         (!adaptive_ || (first_.offset[5 * j + 5] > first_.offset[5 * j] && first_level_candidate(j, i)));
+                         (!adaptive_ || (first_.offset[5 * j + 5] > first_.offset[5 * j] && first_level_candidate(j, i, smin, rmin)));
     if (!batched) {
       pair_path(j, i, shadow, col, ss, st);
       continue;
+    }
+    if (adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
+      const auto& A = affine_[j];
+      const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
+      Vec3 rc[4];
+      for (std::size_t k = 0; k < 4; ++k) rc[k] = scene_.corner(scene_.corner_offset[j] + k);
+      const auto sep = detail::pair_separation(A, rc, 4, ns, ss.corners.data(), ss.corners.size(), cS, smin, rmin, eps_);
+      const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j],
+                                            detail::centroid_estimate(A, nr, cS, ns, shooter.area), o_);
+      if (b.q1 > 0) {
+        ss.bounded.push_back({static_cast<std::uint32_t>(j), b});
+        continue;
+      }
     }
     // adaptive: the ladder's first rung (0: none, the first level at Q)
     const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
@@ -526,29 +634,58 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     if (!ss.clean.empty()) fixed_order_batch(col, ss, st);
     return;
   }
+  if (!ss.bounded.empty()) bounded_batch(i, col, ss, st);
   for (int q = 1; q < static_cast<int>(ss.clean_at.size()); ++q)
     if (!ss.clean_at[q].empty()) rung(i, q, ss.clean_at[q], col, ss, st);
   if (!ss.clean.empty()) first_level(i, ss.clean, col, ss, st);
 }
 
+void MatrixBuilder::add_row_error(RowErrors& r, std::size_t I, double exchange_error) const {
+  if (r.sum.empty()) {
+    r.sum.assign(rows_, 0);
+    r.max.assign(rows_, 0.0);
+  }
+  const double A = area_of_row_[I];
+  if (!(A > 0) || !(exchange_error > 0)) return;
+  const double e = exchange_error / A;
+  r.max[I] = std::max(r.max[I], e);
+  r.sum[I] += detail::fixed_point_up(e);
+}
+
 // Each column is written by one task in a fixed order: identical for any thread count. A row of
 // several patches runs its shooters in parallel into partial columns summed in patch order.
+// Adaptive: the column's estimates go into a scratch column, then into the rows' sums and maxima
+// (and into m.error when every entry's estimate is kept).
 void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods) {
   const std::size_t rows = rows_;
-  Column col{&m.exchange[J * rows], adaptive_ ? &m.error[J * rows] : nullptr,
+  std::vector<double> errors(adaptive_ ? rows : 0, 0.0);
+  Column col{&m.exchange[J * rows], adaptive_ ? errors.data() : nullptr,
              pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
              pair_methods ? &m.rays[J * rows] : nullptr};
+  fill_column_values(J, col);
+  if (!adaptive_) return;
+  // Symmetric: column J holds rows > J; each such entry also stands for its mirror (J, I).
+  const std::size_t first = symmetric_ ? J + 1 : 0;
+  if (!m.error.empty()) std::copy(errors.begin() + first, errors.end(), m.error.begin() + J * rows + first);
+  auto& re = row_errors_.local();
+  for (std::size_t I = first; I < rows; ++I) {
+    add_row_error(re, I, errors[I]);
+    if (symmetric_) add_row_error(re, J, errors[I]);
+  }
+  if (symmetric_ && !m.error.empty()) m.error[J * rows + J] = 0.0;
+}
+
+void MatrixBuilder::fill_column_values(std::size_t J, const Column& col) {
+  const std::size_t rows = rows_;
   const auto& shooters = patches_of_row_[J];
   if (symmetric_) {
     // Column J's rows >= J only: entries (I, J) with I > J are integrated here (receiver I);
     // mirror_upper copies them to (J, I) once every column is done.
     std::fill(col.acc + J, col.acc + rows, 0.0);
-    if (col.eacc) std::fill(col.eacc + J, col.eacc + rows, 0.0);
     shoot(shooters[0], col, static_cast<std::uint32_t>(J + 1));
     return;  // the entries above the diagonal: mirror_upper, after every column
   }
   std::fill(col.acc, col.acc + rows, 0.0);
-  if (col.eacc) std::fill(col.eacc, col.eacc + rows, 0.0);
   if (shooters.size() == 1) {
     shoot(shooters[0], col);
     return;
@@ -597,6 +734,20 @@ void MatrixBuilder::mirror_upper(ViewFactorMatrix& m) const {
   });
 }
 
+void MatrixBuilder::collect_row_errors(ViewFactorMatrix& m) {
+  if (!adaptive_) return;
+  std::vector<detail::U128> sum(rows_, 0);
+  m.row_error_max.assign(rows_, 0.0);
+  row_errors_.combine_each([&](const RowErrors& r) {
+    for (std::size_t I = 0; I < r.sum.size(); ++I) {
+      sum[I] += r.sum[I];
+      m.row_error_max[I] = std::max(m.row_error_max[I], r.max[I]);
+    }
+  });
+  m.row_error_sum.resize(rows_);
+  for (std::size_t I = 0; I < rows_; ++I) m.row_error_sum[I] = detail::from_fixed_point_up(sum[I]);
+}
+
 void MatrixBuilder::collect_stats(ViewFactorStats& S) {
   const auto n = static_cast<std::uint64_t>(
       std::count_if(row_of_patch_.begin(), row_of_patch_.end(), [](std::uint32_t r) { return r != kObstructionOnly; }));
@@ -642,7 +793,7 @@ ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const s
     if (row_of_patch[p] != kObstructionOnly) m.area[row_of_patch[p]] += scene.area[p];
   m.exchange.resize(rows * rows);
   advise_huge_pages(m.exchange.data(), m.exchange.size() * sizeof(double));
-  if (adaptive) {
+  if (adaptive && pair_methods) {  // every entry's estimate, for the pair report
     m.error.resize(rows * rows);
     advise_huge_pages(m.error.data(), m.error.size() * sizeof(double));
   } else {
@@ -690,6 +841,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   });
   builder.mirror_upper(m);
   builder.collect_stats(m.stats);
+  builder.collect_row_errors(m);
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
 }

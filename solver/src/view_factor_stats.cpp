@@ -12,17 +12,25 @@ ViewFactorRowStats row_stats(const ViewFactorMatrix& m) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   r.row_sum.assign(n, 0.0);
   r.reciprocity.assign(n, 0.0);
-  r.error.assign(n, m.error.empty() ? nan : 0.0);
+  // The matrix's per-row estimates when it has them, else (a matrix built by hand) its entries'.
+  const bool per_row = m.row_error_sum.size() == n && m.row_error_max.size() == n;
+  const bool per_entry = !per_row && !m.error.empty();
+  r.error.assign(n, per_row || per_entry ? 0.0 : nan);
   for (std::size_t J = 0; J < n; ++J)
     for (std::size_t I = 0; I < n; ++I) {
       const double F = m.F(I, J);
       r.row_sum[I] += F;
       r.pairs_nonzero += F > 0;
-      if (!m.error.empty()) {
+      if (per_entry) {
         const double e = m.F_error(I, J);
         r.error[I] += e;
         r.error_max = std::max(r.error_max, e);
       }
+    }
+  if (per_row)
+    for (std::size_t I = 0; I < n; ++I) {
+      r.error[I] = m.row_error_sum[I];
+      r.error_max = std::max(r.error_max, m.row_error_max[I]);
     }
   // Reciprocity over tiles, so that both G(I,J) and G(J,I) come from cache.
   constexpr std::size_t B = 64;
@@ -48,7 +56,7 @@ ViewFactorRowStats row_stats(const ViewFactorMatrix& m) {
     r.row_sum_min = std::min(r.row_sum_min, r.row_sum[I]);
     r.row_sum_max = std::max(r.row_sum_max, r.row_sum[I]);
     r.reciprocity_max = std::max(r.reciprocity_max, r.reciprocity[I]);
-    if (!m.error.empty()) r.row_error_max = std::max(r.row_error_max, r.error[I]);
+    if (per_row || per_entry) r.row_error_max = std::max(r.row_error_max, r.error[I]);
   }
   return r;
 }

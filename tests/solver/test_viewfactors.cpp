@@ -390,8 +390,25 @@ BOOST_AUTO_TEST_CASE(closed_unit_cube_rows_sum_to_one) {
   ViewFactorOptions o;
   o.pair.order = 2;
   o.pair.tolerance = 1e-8;
+  o.pair_methods = true;  // every entry's estimate
   auto m = matrix(p.scene, 6, o);
   const double Fopp = catalog_parallel(1, 1, 1), Fadj = catalog_perpendicular(1, 1, 1);
+  // The per-row sums and maxima (kept without pair_methods too) are those of the entries' estimates,
+  // the sums rounded up.
+  o.pair_methods = false;
+  const auto rows_only = matrix(p.scene, 6, o);
+  BOOST_TEST(rows_only.error.empty());
+  BOOST_TEST((rows_only.exchange == m.exchange));
+  for (std::size_t I = 0; I < 6; ++I) {
+    double sum = 0, mx = 0;
+    for (std::size_t J = 0; J < 6; ++J) {
+      sum += m.F_error(I, J);
+      mx = std::max(mx, m.F_error(I, J));
+    }
+    BOOST_TEST(rows_only.row_error_sum[I] >= sum);
+    BOOST_TEST(rows_only.row_error_sum[I] <= sum * (1 + 1e-12) + 6e-15);
+    BOOST_TEST(rows_only.row_error_max[I] == mx);
+  }
   for (std::size_t I = 0; I < 6; ++I) {
     double sum = 0;
     for (std::size_t J = 0; J < 6; ++J) {
@@ -499,16 +516,26 @@ BOOST_AUTO_TEST_CASE(matrices_do_not_depend_on_thread_count) {
     o.pair.tolerance = eps;
     o.pair.absolute_tolerance = eps == 1e-3 ? 1e-6 : 0.0;  // the ladder's lower orders taken often
     o.pair.vis_samples = 9;
-    std::vector<MatrixBuffer> runs, errors;
-    for (int t : {1, 2}) {
-      tbb::global_control c(tbb::global_control::max_allowed_parallelism, t);
-      auto m = view_factor_matrix(p.scene, self, self.size(), o);
-      BOOST_REQUIRE(m.ok());
-      runs.push_back(m->exchange);
-      errors.push_back(m->error);
+    for (bool per_entry : {false, true}) {  // pair_methods: every entry's estimate kept too
+      o.pair_methods = per_entry;
+      std::vector<MatrixBuffer> runs, errors;
+      std::vector<std::vector<double>> row_sums, row_maxima;
+      for (int t : {1, 2}) {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, t);
+        auto m = view_factor_matrix(p.scene, self, self.size(), o);
+        BOOST_REQUIRE(m.ok());
+        runs.push_back(m->exchange);
+        errors.push_back(m->error);
+        row_sums.push_back(m->row_error_sum);
+        row_maxima.push_back(m->row_error_max);
+        BOOST_TEST(m->error.empty() == (!per_entry || eps == 0));
+        BOOST_TEST(m->row_error_sum.empty() == (eps == 0));
+      }
+      BOOST_TEST((runs[0] == runs[1]));  // bitwise
+      BOOST_TEST((errors[0] == errors[1]));
+      BOOST_TEST((row_sums[0] == row_sums[1]));
+      BOOST_TEST((row_maxima[0] == row_maxima[1]));
     }
-    BOOST_TEST((runs[0] == runs[1]));  // bitwise
-    BOOST_TEST((errors[0] == errors[1]));
   }
 }
 

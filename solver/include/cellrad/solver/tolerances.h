@@ -78,6 +78,19 @@ inline constexpr double kAreaFFAdmissibleRadii = 3.0;
 /// order meets the tolerance.
 inline constexpr double kAreaFFLadderMargin = 8.0;
 
+/// A receiver quad takes the a-priori bounded rule (cubature_bound.h) when it is a parallelogram
+/// up to |c0 + c2 − c1 − c3| <= this × (|e1| + |e2|) (half-sides e1, e2); the rest enters the
+/// bound as a band along the boundary. Unit: 1 (relative to the half-sides). Reason: quads split
+/// from a rectangle in double are parallelograms to ~1e-16; 1e-9 admits them with a band term
+/// ~1e-9 of F, far below any tolerance asked, and sends real trapezoids to the adaptive path.
+inline constexpr double kAffineSkewRel = 1e-9;
+
+/// Highest Gauss–Legendre order per direction the bounded rule may take before a pair goes to
+/// the ladder and the adaptive subdivision. Unit: points per direction. Reason: the rule table's
+/// maximum (kMaxFormFactorOrder); a pair needing more is so close (δ = D/h ≲ 2) that the
+/// subdivision, which refines only towards the near edge, is cheaper than 16² points.
+inline constexpr int kAreaFFBoundMaxOrder = 16;
+
 /// `--enforce-closure` rescales the symmetrised exchange matrix until every row sum is within
 /// this of 1 (or within γ(rows), the rounding bound of a row's sum, if that is larger; it also
 /// stops when an iteration no longer halves the worst row). Unit: 1 (row sum of view factors).

@@ -21,7 +21,10 @@ inline constexpr std::uint32_t kObstructionOnly = 0xffffffffu;
 
 struct ViewFactorOptions {
   FormFactorOptions pair;
-  bool pair_methods = false;  // keep order, depth and rays per row pair (3 bytes + 4 per entry)
+  /// Keep order, depth and rays per row pair (3 bytes + 4 per entry) and, adaptive, every entry's
+  /// error estimate (8 bytes: ViewFactorMatrix::error); without it only the per-row sums and
+  /// maxima of the estimates are kept (no N² scratch beyond the exchange matrix).
+  bool pair_methods = false;
   /// Progress for a caller's line (the solver prints nothing): called with the columns finished
   /// so far and their total, from whichever worker finished one, one call at a time, at most
   /// every `progress_every_s` seconds. Empty: never. The matrix does not depend on it.
@@ -74,7 +77,12 @@ struct ViewFactorMatrix {
   /// higher row's patch the receiver) and written to both entries, as is its estimate. The
   /// column layout is what the computation writes contiguously.
   MatrixBuffer exchange;
-  MatrixBuffer error;            // same layout: estimate of |error of A_I·F_IJ| (m²); empty if not estimated
+  /// Same layout: estimate of |error of A_I·F_IJ| (m²); only with ViewFactorOptions::pair_methods
+  /// (adaptive), else empty.
+  MatrixBuffer error;
+  /// Adaptive: per row I, Σ_J and max_J of the estimates of |error of F_IJ| (the sums accumulated
+  /// in fixed point and rounded up: the same bits for any thread count); empty at a fixed order.
+  std::vector<double> row_error_sum, row_error_max;
   std::vector<std::uint8_t> order, depth;  // same layout, when pair_methods: max over patch pairs
   std::vector<std::uint32_t> rays;         // same layout, when pair_methods: sum over patch pairs
   ViewFactorStats stats;
@@ -82,6 +90,10 @@ struct ViewFactorMatrix {
   [[nodiscard]] double F(std::size_t I, std::size_t J) const {
     return area[I] > 0 ? exchange[J * rows + I] / area[I] : 0.0;
   }
+  /// Whether the matrix carries error estimates (adaptive): per row always, per entry with
+  /// pair_methods.
+  [[nodiscard]] bool estimated() const { return !error.empty() || !row_error_sum.empty(); }
+  /// The entry's estimate; NaN when not kept (fixed order, or adaptive without pair_methods).
   [[nodiscard]] double F_error(std::size_t I, std::size_t J) const {
     return error.empty() ? std::numeric_limits<double>::quiet_NaN()
                          : (area[I] > 0 ? error[J * rows + I] / area[I] : 0.0);

@@ -1,0 +1,248 @@
+// The a-priori Gauss–Legendre bound of cubature_bound.h: the tables of min over ρ, the pair's
+// separation, the orders a bound admits, and the affine rule it is a bound of.
+#include "cubature_bound.h"
+
+#include <cellrad/solver/tolerances.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+
+namespace cellrad::solver::detail {
+
+namespace {
+
+// The separation grid: δ = D/h from 2^kMinOctave on, kSub values per octave (δ_k = 2^e (1 + s/kSub)),
+// kOctaves octaves; above the last, the last value (the bound decreases with δ). A performance
+// and sharpness setting: a δ between grid values takes the lower one (a larger bound, at most
+// (1 + 1/kSub)^(2q) of the exact one for far pairs).
+constexpr int kMinOctave = -4;
+constexpr int kOctaves = 28;
+constexpr int kSub = 32;
+constexpr int kRows = kOctaves * kSub;
+constexpr int kQ = kMaxFormFactorOrder;
+
+/// C_q·min_ρ ρ^{2−2q} / ((ρ² − 1) · (gap(ρ))²) with gap = 1 + δ − ρ (grown: the Lipschitz
+/// form, D − (a_ρ − 1)h − b_ρ h) or δ − b_ρ (plane: growing R does not lower D), in units of h.
+struct BoundTable {
+  std::array<std::array<double, kQ>, kRows> grown{}, plane{};
+  BoundTable() {
+    for (int r = 0; r < kRows; ++r) {
+      const double delta = std::ldexp(1.0 + static_cast<double>(r % kSub) / kSub, kMinOctave + r / kSub);
+      for (int q = 1; q <= kQ; ++q) {
+        grown[r][q - 1] = minimum(q, delta, false);
+        plane[r][q - 1] = minimum(q, delta, true);
+      }
+    }
+  }
+  static double gap(double rho, double delta, bool plane) {
+    return plane ? delta - (rho - 1 / rho) / 2 : 1 + delta - rho;
+  }
+  static double phi(int q, double rho, double delta, bool plane) {
+    const double g = gap(rho, delta, plane);
+    if (!(rho > 1) || !(g > 0)) return std::numeric_limits<double>::infinity();
+    return std::pow(rho, 2.0 - 2.0 * q) / ((rho * rho - 1) * g * g);
+  }
+  /// Golden-section search of the convex log φ on (1, ρ_max); the value at the point found is a
+  /// valid bound whatever the search's accuracy (each ρ gives one). Rounded up by 1e-12.
+  static double minimum(int q, double delta, bool plane) {
+    const double hi = plane ? delta + std::sqrt(delta * delta + 1) : 1 + delta;  // gap(hi) = 0
+    double a = 1, b = hi;
+    const double g = (std::sqrt(5.0) - 1) / 2;
+    double x1 = b - g * (b - a), x2 = a + g * (b - a);
+    double f1 = phi(q, x1, delta, plane), f2 = phi(q, x2, delta, plane);
+    for (int it = 0; it < 80; ++it) {
+      if (f1 < f2) {
+        b = x2; x2 = x1; f2 = f1;
+        x1 = b - g * (b - a);
+        f1 = phi(q, x1, delta, plane);
+      } else {
+        a = x1; x1 = x2; f1 = f2;
+        x2 = a + g * (b - a);
+        f2 = phi(q, x2, delta, plane);
+      }
+    }
+    const double C = 4 + 4 / (4.0 * q * q - 1);
+    return C * std::min(f1, f2) * (1 + 1e-12);
+  }
+};
+
+const BoundTable& table() {
+  static const BoundTable t;
+  return t;
+}
+
+/// The grid row at or below δ; −1 below the grid (or δ not positive): δ = 2^E (1 + f), the
+/// row of octave E and the top log2(kSub) bits of f (exactly the grid value's bits, so ≤ δ).
+int row_of(double delta) {
+  if (!(delta >= std::ldexp(1.0, kMinOctave))) return -1;
+  if (!(delta < std::ldexp(1.0, kMinOctave + kOctaves))) return kRows - 1;  // and +inf
+  static_assert(kSub == 32, "5 mantissa bits a row");
+  const auto bits = std::bit_cast<std::uint64_t>(delta);
+  const int octave = static_cast<int>((bits >> 52) & 0x7ff) - 1023 - kMinOctave;
+  const int sub = static_cast<int>((bits >> 47) & 31);
+  return octave * kSub + sub;
+}
+
+}  // namespace
+
+AffineCell affine_cell(const Vec3* c, std::size_t n) {
+  AffineCell R;
+  if (n != 4) return R;
+  R.c = (c[0] + c[1] + c[2] + c[3]) / 4.0;
+  R.e1 = (c[1] + c[2] - c[0] - c[3]) / 4.0;
+  R.e2 = (c[2] + c[3] - c[0] - c[1]) / 4.0;
+  R.h1 = length(R.e1);
+  R.h2 = length(R.e2);
+  R.jac = length(cross(R.e1, R.e2));
+  R.skew = length(c[0] + c[2] - c[1] - c[3]);
+  R.ok = R.jac > 0 && R.skew <= tol::kAffineSkewRel * (R.h1 + R.h2);
+  return R;
+}
+
+Vec3 corner_mean(const Vec3* P, std::size_t n) {
+  Vec3 c;
+  for (std::size_t k = 0; k < n; ++k) c += P[k];
+  return c / static_cast<double>(n);
+}
+
+PairSeparation pair_separation(const AffineCell& R, const Vec3* Rc, std::size_t nRc, const Vec3& nS, const Vec3* Sc,
+                               std::size_t nSc, const Vec3& cS, double smin, double rmin, double margin) {
+  PairSeparation p;
+  // The separating axis through the centres: every point of S is at least min w·y − max w·x
+  // from every point of R along w (both convex: their corners bound the projections).
+  const Vec3 d = cS - R.c;
+  const double L = length(d);
+  double axis = 0;
+  if (L > 0) {
+    const Vec3 w = d / L;
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t k = 0; k < nSc; ++k) lo = std::min(lo, dot(w, Sc[k]));
+    for (std::size_t k = 0; k < nRc; ++k) hi = std::max(hi, dot(w, Rc[k]));
+    axis = lo - hi;
+  }
+  p.dist = std::max(0.0, std::max({smin, rmin, axis}) - margin);
+  const Vec3* e[2] = {&R.e1, &R.e2};
+  for (int k = 0; k < 2; ++k) {
+    // S's height above R's plane holds on the whole grown region (it stays in R's plane); R's
+    // height above S's plane too when e_k is parallel to S's plane.
+    double h = smin;
+    if (dot(nS, *e[k]) == 0) h = std::max(h, rmin);
+    p.plane[k] = std::max(0.0, h - margin);
+  }
+  return p;
+}
+
+namespace {
+
+/// Direction k's table rows (nullptr: none holds) and the factor (jac / A_R) · 2 A_S / (π h²)
+/// that makes a table value the u-term of the tensor bound in form-factor units.
+struct DirectionRows {
+  const double* grown = nullptr;
+  const double* plane = nullptr;
+  double scale = 0;
+  DirectionRows(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, int k) {
+    const double h = k == 0 ? R.h1 : R.h2;
+    if (!(h > 0) || !(area_R > 0)) return;
+    const auto& T = table();
+    const int ra = row_of(sep.dist / h), rb = row_of(sep.plane[k] / h);
+    if (ra >= 0) grown = T.grown[ra].data();
+    if (rb >= 0) plane = T.plane[rb].data();
+    scale = R.jac / area_R * 2 * area_S / (kPi * h * h);
+  }
+  [[nodiscard]] double at(int q) const {
+    double g = std::numeric_limits<double>::infinity();
+    if (grown) g = std::min(g, grown[q - 1]);
+    if (plane) g = std::min(g, plane[q - 1]);
+    return scale * g;
+  }
+};
+
+}  // namespace
+
+double direction_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, int k, int q) {
+  if (q < 1 || q > kQ) return std::numeric_limits<double>::infinity();
+  return DirectionRows(R, sep, area_S, area_R, k).at(q);
+}
+
+namespace {
+
+/// The skew's share: the rule integrates the parallelogram, not the quad; they differ by a band of
+/// width ≤ skew along the boundary (perimeter 4(h1 + h2)), where |F| ≤ A_S/(π (D − skew)²).
+double skew_error(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R) {
+  if (R.skew == 0) return 0;
+  const double D = sep.dist - R.skew;
+  if (!(D > 0)) return std::numeric_limits<double>::infinity();
+  return area_S / (kPi * D * D) * 4 * (R.h1 + R.h2) * R.skew / area_R;
+}
+
+}  // namespace
+
+BoundedOrder bounded_order(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                           double target, int q_max) {
+  BoundedOrder b;
+  if (!R.ok) return b;
+  q_max = std::min(q_max, kQ);
+  const double skew = skew_error(R, sep, area_S, area_R);
+  const double half = (target - skew) / 2;
+  if (!(half > 0)) return b;
+  int q[2] = {0, 0};
+  double e[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    const DirectionRows rows(R, sep, area_S, area_R, k);
+    if (!rows.grown && !rows.plane) return b;
+    for (int n = 1; n <= q_max; ++n) {
+      e[k] = rows.at(n);
+      if (e[k] <= half) { q[k] = n; break; }
+    }
+    if (q[k] == 0) return b;
+  }
+  b.q1 = q[0];
+  b.q2 = q[1];
+  b.bound = e[0] + e[1] + skew;
+  return b;
+}
+
+void affine_rule(const AffineCell& R, int q1, int q2, std::vector<Vec3>& pts, std::vector<double>& w) {
+  const double* t1 = nullptr; const double* w1 = nullptr;
+  const double* t2 = nullptr; const double* w2 = nullptr;
+  gauss01(q1, t1, w1);
+  gauss01(q2, t2, w2);
+  for (int a = 0; a < q1; ++a)
+    for (int b = 0; b < q2; ++b) {
+      pts.push_back(R.c + R.e1 * (2 * t1[a] - 1) + R.e2 * (2 * t2[b] - 1));
+      w.push_back(4 * w1[a] * w2[b] * R.jac);
+    }
+}
+
+double centroid_estimate(const AffineCell& R, const Vec3& nR, const Vec3& cS, const Vec3& nS, double area_S) {
+  const Vec3 d = cS - R.c;
+  const double r2 = dot(d, d);
+  if (!(r2 > 0)) return 0;
+  return area_S * std::max(0.0, dot(nR, d)) * std::max(0.0, -dot(nS, d)) / (kPi * r2 * r2);
+}
+
+BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                            double F_est, const FormFactorOptions& o) {
+  return bounded_order(R, sep, area_S, area_R, std::max(o.tolerance * F_est, absolute_floor(o)),
+                       tol::kAreaFFBoundMaxOrder);
+}
+
+bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o) {
+  return b.q1 > 0 && b.bound <= std::max(o.tolerance * std::fabs(I / area_R), absolute_floor(o));
+}
+
+PairFormFactor bounded_result(const BoundedOrder& b, double I, double round, double area_R) {
+  PairFormFactor r;
+  const double sum_rounding = gamma_n(4.0 * b.q1 * b.q2 + 8) * std::fabs(I);
+  r.F = std::min(1.0, I / area_R);
+  r.error_estimate = b.bound + (round + sum_rounding) / area_R;
+  r.method.order = std::max(b.q1, b.q2);
+  r.method.depth = 0;
+  r.method.evaluations = static_cast<std::uint64_t>(b.q1) * static_cast<std::uint64_t>(b.q2);
+  return r;
+}
+
+}  // namespace cellrad::solver::detail

@@ -1,0 +1,89 @@
+#pragma once
+// Internal: an a-priori error bound of the tensor Gauss–Legendre rule on a receiver parallelogram
+// for the pair form factor F_{R→S} (cubature_bound.cpp), so that a far pair evaluates one rule,
+// chosen by the bound, and reports the bound as its estimate (pair_form_factor.cpp and the
+// matrix's batched path, view_factor_matrix.cpp).
+//
+// The receiver R is x(u,v) = c + u e1 + v e2, u, v in [-1, 1]; the integrand on it is the point
+// factor F(x) = ∫_S k(x,y) dA_y of the UNCLIPPED kernel k = (n_x·(y−x))(n_y·(x−y)) / (π|y−x|⁴),
+// which is what the point kernel computes when S is wholly in front of R's plane and R of S's
+// (no clipping). For complex x = a + i b with |y − a| > |b| for all y in S, |(y−x)·(y−x)| ≥
+// |y−a|² − |b|² and each numerator factor is at most |y−a| + |b|, so |k| ≤ 1/(π(|y−a| − |b|)²):
+// F continues analytically there with |F| ≤ A_S / (π (D − β)²), D a lower bound of |y − a| and
+// β ≥ |b|. On the Bernstein ellipse E_ρ in u (v real), the real part leaves R by at most
+// (a_ρ − 1)|e1| along e1 and |b| ≤ b_ρ|e1| (a_ρ, b_ρ = (ρ ± 1/ρ)/2).
+//
+// One dimension: f analytic in E_ρ, |f| ≤ M has Chebyshev coefficients |a_k| ≤ 2Mρ^{-k}; the
+// q-point Gauss rule G is exact to degree 2q − 1 and odd T_k integrate to 0 both ways; for even
+// k, |∫T_k| = 2/(k² − 1) and |G(T_k)| ≤ Σw = 2, so
+//   |∫f − G(f)| ≤ Σ_{even k ≥ 2q} 2Mρ^{-k} (2 + 2/(k²−1)) ≤ C_q M ρ^{2−2q} / (ρ² − 1),
+//   C_q = 4 + 4/(4q² − 1)  (64/15 for q ≥ 2: Trefethen 2008, SIAM Rev. 50, Thm 4.5, with
+//   n + 1 = q points; 16/3 for q = 1).
+// Tensor rule q1 × q2 (positive weights): |I − Q| ≤ 2 C_{q1} M_1 ρ1^{2−2q1}/(ρ1² − 1) + the
+// same in v (the outer rule on ∫f dv, |∫f dv| ≤ 2M_1; the inner rules' errors weighted by Σw = 2).
+// Divided by A_R: the form factor's error. ρ is chosen per grid value of the separation (a
+// table, cubature_bound.cpp), which only makes the bound larger, never invalid.
+#include "cubature.h"
+
+#include <limits>
+
+namespace cellrad::solver::detail {
+
+/// A receiver quad as the parallelogram c + u e1 + v e2 (u, v in [-1, 1]); ok only when the quad
+/// is one up to tol::kAffineSkewRel (the rest, |c0 + c2 − c1 − c3|, enters the bound as `skew`).
+struct AffineCell {
+  Vec3 c, e1, e2;
+  double h1 = 0, h2 = 0;  // |e1|, |e2|, m
+  double jac = 0;         // |e1 × e2|: the parallelogram's area is 4·jac
+  double skew = 0;        // |c0 + c2 − c1 − c3|, m
+  bool ok = false;
+};
+AffineCell affine_cell(const Vec3* corners, std::size_t n);
+
+/// The separation of a pair that the bound uses, m: `dist` a lower bound of the distance between
+/// R and S (the Lipschitz form: a point of the grown region is within (a_ρ − 1)h of R), `plane[k]`
+/// a lower bound of |y − a| that growing R along e_k does not lower (S's height above R's plane;
+/// R's above S's when n_S·e_k = 0), or 0.
+struct PairSeparation {
+  double dist = 0;
+  double plane[2] = {0, 0};
+};
+
+/// The mean of n corners (S's centre for pair_separation and centroid_estimate).
+Vec3 corner_mean(const Vec3* P, std::size_t n);
+/// From the pair's corners (both polygons convex), S's corner mean cS, S's height above R's plane
+/// (smin: min over S's corners of n_R·y − d_R) and R's above S's (rmin), less `margin` (m, the
+/// plane-side tolerance: rounding of the corners).
+PairSeparation pair_separation(const AffineCell& R, const Vec3* Rc, std::size_t nRc, const Vec3& nS, const Vec3* Sc,
+                               std::size_t nSc, const Vec3& cS, double smin, double rmin, double margin);
+
+/// Direction k's term of the tensor bound at q points, a form-factor error (÷ area_R): +inf when
+/// no grid separation holds (the pair is too close for the bound).
+double direction_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, int k, int q);
+
+/// The orders whose bound meets `target` (a form factor): q1, q2 the lowest with each direction's
+/// bound ≤ target/2 (≤ q_max), and their total with the skew's share; q1 = 0: none.
+struct BoundedOrder {
+  int q1 = 0, q2 = 0;
+  double bound = std::numeric_limits<double>::infinity();  // |F_q − F| ≤ this (before rounding)
+};
+BoundedOrder bounded_order(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                           double target, int q_max);
+
+/// The q1 × q2 Gauss–Legendre rule on R (weights in m², summing to 4·jac), appended.
+void affine_rule(const AffineCell& R, int q1, int q2, std::vector<Vec3>& pts, std::vector<double>& w);
+
+/// The point-to-point estimate of F_{R→S} from R's centre and S's corner mean (for the relative
+/// tolerance's target before anything is evaluated; the result is checked against the F found).
+double centroid_estimate(const AffineCell& R, const Vec3& nR, const Vec3& cS, const Vec3& nS, double area_S);
+
+/// The orders for the pair's tolerance, max(EPS·F_est, the absolute floor), up to
+/// tol::kAreaFFBoundMaxOrder.
+BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                            double F_est, const FormFactorOptions& o);
+/// Whether the bound meets the tolerance for the F found, I / area_R (I = Σ w K, m²).
+bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o);
+/// The pair's result: F = I / area_R, estimate = bound + (Σ w·rounding(K) + the sum's rounding) / area_R.
+PairFormFactor bounded_result(const BoundedOrder& b, double I, double round, double area_R);
+
+}  // namespace cellrad::solver::detail
