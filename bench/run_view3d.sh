@@ -4,9 +4,10 @@
 #   the unit cube, inward normals, each face split N x N (N = 10 and 30: 600 and 5400 surfaces),
 #   written here as an OBJ for cellrad and as a .vs3 for View3D (same surfaces, same order);
 #   View3D at eps 1e-6 (its smallest; encl=0: no row-sum normalisation); cellrad at its default
-#   (--ff-tol 1e-6), at View3D's accuracy (--ff-abs-tol 1e-7: a pair also stops when its error
-#   estimate is below 1e-7) on 1 and 2 threads, at --ff-abs-tol 1e-6 (looser than View3D's
-#   measured error, to show where the estimate stands), and at --ff-tol 1e-9; all against a tight cellrad
+#   (--ff-tol 1e-6), at --ff-abs-tol 1e-7 (a pair also stops when its error bound is below 1e-7),
+#   at View3D's measured per-entry error as a bound (--ff-abs-tol 3e-7 < 3.4e-7) on 1 and 2
+#   threads, at --ff-abs-tol 1e-6 (looser than View3D's measured error, to show where the bound
+#   stands), and at --ff-tol 1e-9; all against a tight cellrad
 #   reference (--ff-tol 1e-10): max per-entry error, max |row sum - 1|, CPU seconds (user + sys),
 #   wall seconds and max RSS from /usr/bin/time -v, and the 1- and 2-thread matrices compared
 #   byte for byte.
@@ -100,15 +101,16 @@ PYEOF
   read -r r_u r_s r_w r_r < <(timed "ref$N" "$CELLRAD" viewfactors "$C.obj" --ff-tol 1e-10 --threads 2 --dense -o "$C.ref.npy" -q)
   read -r d_u d_s d_w d_r < <(timed "d1_$N" "$CELLRAD" viewfactors "$C.obj" --threads 1 --dense -o "$C.d1.npy" -q)
   read -r a_u a_s a_w a_r < <(timed "t1_$N" "$CELLRAD" viewfactors "$C.obj" --ff-abs-tol 1e-7 --threads 1 --dense -o "$C.t1.npy" -q)
-  read -r b_u b_s b_w b_r < <(timed "t2_$N" "$CELLRAD" viewfactors "$C.obj" --ff-abs-tol 1e-7 --threads 2 --dense -o "$C.t2.npy" -q)
+  read -r g_u g_s g_w g_r < <(timed "g1_$N" "$CELLRAD" viewfactors "$C.obj" --ff-abs-tol 3e-7 --threads 1 --dense -o "$C.g1.npy" -q)
+  read -r b_u b_s b_w b_r < <(timed "t2_$N" "$CELLRAD" viewfactors "$C.obj" --ff-abs-tol 3e-7 --threads 2 --dense -o "$C.t2.npy" -q)
   read -r f_u f_s f_w f_r < <(timed "f1_$N" "$CELLRAD" viewfactors "$C.obj" --ff-abs-tol 1e-6 --threads 1 --dense -o "$C.f1.npy" -q)
   read -r c_u c_s c_w c_r < <(timed "e9_$N" "$CELLRAD" viewfactors "$C.obj" --ff-tol 1e-9 --threads 1 --dense -o "$C.e9.npy" -q)
-  same=$(cmp -s "$C.t1.npy" "$C.t2.npy" && echo "byte-identical" || echo "DIFFERENT")
-  $PY - "$C" "$N" "$same" "$v_u $v_s $v_w $v_r" "$d_u $d_s $d_w $d_r" "$a_u $a_s $a_w $a_r" "$b_u $b_s $b_w $b_r" \
+  same=$(cmp -s "$C.g1.npy" "$C.t2.npy" && echo "byte-identical" || echo "DIFFERENT")
+  $PY - "$C" "$N" "$same" "$v_u $v_s $v_w $v_r" "$d_u $d_s $d_w $d_r" "$a_u $a_s $a_w $a_r" "$g_u $g_s $g_w $g_r" "$b_u $b_s $b_w $b_r" \
       "$f_u $f_s $f_w $f_r" "$c_u $c_s $c_w $c_r" "$r_u $r_s $r_w $r_r" <<'PYEOF'
 import array, json, struct, sys
 C, n, same = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-runs = [list(map(float, a.split())) for a in sys.argv[4:11]]
+runs = [list(map(float, a.split())) for a in sys.argv[4:12]]
 N = 6 * n * n
 def npy(path):  # a cellrad --dense .npy: float64 F, row-major
     b = open(path, "rb").read()
@@ -129,14 +131,16 @@ print(f"cube {n}x{n}: {N} surfaces, {N * N} entries (one float64 matrix {matrix_
       f"reference |row sum - 1| max {ref_rs:.1e}, its estimate max {rep.get('error_estimate_max', float('nan')):.1e}")
 print(f"  {'run':42s} {'cpu s':>7s} {'wall s':>7s} {'rss MiB':>8s} {'entry err':>9s} {'row err':>9s} {'cpu/View3D':>10s}")
 names = ["View3D eps 1e-6, 1 thread", "cellrad default (--ff-tol 1e-6), 1 thread", "cellrad --ff-abs-tol 1e-7, 1 thread",
-         "cellrad --ff-abs-tol 1e-7, 2 threads", "cellrad --ff-abs-tol 1e-6, 1 thread", "cellrad --ff-tol 1e-9, 1 thread", "cellrad --ff-tol 1e-10 (reference)"]
-mats = [v3d(C + ".v3d"), npy(C + ".d1.npy"), npy(C + ".t1.npy"), None, npy(C + ".f1.npy"), npy(C + ".e9.npy"), None]
+         "cellrad --ff-abs-tol 3e-7, 1 thread", "cellrad --ff-abs-tol 3e-7, 2 threads", "cellrad --ff-abs-tol 1e-6, 1 thread",
+         "cellrad --ff-tol 1e-9, 1 thread", "cellrad --ff-tol 1e-10 (reference)"]
+mats = [v3d(C + ".v3d"), npy(C + ".d1.npy"), npy(C + ".t1.npy"), npy(C + ".g1.npy"), None, npy(C + ".f1.npy"),
+        npy(C + ".e9.npy"), None]
 v_cpu = runs[0][0] + runs[0][1]
 for k, (name, r) in enumerate(zip(names, runs)):
     cpu = r[0] + r[1]
-    if k == 3:
-        e, rs = errors(mats[2]); extra = f"  (matrix {same} to 1 thread's)"
-    elif k == 6:
+    if k == 4:
+        e, rs = errors(mats[3]); extra = f"  (matrix {same} to 1 thread's)"
+    elif k == 7:
         e, rs = 0.0, ref_rs; extra = ""
     else:
         e, rs = errors(mats[k]); extra = ""

@@ -301,9 +301,7 @@ int main(int argc, char** argv) {
           const double a = m->exchange[J * N + I], b = m->exchange[I * N + J], mx = std::max(a, b);
           if (mx > 0) recip = std::max(recip, std::fabs(a - b) / mx);
         }
-      if (!m->error.empty())
-        for (std::size_t J = 0; J < N; ++J)
-          for (std::size_t I = 0; I < N; ++I) est = std::max(est, m->F_error(I, J));
+      for (const double e : m->row_error_max) est = std::max(est, e);  // adaptive: per row
       // Face-to-face: A_f F_fg = Σ_{i∈f, j∈g} A_i F_ij.
       double agg[6][6] = {}, farea[6] = {};
       for (std::size_t I = 0; I < N; ++I) farea[face[I]] += m->area[I];
@@ -346,6 +344,7 @@ int main(int argc, char** argv) {
       o.pair.order = 2;
       o.pair.tolerance = 1e-6;
       o.pair.vis_samples = S;
+      o.pair_methods = true;  // keeps F_error(0, 1)
       const double t0 = wall_now();
       auto m = view_factor_matrix(scene, row, 3, o);
       r.time_s = wall_now() - t0;

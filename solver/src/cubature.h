@@ -28,10 +28,10 @@ constexpr double gamma_n(double n) { return n * kUnitRoundoff / (1 - n * kUnitRo
 /// Sums of error estimates in fixed point, units of 2^-kFixedPointBits (integer addition is
 /// associative: the same total in any order). Each term is rounded up, so the total stays a bound.
 __extension__ typedef unsigned __int128 U128;
-inline constexpr int kFixedPointBits = 50;
+inline constexpr int kFixedPointBits = 50;  // fixed_point_up's 0x1p50
 /// e (clamped to [0, 2^13]: an estimate is a form factor, at most ~1) in units of 2^-50, rounded up.
 inline U128 fixed_point_up(double e) {
-  const double x = std::ceil(std::ldexp(std::clamp(e, 0.0, 8192.0), kFixedPointBits));
+  const double x = std::ceil(std::clamp(e, 0.0, 8192.0) * 0x1p50);  // exact scaling by 2^50
   return static_cast<U128>(static_cast<std::uint64_t>(x));
 }
 /// The total back as a double, rounded up.

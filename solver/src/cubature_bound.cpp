@@ -99,6 +99,13 @@ AffineCell affine_cell(const Vec3* c, std::size_t n) {
   R.jac = length(cross(R.e1, R.e2));
   R.skew = length(c[0] + c[2] - c[1] - c[3]);
   R.ok = R.jac > 0 && R.skew <= tol::kAffineSkewRel * (R.h1 + R.h2);
+  if (R.ok)
+    for (int k = 0; k < 2; ++k) {
+      const double h = k == 0 ? R.h1 : R.h2;
+      R.inv_h[k] = 1 / h * (1 - 4 * kUnitRoundoff);
+      R.coef[k] = 2 * R.jac / (kPi * h * h) * (1 + 8 * kUnitRoundoff);
+    }
+  R.radius = std::max(length(R.e1 + R.e2), length(R.e1 - R.e2)) * (1 + 1e-12) + R.skew;
   return R;
 }
 
@@ -108,22 +115,18 @@ Vec3 corner_mean(const Vec3* P, std::size_t n) {
   return c / static_cast<double>(n);
 }
 
-PairSeparation pair_separation(const AffineCell& R, const Vec3* Rc, std::size_t nRc, const Vec3& nS, const Vec3* Sc,
-                               std::size_t nSc, const Vec3& cS, double smin, double rmin, double margin) {
+double corner_radius(const Vec3* P, std::size_t n, const Vec3& c) {
+  double r2 = 0;
+  for (std::size_t k = 0; k < n; ++k) r2 = std::max(r2, dot(P[k] - c, P[k] - c));
+  return std::sqrt(r2) * (1 + 1e-12);
+}
+
+PairSeparation pair_separation(const AffineCell& R, const Vec3& nS, const Vec3& cS, double rS, double smin,
+                               double rmin, double margin) {
   PairSeparation p;
-  // The separating axis through the centres: every point of S is at least min w·y − max w·x
-  // from every point of R along w (both convex: their corners bound the projections).
-  const Vec3 d = cS - R.c;
-  const double L = length(d);
-  double axis = 0;
-  if (L > 0) {
-    const Vec3 w = d / L;
-    double lo = 1e300, hi = -1e300;
-    for (std::size_t k = 0; k < nSc; ++k) lo = std::min(lo, dot(w, Sc[k]));
-    for (std::size_t k = 0; k < nRc; ++k) hi = std::max(hi, dot(w, Rc[k]));
-    axis = lo - hi;
-  }
-  p.dist = std::max(0.0, std::max({smin, rmin, axis}) - margin);
+  // The balls about the centres hold the polygons (R's radius counts the skew too).
+  const double balls = length(cS - R.c) - rS - R.radius;
+  p.dist = std::max(0.0, std::max({smin, rmin, balls}) - margin);
   const Vec3* e[2] = {&R.e1, &R.e2};
   for (int k = 0; k < 2; ++k) {
     // S's height above R's plane holds on the whole grown region (it stays in R's plane); R's
@@ -144,13 +147,12 @@ struct DirectionRows {
   const double* plane = nullptr;
   double scale = 0;
   DirectionRows(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, int k) {
-    const double h = k == 0 ? R.h1 : R.h2;
-    if (!(h > 0) || !(area_R > 0)) return;
+    if (!R.ok || !(area_R > 0)) return;
     const auto& T = table();
-    const int ra = row_of(sep.dist / h), rb = row_of(sep.plane[k] / h);
+    const int ra = row_of(sep.dist * R.inv_h[k]), rb = row_of(sep.plane[k] * R.inv_h[k]);
     if (ra >= 0) grown = T.grown[ra].data();
     if (rb >= 0) plane = T.plane[rb].data();
-    scale = R.jac / area_R * 2 * area_S / (kPi * h * h);
+    scale = R.coef[k] * area_S / area_R * (1 + 4 * kUnitRoundoff);
   }
   [[nodiscard]] double at(int q) const {
     double g = std::numeric_limits<double>::infinity();
@@ -212,7 +214,7 @@ void affine_rule(const AffineCell& R, int q1, int q2, std::vector<Vec3>& pts, st
   gauss01(q2, t2, w2);
   for (int a = 0; a < q1; ++a)
     for (int b = 0; b < q2; ++b) {
-      pts.push_back(R.c + R.e1 * (2 * t1[a] - 1) + R.e2 * (2 * t2[b] - 1));
+      pts.push_back(affine_point(R, t1[a], t2[b]));
       w.push_back(4 * w1[a] * w2[b] * R.jac);
     }
 }

@@ -36,6 +36,9 @@ struct AffineCell {
   double h1 = 0, h2 = 0;  // |e1|, |e2|, m
   double jac = 0;         // |e1 × e2|: the parallelogram's area is 4·jac
   double skew = 0;        // |c0 + c2 − c1 − c3|, m
+  double inv_h[2] = {0, 0};  // 1/|e_k|, rounded down (a δ = D/h from it is never above the true one)
+  double coef[2] = {0, 0};   // 2·jac / (π |e_k|²): × A_S / A_R, the table value's factor (m⁻² · m²)
+  double radius = 0;         // max |±e1 ± e2| + skew, rounded up: every point of the quad is within it of c
   bool ok = false;
 };
 AffineCell affine_cell(const Vec3* corners, std::size_t n);
@@ -51,11 +54,14 @@ struct PairSeparation {
 
 /// The mean of n corners (S's centre for pair_separation and centroid_estimate).
 Vec3 corner_mean(const Vec3* P, std::size_t n);
-/// From the pair's corners (both polygons convex), S's corner mean cS, S's height above R's plane
+/// The largest distance of P's corners from c, rounded up.
+double corner_radius(const Vec3* P, std::size_t n, const Vec3& c);
+/// From S's corner mean cS and its corner radius rS, S's normal, S's height above R's plane
 /// (smin: min over S's corners of n_R·y − d_R) and R's above S's (rmin), less `margin` (m, the
-/// plane-side tolerance: rounding of the corners).
-PairSeparation pair_separation(const AffineCell& R, const Vec3* Rc, std::size_t nRc, const Vec3& nS, const Vec3* Sc,
-                               std::size_t nSc, const Vec3& cS, double smin, double rmin, double margin);
+/// plane-side tolerance: rounding of the corners). The distance is the largest of smin, rmin and
+/// |cS − c| − rS − R.radius (the two balls').
+PairSeparation pair_separation(const AffineCell& R, const Vec3& nS, const Vec3& cS, double rS, double smin,
+                               double rmin, double margin);
 
 /// Direction k's term of the tensor bound at q points, a form-factor error (÷ area_R): +inf when
 /// no grid separation holds (the pair is too close for the bound).
@@ -70,8 +76,12 @@ struct BoundedOrder {
 BoundedOrder bounded_order(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
                            double target, int q_max);
 
-/// The q1 × q2 Gauss–Legendre rule on R (weights in m², summing to 4·jac), appended.
+/// The q1 × q2 Gauss–Legendre rule on R (weights in m², summing to 4·jac), appended; point (a, b)
+/// is affine_point(R, t1[a], t2[b]) with weight 4·w1[a]·w2[b]·jac (gauss01's nodes and weights).
 void affine_rule(const AffineCell& R, int q1, int q2, std::vector<Vec3>& pts, std::vector<double>& w);
+inline Vec3 affine_point(const AffineCell& R, double t1, double t2) {
+  return R.c + R.e1 * (2 * t1 - 1) + R.e2 * (2 * t2 - 1);
+}
 
 /// The point-to-point estimate of F_{R→S} from R's centre and S's corner mean (for the relative
 /// tolerance's target before anything is evaluated; the result is checked against the F found).

@@ -506,7 +506,8 @@ bool bounded_pair(PairContext& c) {
   const AffineCell A = affine_cell(s.R.data(), 4);
   if (!A.ok) return false;
   const Vec3 cS = corner_mean(s.S.data(), s.S.size());
-  const PairSeparation sep = pair_separation(A, s.R.data(), 4, c.ns, s.S.data(), s.S.size(), cS, c.smin, c.rmin, c.eps);
+  const PairSeparation sep =
+      pair_separation(A, c.ns, cS, corner_radius(s.S.data(), s.S.size(), cS), c.smin, c.rmin, c.eps);
   BoundedOrder b = choose_bounded(A, sep, c.S.area, c.R.area, centroid_estimate(A, c.nr, cS, c.ns, c.S.area), c.o);
   std::uint64_t evals = 0;
   for (int attempt = 0; attempt < 2 && b.q1 > 0; ++attempt) {

@@ -82,8 +82,7 @@ struct ShooterScratch {
   std::vector<BoundedReceiver> bounded;  // this shooter's receivers on the bounded rule
   PointBatch bpts;                       // their rules' points, a chunk at a time
   std::vector<double> bw;
-  std::vector<Vec3> rule_pts;
-  std::vector<double> rule_w;
+
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
@@ -176,10 +175,11 @@ class MatrixBuilder {
   bool symmetric_ = false;
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
-  std::vector<double> area_of_row_;
+  std::vector<double> inv_area_of_row_;  // 1 / the row's area, 0 for rows of no area
   std::vector<double> plane_d_, radius_;
   std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
   std::vector<detail::AffineCell> affine_;  // adaptive: each patch as a parallelogram (or not ok)
+  std::array<const double*, kMaxFormFactorOrder + 1> gauss_t_{}, gauss_w_{};  // detail::gauss01's
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
   std::vector<std::uint32_t> rule_offset_;
@@ -247,7 +247,9 @@ void MatrixBuilder::fixed_order_rules() {
 
 // Every triangle or quad receiver's first level (its rule and its four children's) and the
 // ladder's rungs (its rules of order q and q + 1, q <= Q) once, so far pairs, which these settle,
-// go through the batched kernel too.
+// go through the batched kernel too. Not for parallelograms: the bounded rule settles their far
+// pairs, and the few it does not go through integrate_pair (its ladder, the same sums), which
+// saves the rules' memory (7 doubles a point, 38 points a quad at Q = 2).
 void MatrixBuilder::first_level_rules() {
   std::vector<Vec3> pts;
   std::vector<double> w;
@@ -258,11 +260,12 @@ void MatrixBuilder::first_level_rules() {
       const auto nc = scene_.corners(p);
       Cell root;
       root.quad = nc == 4;
-      if (nc == 3 || nc == 4)
+      const bool kept = (nc == 3 || nc == 4) && !affine_[p].ok;
+      if (kept)
         for (std::size_t k = 0; k < nc; ++k) root.c[k] = scene_.corner(scene_.corner_offset[p] + k);
       const auto list = cells_of(root);
       for (std::size_t c = 0; c < per_patch; ++c) {
-        if (nc == 3 || nc == 4) {
+        if (kept) {
           pts.clear();
           w.clear();
           detail::cell_rule(list[c].first, list[c].second, pts, w);
@@ -293,15 +296,14 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   patches_of_row_.assign(rows_, {});
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
-  area_of_row_.assign(rows_, 0.0);
+  inv_area_of_row_.assign(rows_, 0.0);
   for (std::size_t p = 0; p < N_; ++p)
-    if (row_of_patch_[p] != kObstructionOnly) area_of_row_[row_of_patch_[p]] += scene_.area[p];
+    if (row_of_patch_[p] != kObstructionOnly) inv_area_of_row_[row_of_patch_[p]] += scene_.area[p];
+  for (auto& a : inv_area_of_row_) a = a > 0 ? 1 / a : 0.0;
   symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
   if (adaptive_) {
-    first_level_rules();
-    ball_.resize(N_);
-    for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
+    for (int q = 1; q <= kMaxFormFactorOrder; ++q) detail::gauss01(q, gauss_t_[q], gauss_w_[q]);
     affine_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p)
       if (scene_.corners(p) == 4) {
@@ -309,6 +311,9 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
         for (std::size_t k = 0; k < 4; ++k) c[k] = scene_.corner(scene_.corner_offset[p] + k);
         affine_[p] = detail::affine_cell(c, 4);
       }
+    first_level_rules();  // after affine_: parallelograms keep none
+    ball_.resize(N_);
+    for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
   }
   else fixed_order_rules();
   find_occluders();
@@ -547,11 +552,24 @@ void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t 
   auto& P = ss.bpts;
   P.clear();
   ss.bw.clear();
-  for (std::size_t r = first; r < last; ++r) {
+  std::size_t total = 0;
+  for (std::size_t r = first; r < last; ++r)
+    total += static_cast<std::size_t>(ss.bounded[r].b.q1) * static_cast<std::size_t>(ss.bounded[r].b.q2);
+  for (auto* v : {&P.x, &P.y, &P.z, &P.nx, &P.ny, &P.nz, &ss.bw}) v->resize(total);
+  std::size_t at = 0;
+  for (std::size_t r = first; r < last; ++r) {  // detail::affine_rule's points and weights, in place
     const auto j = ss.bounded[r].j;
-    ss.rule_pts.clear();
-    detail::affine_rule(affine_[j], ss.bounded[r].b.q1, ss.bounded[r].b.q2, ss.rule_pts, ss.bw);
-    for (const auto& x : ss.rule_pts) P.push(x, scene_.normal(j));
+    const auto& A = affine_[j];
+    const Vec3 n = scene_.normal(j);
+    const double *t1 = gauss_t_[ss.bounded[r].b.q1], *w1 = gauss_w_[ss.bounded[r].b.q1];
+    const double *t2 = gauss_t_[ss.bounded[r].b.q2], *w2 = gauss_w_[ss.bounded[r].b.q2];
+    for (int a = 0; a < ss.bounded[r].b.q1; ++a)
+      for (int b = 0; b < ss.bounded[r].b.q2; ++b, ++at) {
+        const Vec3 x = detail::affine_point(A, t1[a], t2[b]);
+        P.x[at] = x.x; P.y[at] = x.y; P.z[at] = x.z;
+        P.nx[at] = n.x; P.ny[at] = n.y; P.nz[at] = n.z;
+        ss.bw[at] = 4 * w1[a] * w2[b] * A.jac;
+      }
   }
   ss.K.resize(P.size());
   ss.Kabs.resize(P.size());
@@ -595,6 +613,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   for (auto& l : ss.clean_at) l.clear();
   const PatchRef shooter = patch_ref(i);
   const Vec3 cS = detail::corner_mean(ss.corners.data(), ss.corners.size());
+  const double rS = detail::corner_radius(ss.corners.data(), ss.corners.size(), cS);
   std::uint64_t facing = 0;
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
@@ -606,24 +625,21 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     ++facing;
     const bool shadow = shadowed(j, i);
     double smin = 0, rmin = 0;
-    const bool batched = c == detail::kPairClean && !shadow &&
-                         (!adaptive_ || (first_.offset[5 * j + 5] > first_.offset[5 * j] && first_level_candidate(j, i, smin, rmin)));
-    if (!batched) {
-      pair_path(j, i, shadow, col, ss, st);
-      continue;
-    }
-    if (adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
+    const bool candidate = c == detail::kPairClean && !shadow && (!adaptive_ || first_level_candidate(j, i, smin, rmin));
+    if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
       const auto& A = affine_[j];
       const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
-      Vec3 rc[4];
-      for (std::size_t k = 0; k < 4; ++k) rc[k] = scene_.corner(scene_.corner_offset[j] + k);
-      const auto sep = detail::pair_separation(A, rc, 4, ns, ss.corners.data(), ss.corners.size(), cS, smin, rmin, eps_);
+      const auto sep = detail::pair_separation(A, ns, cS, rS, smin, rmin, eps_);
       const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j],
                                             detail::centroid_estimate(A, nr, cS, ns, shooter.area), o_);
       if (b.q1 > 0) {
         ss.bounded.push_back({static_cast<std::uint32_t>(j), b});
         continue;
       }
+    }
+    if (!candidate || (adaptive_ && first_.offset[5 * j + 5] == first_.offset[5 * j])) {  // no batched rules
+      pair_path(j, i, shadow, col, ss, st);
+      continue;
     }
     // adaptive: the ladder's first rung (0: none, the first level at Q)
     const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
@@ -645,9 +661,8 @@ void MatrixBuilder::add_row_error(RowErrors& r, std::size_t I, double exchange_e
     r.sum.assign(rows_, 0);
     r.max.assign(rows_, 0.0);
   }
-  const double A = area_of_row_[I];
-  if (!(A > 0) || !(exchange_error > 0)) return;
-  const double e = exchange_error / A;
+  if (!(exchange_error > 0) || !(inv_area_of_row_[I] > 0)) return;
+  const double e = exchange_error * inv_area_of_row_[I] * (1 + 2 * detail::kUnitRoundoff);  // >= error / A
   r.max[I] = std::max(r.max[I], e);
   r.sum[I] += detail::fixed_point_up(e);
 }

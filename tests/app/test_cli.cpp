@@ -482,15 +482,15 @@ BOOST_AUTO_TEST_CASE(viewfactors_runs_the_triage_first) {
   BOOST_TEST(!fs::exists(refused));
 }
 
-// A 10000-face grid asks for 10^8 entries × 16 bytes = 1.6 GB: refused at once under 1 GiB of
-// address space, with the size, instead of std::bad_alloc. (AddressSanitizer reserves terabytes.)
+// A 14400-face grid asks for 2.07·10^8 entries × 8 bytes = 1.66 GB: refused at once under 1 GiB
+// of address space, with the size, instead of std::bad_alloc. (AddressSanitizer reserves terabytes.)
 BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_matrix_beyond_the_memory_with_its_size) {
   if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
     BOOST_TEST_MESSAGE("skipped: " << why);
     return;
   }
   std::ostringstream obj;
-  constexpr int kSide = 100;
+  constexpr int kSide = 120;
   for (int y = 0; y <= kSide; ++y)
     for (int x = 0; x <= kSide; ++x) obj << "v " << x * 0.01 << " " << y * 0.01 << " 0\n";
   for (int y = 0; y < kSide; ++y)
@@ -503,7 +503,7 @@ BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_matrix_beyond_the_memory_with_its_siz
   const auto r = ::cellrad::testing::run_cellrad_limited(
       dir(), 1ll << 30, "viewfactors " + (dir() / "grid.obj").string() + " -q -o " + out.string());
   BOOST_TEST(r.code == 2);
-  BOOST_TEST(r.err.find("a 10000-row view-factor matrix asks for 1.6 GB") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("a 14400-row view-factor matrix asks for 1.66 GB (14400² × 8 bytes)") != std::string::npos, r.err);
   BOOST_TEST(!fs::exists(out));
 }
 

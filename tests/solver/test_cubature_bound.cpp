@@ -39,8 +39,9 @@ Bounded bound_inputs(const Poly& R, const Poly& S) {
   double smin = 1e300, rmin = 1e300;
   for (const auto& y : sc) smin = std::min(smin, dot(R.n, y) - dot(R.n, rc[0]));
   for (const auto& x : rc) rmin = std::min(rmin, dot(S.n, x) - dot(S.n, sc[0]));
-  b.sep = solver::detail::pair_separation(b.A, rc.data(), rc.size(), S.n, sc.data(), sc.size(),
-                                  solver::detail::corner_mean(sc.data(), sc.size()), smin, rmin, 0.0);
+  const Vec3 cS = solver::detail::corner_mean(sc.data(), sc.size());
+  b.sep = solver::detail::pair_separation(b.A, S.n, cS, solver::detail::corner_radius(sc.data(), sc.size(), cS), smin,
+                                          rmin, 0.0);
   return b;
 }
 

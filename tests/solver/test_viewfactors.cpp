@@ -407,7 +407,8 @@ BOOST_AUTO_TEST_CASE(closed_unit_cube_rows_sum_to_one) {
     }
     BOOST_TEST(rows_only.row_error_sum[I] >= sum);
     BOOST_TEST(rows_only.row_error_sum[I] <= sum * (1 + 1e-12) + 6e-15);
-    BOOST_TEST(rows_only.row_error_max[I] == mx);
+    BOOST_TEST(rows_only.row_error_max[I] >= mx);  // F units by 1/A rounded up: a few ulps above
+    BOOST_TEST(rows_only.row_error_max[I] <= mx * (1 + 1e-15));
   }
   for (std::size_t I = 0; I < 6; ++I) {
     double sum = 0;
