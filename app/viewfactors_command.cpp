@@ -549,7 +549,9 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate (obstruction-only faces: "
                   "obstruction = 1, zero values, row -1)");
   sub->add_option("--report", a->report, "JSON report (default: the output path with .json)");
-  sub->add_option("--pair-report", a->pair_report, "CSV of how each pair was computed: order, depth, rays");
+  sub->add_option("--pair-report", a->pair_report,
+                  "CSV of how each pair was computed: order, depth, rays, estimate (keeps every entry's estimate: "
+                  "14 bytes more an entry)");
   sub->add_option("--by", a->by, "rows: face (every input face) or group (OBJ g/o groups)")
       ->default_val("face")->check(CLI::IsMember({"face", "group"}));
   a->order_opt = sub->add_option("--ff-order", a->order,
@@ -558,8 +560,8 @@ Command add_viewfactors(CLI::App& app) {
   a->tol_opt = sub->add_option("--ff-tol", a->tolerance, "adaptive subdivision to relative error EPS (0: fixed order)")
                    ->default_val(1e-6)->check(finite_in(0, 0.5));
   a->abs_tol_opt = sub->add_option("--ff-abs-tol", a->abs_tolerance,
-                                   "adaptive: a pair also stops when its error estimate is below this absolute error "
-                                   "of F (default 0: relative only); far pairs then stop at a lower order")
+                                   "adaptive: a pair also stops when its error bound is below this absolute error "
+                                   "of F (default 0: relative only); far pairs then take a lower-order rule")
                        ->default_val(0.0)->check(finite_in(0, 0.5));
   sub->add_option("--vis-samples", a->vis_samples,
                   "rays from each receiver point to S stratified shooter points, for pairs something may occlude "

@@ -77,8 +77,10 @@ const BoundTable& table() {
 /// The grid row at or below δ; −1 below the grid (or δ not positive): δ = 2^E (1 + f), the
 /// row of octave E and the top log2(kSub) bits of f (exactly the grid value's bits, so ≤ δ).
 int row_of(double delta) {
-  if (!(delta >= std::ldexp(1.0, kMinOctave))) return -1;
-  if (!(delta < std::ldexp(1.0, kMinOctave + kOctaves))) return kRows - 1;  // and +inf
+  constexpr double lo = 0x1p-4, hi = 0x1p24;  // 2^kMinOctave, 2^(kMinOctave + kOctaves)
+  static_assert(kMinOctave == -4 && kOctaves == 28, "lo and hi are the grid's ends");
+  if (!(delta >= lo)) return -1;
+  if (!(delta < hi)) return kRows - 1;  // and +inf
   static_assert(kSub == 32, "5 mantissa bits a row");
   const auto bits = std::bit_cast<std::uint64_t>(delta);
   const int octave = static_cast<int>((bits >> 52) & 0x7ff) - 1023 - kMinOctave;
