@@ -234,6 +234,12 @@ BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, doub
                        tol::kAreaFFBoundMaxOrder);
 }
 
+BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                            const Vec3& nR, const Vec3& cS, const Vec3& nS, const FormFactorOptions& o) {
+  const bool relative_matters = sep.dist > 0 && o.tolerance * area_S / (kPi * sep.dist * sep.dist) > absolute_floor(o);
+  return choose_bounded(R, sep, area_S, area_R, relative_matters ? centroid_estimate(R, nR, cS, nS, area_S) : 0.0, o);
+}
+
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o) {
   return b.q1 > 0 && b.bound <= std::max(o.tolerance * std::fabs(I / area_R), absolute_floor(o));
 }

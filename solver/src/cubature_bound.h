@@ -91,6 +91,10 @@ double centroid_estimate(const AffineCell& R, const Vec3& nR, const Vec3& cS, co
 /// tol::kAreaFFBoundMaxOrder.
 BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
                             double F_est, const FormFactorOptions& o);
+/// The same with F_est = centroid_estimate(R, nR, cS, nS, area_S), which is skipped when EPS·F
+/// cannot exceed the absolute floor (F ≤ A_S / (π D²)).
+BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                            const Vec3& nR, const Vec3& cS, const Vec3& nS, const FormFactorOptions& o);
 /// Whether the bound meets the tolerance for the F found, I / area_R (I = Σ w K, m²).
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o);
 /// The pair's result: F = I / area_R, estimate = bound + (Σ w·rounding(K) + the sum's rounding) / area_R.

@@ -508,7 +508,7 @@ bool bounded_pair(PairContext& c) {
   const Vec3 cS = corner_mean(s.S.data(), s.S.size());
   const PairSeparation sep =
       pair_separation(A, c.ns, cS, corner_radius(s.S.data(), s.S.size(), cS), c.smin, c.rmin, c.eps);
-  BoundedOrder b = choose_bounded(A, sep, c.S.area, c.R.area, centroid_estimate(A, c.nr, cS, c.ns, c.S.area), c.o);
+  BoundedOrder b = choose_bounded(A, sep, c.S.area, c.R.area, c.nr, cS, c.ns, c.o);
   std::uint64_t evals = 0;
   for (int attempt = 0; attempt < 2 && b.q1 > 0; ++attempt) {
     s.pts.clear();

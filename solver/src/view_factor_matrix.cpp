@@ -135,6 +135,7 @@ class MatrixBuilder {
   void collect_stats(ViewFactorStats& S);
   /// The per-row error sums and maxima into m (adaptive).
   void collect_row_errors(ViewFactorMatrix& m);
+  [[nodiscard]] bool symmetric() const { return symmetric_; }
 
  private:
   void patch_bounds();
@@ -630,8 +631,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
       const auto& A = affine_[j];
       const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
       const auto sep = detail::pair_separation(A, ns, cS, rS, smin, rmin, eps_);
-      const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j],
-                                            detail::centroid_estimate(A, nr, cS, ns, shooter.area), o_);
+      const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j], nr, cS, ns, o_);
       if (b.q1 > 0) {
         ss.bounded.push_back({static_cast<std::uint32_t>(j), b});
         continue;
@@ -857,6 +857,7 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   builder.mirror_upper(m);
   builder.collect_stats(m.stats);
   builder.collect_row_errors(m);
+  m.symmetric = builder.symmetric();
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
 }

@@ -32,9 +32,10 @@ ViewFactorRowStats row_stats(const ViewFactorMatrix& m) {
       r.error[I] = m.row_error_sum[I];
       r.error_max = std::max(r.error_max, m.row_error_max[I]);
     }
-  // Reciprocity over tiles, so that both G(I,J) and G(J,I) come from cache.
+  // Reciprocity over tiles, so that both G(I,J) and G(J,I) come from cache; none to check when the
+  // matrix is symmetric by construction (every entry 0).
   constexpr std::size_t B = 64;
-  for (std::size_t I0 = 0; I0 < n; I0 += B)
+  for (std::size_t I0 = 0; I0 < (m.symmetric ? 0 : n); I0 += B)
     for (std::size_t J0 = I0; J0 < n; J0 += B)
       for (std::size_t J = J0; J < std::min(n, J0 + B); ++J)
         for (std::size_t I = I0; I < std::min(n, I0 + B); ++I) {

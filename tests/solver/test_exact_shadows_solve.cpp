@@ -238,6 +238,7 @@ PlateTotal plate_total(int n, double a, bool exact) {
   for (std::size_t k = 0; k < s.size(); ++k) rows[k] = static_cast<std::uint32_t>(s.source_face[k]);
   solver::ViewFactorOptions o;
   o.pair = {.order = 3, .tolerance = 1e-9, .vis_samples = exact ? 0 : 16, .exact_shadows = exact};
+  o.pair_methods = true;  // keeps every entry's estimate (m->error)
   auto m = solver::view_factor_matrix(s, rows, s.size(), o);
   BOOST_REQUIRE(m.ok());
   PlateTotal t;
@@ -287,6 +288,7 @@ BOOST_AUTO_TEST_CASE(obstruction_only_occluder_blocks_without_rows) {
   for (const bool exact : {true, false}) {
     solver::ViewFactorOptions o;
     o.pair = {.order = 3, .tolerance = 1e-7, .vis_samples = exact ? 0 : 4, .exact_shadows = exact};
+    o.pair_methods = true;  // keeps every entry's estimate (->error)
     const auto a = solver::view_factor_matrix(s, with, N, o);
     const auto b = solver::view_factor_matrix(s, without, P, o);
     BOOST_REQUIRE(a.ok());

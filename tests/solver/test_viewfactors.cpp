@@ -563,6 +563,7 @@ BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
     o.pair.vis_samples = 4;
     auto mm = view_factor_matrix(s, self, self.size(), o);
     BOOST_REQUIRE(mm.ok());
+    BOOST_TEST(mm->symmetric == (eps > 0));  // mirrored: row_stats' reciprocity is 0 by construction
     FormFactorOptions fo = o.pair;
     fo.length_scale_m = s.diagonal;
     std::size_t checked = 0, shadowed = 0;

@@ -83,6 +83,9 @@ struct ViewFactorMatrix {
   /// Adaptive: per row I, Σ_J and max_J of the estimates of |error of F_IJ| (the sums accumulated
   /// in fixed point and rounded up: the same bits for any thread count); empty at a fixed order.
   std::vector<double> row_error_sum, row_error_max;
+  /// Every pair integrated once and mirrored (adaptive, one patch a row): exchange is exactly
+  /// symmetric, so reciprocity holds by construction (row_stats skips its pass).
+  bool symmetric = false;
   std::vector<std::uint8_t> order, depth;  // same layout, when pair_methods: max over patch pairs
   std::vector<std::uint32_t> rays;         // same layout, when pair_methods: sum over patch pairs
   ViewFactorStats stats;
