@@ -8,6 +8,7 @@
 #include <cellrad/export/vtk_writer.h>
 #include <cellrad/pipeline/accuracy.h>
 #include <cellrad/pipeline/prepare.h>
+#include <cellrad/pipeline/refine.h>
 #include <cellrad/solver/effects.h>
 #include <cellrad/solver/residual.h>
 #include <cellrad/solver/tolerances.h>
@@ -48,6 +49,9 @@ struct SolveArgs {
   double snapshot_every = 0;    // every S seconds (0: not by time)
   double crease_angle = exporting::tol::kCreaseAngleDeg;  // degrees
   std::string faces;  // --faces-output, "" for none
+  bool adaptive = false;        // --adaptive: split receivers at shadow boundaries and gradients, solve again
+  double adaptive_target = pipeline::RefineOptions{}.target;
+  int adaptive_levels = pipeline::RefineOptions{}.max_levels;
 };
 
 /// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
@@ -220,6 +224,55 @@ void print_effects(const solver::EffectAnalysis& e, bool applied, const std::str
   }
 }
 
+/// The `effects` entry "shadow boundaries and corners": on with --adaptive, with its work.
+nlohmann::json shadow_boundaries_report(const pipeline::AdaptiveResult* r, double target) {
+  nlohmann::json work = nlohmann::json::object();
+  if (r) {
+    std::size_t shadow = 0, gradient = 0, smooth = 0, small = 0, added = 0;
+    std::uint64_t rays = 0;
+    for (const auto& l : r->levels) {
+      shadow += l.marks.shadow_boundary;
+      gradient += l.marks.gradient;
+      smooth += l.marks.smooth;
+      small += l.marks.at_min_size;
+      added += l.patches_after - l.patches_before;
+      rays += l.rays;
+    }
+    work = {{"levels", r->levels.size()}, {"patches_split_shadow_boundary", shadow}, {"patches_split_gradient", gradient},
+            {"patches_left_smooth", smooth}, {"patches_at_min_size", small}, {"patches_added", added}, {"rays", rays}};
+  }
+  char why[200];
+  std::snprintf(why, sizeof why,
+                r ? "--adaptive: receivers whose irradiance varies across them beyond %.3g of their group's absorbed "
+                    "power are split, then solved again"
+                  : "not asked for (--adaptive splits receivers at shadow boundaries and gradients; target %.3g)",
+                target);
+  return {{"name", "shadow_boundaries"}, {"on", r != nullptr}, {"reason", why}, {"work", work}};
+}
+
+nlohmann::json adaptive_report(const pipeline::AdaptiveResult& r, double target) {
+  nlohmann::json levels = nlohmann::json::array();
+  for (const auto& l : r.levels)
+    levels.push_back({{"patches_before", l.patches_before}, {"patches_after", l.patches_after},
+                      {"split_shadow_boundary", l.marks.shadow_boundary}, {"split_gradient", l.marks.gradient},
+                      {"left_smooth", l.marks.smooth}, {"at_min_size", l.marks.at_min_size},
+                      {"children", l.split.children}, {"rays", l.rays}, {"mark_s", l.mark_s},
+                      {"solve_s", l.solve_s}, {"shots", l.shots}});
+  return {{"target", target}, {"levels", levels}, {"stopped_smooth", r.stopped_smooth}, {"seconds", r.seconds}};
+}
+
+void print_adaptive(const pipeline::AdaptiveResult& r, double target) {
+  std::printf("  adaptive         target %.3g, %zu level%s%s\n", target, r.levels.size(), r.levels.size() == 1 ? "" : "s",
+              r.stopped_smooth ? " (the last marked nothing: every group within the target)" : "");
+  for (std::size_t k = 0; k < r.levels.size(); ++k) {
+    const auto& l = r.levels[k];
+    std::printf("    level %zu        %zu -> %zu patches: split %zu at shadow boundaries, %zu at gradients; %zu left "
+                "smooth, %zu at the smallest size (mark %.3f s, solve %.3f s)\n",
+                k + 1, l.patches_before, l.patches_after, l.marks.shadow_boundary, l.marks.gradient, l.marks.smooth,
+                l.marks.at_min_size, l.mark_s, l.solve_s);
+  }
+}
+
 /// --faces-output, after the solve.
 Status write_faces(const SolveArgs& a, const pipeline::PreparedScene& p, const solver::Solution& sol) {
   if (a.faces.empty()) return {};
@@ -259,7 +312,7 @@ int run(const SolveArgs& given) {
   }
   auto prepared = pipeline::prepare(scene_path, *popt);
   if (!prepared) return fail(prepared.error());
-  const auto& p = *prepared;
+  auto& p = *prepared;  // --adaptive replaces p.scene with the refined scene
   warn_notes(p.notes);
   const auto& scene = p.scene;
   const auto input_warnings = print_input_warnings(p.input, a.scene.units);
@@ -298,6 +351,7 @@ int run(const SolveArgs& given) {
   auto effects = solver::analyse_effects(scene, {.force = a.force_effects});
   if (!effects) return fail(effects.error());
   const bool effects_applied = method == "standard" && !a.force_effects;
+  const solver::SolveOptions so_unapplied = so;  // --adaptive: each level's scene is analysed anew
   if (method == "standard") solver::apply_effects(*effects, so.shooting);
   snapshots.set_context(p.input, scene, vtp_options(a, vtp, p, method));
   // Progress lines and snapshots between shots; SIGINT / SIGTERM stop the solve after its
@@ -321,10 +375,44 @@ int run(const SolveArgs& given) {
     }
   };
   so.shooting.monitor = so.blocked.monitor = &monitor;
-  auto sol = solver::solve(scene, so);
-  progress.finish();
+  std::optional<pipeline::AdaptiveResult> adaptive;
+  Expected<solver::Solution> sol = solver::Solution{};
+  if (a.adaptive) {
+    // Each level: the effect analysis of its own scene (its per-patch reachability), then the solve.
+    auto level_solve = [&](const partition::FrozenScene& s) -> Expected<solver::Solution> {
+      auto e = solver::analyse_effects(s, {.force = a.force_effects});
+      if (!e) return e.error();
+      *effects = std::move(*e);
+      solver::SolveOptions o = so_unapplied;
+      o.shooting.monitor = o.blocked.monitor = &monitor;
+      if (method == "standard") solver::apply_effects(*effects, o.shooting);
+      return solver::solve(s, o);
+    };
+    pipeline::RefineOptions ro{.target = a.adaptive_target, .max_levels = a.adaptive_levels};
+    ro.variation.ray_visibility = a.shadows == "ray";
+    auto r = pipeline::solve_adaptive(p.input, p.scene, ro, level_solve);
+    progress.finish();
+    if (!r) return fail(r.error());
+    p.scene = std::move(r->scene);
+    sol = std::move(r->solution);
+    adaptive = std::move(*r);
+  } else {
+    sol = solver::solve(scene, so);
+    progress.finish();
+  }
   if (!sol) return fail(sol.error());
   const double solve_s = lap();
+  // The solve's own error estimate (pipeline/refine.h): from the strongest shooters evaluated at
+  // every patch's corners and centroid (the adaptive solve's last marking already did it).
+  std::optional<pipeline::Variation> own_variation;
+  if (!adaptive) {
+    auto v = pipeline::irradiance_variation(p.input, scene, *sol, {.ray_visibility = a.shadows == "ray"});
+    if (!v) return fail(v.error());
+    own_variation = std::move(*v);
+  }
+  const pipeline::Variation& variation = adaptive ? adaptive->variation : *own_variation;
+  const auto estimate = pipeline::estimate_error(scene, *sol, variation, p.input.groups);
+  lap();  // the estimate is timed on its own (timings_s.error_estimate), outside `total`
   std::optional<solver::ResidualResult> residual;
   if (a.residual) {
     auto r = solver::mean_residual(scene, *sol);
@@ -381,6 +469,15 @@ int run(const SolveArgs& given) {
                                      {"partial", ss.shadow_partial_s}}}};
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j["effects"] = effects_report(*effects, effects_applied, method, ss);
+  j["effects"]["list"].push_back(shadow_boundaries_report(adaptive ? &*adaptive : nullptr, a.adaptive_target));
+  if (adaptive) j["adaptive"] = adaptive_report(*adaptive, a.adaptive_target);
+  j["error_estimate"] = {{"total", estimate.total}, {"worst_group", estimate.worst_group},
+                         {"convergence", estimate.convergence}, {"discretisation", estimate.discretisation},
+                         {"visibility", estimate.visibility}, {"shooters_evaluated", variation.shooters},
+                         {"rays", variation.rays},
+                         {"what", "relative error of a group's absorbed power, largest over groups: unshot power + "
+                                  "the irradiance of the strongest shooters varying across patches (corner samples "
+                                  "against the centroid) + (ray shadows) pairs whose samples disagree in visibility"}};
   if (target)
     j["target_error"] = {{"target", a.target_error}, {"met_by_a_rule", target->met},
                          {"expected_error", target->rule.expected_error},
@@ -391,6 +488,7 @@ int run(const SolveArgs& given) {
   j["timings_s"]["solve_build_interactions"] = ss.build_s;
   j["timings_s"]["solve_shoot"] = ss.shoot_s;
   j["timings_s"]["effects"] = effects->seconds;
+  j["timings_s"]["error_estimate"] = variation.seconds;
   if (residual) {
     j["timings_s"]["residual"] = residual->seconds;
     j["mean_residual"] = residual->mean_residual;
@@ -460,6 +558,10 @@ int run(const SolveArgs& given) {
     std::printf("  solver           %s%s\n", method.c_str(),
                 method == "blocked" ? (" (" + a.blocked.describe() + ")").c_str() : "");
     print_effects(*effects, effects_applied, method, ss);
+    if (adaptive) print_adaptive(*adaptive, a.adaptive_target);
+    std::printf("  error estimate   %.2e worst group power (%s): unshot %.1e + discretisation %.1e + visibility %.1e\n",
+                estimate.total, estimate.worst_group.c_str(), estimate.convergence, estimate.discretisation,
+                estimate.visibility);
     if (target)
       std::printf("  target error     %.3g: %s; expected worst group power error %.2g\n", a.target_error,
                   target->why.c_str(), target->rule.expected_error);
@@ -558,6 +660,17 @@ Command add_solve(CLI::App& app) {
   sub->add_option("--snapshot-every", args->snapshot_every, "also (or instead) a snapshot every S seconds of solving")
       ->check(finite_in(0.001, 1e9));
   add_progress_options(*sub, args->progress);
+  auto* adaptive = sub->add_flag(
+      "--adaptive", args->adaptive,
+      "solve, then split receivers where the strongest shooters' irradiance (with visibility) varies across the "
+      "patch, corners against centroid, beyond --adaptive-target (shadow boundaries, corners), and solve again");
+  adaptive->excludes(sub->get_option("--snapshots"));
+  adaptive->excludes(sub->get_option("--snapshot-every"));
+  sub->add_option("--adaptive-target", args->adaptive_target,
+                  "per group: the estimated discretisation error left unsplit, relative to its absorbed power")
+      ->default_val(pipeline::RefineOptions{}.target)->check(finite_in(1e-6, 1))->needs(adaptive);
+  sub->add_option("--adaptive-levels", args->adaptive_levels, "refinement levels after the first solve")
+      ->default_val(pipeline::RefineOptions{}.max_levels)->check(CLI::Range(1, 8))->needs(adaptive);
   return {sub, [args] { return run(*args); }};
 }
 

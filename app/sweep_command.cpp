@@ -3,6 +3,7 @@
 // its peak memory is its own), compared with the reference by input face and by group, written
 // as a CSV with the Pareto front of worst group power error against wall time marked.
 #include "commands.h"
+#include "progress.h"
 
 #include <cellrad/export/atomic_file.h>
 #include <cellrad/export/face_table.h>
@@ -18,7 +19,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <csignal>
 #include <memory>
+#include <poll.h>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -227,9 +230,14 @@ std::string run_setting(const SweepArgs& a, const Setting& st, bool with_residua
   return out;
 }
 
+/// How often the parent looks at the stop token while a child solves. Unit: ms. Reason: a Ctrl-C
+/// should end the sweep at once to a person (0.1 s), and a poll per 0.1 s costs nothing.
+constexpr int kStopPollMs = 100;
+
 /// Runs one setting in a child process (fork: the parent never starts TBB, so the child may) and
-/// reads its outcome from a pipe; its peak memory is the child's own (wait4's ru_maxrss).
-Outcome run_child(const SweepArgs& a, const Setting& st, bool with_residual) {
+/// reads its outcome from a pipe; its peak memory is the child's own (wait4's ru_maxrss). When
+/// `stop` is set meanwhile (SIGINT / SIGTERM), the child is sent SIGTERM and the outcome is an error.
+Outcome run_child(const SweepArgs& a, const Setting& st, bool with_residual, const std::atomic<int>& stop) {
   Outcome o;
   int fd[2];
   if (::pipe(fd) != 0) {
@@ -246,6 +254,9 @@ Outcome run_child(const SweepArgs& a, const Setting& st, bool with_residual) {
   }
   if (pid == 0) {
     ::close(fd[0]);
+    // The parent decides what a stop signal does; the child just ends (its result is not wanted).
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
     std::string msg;
     try {
       msg = run_setting(a, st, with_residual);
@@ -265,7 +276,14 @@ Outcome run_child(const SweepArgs& a, const Setting& st, bool with_residual) {
   ::close(fd[1]);
   std::string buf;
   char chunk[65536];
+  bool killed = false;
   while (true) {
+    if (!killed && stop.load() != 0) {
+      ::kill(pid, SIGTERM);
+      killed = true;
+    }
+    pollfd pfd{fd[0], POLLIN, 0};
+    if (::poll(&pfd, 1, kStopPollMs) <= 0) continue;  // a timeout, or a signal (EINTR: look at the token)
     const ssize_t r = ::read(fd[0], chunk, sizeof chunk);
     if (r < 0 && errno == EINTR) continue;
     if (r <= 0) break;
@@ -277,6 +295,10 @@ Outcome run_child(const SweepArgs& a, const Setting& st, bool with_residual) {
   while (::wait4(pid, &status, 0, &ru) < 0 && errno == EINTR) {}
   o.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   o.peak_mib = double(ru.ru_maxrss) / 1024.0;
+  if (stop.load() != 0) {
+    o.error = "stopped";
+    return o;
+  }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || buf.empty()) {
     o.error = "sweep: the solve of '" + st.label() + "' ended abnormally" +
               (WIFSIGNALED(status) ? " (signal " + std::to_string(WTERMSIG(status)) + ")" : std::string());
@@ -376,7 +398,19 @@ int run(const SweepArgs& a) {
   const Setting ref_setting{finest, kReferenceTolerance, "exact", 1};
   std::printf("cellrad sweep: %s\n  reference        %s ...\n", a.scene.c_str(), ref_setting.label().c_str());
   std::fflush(stdout);
-  const Outcome ref = run_child(a, ref_setting, false);
+  // SIGINT / SIGTERM: the running child is ended, nothing is written, the exit status is 128 + N.
+  const std::atomic<int>& stop = install_stop_handlers();
+  // `done` of `total` settings were solved (total 0: the reference was running).
+  auto stopped = [&](std::size_t done, std::size_t total) {
+    const int sig = stop.load();
+    const std::string where = total == 0 ? "during the reference"
+                                         : "after " + std::to_string(done) + " of " + std::to_string(total) + " settings";
+    std::fprintf(stderr, "cellrad: sweep stopped by %s %s; %s not written\n", signal_name(sig).c_str(), where.c_str(),
+                 csv.c_str());
+    return stop_exit_code(sig);
+  };
+  const Outcome ref = run_child(a, ref_setting, false, stop);
+  if (stop.load() != 0) return stopped(0, 0);
   if (!ref.ok) return fail(bad_input("", 0, ref.error));
   const bool dense_size = ref.patches <= kDenseReferencePatches;
   std::printf("  reference        %zu patches, %lld shots, %.2f s%s\n", ref.patches, static_cast<long long>(ref.shots),
@@ -399,7 +433,8 @@ int run(const SweepArgs& a) {
   std::printf("  %-34s %8s %9s %8s %9s %9s %9s %9s %10s\n", "setting", "patches", "wall [s]", "MiB", "shots",
               "face L1", "face max", "group P", "residual");
   for (const auto& st : ladder) {
-    Outcome o = run_child(a, st, a.residual);
+    Outcome o = run_child(a, st, a.residual, stop);
+    if (stop.load() != 0) return stopped(rows.size(), ladder.size());
     if (!o.ok) return fail(bad_input("", 0, o.error));
     const Errors e = errors(ref, o);
     std::printf("  %-34s %8zu %9.3f %8.1f %9lld %9.2e %9.2e %9.2e %10s\n", st.label().c_str(), o.patches, o.wall_s,

@@ -25,7 +25,8 @@ if(TARGET OpenMeshCore)
   target_link_libraries(test_meshing PRIVATE OpenMeshCore)
 endif()
 cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::partition)
-cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp pipeline/test_accuracy.cpp LIBS cellrad::pipeline)
+cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp pipeline/test_accuracy.cpp pipeline/test_refine.cpp
+  LIBS cellrad::pipeline TBB::tbb)
 cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp solver/test_kernel_paths.cpp
   LIBS cellrad::pipeline)
 target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp solver/test_grey_body.cpp)

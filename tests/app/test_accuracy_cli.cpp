@@ -39,12 +39,38 @@ BOOST_AUTO_TEST_CASE(solve_reports_its_effects_and_forcing_changes_nothing_here)
     BOOST_TEST(r.out.find("occlusion         on") != std::string::npos, r.out);
     BOOST_TEST(r.out.find("near_field        off") != std::string::npos, r.out);
     const auto j = nlohmann::json::parse(slurp(fs::path(vtp).replace_extension(".json")));
-    BOOST_TEST(j["effects"]["list"].size() == 5u);
+    BOOST_TEST(j["effects"]["list"].size() == 6u);  // and shadow_boundaries, off without --adaptive
+    BOOST_TEST(j["error_estimate"]["total"].get<double>() > 0);
     BOOST_TEST(j["effects"]["forced"].get<bool>() == !force.empty());
     for (const auto& e : j["effects"]["list"])
-      if (e["name"] != "near_field" && e["name"] != "spectral_bands") BOOST_TEST(e["on"].get<bool>(), e.dump());
+      if (e["name"] != "near_field" && e["name"] != "spectral_bands" && e["name"] != "shadow_boundaries")
+        BOOST_TEST(e["on"].get<bool>(), e.dump());
   }
   BOOST_TEST(slurp(dir() / "e.json").size() > 0u);
+}
+
+BOOST_AUTO_TEST_CASE(adaptive_reports_its_levels_and_an_error_estimate) {
+  const fs::path vtp = dir() / "a.vtp";
+  const auto r = run_cli("solve " + cornell() + " --patch-size 0.2 --adaptive --adaptive-levels 2 -o " + vtp.string());
+  BOOST_REQUIRE_MESSAGE(r.code == 0, r.err);
+  BOOST_TEST(r.out.find("level 1") != std::string::npos, r.out);
+  const auto j = nlohmann::json::parse(slurp(fs::path(vtp).replace_extension(".json")));
+  const auto& levels = j["adaptive"]["levels"];
+  BOOST_REQUIRE(levels.size() >= 1u);
+  BOOST_TEST(levels[0]["split_shadow_boundary"].get<int>() > 0);  // the blocks' shadows
+  BOOST_TEST(j["patches"].get<std::size_t>() == levels.back()["patches_after"].get<std::size_t>());
+  BOOST_TEST(j["patches"].get<std::size_t>() > levels[0]["patches_before"].get<std::size_t>());
+  bool found = false;
+  for (const auto& e : j["effects"]["list"])
+    if (e["name"] == "shadow_boundaries") {
+      found = true;
+      BOOST_TEST(e["on"].get<bool>());
+      BOOST_TEST(e["work"]["patches_added"].get<std::size_t>() > 0u);
+    }
+  BOOST_TEST(found);
+  const auto& est = j["error_estimate"];
+  BOOST_TEST(est["total"].get<double>() >= est["discretisation"].get<double>());
+  BOOST_TEST(run_cli("solve " + cornell() + " --adaptive-target 0.01 -o " + vtp.string()).code == 2);  // needs --adaptive
 }
 
 BOOST_AUTO_TEST_CASE(target_error_picks_a_rule_and_refuses_manual_settings) {

@@ -53,7 +53,9 @@ struct Stopped {
   bool signalled = false;  // the progress line came and the signal was sent
   std::string err;
 };
-Stopped run_and_signal(const std::vector<std::string>& args, int sig, int repeat = 0) {
+/// Runs cellrad with `args` and sends `sig` once stderr shows `trigger` (empty: after 1.5 s).
+Stopped run_and_signal(const std::vector<std::string>& args, int sig, int repeat = 0,
+                       const std::string& trigger = "cellrad: shot") {
   int fds[2];
   BOOST_REQUIRE(::pipe(fds) == 0);
   const pid_t pid = ::fork();
@@ -73,11 +75,16 @@ Stopped run_and_signal(const std::vector<std::string>& args, int sig, int repeat
   }
   ::close(fds[1]);
   Stopped r;
+  if (trigger.empty()) {
+    ::usleep(1500000);
+    ::kill(pid, sig);
+    r.signalled = true;
+  }
   char buf[4096];
   ssize_t n;
   while ((n = ::read(fds[0], buf, sizeof buf)) > 0) {
     r.err.append(buf, static_cast<std::size_t>(n));
-    if (!r.signalled && r.err.find("cellrad: shot") != std::string::npos) {
+    if (!r.signalled && r.err.find(trigger) != std::string::npos) {
       ::kill(pid, sig);
       for (int k = 0; k < repeat; ++k) {
         ::usleep(20000);
@@ -136,6 +143,18 @@ std::vector<std::pair<long long, std::string>> pvd_entries(const fs::path& pvd) 
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(progress_cli)
+
+BOOST_AUTO_TEST_CASE(a_stopped_sweep_exits_130_and_writes_no_table) {
+  const fs::path csv = dir() / "stopped_sweep.csv";
+  // The reference (diag/40, exact shadows, 1e-7) takes seconds: the signal comes during it.
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = run_and_signal({"sweep", cornell(), "--divisions", "0,40", "--csv", csv.string()}, SIGINT, 0, "");
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  BOOST_TEST(r.code == 130, r.err);
+  BOOST_TEST(r.err.find("sweep stopped by SIGINT") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(csv));
+  BOOST_TEST(s < 10.0);  // the running solve was ended, not waited for
+}
 
 BOOST_AUTO_TEST_CASE(a_stop_signal_keeps_a_readable_result_marked_not_converged) {
   for (const int sig : {SIGINT, SIGTERM}) {

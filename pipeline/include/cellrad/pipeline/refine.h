@@ -1,0 +1,123 @@
+#pragma once
+// Adaptive subdivision at shadow boundaries and irradiance gradients (issue 14), and the error
+// estimate every solve reports. A solve's strongest shooters are evaluated at each receiver's
+// corners as well as its centroid (point-to-polygon factor times a visibility ray); receivers whose
+// samples disagree beyond the target are split into four by their edge midpoints (in the frozen
+// arrays, inside their cell and input face), and the scene is solved again, for a bounded number
+// of levels. The split is in doubles on frozen patches: no CGAL here, the solver sees flat arrays.
+#include <cellrad/core/expected.h>
+#include <cellrad/meshing/scene.h>
+#include <cellrad/partition/frozen_scene.h>
+#include <cellrad/solver/progressive.h>
+#include <cellrad/solver/solve.h>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace cellrad::pipeline {
+
+struct VariationOptions {
+  int shooters = 24;  // the strongest patches by radiosity power B·A (band mean) evaluated at every
+                      // receiver's samples; every emitter patch counts among them first
+  bool ray_visibility = true;  // the solve's shadows are rays: the visibility part is estimated
+};
+
+/// Per patch, what the strongest shooters deliver across it, and the error estimate from it.
+struct Variation {
+  std::vector<double> centre;        // H(centroid) from the shooters evaluated (with visibility), W/m²
+  std::vector<double> spread;        // the centroid rule's estimated error: |mean of the corner samples'
+                                     // H − H(centroid)|, a third of it where visibility agrees, W/m²
+  std::vector<double> vis_power;     // ray mode: Σ_s B_s F_s(centroid) × the fraction of rays from the
+                                     // centroid to s's corners that disagree with the centroid ray, W/m²
+  std::vector<std::uint8_t> shadow;  // 1: some shooter is visible from some samples, not from others
+                                     // (or, ray mode, some of its corners from the centroid, not others)
+  std::vector<std::uint32_t> group;  // the patch's input group
+  std::size_t shooters = 0;          // shooters evaluated
+  std::uint64_t rays = 0;            // visibility rays cast
+  double seconds = 0;
+};
+
+/// The variation of the shot light across each patch of `scene` under `solution`.
+[[nodiscard]] Expected<Variation> irradiance_variation(const meshing::InputScene& input,
+                                                       const partition::FrozenScene& scene,
+                                                       const solver::Solution& solution,
+                                                       const VariationOptions& options = {});
+
+/// A solve's own error estimate, as relative errors of a group's absorbed power (the sweep's
+/// worst group power error), each the largest over the groups:
+///   convergence    = unshot power / emitted power (light not yet shot; it lands in proportion);
+///   discretisation = Σ_i A_i (1 − ρ_i) spread_i over the group's patches / the group's absorbed power;
+///   visibility     = the same with vis_power (ray mode only: pairs whose corner samples disagree);
+///   total          = the largest over groups of the sum of the three for that group.
+struct ErrorEstimate {
+  double convergence = 0, discretisation = 0, visibility = 0, total = 0;
+  std::string worst_group;  // the group whose total is `total`
+};
+
+[[nodiscard]] ErrorEstimate estimate_error(const partition::FrozenScene& scene, const solver::Solution& solution,
+                                           const Variation& variation, const std::vector<std::string>& group_names);
+
+/// Which patches to split: per group, the patches with the largest A_i (1 − ρ_i) spread_i
+/// until what is left unmarked is within `target` of the group's absorbed power (the solution's,
+/// or the shooters' sampled at the centroids when larger: a group the solve has not lit yet);
+/// never one below (diagonal / tol::kMinDivision)².
+struct Marks {
+  std::vector<std::uint8_t> split;        // per patch
+  std::size_t shadow_boundary = 0;        // marked: samples disagree in visibility
+  std::size_t gradient = 0;               // marked: irradiance varies, visibility agrees
+  std::size_t at_min_size = 0;            // would be marked, but already at the smallest size
+  std::size_t smooth = 0;                 // left whole: the group's budget holds without them
+};
+[[nodiscard]] Marks mark_patches(const partition::FrozenScene& scene, const solver::Solution& solution,
+                                 const Variation& variation, double target);
+
+/// What split_patches did.
+struct SplitStats {
+  std::size_t parents = 0, children = 0;
+  std::size_t points_added = 0;
+};
+
+/// `scene` with each marked patch replaced by its children: a triangle or a quadrilateral into
+/// four by its edge midpoints (and the quadrilateral's centre), an n-gon into n quadrilaterals
+/// about its vertex centre. Children keep the parent's cell (each cell's range stays contiguous),
+/// input face, material, normal and corner order; their areas sum to the parent's within
+/// tol::kSplitAreaRel. Midpoints of an edge shared by two split patches are one shared point.
+[[nodiscard]] partition::FrozenScene split_patches(const partition::FrozenScene& scene,
+                                                   const std::vector<std::uint8_t>& split, SplitStats* stats = nullptr);
+
+struct RefineOptions {
+  double target = 5e-3;  // per group: the discretisation estimate left unmarked, relative to its absorbed power
+  int max_levels = 3;    // refinement levels after the first solve (0: none)
+  VariationOptions variation;
+};
+
+/// One level of refinement: what was marked and why, and the solve after it.
+struct RefineLevel {
+  std::size_t patches_before = 0, patches_after = 0;
+  Marks marks;                  // the counts (marks.split is dropped)
+  SplitStats split;
+  std::uint64_t rays = 0;       // the marking's visibility rays
+  double mark_s = 0, solve_s = 0;
+  std::int64_t shots = 0;
+};
+
+struct AdaptiveResult {
+  partition::FrozenScene scene;  // the refined scene
+  solver::Solution solution;     // its solve
+  std::vector<RefineLevel> levels;
+  bool stopped_smooth = false;   // the last level marked nothing (every group within the target)
+  Variation variation;           // on the final scene and solution (for the error estimate)
+  double seconds = 0;
+};
+
+/// Solves `scene`, then up to options.max_levels times: marks, splits, solves the refined scene
+/// anew (rows and B from scratch: light already shot with the coarse patches' factors would keep
+/// the coarse shadow boundaries), until nothing is marked. `solve` is the caller's solve (its
+/// options, effects and monitor); it is called once per level.
+[[nodiscard]] Expected<AdaptiveResult> solve_adaptive(
+    const meshing::InputScene& input, partition::FrozenScene scene, const RefineOptions& options,
+    const std::function<Expected<solver::Solution>(const partition::FrozenScene&)>& solve);
+
+}  // namespace cellrad::pipeline

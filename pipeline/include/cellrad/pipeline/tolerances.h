@@ -1,0 +1,30 @@
+#pragma once
+// The pipeline's own tolerances: each named with its unit and the reason for its value.
+
+namespace cellrad::pipeline::tol {
+
+/// Children of a split patch: their stored areas sum to the parent's within this fraction of it.
+/// Unit: 1 (relative to the parent's area, m²). Reason: each child's area is its Newell area in
+/// doubles, rescaled so the children sum to the parent's stored area, the last child taking the
+/// remainder; what is left is the rounding of one subtraction per child (a few ulp), 1e-14 leaves
+/// room for ten children.
+inline constexpr double kSplitAreaRel = 1e-14;
+
+/// A child's stored area stays within this fraction of its own Newell area (the rescale above).
+/// Unit: 1. Reason: the split is in doubles from the frozen (already rounded) corners, so the
+/// children's Newell areas sum to the parent's to ~1e-15 relative; 1e-12 flags a wrong split (a
+/// child inside out, a lost corner), not rounding.
+inline constexpr double kSplitChildAreaRel = 1e-12;
+
+/// Where the refinement samples a patch's corners: this fraction of the way from each corner
+/// to the centroid. Unit: 1. Reason: a corner of a patch at a room's corner lies in the
+/// neighbouring wall's plane, where a ray from it grazes that wall; 1 % inside keeps every
+/// sample strictly inside the patch and still reports the variation across it.
+inline constexpr double kCornerInset = 1e-2;
+
+/// The refinement never splits a patch whose area is below (diagonal / kMinDivision)². Unit: 1.
+/// Reason: diag/640 is 16x finer than the default diag/40 mesh; a shadow boundary is resolved to
+/// a few mm in a 5 m room, and the level bound alone would let a bad marking multiply patches 4^L.
+inline constexpr double kMinDivision = 640;
+
+}  // namespace cellrad::pipeline::tol

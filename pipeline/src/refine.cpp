@@ -1,0 +1,387 @@
+#include <cellrad/pipeline/refine.h>
+
+#include <cellrad/core/compensated_sum.h>
+#include <cellrad/pipeline/tolerances.h>
+#include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/tolerances.h>
+#include <cellrad/solver/visibility.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+
+namespace cellrad::pipeline {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+double band_mean(const std::array<std::vector<double>, 3>& v, std::size_t i) { return (v[0][i] + v[1][i] + v[2][i]) / 3.0; }
+
+/// A_i (1 − ρ_i) per band, averaged: what one W/m² of irradiance on patch i adds to its group's
+/// absorbed power (the face table's absorbed_W, band mean, for a grey irradiance).
+double absorbing_area(const partition::FrozenScene& s, std::size_t i) {
+  return s.area[i] * (3.0 - s.reflectance[0][i] - s.reflectance[1][i] - s.reflectance[2][i]) / 3.0;
+}
+
+solver::PolygonView polygon(const partition::FrozenScene& s, std::size_t i) {
+  const auto c = s.corner_offset[i];
+  return {s.vx.data() + c, s.vy.data() + c, s.vz.data() + c, s.corners(i)};
+}
+
+/// Per group: absorbed power under `sol` (band mean), W.
+std::vector<double> group_absorbed(const partition::FrozenScene& s, const solver::Solution& sol,
+                                   const std::vector<std::uint32_t>& group, std::size_t groups) {
+  std::vector<CompensatedSum> acc(groups);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    double a = 0;
+    for (int b = 0; b < 3; ++b) a += s.area[i] * (1.0 - s.reflectance[b][i]) * sol.irradiance[b][i];
+    acc[group[i]].add(a / 3.0);
+  }
+  std::vector<double> out(groups);
+  for (std::size_t g = 0; g < groups; ++g) out[g] = acc[g].value();
+  return out;
+}
+
+std::size_t group_count(const std::vector<std::uint32_t>& group) {
+  std::uint32_t n = 0;
+  for (const auto g : group) n = std::max(n, g + 1);
+  return n;
+}
+
+}  // namespace
+
+Expected<Variation> irradiance_variation(const meshing::InputScene& input, const partition::FrozenScene& s,
+                                         const solver::Solution& sol, const VariationOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t n = s.size();
+  Variation v;
+  v.centre.assign(n, 0.0);
+  v.spread.assign(n, 0.0);
+  v.vis_power.assign(n, 0.0);
+  v.shadow.assign(n, 0);
+  v.group.resize(n);
+  for (std::size_t i = 0; i < n; ++i) v.group[i] = input.face_group[s.source_face[i]];
+  if (sol.radiosity[0].size() != n) return Error{ErrorKind::SolverFailure, "refine: the solution is not of this scene", "", 0};
+
+  // The strongest shooters by radiosity power (ties: lower id).
+  std::vector<double> Bm(n), power(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    Bm[i] = band_mean(sol.radiosity, i);
+    power[i] = Bm[i] * s.area[i];
+  }
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  const std::size_t k = std::min<std::size_t>(n, static_cast<std::size_t>(std::max(0, opt.shooters)));
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k), order.end(),
+                    [&](std::uint32_t a, std::uint32_t b) { return power[a] > power[b] || (power[a] == power[b] && a < b); });
+  order.resize(k);
+  while (!order.empty() && !(power[order.back()] > 0)) order.pop_back();
+  v.shooters = order.size();
+  if (order.empty()) {
+    v.seconds = seconds_since(t0);
+    return v;
+  }
+  auto rays = solver::RayCaster::build(s);
+  if (!rays) return rays.error();
+  const double offset = cellrad::tol::kRayOffsetRel * s.diagonal;
+  std::atomic<std::uint64_t> ray_count{0};
+
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+    std::vector<Vec3> pts;
+    std::vector<double> F, H;
+    std::vector<std::uint8_t> V;
+    std::uint64_t cast = 0;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Vec3 c = s.centroid(i), ni = s.normal(i);
+      const std::size_t m = s.corners(i);
+      pts.assign(1, c);
+      for (std::size_t q = 0; q < m; ++q) {
+        const Vec3 corner = s.corner(s.corner_offset[i] + q);
+        pts.push_back(corner + (c - corner) * tol::kCornerInset);
+      }
+      const std::size_t np = pts.size();
+      H.assign(np, 0.0);
+      double vis = 0;
+      bool shadow = false;
+      for (const std::uint32_t j : order) {
+        if (j == i) continue;
+        const auto poly = polygon(s, j);
+        const Vec3 cj = s.centroid(j), nj = s.normal(j);
+        // Both ends pushed off their planes, by at most a quarter of their separation (the
+        // solver's rule, cellrad::tol::kRayOffsetGapFraction).
+        auto visible = [&](const Vec3& x, const Vec3& y) {
+          const double h = std::min(dot(x - y, nj), dot(y - x, ni));
+          const double off = h > 0 ? std::min(offset, cellrad::tol::kRayOffsetGapFraction * h) : offset;
+          ++cast;
+          return rays->unoccluded(x + ni * off, y + nj * off) ? 1 : 0;
+        };
+        F.assign(np, 0.0);
+        V.assign(np, 0);
+        bool any = false;
+        for (std::size_t q = 0; q < np; ++q) {
+          F[q] = solver::point_to_polygon(pts[q], ni, poly);
+          if (!(F[q] > 0)) continue;
+          V[q] = static_cast<std::uint8_t>(visible(pts[q], cj));
+          any = true;
+        }
+        if (!any) continue;
+        for (std::size_t q = 0; q < np; ++q) {
+          H[q] += Bm[j] * F[q] * V[q];
+          if (q > 0 && F[q] > 0 && F[0] > 0 && V[q] != V[0]) shadow = true;
+        }
+        // Ray shadows decide the pair by the one centroid-to-centroid ray: rays from the
+        // receiver's centroid to the shooter's (inset) corners that disagree with it measure how
+        // much of the shooter that ray gets wrong.
+        if (opt.ray_visibility && F[0] > 0) {
+          const std::size_t mj = s.corners(j);
+          std::size_t differ = 0;
+          for (std::size_t q = 0; q < mj; ++q) {
+            const Vec3 corner = s.corner(s.corner_offset[j] + q);
+            if (visible(c, corner + (cj - corner) * tol::kCornerInset) != V[0]) ++differ;
+          }
+          if (differ) {
+            shadow = true;
+            vis += Bm[j] * F[0] * double(differ) / double(mj);
+          }
+        }
+      }
+      // The centroid rule's error: the mean of the corner samples against the centroid's value,
+      // a third of it where the irradiance is smooth (exact for a quadratic on a square: the mean
+      // over the square lies a third of the way from the centre's value to the corners'), all of
+      // it across a shadow boundary (a step through the centre errs by half the step).
+      double mean = 0;
+      for (std::size_t q = 1; q < np; ++q) mean += H[q];
+      mean = np > 1 ? mean / double(np - 1) : H[0];
+      v.spread[i] = std::abs(mean - H[0]) * (shadow ? 1.0 : 1.0 / 3.0);
+      v.vis_power[i] = vis;
+      v.centre[i] = H[0];
+      v.shadow[i] = shadow ? 1 : 0;
+    }
+    ray_count += cast;
+  });
+  v.rays = ray_count.load();
+  v.seconds = seconds_since(t0);
+  return v;
+}
+
+ErrorEstimate estimate_error(const partition::FrozenScene& s, const solver::Solution& sol, const Variation& v,
+                             const std::vector<std::string>& names) {
+  ErrorEstimate e;
+  e.convergence = sol.unshot_fraction;
+  const std::size_t groups = std::max(group_count(v.group), names.size());
+  const auto absorbed = group_absorbed(s, sol, v.group, groups);
+  std::vector<CompensatedSum> disc(groups), vis(groups);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    disc[v.group[i]].add(absorbing_area(s, i) * v.spread[i]);
+    vis[v.group[i]].add(absorbing_area(s, i) * v.vis_power[i]);
+  }
+  e.total = e.convergence;
+  for (std::size_t g = 0; g < groups; ++g) {
+    if (!(absorbed[g] > 0)) continue;
+    const double d = disc[g].value() / absorbed[g], w = vis[g].value() / absorbed[g];
+    e.discretisation = std::max(e.discretisation, d);
+    e.visibility = std::max(e.visibility, w);
+    if (e.convergence + d + w >= e.total) {
+      e.total = e.convergence + d + w;
+      e.worst_group = g < names.size() ? names[g] : std::to_string(g);
+    }
+  }
+  return e;
+}
+
+Marks mark_patches(const partition::FrozenScene& s, const solver::Solution& sol, const Variation& v, double target) {
+  Marks mk;
+  const std::size_t n = s.size();
+  mk.split.assign(n, 0);
+  const std::size_t groups = group_count(v.group);
+  const auto absorbed = group_absorbed(s, sol, v.group, groups);
+  const double min_area = std::pow(s.diagonal / tol::kMinDivision, 2);
+  std::vector<std::vector<std::uint32_t>> members(groups);
+  std::vector<double> err(n), sampled(groups, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    sampled[v.group[i]] += absorbing_area(s, i) * v.centre[i];
+    err[i] = absorbing_area(s, i) * (v.spread[i] + v.vis_power[i]);
+    members[v.group[i]].push_back(static_cast<std::uint32_t>(i));
+  }
+  for (std::size_t g = 0; g < groups; ++g) {
+    auto& list = members[g];
+    // Largest estimated error first (ties: lower id), so the fewest splits bring the rest within budget.
+    std::sort(list.begin(), list.end(), [&](std::uint32_t a, std::uint32_t b) { return err[a] > err[b] || (err[a] == err[b] && a < b); });
+    CompensatedSum left;
+    for (const auto i : list) left.add(err[i]);
+    double remaining = left.value();
+    const double budget = target * std::max(absorbed[g], sampled[g]);
+    std::size_t k = 0;
+    for (; k < list.size() && remaining > budget && err[list[k]] > 0; ++k) {
+      const auto i = list[k];
+      remaining -= err[i];
+      if (s.area[i] < 4 * min_area) {  // its children would fall below the smallest size
+        ++mk.at_min_size;
+        continue;
+      }
+      mk.split[i] = 1;
+      ++(v.shadow[i] ? mk.shadow_boundary : mk.gradient);
+    }
+    mk.smooth += list.size() - k;
+  }
+  return mk;
+}
+
+partition::FrozenScene split_patches(const partition::FrozenScene& s, const std::vector<std::uint8_t>& split,
+                                     SplitStats* stats) {
+  partition::FrozenScene o;
+  o.source = s.source;
+  o.origin = s.origin;
+  o.diagonal = s.diagonal;
+  o.bands = s.bands;
+  o.grid = s.grid;
+  o.px = s.px;
+  o.py = s.py;
+  o.pz = s.pz;
+  o.corner_offset.push_back(0);
+  SplitStats st;
+  std::unordered_map<std::uint64_t, std::uint32_t> midpoint;  // (lower, higher point id) -> point
+  auto add_point = [&](const Vec3& p) {
+    o.px.push_back(p.x);
+    o.py.push_back(p.y);
+    o.pz.push_back(p.z);
+    ++st.points_added;
+    return static_cast<std::uint32_t>(o.px.size() - 1);
+  };
+  auto point = [&](std::uint32_t id) { return Vec3{o.px[id], o.py[id], o.pz[id]}; };
+  auto mid = [&](std::uint32_t a, std::uint32_t b) {
+    const std::uint64_t key = (std::uint64_t{std::min(a, b)} << 32) | std::max(a, b);
+    const auto it = midpoint.find(key);
+    if (it != midpoint.end()) return it->second;
+    const std::uint32_t id = add_point((point(a) + point(b)) * 0.5);  // commutative: either side computes the same
+    midpoint.emplace(key, id);
+    return id;
+  };
+  // Appends patch i's attributes with the corners `ids` (counter-clockwise) and `area`.
+  auto emit = [&](std::size_t i, const std::vector<std::uint32_t>& ids, const Vec3& C, double area) {
+    o.cx.push_back(C.x); o.cy.push_back(C.y); o.cz.push_back(C.z);
+    o.nx.push_back(s.nx[i]); o.ny.push_back(s.ny[i]); o.nz.push_back(s.nz[i]);
+    o.area.push_back(area);
+    for (int b = 0; b < 3; ++b) {
+      o.reflectance[b].push_back(s.reflectance[b][i]);
+      o.emission[b].push_back(s.emission[b][i]);
+    }
+    o.source_face.push_back(s.source_face[i]);
+    for (const auto id : ids) {
+      o.vx.push_back(o.px[id]); o.vy.push_back(o.py[id]); o.vz.push_back(o.pz[id]);
+      o.corner_point.push_back(id);
+    }
+    o.corner_offset.push_back(static_cast<std::uint32_t>(o.vx.size()));
+  };
+  std::vector<std::vector<std::uint32_t>> kids;
+  std::vector<std::uint32_t> ids;
+  for (const auto& cell : s.cells) {
+    partition::Cell out_cell = cell;
+    out_cell.begin = static_cast<std::uint32_t>(o.size());
+    for (std::uint32_t i = cell.begin; i < cell.end; ++i) {
+      const std::size_t m = s.corners(i);
+      ids.assign(s.corner_point.begin() + s.corner_offset[i], s.corner_point.begin() + s.corner_offset[i + 1]);
+      if (!split[i] || m < 3) {
+        emit(i, ids, s.centroid(i), s.area[i]);
+        continue;
+      }
+      kids.clear();
+      std::vector<std::uint32_t> mids(m);
+      for (std::size_t q = 0; q < m; ++q) mids[q] = mid(ids[q], ids[(q + 1) % m]);
+      if (m == 3) {
+        kids = {{ids[0], mids[0], mids[2]}, {mids[0], ids[1], mids[1]}, {mids[2], mids[1], ids[2]}, {mids[0], mids[1], mids[2]}};
+      } else {
+        Vec3 centre;
+        for (const auto id : ids) centre += point(id);
+        const std::uint32_t oc = add_point(centre / double(m));
+        for (std::size_t q = 0; q < m; ++q) kids.push_back({ids[q], mids[q], oc, mids[(q + m - 1) % m]});
+      }
+      // Areas and centroids as the freeze computes them (fan about the first corner, along the
+      // parent's normal), rescaled so the children sum to the parent's stored area.
+      const Vec3 nrm = s.normal(i);
+      std::vector<double> area(kids.size());
+      std::vector<Vec3> cen(kids.size());
+      double sum = 0;
+      for (std::size_t c = 0; c < kids.size(); ++c) {
+        const auto& k = kids[c];
+        const Vec3 p0 = point(k[0]);
+        double twice = 0;
+        Vec3 C;
+        for (std::size_t q = 1; q + 1 < k.size(); ++q) {
+          const double a = dot(cross(point(k[q]) - p0, point(k[q + 1]) - p0), nrm);
+          C += (p0 + point(k[q]) + point(k[q + 1])) * (a / 3.0);
+          twice += a;
+        }
+        area[c] = 0.5 * twice;
+        cen[c] = C / twice;
+        sum += area[c];
+      }
+      const double scale = s.area[i] / sum;
+      double rest = s.area[i];
+      for (std::size_t c = 0; c < kids.size(); ++c) {
+        const double a = c + 1 < kids.size() ? area[c] * scale : rest;
+        rest -= a;
+        emit(i, kids[c], cen[c], a);
+      }
+      ++st.parents;
+      st.children += kids.size();
+    }
+    out_cell.end = static_cast<std::uint32_t>(o.size());
+    o.cells.push_back(out_cell);
+  }
+  if (stats) *stats = st;
+  return o;
+}
+
+Expected<AdaptiveResult> solve_adaptive(const meshing::InputScene& input, partition::FrozenScene scene,
+                                        const RefineOptions& opt,
+                                        const std::function<Expected<solver::Solution>(const partition::FrozenScene&)>& solve) {
+  const auto t0 = std::chrono::steady_clock::now();
+  AdaptiveResult out;
+  auto sol = solve(scene);
+  if (!sol) return sol.error();
+  for (int level = 0;; ++level) {
+    auto var = irradiance_variation(input, scene, *sol, opt.variation);
+    if (!var) return var.error();
+    if (level >= opt.max_levels || sol->stopped) {
+      out.variation = std::move(*var);
+      break;
+    }
+    const auto tm = std::chrono::steady_clock::now();
+    RefineLevel lv;
+    lv.patches_before = scene.size();
+    lv.rays = var->rays;
+    lv.marks = mark_patches(scene, *sol, *var, opt.target);
+    const bool none = lv.marks.shadow_boundary + lv.marks.gradient == 0;
+    if (!none) scene = split_patches(scene, lv.marks.split, &lv.split);
+    lv.marks.split.clear();
+    lv.patches_after = scene.size();
+    lv.mark_s = var->seconds + seconds_since(tm);
+    if (none) {
+      out.levels.push_back(std::move(lv));
+      out.stopped_smooth = true;
+      out.variation = std::move(*var);
+      break;
+    }
+    const auto ts = std::chrono::steady_clock::now();
+    sol = solve(scene);
+    if (!sol) return sol.error();
+    lv.solve_s = seconds_since(ts);
+    lv.shots = sol->shots;
+    out.levels.push_back(std::move(lv));
+  }
+  out.scene = std::move(scene);
+  out.solution = std::move(*sol);
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+}  // namespace cellrad::pipeline

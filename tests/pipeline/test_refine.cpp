@@ -1,0 +1,238 @@
+// Adaptive subdivision (pipeline/refine.h): the split keeps areas, cells and faces; the energy
+// ledger balances after refinement; a smooth scene adds no patches; a refined solve is closer to a
+// fine exact reference than the coarse one; the result does not depend on the thread count.
+#include <cellrad/pipeline/prepare.h>
+#include <cellrad/pipeline/refine.h>
+#include <cellrad/pipeline/tolerances.h>
+#include <cellrad/solver/solve.h>
+#include <cellrad/testing/files.h>
+
+#include <boost/test/unit_test.hpp>
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+using namespace cellrad;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path& dir() {
+  static const fs::path d = ::cellrad::testing::scratch("refine");
+  return d;
+}
+
+/// An OBJ of axis-aligned quads (corners counter-clockwise seen from the front) with one material
+/// file: "lamp" emits, the others reflect.
+struct ObjWriter {
+  std::ostringstream o;
+  int v = 0;
+  ObjWriter() { o << "mtllib r.mtl\n"; }
+  void face(const char* group, const char* mat, std::initializer_list<std::array<double, 3>> cs) {
+    o << "g " << group << "\nusemtl " << mat << "\n";
+    for (const auto& c : cs) o << "v " << c[0] << " " << c[1] << " " << c[2] << "\n";
+    o << "f";
+    for (std::size_t k = 0; k < cs.size(); ++k) o << " " << ++v;
+    o << "\n";
+  }
+  fs::path write(const std::string& name) const {
+    std::ofstream(dir() / "r.mtl") << "newmtl lamp\nKd 0 0 0\nKe 10 10 10\nnewmtl white\nKd 0.7 0.7 0.7\n"
+                                      "newmtl red\nKd 0.6 0.1 0.1\n";
+    const fs::path p = dir() / name;
+    std::ofstream(p) << o.str();
+    return p;
+  }
+};
+
+/// A closed 1 m box (faces inward) with a ceiling lamp and a floating plate casting a shadow on
+/// the floor: shadow boundaries and corners.
+fs::path shadow_box() {
+  ObjWriter w;
+  w.face("floor", "white", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
+  w.face("ceiling", "white", {{0, 0, 1}, {0, 1, 1}, {1, 1, 1}, {1, 0, 1}});
+  w.face("lamp", "lamp", {{0.4, 0.4, 0.999}, {0.4, 0.6, 0.999}, {0.6, 0.6, 0.999}, {0.6, 0.4, 0.999}});
+  w.face("walls", "red", {{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}});
+  w.face("walls", "white", {{0, 1, 0}, {1, 1, 0}, {1, 1, 1}, {0, 1, 1}});
+  w.face("walls", "white", {{0, 0, 0}, {0, 1, 0}, {0, 1, 1}, {0, 0, 1}});
+  w.face("walls", "white", {{1, 0, 0}, {1, 0, 1}, {1, 1, 1}, {1, 1, 0}});
+  // The plate: both sides, 0.3 m square at 0.4 m height.
+  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.65, 0.35, 0.4}, {0.65, 0.65, 0.4}, {0.35, 0.65, 0.4}});
+  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.35, 0.65, 0.4}, {0.65, 0.65, 0.4}, {0.65, 0.35, 0.4}});
+  return w.write("shadow_box.obj");
+}
+
+/// A small lamp facing a small black-free plate 10 m away: no occluder, and the irradiance
+/// varies by ~1e-4 across the plate.
+fs::path far_plate() {
+  ObjWriter w;
+  w.face("lamp", "lamp", {{0, 0, 10}, {0, 0.1, 10}, {0.1, 0.1, 10}, {0.1, 0, 10}});
+  w.face("plate", "white", {{0, 0, 0}, {0.1, 0, 0}, {0.1, 0.1, 0}, {0, 0.1, 0}});
+  return w.write("far_plate.obj");
+}
+
+pipeline::PreparedScene prepared(const fs::path& path, double divisions) {
+  auto p = pipeline::prepare(path, {.patch_size = -1, .patch_divisions = divisions, .partitions = 1});
+  BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
+  return std::move(*p);
+}
+
+std::function<Expected<solver::Solution>(const partition::FrozenScene&)> solver_with(double tolerance,
+                                                                                     solver::Shadows shadows) {
+  return [=](const partition::FrozenScene& s) {
+    solver::SolveOptions o;
+    o.shooting.tolerance = tolerance;
+    o.shooting.shadows = shadows;
+    return solver::solve(s, o);
+  };
+}
+
+double newell_area(const partition::FrozenScene& s, std::size_t i) {
+  const std::size_t c0 = s.corner_offset[i];
+  const Vec3 p0 = s.corner(c0);
+  Vec3 n;
+  for (std::size_t k = 1; k + 1 < s.corners(i); ++k) n += cross(s.corner(c0 + k) - p0, s.corner(c0 + k + 1) - p0);
+  return 0.5 * length(n);
+}
+
+/// Absorbed power per group (band mean), W: the sweep's group power.
+std::vector<double> group_power(const meshing::InputScene& in, const partition::FrozenScene& s,
+                                const solver::Solution& sol) {
+  std::vector<double> w(in.groups.size(), 0.0);
+  for (std::size_t i = 0; i < s.size(); ++i)
+    for (int b = 0; b < 3; ++b)
+      w[in.face_group[s.source_face[i]]] += (1 - s.reflectance[b][i]) * sol.irradiance[b][i] * s.area[i] / 3;
+  return w;
+}
+
+double worst_group_error(const std::vector<double>& got, const std::vector<double>& ref) {
+  double e = 0;
+  for (std::size_t g = 0; g < ref.size(); ++g)
+    if (ref[g] > 0) e = std::max(e, std::abs(got[g] - ref[g]) / ref[g]);
+  return e;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(refine)
+
+BOOST_AUTO_TEST_CASE(children_keep_area_face_and_cell) {
+  auto p = prepared(shadow_box(), 5);
+  const auto& s = p.scene;
+  std::vector<std::uint8_t> all(s.size(), 1);
+  pipeline::SplitStats st;
+  const auto o = pipeline::split_patches(s, all, &st);
+  BOOST_TEST(st.parents == s.size());
+  BOOST_TEST(o.size() == st.children);
+  BOOST_TEST(o.size() >= 4 * s.size());
+  BOOST_REQUIRE(o.cells.size() == s.cells.size());
+  // Children are emitted in the parent's order, each parent's children together: walk both.
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const std::size_t kids = s.corners(i) == 3 || s.corners(i) == 4 ? 4 : s.corners(i);
+    double sum = 0;
+    for (std::size_t k = 0; k < kids; ++k, ++j) {
+      BOOST_REQUIRE(j < o.size());
+      sum += o.area[j];
+      BOOST_TEST(o.source_face[j] == s.source_face[i]);
+      BOOST_TEST(o.reflectance[0][j] == s.reflectance[0][i]);
+      BOOST_TEST(o.emission[1][j] == s.emission[1][i]);
+      BOOST_TEST(o.nz[j] == s.nz[i]);
+      BOOST_TEST(std::abs(o.area[j] - newell_area(o, j)) <= pipeline::tol::kSplitChildAreaRel * o.area[j]);
+      BOOST_TEST(o.area[j] > 0);
+    }
+    BOOST_TEST(std::abs(sum - s.area[i]) <= pipeline::tol::kSplitAreaRel * s.area[i], "patch " << i);
+  }
+  BOOST_TEST(j == o.size());
+  for (std::size_t c = 0; c < s.cells.size(); ++c) {
+    BOOST_TEST(o.cells[c].begin == (c == 0 ? 0u : o.cells[c - 1].end));
+    BOOST_TEST((o.cells[c].lo == s.cells[c].lo));
+  }
+  BOOST_TEST(o.cells.back().end == o.size());
+  // An unmarked scene is the same scene.
+  const auto same = pipeline::split_patches(s, std::vector<std::uint8_t>(s.size(), 0));
+  BOOST_TEST(same.area == s.area);
+  BOOST_TEST(same.vx == s.vx);
+  BOOST_TEST(same.corner_point == s.corner_point);
+}
+
+BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
+  auto p = prepared(shadow_box(), 5);
+  auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 2},
+                                    solver_with(1e-4, solver::Shadows::Ray));
+  BOOST_REQUIRE(r.ok());
+  BOOST_REQUIRE(!r->levels.empty());
+  BOOST_TEST(r->levels[0].marks.shadow_boundary > 0u);  // the plate's shadow on the floor
+  BOOST_TEST(r->scene.size() > p.scene.size());
+  const auto& e = r->solution.energy;
+  BOOST_TEST(std::abs(e.imbalance()) <= 1e-9 * e.emitted);
+  BOOST_TEST(r->solution.converged);
+  double a0 = 0, a1 = 0;
+  for (const double a : p.scene.area) a0 += a;
+  for (const double a : r->scene.area) a1 += a;
+  BOOST_TEST(std::abs(a1 - a0) <= 1e-12 * a0);
+  // The estimate on the refined scene is smaller than on the coarse one.
+  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene);
+  BOOST_REQUIRE(coarse.ok());
+  auto v0 = pipeline::irradiance_variation(p.input, p.scene, *coarse);
+  BOOST_REQUIRE(v0.ok());
+  const auto e0 = pipeline::estimate_error(p.scene, *coarse, *v0, p.input.groups);
+  const auto e1 = pipeline::estimate_error(r->scene, r->solution, r->variation, p.input.groups);
+  BOOST_TEST(e1.discretisation < e0.discretisation);
+  BOOST_TEST(e1.total > 0);
+}
+
+BOOST_AUTO_TEST_CASE(a_smooth_scene_adds_no_patches) {
+  auto p = prepared(far_plate(), 2);
+  auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 3},
+                                    solver_with(1e-3, solver::Shadows::Ray));
+  BOOST_REQUIRE(r.ok());
+  BOOST_REQUIRE(r->levels.size() == 1u);
+  BOOST_TEST(r->stopped_smooth);
+  BOOST_TEST(r->scene.size() == p.scene.size());
+  BOOST_TEST(r->levels[0].marks.shadow_boundary + r->levels[0].marks.gradient == 0u);
+  BOOST_TEST(r->levels[0].marks.smooth == p.scene.size());  // the skip is counted
+  BOOST_TEST(r->levels[0].rays > 0u);                        // and it was looked at
+}
+
+BOOST_AUTO_TEST_CASE(a_refined_solve_is_closer_to_a_fine_reference) {
+  const auto path = shadow_box();
+  auto fine = prepared(path, 40);
+  auto ref = solver_with(1e-6, solver::Shadows::Exact)(fine.scene);
+  BOOST_REQUIRE(ref.ok());
+  const auto want = group_power(fine.input, fine.scene, *ref);
+  auto p = prepared(path, 5);
+  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene);
+  BOOST_REQUIRE(coarse.ok());
+  const double e0 = worst_group_error(group_power(p.input, p.scene, *coarse), want);
+  auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 3},
+                                    solver_with(1e-4, solver::Shadows::Ray));
+  BOOST_REQUIRE(r.ok());
+  const double e1 = worst_group_error(group_power(p.input, r->scene, r->solution), want);
+  BOOST_TEST_MESSAGE("coarse " << p.scene.size() << " patches: " << e0 << "; refined " << r->scene.size() << ": " << e1);
+  BOOST_TEST(e1 < 0.5 * e0);
+  // The solve's own estimate bounds its error here.
+  const auto est = pipeline::estimate_error(r->scene, r->solution, r->variation, p.input.groups);
+  BOOST_TEST(est.total >= e1);
+}
+
+BOOST_AUTO_TEST_CASE(one_and_two_threads_refine_alike) {
+  auto p = prepared(shadow_box(), 5);
+  std::vector<pipeline::AdaptiveResult> out;
+  for (const int t : {1, 2}) {
+    tbb::global_control g(tbb::global_control::max_allowed_parallelism, t);
+    auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 2},
+                                      solver_with(1e-3, solver::Shadows::Ray));
+    BOOST_REQUIRE(r.ok());
+    out.push_back(std::move(*r));
+  }
+  BOOST_TEST(out[0].scene.size() == out[1].scene.size());
+  BOOST_TEST(out[0].scene.vx == out[1].scene.vx);
+  for (int b = 0; b < 3; ++b) BOOST_TEST(out[0].solution.radiosity[b] == out[1].solution.radiosity[b]);
+  BOOST_TEST(out[0].variation.spread == out[1].variation.spread);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
