@@ -52,6 +52,7 @@ struct SolveArgs {
   bool adaptive = false;        // --adaptive: split receivers at shadow boundaries and gradients, solve again
   double adaptive_target = pipeline::RefineOptions{}.target;
   int adaptive_levels = pipeline::RefineOptions{}.max_levels;
+  int adaptive_shooters = pipeline::VariationOptions{}.shooters;
 };
 
 /// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
@@ -390,6 +391,7 @@ int run(const SolveArgs& given) {
     };
     pipeline::RefineOptions ro{.target = a.adaptive_target, .max_levels = a.adaptive_levels};
     ro.variation.ray_visibility = a.shadows == "ray";
+    ro.variation.shooters = a.adaptive_shooters;
     auto r = pipeline::solve_adaptive(p.input, p.scene, ro, level_solve);
     progress.finish();
     if (!r) return fail(r.error());
@@ -406,7 +408,8 @@ int run(const SolveArgs& given) {
   // every patch's corners and centroid (the adaptive solve's last marking already did it).
   std::optional<pipeline::Variation> own_variation;
   if (!adaptive) {
-    auto v = pipeline::irradiance_variation(p.input, scene, *sol, {.ray_visibility = a.shadows == "ray"});
+    auto v = pipeline::irradiance_variation(p.input, scene, *sol,
+                                            {.shooters = a.adaptive_shooters, .ray_visibility = a.shadows == "ray"});
     if (!v) return fail(v.error());
     own_variation = std::move(*v);
   }
@@ -671,6 +674,10 @@ Command add_solve(CLI::App& app) {
       ->default_val(pipeline::RefineOptions{}.target)->check(finite_in(1e-6, 1))->needs(adaptive);
   sub->add_option("--adaptive-levels", args->adaptive_levels, "refinement levels after the first solve")
       ->default_val(pipeline::RefineOptions{}.max_levels)->check(CLI::Range(1, 8))->needs(adaptive);
+  sub->add_option("--estimate-shooters", args->adaptive_shooters,
+                  "the strongest patches (radiosity power) evaluated at every patch's corners and centroid, for the "
+                  "error estimate and --adaptive's marking")
+      ->default_val(pipeline::VariationOptions{}.shooters)->check(CLI::Range(1, 100000));
   return {sub, [args] { return run(*args); }};
 }
 

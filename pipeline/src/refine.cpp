@@ -168,6 +168,43 @@ Expected<Variation> irradiance_variation(const meshing::InputScene& input, const
     ray_count += cast;
   });
   v.rays = ray_count.load();
+  // The light of every other shooter: the solution's own irradiance at each corner (the area-
+  // weighted mean of the patches of the same input face that share the point) against the
+  // patch's; what varies smoothly across neighbours leaves the mean of the corners at the
+  // patch's value, so what remains is curvature (tol::kNeighbourCurvatureShare of it errs).
+  {
+    std::vector<double> H(n);
+    for (std::size_t i = 0; i < n; ++i) H[i] = band_mean(sol.irradiance, i);
+    std::vector<std::uint32_t> first(s.px.size() + 1, 0), list(s.corner_point.size());
+    for (const auto p : s.corner_point) ++first[p + 1];
+    for (std::size_t p = 0; p < s.px.size(); ++p) first[p + 1] += first[p];
+    {
+      auto next = first;
+      for (std::size_t i = 0; i < n; ++i)
+        for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) list[next[s.corner_point[c]]++] = static_cast<std::uint32_t>(i);
+    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        double mean = 0;
+        std::size_t corners = 0;
+        for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
+          const auto p = s.corner_point[c];
+          double ah = 0, a = 0;
+          for (auto k = first[p]; k < first[p + 1]; ++k) {
+            const auto j = list[k];
+            if (s.source_face[j] != s.source_face[i]) continue;
+            ah += s.area[j] * H[j];
+            a += s.area[j];
+          }
+          if (a > 0) {
+            mean += ah / a;
+            ++corners;
+          }
+        }
+        if (corners) v.spread[i] = std::max(v.spread[i], tol::kNeighbourCurvatureShare * std::abs(mean / double(corners) - H[i]));
+      }
+    });
+  }
   v.seconds = seconds_since(t0);
   return v;
 }

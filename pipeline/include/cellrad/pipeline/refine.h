@@ -27,8 +27,10 @@ struct VariationOptions {
 /// Per patch, what the strongest shooters deliver across it, and the error estimate from it.
 struct Variation {
   std::vector<double> centre;        // H(centroid) from the shooters evaluated (with visibility), W/m²
-  std::vector<double> spread;        // the centroid rule's estimated error: |mean of the corner samples'
-                                     // H − H(centroid)|, a third of it where visibility agrees, W/m²
+  std::vector<double> spread;        // the centroid rule's estimated error, W/m²: the larger of |mean of
+                                     // the corner samples' H − H(centroid)| (a third of it where
+                                     // visibility agrees) and the solution's own irradiance at the
+                                     // corners against the patch's (tol::kNeighbourCurvatureShare)
   std::vector<double> vis_power;     // ray mode: Σ_s B_s F_s(centroid) × the fraction of rays from the
                                      // centroid to s's corners that disagree with the centroid ray, W/m²
   std::vector<std::uint8_t> shadow;  // 1: some shooter is visible from some samples, not from others

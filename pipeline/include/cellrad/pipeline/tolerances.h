@@ -27,4 +27,10 @@ inline constexpr double kCornerInset = 1e-2;
 /// a few mm in a 5 m room, and the level bound alone would let a bad marking multiply patches 4^L.
 inline constexpr double kMinDivision = 640;
 
+/// The share of |mean of a patch's corner irradiances − its own| (corners averaged over the
+/// patches of the same face that share them) taken as the centroid rule's error. Unit: 1.
+/// Reason: for H = x² on unit cells the centroid errs by 1/12 and the corner mean of the cell
+/// averages exceeds the cell's own by 1/2: a sixth.
+inline constexpr double kNeighbourCurvatureShare = 1.0 / 6.0;
+
 }  // namespace cellrad::pipeline::tol
