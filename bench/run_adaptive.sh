@@ -26,7 +26,7 @@ for k in 40 80; do
 done
 out=bench/results/adaptive_cornell_box.txt
 {
-  echo "# bench/run_adaptive.sh at $(git rev-parse --short HEAD) on $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg); 2 threads"
+  echo "# bench/run_adaptive.sh at $(git describe --always --dirty) on $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg); 2 threads"
   echo "# reference: diag/80 exact, tolerance 1e-6, $(cat "$ref/exact80.time") s; diag/40 exact against it: $(python3 bench/group_error.py "$ref/exact40.csv" "$ref/exact80.csv")"
   printf "%-44s %8s %8s %8s %12s %12s\n" setting patches wall_s total_s group_error estimate
 } > "$out"

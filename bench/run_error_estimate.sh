@@ -11,7 +11,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 out=bench/results/error_estimate.txt
 {
-echo "# bench/run_error_estimate.sh at $(git rev-parse --short HEAD); ray shadows, tolerance 1e-3, 2 threads"
+echo "# bench/run_error_estimate.sh at $(git describe --always --dirty); ray shadows, tolerance 1e-3, 2 threads"
 printf "%-18s %6s %8s %10s %10s %12s %14s %10s\n" scene division patches measured estimate convergence discretisation visibility
 for scene in cornell_box room_model bunny_room largeroom_model; do
   "$exe" solve "data/$scene.obj" -q -o "$work/d.vtp" --tolerance 0.5
