@@ -50,9 +50,15 @@ struct SolveArgs {
   double crease_angle = exporting::tol::kCreaseAngleDeg;  // degrees
   std::string faces;  // --faces-output, "" for none
   bool adaptive = false;        // --adaptive: split receivers at shadow boundaries and gradients, solve again
-  double adaptive_target = pipeline::RefineOptions{}.target;
-  int adaptive_levels = pipeline::RefineOptions{}.max_levels;
+  // --adaptive's defaults: from bench/run_adaptive.sh on the Cornell box (docs/accuracy.md): one
+  // a-priori level (direct light and concave edges) at 1e-3 was the best of the a-priori settings
+  // per second there.
+  double adaptive_target = 1e-3;
+  int adaptive_levels = 1;
   int adaptive_shooters = pipeline::VariationOptions{}.shooters;
+  std::string adaptive_mode = "a-priori";  // --adaptive-mode a-priori | resolve
+  double adaptive_coarse_tolerance = 0;     // --adaptive-coarse-tolerance (a-priori; 0: none)
+  int adaptive_corner_levels = 1;           // --adaptive-corner-levels (a-priori)
 };
 
 /// The numbered snapshots OUT_0001.vtp ... beside OUT.vtp and the OUT.pvd that lists them (time
@@ -245,21 +251,22 @@ nlohmann::json shadow_boundaries_report(const pipeline::AdaptiveResult* r, doubl
   char why[200];
   std::snprintf(why, sizeof why,
                 r ? "--adaptive: receivers whose irradiance varies across them beyond %.3g of their group's absorbed "
-                    "power are split, then solved again"
+                    "power are split (a-priori: from the emitters' direct light, then one solve)"
                   : "not asked for (--adaptive splits receivers at shadow boundaries and gradients; target %.3g)",
                 target);
   return {{"name", "shadow_boundaries"}, {"on", r != nullptr}, {"reason", why}, {"work", work}};
 }
 
-nlohmann::json adaptive_report(const pipeline::AdaptiveResult& r, double target) {
+nlohmann::json adaptive_report(const pipeline::AdaptiveResult& r, double target, const std::string& mode) {
   nlohmann::json levels = nlohmann::json::array();
   for (const auto& l : r.levels)
     levels.push_back({{"patches_before", l.patches_before}, {"patches_after", l.patches_after},
                       {"split_shadow_boundary", l.marks.shadow_boundary}, {"split_gradient", l.marks.gradient},
-                      {"left_smooth", l.marks.smooth}, {"at_min_size", l.marks.at_min_size},
+                      {"split_corner", l.marks.corner}, {"left_smooth", l.marks.smooth}, {"at_min_size", l.marks.at_min_size},
                       {"children", l.split.children}, {"rays", l.rays}, {"mark_s", l.mark_s},
-                      {"solve_s", l.solve_s}, {"shots", l.shots}});
-  return {{"target", target}, {"levels", levels}, {"stopped_smooth", r.stopped_smooth}, {"seconds", r.seconds}};
+                      {"solve_s", l.solve_s}, {"shots", l.shots}, {"direct", l.direct}});
+  return {{"target", target}, {"mode", mode}, {"levels", levels}, {"stopped_smooth", r.stopped_smooth},
+          {"seconds", r.seconds}};
 }
 
 void print_adaptive(const pipeline::AdaptiveResult& r, double target) {
@@ -267,10 +274,10 @@ void print_adaptive(const pipeline::AdaptiveResult& r, double target) {
               r.stopped_smooth ? " (the last marked nothing: every group within the target)" : "");
   for (std::size_t k = 0; k < r.levels.size(); ++k) {
     const auto& l = r.levels[k];
-    std::printf("    level %zu        %zu -> %zu patches: split %zu at shadow boundaries, %zu at gradients; %zu left "
+    std::printf("    level %zu        %zu -> %zu patches%s: split %zu at shadow boundaries, %zu at gradients; %zu left "
                 "smooth, %zu at the smallest size (mark %.3f s, solve %.3f s)\n",
-                k + 1, l.patches_before, l.patches_after, l.marks.shadow_boundary, l.marks.gradient, l.marks.smooth,
-                l.marks.at_min_size, l.mark_s, l.solve_s);
+                k + 1, l.patches_before, l.patches_after, l.direct ? " (direct light)" : "", l.marks.shadow_boundary,
+                l.marks.gradient, l.marks.smooth, l.marks.at_min_size, l.mark_s, l.solve_s);
   }
 }
 
@@ -380,16 +387,22 @@ int run(const SolveArgs& given) {
   Expected<solver::Solution> sol = solver::Solution{};
   if (a.adaptive) {
     // Each level: the effect analysis of its own scene (its per-patch reachability), then the solve.
-    auto level_solve = [&](const partition::FrozenScene& s) -> Expected<solver::Solution> {
+    auto level_solve = [&](const partition::FrozenScene& s, double tolerance) -> Expected<solver::Solution> {
       auto e = solver::analyse_effects(s, {.force = a.force_effects});
       if (!e) return e.error();
       *effects = std::move(*e);
       solver::SolveOptions o = so_unapplied;
+      if (tolerance > 0) o.shooting.tolerance = o.blocked.tolerance = tolerance;
       o.shooting.monitor = o.blocked.monitor = &monitor;
       if (method == "standard") solver::apply_effects(*effects, o.shooting);
       return solver::solve(s, o);
     };
-    pipeline::RefineOptions ro{.target = a.adaptive_target, .max_levels = a.adaptive_levels};
+    pipeline::RefineOptions ro{.target = a.adaptive_target,
+                               .max_levels = a.adaptive_levels,
+                               .mode = a.adaptive_mode == "resolve" ? pipeline::RefineMode::Resolve
+                                                                    : pipeline::RefineMode::APriori,
+                               .coarse_tolerance = a.adaptive_coarse_tolerance,
+                               .corner_levels = a.adaptive_corner_levels};
     ro.variation.ray_visibility = a.shadows == "ray";
     ro.variation.shooters = a.adaptive_shooters;
     auto r = pipeline::solve_adaptive(p.input, p.scene, ro, level_solve);
@@ -473,7 +486,7 @@ int run(const SolveArgs& given) {
   j["threads"] = a.scene.threads > 0 ? a.scene.threads : tbb::info::default_concurrency();
   j["effects"] = effects_report(*effects, effects_applied, method, ss);
   j["effects"]["list"].push_back(shadow_boundaries_report(adaptive ? &*adaptive : nullptr, a.adaptive_target));
-  if (adaptive) j["adaptive"] = adaptive_report(*adaptive, a.adaptive_target);
+  if (adaptive) j["adaptive"] = adaptive_report(*adaptive, a.adaptive_target, a.adaptive_mode);
   j["error_estimate"] = {{"total", estimate.total}, {"worst_group", estimate.worst_group},
                          {"convergence", estimate.convergence}, {"discretisation", estimate.discretisation},
                          {"visibility", estimate.visibility}, {"shooters_evaluated", variation.shooters},
@@ -665,15 +678,27 @@ Command add_solve(CLI::App& app) {
   add_progress_options(*sub, args->progress);
   auto* adaptive = sub->add_flag(
       "--adaptive", args->adaptive,
-      "solve, then split receivers where the strongest shooters' irradiance (with visibility) varies across the "
-      "patch, corners against centroid, beyond --adaptive-target (shadow boundaries, corners), and solve again");
+      "split receivers where the shot irradiance (with visibility) varies across the patch, corners against "
+      "centroid, beyond --adaptive-target (shadow boundaries, corners); see --adaptive-mode");
   adaptive->excludes(sub->get_option("--snapshots"));
   adaptive->excludes(sub->get_option("--snapshot-every"));
   sub->add_option("--adaptive-target", args->adaptive_target,
                   "per group: the estimated discretisation error left unsplit, relative to its absorbed power")
-      ->default_val(pipeline::RefineOptions{}.target)->check(finite_in(1e-6, 1))->needs(adaptive);
-  sub->add_option("--adaptive-levels", args->adaptive_levels, "refinement levels after the first solve")
-      ->default_val(pipeline::RefineOptions{}.max_levels)->check(CLI::Range(1, 8))->needs(adaptive);
+      ->default_val(args->adaptive_target)->check(finite_in(1e-6, 1))->needs(adaptive);
+  sub->add_option("--adaptive-levels", args->adaptive_levels, "refinement levels (resolve: each followed by a solve; a-priori: direct-light markings before the one solve)")
+      ->default_val(args->adaptive_levels)->check(CLI::Range(1, 8))->needs(adaptive);
+  sub->add_option("--adaptive-mode", args->adaptive_mode,
+                  "a-priori: mark --adaptive-levels times from the emitters' direct light alone, then solve once; "
+                  "resolve: solve, mark from the solution, split, solve again, per level")
+      ->default_val(args->adaptive_mode)->check(CLI::IsMember({"a-priori", "resolve"}))->needs(adaptive);
+  sub->add_option("--adaptive-coarse-tolerance", args->adaptive_coarse_tolerance,
+                  "a-priori: first solve the unrefined mesh to this tolerance and mark from it (interreflection "
+                  "gradients), before the direct-light levels; 0: no such solve")
+      ->default_val(args->adaptive_coarse_tolerance)->check(CLI::Range(0.0, 1.0))->needs(adaptive);
+  sub->add_option("--adaptive-corner-levels", args->adaptive_corner_levels,
+                  "a-priori: the first N direct-light levels also split every patch at a concave edge (wall-floor, "
+                  "block-floor lines), at most --adaptive-levels")
+      ->default_val(args->adaptive_corner_levels)->check(CLI::Range(0, 8))->needs(adaptive);
   sub->add_option("--estimate-shooters", args->adaptive_shooters,
                   "the strongest patches (radiosity power) evaluated at every patch's corners and centroid, for the "
                   "error estimate and --adaptive's marking")

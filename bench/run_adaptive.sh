@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Adaptive subdivision against uniform meshes on the Cornell box (issue 14), 2 threads: worst group
-# power error against a fine exact-shadow reference (diag/80, --shadows exact, tolerance 1e-6; its
-# own error stated by comparing it with diag/40 at the same settings), wall time, patches, and the
-# solve's own error_estimate. wall_s: the whole process (read, mesh, solve, the error estimate,
-# export); total_s: the report's timings_s.total (without the estimate's pass). Writes bench/results/adaptive_cornell_box.txt.
-#   bench/run_adaptive.sh [BUILD_DIR]      REF_DIR=folder keeps (and reuses) the two reference solves
+# power error against a Richardson-extrapolated reference (bench/richardson.py: per group, from the
+# uniform exact-shadow solves at diag/20, diag/40 and diag/80, tolerance 1e-6, with the observed
+# order and the reference's own uncertainty), wall time, patches, and the solve's own
+# error_estimate. wall_s: the whole process (read, mesh, solve, the error estimate, export);
+# total_s: the report's timings_s.total (without the estimate's pass).
+# Writes bench/results/adaptive_cornell_box.txt and bench/results/adaptive_reference.txt.
+#   bench/run_adaptive.sh [BUILD_DIR]      REF_DIR=folder keeps (and reuses) the three reference solves
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build}
@@ -18,16 +20,19 @@ mkdir -p "$ref"
 "$exe" solve "$scene" -q -o "$work/d.vtp" --tolerance 0.5
 diag=$(python3 -c "import json; print(json.load(open('$work/d.json'))['patch_size_m'] * 40)")
 size() { python3 -c "print($diag / $1)"; }
-for k in 40 80; do
+for k in 20 40 80; do
   if [ ! -s "$ref/exact$k.csv" ]; then
     /usr/bin/time -f "%e" -o "$ref/exact$k.time" "$exe" solve "$scene" --patch-size "$(size $k)" --shadows exact \
       --tolerance 1e-6 --threads 2 -q -o "$ref/exact$k.vtp" --faces-output "$ref/exact$k.csv"
   fi
 done
+python3 bench/richardson.py "$ref/exact20.csv" "$ref/exact40.csv" "$ref/exact80.csv" "$ref/richardson.csv" \
+  > bench/results/adaptive_reference.txt
 out=bench/results/adaptive_cornell_box.txt
 {
   echo "# bench/run_adaptive.sh at $(git describe --always --dirty) on $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg); 2 threads"
-  echo "# reference: diag/80 exact, tolerance 1e-6, $(cat "$ref/exact80.time") s; diag/40 exact against it: $(python3 bench/group_error.py "$ref/exact40.csv" "$ref/exact80.csv")"
+  echo "# reference: Richardson from diag/20, 40, 80 exact, tolerance 1e-6 ($(cat "$ref/exact20.time"), $(cat "$ref/exact40.time"), $(cat "$ref/exact80.time") s; bench/results/adaptive_reference.txt);"
+  echo "#   its uncertainty: $(tail -1 bench/results/adaptive_reference.txt | sed 's/^# //'); diag/80 exact against it: $(python3 bench/group_error.py "$ref/exact80.csv" "$ref/richardson.csv")"
   printf "%-44s %8s %8s %8s %12s %12s\n" setting patches wall_s total_s group_error estimate
 } > "$out"
 run() {  # label, then solve options
@@ -37,19 +42,32 @@ run() {  # label, then solve options
   "$exe" solve "$scene" --threads 2 -q -o "$work/s.vtp" --faces-output "$work/s.csv" "$@"
   t1=$(date +%s.%N)
   local err est n total
-  err=$(python3 bench/group_error.py "$work/s.csv" "$ref/exact80.csv" | cut -d' ' -f1)
+  err=$(python3 bench/group_error.py "$work/s.csv" "$ref/richardson.csv" | cut -d' ' -f1)
   est=$(python3 -c "import json; print('%.3g' % json.load(open('$work/s.json'))['error_estimate']['total'])")
   n=$(python3 -c "import json; print(json.load(open('$work/s.json'))['patches'])")
   total=$(python3 -c "import json; print('%.3f' % json.load(open('$work/s.json'))['timings_s']['total'])")
   printf "%-44s %8s %8.3f %8s %12.3g %12s\n" "$label" "$n" "$(python3 -c "print($t1 - $t0)")" "$total" "$err" "$est" | tee -a "$out"
 }
-for k in 10 20 40; do run "uniform diag/$k ray 1e-3" --patch-size "$(size $k)"; done
+for k in 10 20 30 40; do run "uniform diag/$k ray 1e-3" --patch-size "$(size $k)"; done
 run "uniform diag/40 exact 1e-3" --patch-size "$(size 40)" --shadows exact
-for t in 5e-3 1e-3; do
-  for l in 1 2 3; do run "adaptive diag/10 target $t levels $l ray" --patch-size "$(size 10)" --adaptive --adaptive-target $t --adaptive-levels $l; done
-done
-for t in 2e-3 1e-3; do
-  for l in 1 2; do run "adaptive diag/20 target $t levels $l ray" --patch-size "$(size 20)" --adaptive --adaptive-target $t --adaptive-levels $l; done
-done
-run "adaptive diag/10 target 5e-3 levels 2 exact" --patch-size "$(size 10)" --adaptive --adaptive-levels 2 --shadows exact
+# a-priori (the default mode): direct-light levels L, the first C of them also at concave edges
+# (--adaptive-corner-levels), optionally after a loose solve (--adaptive-coarse-tolerance).
+ap() {  # k target levels corner_levels [coarse]
+  local extra=() label="a-priori diag/$1 t $2 L$3 C$4"
+  if [ -n "${5:-}" ]; then extra=(--adaptive-coarse-tolerance "$5"); label="$label coarse $5"; fi
+  run "$label" --patch-size "$(size $1)" --adaptive --adaptive-target "$2" --adaptive-levels "$3" \
+    --adaptive-corner-levels "$4" "${extra[@]}"
+}
+ap 20 1e-3 1 0
+ap 20 1e-3 1 1
+ap 20 3e-3 1 1
+ap 15 1e-3 1 1
+ap 15 1e-3 2 2
+ap 10 1e-3 2 2
+ap 20 1e-3 2 0
+ap 20 1e-3 2 1
+ap 30 1e-3 1 1
+ap 20 1e-3 1 0 0.1
+ap 20 1e-3 1 1 0.1
+for l in 1 2; do run "resolve diag/20 t 1e-3 L$l" --patch-size "$(size 20)" --adaptive --adaptive-mode resolve --adaptive-target 1e-3 --adaptive-levels $l; done
 echo "wrote $out"

@@ -378,12 +378,146 @@ partition::FrozenScene split_patches(const partition::FrozenScene& s, const std:
   return o;
 }
 
-Expected<AdaptiveResult> solve_adaptive(const meshing::InputScene& input, partition::FrozenScene scene,
-                                        const RefineOptions& opt,
-                                        const std::function<Expected<solver::Solution>(const partition::FrozenScene&)>& solve) {
+std::vector<std::uint8_t> concave_edge_patches(const partition::FrozenScene& s) {
+  const std::size_t n = s.size();
+  std::vector<std::uint8_t> out(n, 0);
+  // Per input face: its plane (the first patch's normal and corner) and its bounding box.
+  struct Face {
+    bool seen = false;
+    Vec3 normal, point, lo, hi;
+  };
+  std::uint32_t faces = 0;
+  for (const auto f : s.source_face) faces = std::max(faces, f + 1);
+  std::vector<Face> face(faces);
+  for (std::size_t i = 0; i < n; ++i) {
+    auto& f = face[s.source_face[i]];
+    for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
+      const Vec3 q = s.corner(c);
+      if (!f.seen) {
+        f = {true, s.normal(i), q, q, q};
+        continue;
+      }
+      f.lo = {std::min(f.lo.x, q.x), std::min(f.lo.y, q.y), std::min(f.lo.z, q.z)};
+      f.hi = {std::max(f.hi.x, q.x), std::max(f.hi.y, q.y), std::max(f.hi.z, q.z)};
+    }
+  }
+  const double eps = tol::kOnPlaneRel * s.diagonal;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Vec3 c = s.centroid(i), ni = s.normal(i);
+      for (std::uint32_t g = 0; g < faces && !out[i]; ++g) {
+        const auto& f = face[g];
+        if (!f.seen || g == s.source_face[i] || dot(ni, f.normal) > 1 - tol::kCoplanarCos) continue;
+        if (!(dot(c - f.point, f.normal) > eps)) continue;  // behind or on the face: not concave
+        for (auto k = s.corner_offset[i]; k < s.corner_offset[i + 1]; ++k) {
+          const Vec3 q = s.corner(k);
+          if (std::abs(dot(q - f.point, f.normal)) <= eps && q.x >= f.lo.x - eps && q.x <= f.hi.x + eps &&
+              q.y >= f.lo.y - eps && q.y <= f.hi.y + eps && q.z >= f.lo.z - eps && q.z <= f.hi.z + eps) {
+            out[i] = 1;
+            break;
+          }
+        }
+      }
+    }
+  });
+  return out;
+}
+
+solver::Solution emitters_only(const partition::FrozenScene& s) {
+  solver::Solution sol;
+  sol.bands = s.bands;
+  for (int b = 0; b < 3; ++b) {
+    sol.radiosity[b] = s.emission[b];
+    sol.unshot[b].assign(s.size(), 0.0);
+    sol.irradiance[b].assign(s.size(), 0.0);
+  }
+  return sol;
+}
+
+namespace {
+
+/// Marks `scene` from `var` under `sol` and splits it; false when nothing was marked.
+/// `also`: patches split besides the marked ones (never below the smallest size; empty: none).
+bool refine_level(partition::FrozenScene& scene, const solver::Solution& sol, const Variation& var, double target,
+                  RefineLevel& lv, const std::vector<std::uint8_t>& also = {}) {
+  const auto tm = std::chrono::steady_clock::now();
+  lv.patches_before = scene.size();
+  lv.rays = var.rays;
+  lv.marks = mark_patches(scene, sol, var, target);
+  const double min_area = std::pow(scene.diagonal / tol::kMinDivision, 2);
+  for (std::size_t i = 0; i < also.size(); ++i)
+    if (also[i] && !lv.marks.split[i] && scene.area[i] >= 4 * min_area) {
+      lv.marks.split[i] = 1;
+      ++lv.marks.corner;
+    }
+  const bool none = lv.marks.shadow_boundary + lv.marks.gradient + lv.marks.corner == 0;
+  if (!none) scene = split_patches(scene, lv.marks.split, &lv.split);
+  lv.marks.split.clear();
+  lv.patches_after = scene.size();
+  lv.mark_s = var.seconds + seconds_since(tm);
+  return !none;
+}
+
+Expected<AdaptiveResult> solve_a_priori(const meshing::InputScene& input, partition::FrozenScene scene,
+                                        const RefineOptions& opt, const LevelSolve& solve) {
   const auto t0 = std::chrono::steady_clock::now();
   AdaptiveResult out;
-  auto sol = solve(scene);
+  if (opt.coarse_tolerance > 0) {
+    const auto ts = std::chrono::steady_clock::now();
+    auto coarse = solve(scene, opt.coarse_tolerance);
+    if (!coarse) return coarse.error();
+    RefineLevel lv;
+    lv.solve_s = seconds_since(ts);
+    lv.shots = coarse->shots;
+    auto var = irradiance_variation(input, scene, *coarse, opt.variation);
+    if (!var) return var.error();
+    if (coarse->stopped) {  // the caller's stop token: its state is the result, as in Resolve
+      out.variation = std::move(*var);
+      out.scene = std::move(scene);
+      out.solution = std::move(*coarse);
+      out.seconds = seconds_since(t0);
+      return out;
+    }
+    refine_level(scene, *coarse, *var, opt.target, lv);
+    out.levels.push_back(std::move(lv));
+  }
+  // The emitters' direct light alone: every emitter patch a shooter.
+  VariationOptions direct = opt.variation;
+  for (int level = 0; level < opt.max_levels; ++level) {
+    const auto lit = emitters_only(scene);
+    direct.shooters = static_cast<int>(std::min<std::size_t>(scene.size(), 1u << 30));
+    auto var = irradiance_variation(input, scene, lit, direct);
+    if (!var) return var.error();
+    RefineLevel lv;
+    lv.direct = true;
+    std::vector<std::uint8_t> corners;
+    if (level < opt.corner_levels) corners = concave_edge_patches(scene);
+    const bool split = refine_level(scene, lit, *var, opt.target, lv, corners);
+    out.levels.push_back(std::move(lv));
+    if (!split) {
+      out.stopped_smooth = true;
+      break;
+    }
+  }
+  auto sol = solve(scene, 0);
+  if (!sol) return sol.error();
+  auto var = irradiance_variation(input, scene, *sol, opt.variation);
+  if (!var) return var.error();
+  out.variation = std::move(*var);
+  out.scene = std::move(scene);
+  out.solution = std::move(*sol);
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+}  // namespace
+
+Expected<AdaptiveResult> solve_adaptive(const meshing::InputScene& input, partition::FrozenScene scene,
+                                        const RefineOptions& opt, const LevelSolve& solve) {
+  if (opt.mode == RefineMode::APriori) return solve_a_priori(input, std::move(scene), opt, solve);
+  const auto t0 = std::chrono::steady_clock::now();
+  AdaptiveResult out;
+  auto sol = solve(scene, 0);
   if (!sol) return sol.error();
   for (int level = 0;; ++level) {
     auto var = irradiance_variation(input, scene, *sol, opt.variation);
@@ -392,24 +526,15 @@ Expected<AdaptiveResult> solve_adaptive(const meshing::InputScene& input, partit
       out.variation = std::move(*var);
       break;
     }
-    const auto tm = std::chrono::steady_clock::now();
     RefineLevel lv;
-    lv.patches_before = scene.size();
-    lv.rays = var->rays;
-    lv.marks = mark_patches(scene, *sol, *var, opt.target);
-    const bool none = lv.marks.shadow_boundary + lv.marks.gradient == 0;
-    if (!none) scene = split_patches(scene, lv.marks.split, &lv.split);
-    lv.marks.split.clear();
-    lv.patches_after = scene.size();
-    lv.mark_s = var->seconds + seconds_since(tm);
-    if (none) {
+    if (!refine_level(scene, *sol, *var, opt.target, lv)) {
       out.levels.push_back(std::move(lv));
       out.stopped_smooth = true;
       out.variation = std::move(*var);
       break;
     }
     const auto ts = std::chrono::steady_clock::now();
-    sol = solve(scene);
+    sol = solve(scene, 0);
     if (!sol) return sol.error();
     lv.solve_s = seconds_since(ts);
     lv.shots = sol->shots;

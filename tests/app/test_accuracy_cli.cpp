@@ -71,6 +71,18 @@ BOOST_AUTO_TEST_CASE(adaptive_reports_its_levels_and_an_error_estimate) {
   const auto& est = j["error_estimate"];
   BOOST_TEST(est["total"].get<double>() >= est["discretisation"].get<double>());
   BOOST_TEST(run_cli("solve " + cornell() + " --adaptive-target 0.01 -o " + vtp.string()).code == 2);  // needs --adaptive
+  // The default a-priori mode marks from the direct light (no solve before the final one), and
+  // its first level also splits the patches at concave edges; resolve solves after each level.
+  BOOST_TEST(j["adaptive"]["mode"] == "a-priori");
+  BOOST_TEST(levels[0]["direct"].get<bool>());
+  BOOST_TEST(levels[0]["shots"].get<int>() == 0);
+  BOOST_TEST(levels[0]["split_corner"].get<int>() > 0);
+  const auto re = run_cli("solve " + cornell() + " --patch-size 0.2 --adaptive --adaptive-mode resolve -o " + vtp.string());
+  BOOST_REQUIRE_MESSAGE(re.code == 0, re.err);
+  const auto k = nlohmann::json::parse(slurp(fs::path(vtp).replace_extension(".json")));
+  BOOST_TEST(!k["adaptive"]["levels"][0]["direct"].get<bool>());
+  BOOST_TEST(k["adaptive"]["levels"][0]["shots"].get<int>() > 0);
+  BOOST_TEST(run_cli("solve " + cornell() + " --adaptive --adaptive-mode sideways -o " + vtp.string()).code == 2);
 }
 
 BOOST_AUTO_TEST_CASE(target_error_picks_a_rule_and_refuses_manual_settings) {

@@ -80,11 +80,10 @@ pipeline::PreparedScene prepared(const fs::path& path, double divisions) {
   return std::move(*p);
 }
 
-std::function<Expected<solver::Solution>(const partition::FrozenScene&)> solver_with(double tolerance,
-                                                                                     solver::Shadows shadows) {
-  return [=](const partition::FrozenScene& s) {
+pipeline::LevelSolve solver_with(double tolerance, solver::Shadows shadows) {
+  return [=](const partition::FrozenScene& s, double t) {
     solver::SolveOptions o;
-    o.shooting.tolerance = tolerance;
+    o.shooting.tolerance = t > 0 ? t : tolerance;
     o.shooting.shadows = shadows;
     return solver::solve(s, o);
   };
@@ -175,7 +174,7 @@ BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
   for (const double a : r->scene.area) a1 += a;
   BOOST_TEST(std::abs(a1 - a0) <= 1e-12 * a0);
   // The estimate on the refined scene is smaller than on the coarse one.
-  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene);
+  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene, 0);
   BOOST_REQUIRE(coarse.ok());
   auto v0 = pipeline::irradiance_variation(p.input, p.scene, *coarse);
   BOOST_REQUIRE(v0.ok());
@@ -201,11 +200,11 @@ BOOST_AUTO_TEST_CASE(a_smooth_scene_adds_no_patches) {
 BOOST_AUTO_TEST_CASE(a_refined_solve_is_closer_to_a_fine_reference) {
   const auto path = shadow_box();
   auto fine = prepared(path, 40);
-  auto ref = solver_with(1e-6, solver::Shadows::Exact)(fine.scene);
+  auto ref = solver_with(1e-6, solver::Shadows::Exact)(fine.scene, 0);
   BOOST_REQUIRE(ref.ok());
   const auto want = group_power(fine.input, fine.scene, *ref);
   auto p = prepared(path, 5);
-  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene);
+  auto coarse = solver_with(1e-4, solver::Shadows::Ray)(p.scene, 0);
   BOOST_REQUIRE(coarse.ok());
   const double e0 = worst_group_error(group_power(p.input, p.scene, *coarse), want);
   auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 3},
@@ -233,6 +232,93 @@ BOOST_AUTO_TEST_CASE(one_and_two_threads_refine_alike) {
   BOOST_TEST(out[0].scene.vx == out[1].scene.vx);
   for (int b = 0; b < 3; ++b) BOOST_TEST(out[0].solution.radiosity[b] == out[1].solution.radiosity[b]);
   BOOST_TEST(out[0].variation.spread == out[1].variation.spread);
+}
+
+BOOST_AUTO_TEST_CASE(concave_edges_are_the_box_faces_perimeters) {
+  // Every patch of the box's six sides touching another side is at a concave edge; the floating
+  // plate (both sides) and the lamp touch nothing, and no patch inside a side is marked.
+  auto p = prepared(shadow_box(), 10);
+  const auto& s = p.scene;
+  const auto marked = pipeline::concave_edge_patches(s);
+  std::size_t want = 0, got = 0, wrong = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const auto& g = p.input.groups[p.input.face_group[s.source_face[i]]];
+    bool edge = false;
+    const Vec3 n = s.normal(i);
+    const double nn[3] = {n.x, n.y, n.z};
+    for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
+      const Vec3 q = s.corner(c) + s.origin;
+      const double qq[3] = {q.x, q.y, q.z};
+      for (int a = 0; a < 3; ++a)
+        if (std::abs(nn[a]) < 0.5 && (std::abs(qq[a]) < 1e-9 || std::abs(qq[a] - 1) < 1e-9)) edge = true;
+    }
+    edge = edge && g != "plate" && g != "lamp";
+    want += edge;
+    got += marked[i];
+    wrong += marked[i] != (edge ? 1 : 0);
+  }
+  BOOST_TEST_MESSAGE(want << " perimeter patches of " << s.size() << ", " << got << " marked");
+  BOOST_TEST(want > 0u);
+  BOOST_TEST(wrong == 0u);
+}
+
+// A priori: a lamp above a floor with a plate between them. One direct-light level splits only
+// floor patches that reach into the plate's penumbra on the floor (the ring between the umbra
+// [0.317, 0.683]² and the lit region outside [0.183, 0.817]², from the lamp's and the plate's
+// edges), and the scene is solved once.
+BOOST_AUTO_TEST_CASE(a_priori_marking_splits_the_penumbra_only_and_solves_once) {
+  auto p = prepared(shadow_box(), 10);
+  int solves = 0;
+  const auto inner = solver_with(1e-3, solver::Shadows::Ray);
+  const pipeline::LevelSolve counting = [&](const partition::FrozenScene& s, double t) {
+    ++solves;
+    return inner(s, t);
+  };
+  auto r = pipeline::solve_adaptive(p.input, p.scene,
+                                    {.target = 2e-2, .max_levels = 1, .mode = pipeline::RefineMode::APriori}, counting);
+  BOOST_REQUIRE(r.ok());
+  BOOST_TEST(solves == 1);
+  BOOST_REQUIRE(r->levels.size() == 1u);
+  BOOST_TEST(r->levels[0].direct);
+  BOOST_TEST(r->levels[0].shots == 0);
+  std::uint32_t floor = 0;
+  while (p.input.groups[floor] != "floor") ++floor;
+  // Floor patches before and after: the parents are the ones whose area shrank.
+  double parent_area = 0;
+  std::size_t before = 0, straddling = 0;
+  const double lo_out = 0.183, lo_in = 0.317, hi_in = 0.683, hi_out = 0.817;
+  for (std::size_t i = 0; i < p.scene.size(); ++i) {
+    if (p.input.face_group[p.scene.source_face[i]] != floor) continue;
+    ++before;
+    parent_area = std::max(parent_area, p.scene.area[i]);
+    double x0 = 1, x1 = 0, y0 = 1, y1 = 0;
+    for (auto c = p.scene.corner_offset[i]; c < p.scene.corner_offset[i + 1]; ++c) {  // input coordinates
+      const Vec3 q = p.scene.corner(c) + p.scene.origin;
+      x0 = std::min(x0, q.x); x1 = std::max(x1, q.x);
+      y0 = std::min(y0, q.y); y1 = std::max(y1, q.y);
+    }
+    const bool in_outer = x1 > lo_out && x0 < hi_out && y1 > lo_out && y0 < hi_out;
+    const bool inside_umbra = x0 >= lo_in && x1 <= hi_in && y0 >= lo_in && y1 <= hi_in;
+    if (in_outer && !inside_umbra) ++straddling;
+  }
+  std::size_t children = 0, outside = 0;
+  const double h = std::sqrt(parent_area);
+  for (std::size_t i = 0; i < r->scene.size(); ++i) {
+    if (p.input.face_group[r->scene.source_face[i]] != floor || r->scene.area[i] > 0.5 * parent_area) continue;
+    ++children;
+    const Vec3 c = r->scene.centroid(i) + r->scene.origin;
+    // A child's centroid lies within half a parent of its parent's box, which meets the ring.
+    const bool near_outer = c.x > lo_out - h && c.x < hi_out + h && c.y > lo_out - h && c.y < hi_out + h;
+    const bool deep_umbra = c.x > lo_in + h && c.x < hi_in - h && c.y > lo_in + h && c.y < hi_in - h;
+    if (!near_outer || deep_umbra) ++outside;
+  }
+  BOOST_TEST_MESSAGE("floor " << before << " patches, " << straddling << " meet the penumbra; " << children
+                              << " children after the direct level");
+  BOOST_TEST(children > 0u);
+  BOOST_TEST(outside == 0u);                     // nothing split away from the penumbra
+  BOOST_TEST(children <= 4 * straddling);        // at most the straddling ones
+  BOOST_TEST(r->levels[0].marks.shadow_boundary > 0u);
+  BOOST_TEST(r->solution.converged);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

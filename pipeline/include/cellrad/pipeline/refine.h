@@ -71,6 +71,7 @@ struct Marks {
   std::size_t gradient = 0;               // marked: irradiance varies, visibility agrees
   std::size_t at_min_size = 0;            // would be marked, but already at the smallest size
   std::size_t smooth = 0;                 // left whole: the group's budget holds without them
+  std::size_t corner = 0;                 // marked only for lying at a concave edge (corner_levels)
 };
 [[nodiscard]] Marks mark_patches(const partition::FrozenScene& scene, const solver::Solution& solution,
                                  const Variation& variation, double target);
@@ -89,9 +90,25 @@ struct SplitStats {
 [[nodiscard]] partition::FrozenScene split_patches(const partition::FrozenScene& scene,
                                                    const std::vector<std::uint8_t>& split, SplitStats* stats = nullptr);
 
+/// How the levels are marked.
+enum class RefineMode {
+  /// Before any full solve: each level marks from the emitters' direct light alone (B = E, every
+  /// emitter patch a shooter, with visibility: the lights' shadow boundaries, the blocks' contact
+  /// lines), after an optional loose solve on the first mesh for the interreflection gradients;
+  /// then one solve of the final mesh.
+  APriori,
+  /// Solve, mark from the solution, split, solve the refined scene anew, per level.
+  Resolve,
+};
+
 struct RefineOptions {
   double target = 5e-3;  // per group: the discretisation estimate left unmarked, relative to its absorbed power
-  int max_levels = 3;    // refinement levels after the first solve (0: none)
+  int max_levels = 3;    // refinement levels (Resolve: after the first solve; 0: none)
+  RefineMode mode = RefineMode::Resolve;
+  double coarse_tolerance = 0;  // APriori: first a solve of the unrefined scene to this tolerance,
+                                // marked like a Resolve level (0: none)
+  int corner_levels = 0;        // APriori: the first this many direct levels also split every patch
+                                // at a concave edge (concave_edge_patches), at most max_levels
   VariationOptions variation;
 };
 
@@ -101,8 +118,10 @@ struct RefineLevel {
   Marks marks;                  // the counts (marks.split is dropped)
   SplitStats split;
   std::uint64_t rays = 0;       // the marking's visibility rays
-  double mark_s = 0, solve_s = 0;
+  double mark_s = 0, solve_s = 0;  // solve_s: the solve whose solution this level marked from
+                                   // (APriori's coarse solve), or the solve after it (Resolve)
   std::int64_t shots = 0;
+  bool direct = false;             // marked from the emitters' direct light alone (no solve)
 };
 
 struct AdaptiveResult {
@@ -114,12 +133,25 @@ struct AdaptiveResult {
   double seconds = 0;
 };
 
-/// Solves `scene`, then up to options.max_levels times: marks, splits, solves the refined scene
-/// anew (rows and B from scratch: light already shot with the coarse patches' factors would keep
-/// the coarse shadow boundaries), until nothing is marked. `solve` is the caller's solve (its
-/// options, effects and monitor); it is called once per level.
-[[nodiscard]] Expected<AdaptiveResult> solve_adaptive(
-    const meshing::InputScene& input, partition::FrozenScene scene, const RefineOptions& options,
-    const std::function<Expected<solver::Solution>(const partition::FrozenScene&)>& solve);
+/// Per patch, 1 where it meets another input face at a concave edge: a corner of the patch lies on
+/// the other face's plane (within tol::kOnPlaneRel of the diagonal, inside the face's bounding box)
+/// and its centroid in front of it (the wall-floor and block-floor lines, where the kernel between
+/// the two faces' neighbouring patches is singular and the constant-patch rule errs most).
+[[nodiscard]] std::vector<std::uint8_t> concave_edge_patches(const partition::FrozenScene& scene);
+
+/// The solution of the emitters alone: B = E, no irradiance (what the direct marking shoots).
+[[nodiscard]] solver::Solution emitters_only(const partition::FrozenScene& scene);
+
+/// `solve(scene, tolerance)`: the caller's solve (its options, effects and monitor); tolerance 0
+/// means the caller's own, > 0 replaces it (APriori's coarse solve).
+using LevelSolve = std::function<Expected<solver::Solution>(const partition::FrozenScene&, double tolerance)>;
+
+/// Resolve: solves `scene`, then up to options.max_levels times: marks, splits, solves the refined
+/// scene anew (rows and B from scratch: light already shot with the coarse patches' factors would
+/// keep the coarse shadow boundaries), until nothing is marked; one solve per level.
+/// APriori: the optional coarse solve and its marks, then up to max_levels direct-light markings
+/// (until nothing is marked), then one solve of the final scene.
+[[nodiscard]] Expected<AdaptiveResult> solve_adaptive(const meshing::InputScene& input, partition::FrozenScene scene,
+                                                      const RefineOptions& options, const LevelSolve& solve);
 
 }  // namespace cellrad::pipeline

@@ -33,4 +33,15 @@ inline constexpr double kMinDivision = 640;
 /// averages exceeds the cell's own by 1/2: a sixth.
 inline constexpr double kNeighbourCurvatureShare = 1.0 / 6.0;
 
+/// A corner lies on another input face's plane (concave_edge_patches) within this fraction of the
+/// scene's diagonal. Unit: 1. Reason: faces that meet share their edge's coordinates to the
+/// input's precision (~1e-9 m in a metre-sized scene after recentring); 1e-7 of the diagonal (0.1 µm
+/// in a 1 m box) is far below any patch and far above that rounding.
+inline constexpr double kOnPlaneRel = 1e-7;
+
+/// Two faces whose normals' cosine exceeds 1 − kCoplanarCos are parallel: no concave edge between
+/// them. Unit: 1 (cosine). Reason: a face's patches share its normal to rounding; 1e-6 (0.08°)
+/// skips parallel faces and keeps every real fold (the Cornell box's blocks are tilted by 16°).
+inline constexpr double kCoplanarCos = 1e-6;
+
 }  // namespace cellrad::pipeline::tol
