@@ -274,10 +274,11 @@ void print_adaptive(const pipeline::AdaptiveResult& r, double target) {
               r.stopped_smooth ? " (the last marked nothing: every group within the target)" : "");
   for (std::size_t k = 0; k < r.levels.size(); ++k) {
     const auto& l = r.levels[k];
-    std::printf("    level %zu        %zu -> %zu patches%s: split %zu at shadow boundaries, %zu at gradients; %zu left "
-                "smooth, %zu at the smallest size (mark %.3f s, solve %.3f s)\n",
-                k + 1, l.patches_before, l.patches_after, l.direct ? " (direct light)" : "", l.marks.shadow_boundary,
-                l.marks.gradient, l.marks.smooth, l.marks.at_min_size, l.mark_s, l.solve_s);
+    std::printf("    level %zu        %zu -> %zu patches%s: split %zu at shadow boundaries, %zu at gradients, %zu at "
+                "concave edges; %zu left smooth, %zu at the smallest size (mark %.3f s, solve %.3f s)\n",
+                k + 1, l.patches_before, l.patches_after, l.direct ? " (direct light)" : " (from a solve)",
+                l.marks.shadow_boundary, l.marks.gradient, l.marks.corner, l.marks.smooth, l.marks.at_min_size, l.mark_s,
+                l.solve_s);
   }
 }
 
@@ -694,7 +695,7 @@ Command add_solve(CLI::App& app) {
   sub->add_option("--adaptive-coarse-tolerance", args->adaptive_coarse_tolerance,
                   "a-priori: first solve the unrefined mesh to this tolerance and mark from it (interreflection "
                   "gradients), before the direct-light levels; 0: no such solve")
-      ->default_val(args->adaptive_coarse_tolerance)->check(CLI::Range(0.0, 1.0))->needs(adaptive);
+      ->default_val(args->adaptive_coarse_tolerance)->check(finite_in(0, 1, true))->needs(adaptive);
   sub->add_option("--adaptive-corner-levels", args->adaptive_corner_levels,
                   "a-priori: the first N direct-light levels also split every patch at a concave edge (wall-floor, "
                   "block-floor lines), at most --adaptive-levels")
