@@ -48,7 +48,7 @@ run() {  # label, then solve options
   total=$(python3 -c "import json; print('%.3f' % json.load(open('$work/s.json'))['timings_s']['total'])")
   printf "%-44s %8s %8.3f %8s %12.3g %12s\n" "$label" "$n" "$(python3 -c "print($t1 - $t0)")" "$total" "$err" "$est" | tee -a "$out"
 }
-for k in 10 20 30 40; do run "uniform diag/$k ray 1e-3" --patch-size "$(size $k)"; done
+for k in 10 20 30 35 40 50; do run "uniform diag/$k ray 1e-3" --patch-size "$(size $k)"; done
 run "uniform diag/40 exact 1e-3" --patch-size "$(size 40)" --shadows exact
 # a-priori (the default mode): direct-light levels L, the first C of them also at concave edges
 # (--adaptive-corner-levels), optionally after a loose solve (--adaptive-coarse-tolerance).
@@ -66,6 +66,7 @@ ap 15 1e-3 2 2
 ap 10 1e-3 2 2
 ap 20 1e-3 2 0
 ap 20 1e-3 2 1
+ap 25 1e-3 1 1
 ap 30 1e-3 1 1
 ap 20 1e-3 1 0 0.1
 ap 20 1e-3 1 1 0.1
