@@ -72,3 +72,18 @@ ap 20 1e-3 1 0 0.1
 ap 20 1e-3 1 1 0.1
 for l in 1 2; do run "resolve diag/20 t 1e-3 L$l" --patch-size "$(size 20)" --adaptive --adaptive-mode resolve --adaptive-target 1e-3 --adaptive-levels $l; done
 echo "wrote $out"
+# Equal wall time: pairs of similar cost run alternately, three rounds (the load changes between runs).
+out=bench/results/adaptive_head_to_head.txt
+{
+  echo "# bench/run_adaptive.sh head to head at $(git describe --always --dirty), load $(cut -d' ' -f1 /proc/loadavg); 2 threads, three alternating rounds"
+  printf "%-44s %8s %8s %8s %12s %12s\n" setting patches wall_s total_s group_error estimate
+} > "$out"
+for round in 1 2 3; do
+  run "uniform diag/30 ray 1e-3" --patch-size "$(size 30)"
+  run "a-priori diag/20 defaults" --patch-size "$(size 20)" --adaptive
+  run "uniform diag/40 ray 1e-3" --patch-size "$(size 40)"
+  run "a-priori diag/25 defaults" --patch-size "$(size 25)" --adaptive
+  run "uniform diag/50 ray 1e-3" --patch-size "$(size 50)"
+  run "a-priori diag/30 defaults" --patch-size "$(size 30)" --adaptive
+done
+echo "wrote $out"
