@@ -3,6 +3,7 @@
 // shadow rays batched through the point kernel straight from precomputed receiver rules.
 #include <cellrad/solver/tolerances.h>
 #include <cellrad/solver/view_factor_matrix.h>
+#include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/shaft.h>
 #include <cellrad/solver/visibility.h>
 
@@ -10,6 +11,7 @@
 #include "cubature_bound.h"
 #include "facing.h"
 #include "kernel/dispatch.h"
+#include "shadow/shadow_tolerances.h"
 
 #include <tbb/combinable.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -90,7 +92,15 @@ struct ShooterScratch {
   std::vector<double> K, Kabs;
   std::vector<Vec3> corners;
   ShooterGeom geom;
+  // Exact shadows: the shooter's penumbra planes of occluder occluders_[k] are
+  // planes[pen[k] .. pen[k + 1]); pen[k] == pen[k + 1] with cannot_block[k]: it cannot block.
+  std::vector<SidePlane> planes;
+  std::vector<std::uint32_t> pen;
+  std::vector<std::uint8_t> cannot_block;
 };
+
+/// What the exact-shadow pretests settle for one pair (MatrixBuilder::pair_shadow).
+enum class PairShadow : std::uint8_t { none, covered, penumbra };
 
 /// One shooter's output column: acc[I] += A_j F_{j→i}, the error estimates (eacc, a column of
 /// scratch: adaptive only) and, when kept, the per-pair methods (ord, dep, ray); null pointers
@@ -144,6 +154,8 @@ class MatrixBuilder {
   void find_occluders();
   [[nodiscard]] bool may_block(std::size_t k, std::size_t j, std::size_t i, const Box& pair_box) const;
   [[nodiscard]] bool shadowed(std::size_t j, std::size_t i) const;
+  void shooter_penumbrae(std::size_t i, ShooterScratch& ss) const;
+  [[nodiscard]] PairShadow pair_shadow(std::size_t j, std::size_t i, const ShooterScratch& ss) const;
   [[nodiscard]] bool first_level_candidate(std::size_t j, std::size_t i, double& smin, double& rmin) const;
   [[nodiscard]] PatchRef patch_ref(std::size_t p) const;
   const std::vector<std::array<Vec3, 2>>& near_edges(std::size_t i, std::size_t j, ShooterScratch& ss) const;
@@ -361,6 +373,41 @@ bool MatrixBuilder::shadowed(std::size_t j, std::size_t i) const {
   for (auto k : occluders_)
     if (may_block(k, j, i, pb)) return true;
   return false;
+}
+
+// Exact shadows, per shooter i: each possible occluder's penumbra planes (penumbra_planes), once.
+void MatrixBuilder::shooter_penumbrae(std::size_t i, ShooterScratch& ss) const {
+  ss.planes.clear();
+  ss.pen.assign(1, 0);
+  ss.cannot_block.clear();
+  const PolygonView S = patch_ref(i).polygon;
+  const Vec3 nS = scene_.normal(i), cS = scene_.centroid(i);
+  for (auto k : occluders_) {
+    const bool blocks = k != i && penumbra_planes(S, nS, cS, patch_ref(k).polygon, eps_, ss.planes);
+    ss.cannot_block.push_back(!blocks);
+    ss.pen.push_back(static_cast<std::uint32_t>(ss.planes.size()));
+  }
+}
+
+// Exact shadows, a pair shadowed() keeps: `none` when receiver j's box lies outside the penumbra
+// of every occluder that may block (then no segment from j to i meets one: the pair is an
+// unobstructed pair, bit for bit), `covered` when one of those hides all of i from all of j
+// (occluder_hides_pair: every point's occluded factor is exactly 0), else `penumbra`.
+PairShadow MatrixBuilder::pair_shadow(std::size_t j, std::size_t i, const ShooterScratch& ss) const {
+  Box pb = box_[i];
+  pb.add(box_[j].lo);
+  pb.add(box_[j].hi);
+  const double slack = shadow_tol::kPenumbraSlackRel * scene_.diagonal;
+  bool penumbra = false;
+  for (std::size_t t = 0; t < occluders_.size(); ++t) {
+    const auto k = occluders_[t];
+    if (ss.cannot_block[t] || !may_block(k, j, i, pb)) continue;
+    const std::span<const SidePlane> planes{ss.planes.data() + ss.pen[t], ss.pen[t + 1] - ss.pen[t]};
+    if (box_outside_penumbra(planes, box_[j].lo, box_[j].hi, slack)) continue;
+    if (occluder_hides_pair(patch_ref(j).polygon, patch_ref(i).polygon, patch_ref(k).polygon)) return PairShadow::covered;
+    penumbra = true;
+  }
+  return penumbra ? PairShadow::penumbra : PairShadow::none;
 }
 
 // integrate_pair's own decisions for a clean pair, on the same planes (through corner 0): no
@@ -616,6 +663,8 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   const Vec3 cS = detail::corner_mean(ss.corners.data(), ss.corners.size());
   const double rS = detail::corner_radius(ss.corners.data(), ss.corners.size(), cS);
   std::uint64_t facing = 0;
+  const bool pretest = shadows_ && cull_;
+  if (pretest) shooter_penumbrae(i, ss);
   for (std::size_t j = 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
     if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly || row_of_patch_[j] < first_row) continue;
@@ -624,7 +673,19 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
       if (c == detail::kPairZero) continue;
     }
     ++facing;
-    const bool shadow = shadowed(j, i);
+    bool shadow = shadowed(j, i);
+    if (shadow && pretest) {
+      const PairShadow ps = pair_shadow(j, i, ss);
+      if (ps == PairShadow::covered) {  // exactly 0, no point evaluated
+        PairFormFactor r;
+        r.error_estimate = adaptive_ ? 0.0 : r.error_estimate;
+        r.method.order = o_.order;
+        r.method.shadowed = true;
+        add_pair(j, r, true, col, st);
+        continue;
+      }
+      shadow = ps == PairShadow::penumbra;
+    }
     double smin = 0, rmin = 0;
     const bool candidate = c == detail::kPairClean && !shadow && (!adaptive_ || first_level_candidate(j, i, smin, rmin));
     if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
