@@ -254,9 +254,78 @@ PlateTotal plate_total(int n, double a, bool exact) {
   return t;
 }
 
+/// The n × n split plates' matrix (one row per patch, order 3), every entry's estimate kept.
+solver::ViewFactorMatrix split_plates_matrix(const partition::FrozenScene& s, double tol, bool exact) {
+  std::vector<std::uint32_t> rows(s.size());
+  for (std::size_t k = 0; k < s.size(); ++k) rows[k] = static_cast<std::uint32_t>(s.source_face[k]);
+  solver::ViewFactorOptions o;
+  o.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = exact};
+  o.pair_methods = true;
+  auto m = solver::view_factor_matrix(s, rows, s.size(), o);
+  BOOST_REQUIRE(m.ok());
+  return std::move(*m);
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(exact_shadows_viewfactors)
+
+BOOST_AUTO_TEST_CASE(pairs_the_penumbra_test_settles_are_the_unobstructed_rule_bit_for_bit) {
+  // 10 × 10 plates (patch side 0.1), occluder [0.25, 0.75]² at z = 0.5: the segment from s (z = 0)
+  // to r (z = 1) crosses z = 0.5 at (s + r) / 2, so a pair of lower patch I and upper patch J
+  // misses the occluder when, in x or in y, the midpoints' interval lies strictly outside
+  // [0.25, 0.75]. Each such pair (one with a possible occluder in its shaft) must be exactly
+  // what the matrix without visibility gives it (the bounded rule or the ladder, as an
+  // unobstructed pair), value and estimate; a pair wholly in one shooter's umbra is 0 with
+  // estimate 0. Before the per-shooter penumbra test, 3e-14 differences (the shadowed cubature).
+  const int n = 10;
+  const auto s = prepared("split_plates_penumbra.obj", split_plates(n, 0.5));
+  const auto ex = split_plates_matrix(s, 1e-7, true);
+  const auto unob = split_plates_matrix(s, 1e-7, false);
+  const std::size_t N = s.size(), P = std::size_t(n * n);
+  std::size_t settled = 0, shaded_differ = 0, covered = 0, covered_exactly = 0;
+  auto misses = [](double s0, double r0, double h) {  // midpoints [(s0 + r0) / 2, (s0 + r0) / 2 + h]
+    const double lo = (s0 + r0) / 2, hi = lo + h;
+    return hi < 0.25 - 1e-9 || lo > 0.75 + 1e-9;
+  };
+  for (std::size_t I = 0; I < P; ++I)
+    for (std::size_t J = P; J < 2 * P; ++J) {
+      const double h = 1.0 / n;
+      const double ix = double(I / n) * h, iy = double(I % n) * h, jx = double((J - P) / n) * h, jy = double((J - P) % n) * h;
+      const double e = ex.exchange[J * N + I], f = unob.exchange[J * N + I];
+      if (misses(ix, jx, h) || misses(iy, jy, h)) {
+        ++settled;
+        BOOST_TEST(e == f, "pair " << I << ", " << J);
+        BOOST_TEST(ex.error[J * N + I] == unob.error[J * N + I]);
+      } else {
+        shaded_differ += e != f;
+        if (e == 0.0) {
+          ++covered;
+          // the pair umbra test (with its margin) settles most: exactly 0 with estimate 0; the
+          // rest (receivers up to the umbra's edge) are 0 at every point, the estimate rounding
+          covered_exactly += ex.error[J * N + I] == 0.0;
+          BOOST_TEST(ex.error[J * N + I] <= 1e-13);
+        }
+      }
+    }
+  BOOST_TEST(settled > 2000u);          // the pairs whose shaft the occluder's box only grazes
+  BOOST_TEST(shaded_differ > 4900u);    // the others do see the occluder
+  BOOST_TEST(covered == 4900u);
+  BOOST_TEST_MESSAGE("settled " << settled << ", covered " << covered << ", of those with estimate 0: " << covered_exactly);
+  BOOST_TEST(covered_exactly > 3000u);
+}
+
+BOOST_AUTO_TEST_CASE(exact_shadow_view_factors_do_not_depend_on_thread_count) {
+  const auto s = prepared("split_plates_threads.obj", split_plates(6, 0.5));
+  auto run = [&](int threads) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    return split_plates_matrix(s, 1e-7, true);
+  };
+  const auto a = run(1), b = run(2);
+  BOOST_TEST(a.exchange == b.exchange);
+  BOOST_TEST(a.error == b.error);
+  BOOST_TEST(a.row_error_max == b.row_error_max);
+}
 
 BOOST_AUTO_TEST_CASE(obstructed_plates_match_the_closed_form_and_shadowed_pairs_are_zero) {
   // Closed forms of the issue (plates 1 apart, centred occluder midway): 0.5 × 0.5 -> 0.0995062946,
