@@ -9,7 +9,8 @@
 #                empty shafts settled with no visibility work (next to the ray run's ray count).
 #   viewfactors  two unit squares 1 apart split 20 x 20 with a centred 0.5 x 0.5 double-sided
 #                occluder midway (generated here): `viewfactors --shadows exact` time (goal <= 1 s),
-#                its largest error estimate per factor (goal <= 1e-8), the plate-to-plate total
+#                and process user time, its largest error estimate per factor and its true largest
+#                entry error against the same at --ff-tol 1e-10 (goal <= 1e-8), the plate-to-plate total
 #                against the closed form 0.0995062946, and the sampled run's time for reference.
 # Usage: bash bench/run_shadows.sh [path/to/cellrad]   (default build/app/cellrad)
 # Writes bench/results/shadows.txt (the table printed).
@@ -68,23 +69,31 @@ open(f"{work}/plates20.obj", "w").write("\n".join(o) + "\n")
 open(f"{work}/plates.mtl", "w").write("newmtl light\nKd 0 0 0\nKe 1 1 1\n")
 EOF
 for mode in exact sampled; do
-  "$CELLRAD" viewfactors "$WORK/plates20.obj" --threads 1 --shadows "$mode" --dense -o "$WORK/plates_$mode.npy" -q
+  /usr/bin/time -f %U -o "$WORK/plates_$mode.user" \
+    "$CELLRAD" viewfactors "$WORK/plates20.obj" --threads 1 --shadows "$mode" --dense -o "$WORK/plates_$mode.npy" -q
 done
+# The reference for the true per-entry error: the same at --ff-tol 1e-10.
+"$CELLRAD" viewfactors "$WORK/plates20.obj" --threads 1 --shadows exact --ff-tol 1e-10 --dense -o "$WORK/plates_ref.npy" -q
 $PY - "$WORK" <<'EOF'
 import json, struct, sys
 work = sys.argv[1]
-def total(path):  # sum of A_I F_IJ over I on the lower plate, J on the upper (a .npy of float64)
+N, P = 802, 400
+def load(path):  # the dense F matrix (a .npy of float64)
     b = open(path, "rb").read()
     hl = struct.unpack("<H", b[8:10])[0]
-    N = 802
-    m = struct.unpack("<%dd" % (N * N), b[10 + hl:10 + hl + 8 * N * N])
-    P = 400
+    return struct.unpack("<%dd" % (N * N), b[10 + hl:10 + hl + 8 * N * N])
+def total(m):  # sum of A_I F_IJ over I on the lower plate, J on the upper
     return sum(m[I * N + J] for I in range(P) for J in range(P, 2 * P)) / P, sum(m[I * N + J] == 0.0 for I in range(P) for J in range(P, 2 * P))
+ref = load(f"{work}/plates_ref.npy")
 for mode in ("exact", "sampled"):
     r = json.load(open(f"{work}/plates_{mode}.json"))
-    F, zeros = total(f"{work}/plates_{mode}.npy")
-    print(f"viewfactors plates 20x20 ({mode}): {r['timings_s']['viewfactors']:.3f} s; max error estimate per factor "
-          f"{r['error_estimate_max']:.2e}; plate total {F:.10f} (closed form 0.0995062946, diff {F - 0.0995062946:+.1e}); "
+    m = load(f"{work}/plates_{mode}.npy")
+    F, zeros = total(m)
+    user = float(open(f"{work}/plates_{mode}.user").read().split()[-1])
+    err = max(abs(a - b) for a, b in zip(m, ref))
+    print(f"viewfactors plates 20x20 ({mode}): {r['timings_s']['viewfactors']:.3f} s (process user {user:.2f} s); "
+          f"max error estimate per factor {r['error_estimate_max']:.2e}, true max entry error {err:.1e} (against --ff-tol 1e-10); "
+          f"plate total {F:.10f} (closed form 0.0995062946, diff {F - 0.0995062946:+.1e}); "
           f"{zeros} of 160000 lower-to-upper entries exactly 0")
 EOF
 } | tee "$OUT"

@@ -36,7 +36,8 @@ struct ViewFactorStats {
   std::uint64_t patch_pairs = 0;          // ordered patch pairs considered (N·(N−1), N: patches in rows)
   std::uint64_t facing_pairs = 0;         // pairs that face each other (the rest have F = 0)
   std::uint64_t clipped_pairs = 0;
-  std::uint64_t shadowed_pairs = 0;       // pairs with a possible occluder (rays cast when S > 0)
+  std::uint64_t shadowed_pairs = 0;       // pairs with a possible occluder (rays cast when S > 0; exact
+                                          // shadows: those in some occluder's penumbra, covered ones included)
   std::uint64_t rays = 0;
   std::uint64_t evaluations = 0;
   std::uint64_t not_converged_pairs = 0;
