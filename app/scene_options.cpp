@@ -189,8 +189,8 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_option("--mask-res", a.mask_res, "blocked solver: R x R texels per mask")
       ->default_val(8)->check(CLI::Range(2, 1024));
   sub.add_option("--mask-kind", a.mask_kind,
-                 "blocked solver: portal (directions mapped onto the cell face crossed) or octahedral (one map of the sphere)")
-      ->default_val("portal")->check(CLI::IsMember({"portal", "octahedral"}));
+                 "blocked solver: portal (R x R texels on the cell face crossed), octahedral (one R x R map of the sphere) or polygon (the exact open region of the face crossed, as polygons; --mask-res unused)")
+      ->default_val("portal")->check(CLI::IsMember({"portal", "octahedral", "polygon"}));
   sub.add_flag("--no-mask-refine", a.mask_no_refine,
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");
   sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of the memory this process may use: the least of RAM, ulimit -v and its cgroup's limit)")
@@ -204,7 +204,9 @@ solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, s
           .max_shots = max_shots,
           .mask_res = a.mask_res,
           .visibility = a.visibility == "exact" ? solver::CellVisibility::Exact : solver::CellVisibility::Masks,
-          .mask_kind = a.mask_kind == "octahedral" ? solver::MaskKind::Octahedral : solver::MaskKind::Portal,
+          .mask_kind = a.mask_kind == "octahedral" ? solver::MaskKind::Octahedral
+                       : a.mask_kind == "polygon"  ? solver::MaskKind::Polygon
+                                                   : solver::MaskKind::Portal,
           .mask_refine = !a.mask_no_refine,
           .cache_mb = a.cache_mb,
           .reuse_rays = !a.no_ray_reuse};
@@ -212,6 +214,7 @@ solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, s
 
 std::string BlockedArgs::describe() const {
   if (visibility == "exact") return "exact visibility";
+  if (mask_kind == "polygon") return "polygon masks (exact regions)";
   const std::string r = std::to_string(mask_res);
   return mask_kind + " masks " + r + "x" + r + (mask_kind == "portal" && !mask_no_refine ? " (edges refined 8x8)" : "");
 }

@@ -412,7 +412,10 @@ int run(const SolveArgs& given) {
   if (method == "blocked")
     j["blocked_stats"] = {{"copies_forwarded", ss.copies_forwarded}, {"copies_stopped_by_empty_mask", ss.copies_stopped},
                           {"copies_left_scene", ss.copies_left_scene}, {"copies_processed", ss.copies_processed},
-                          {"copy_cache_hits", ss.copy_cache_hits}, {"mask_rays", ss.mask_rays}};
+                          {"copy_cache_hits", ss.copy_cache_hits}, {"mask_rays", ss.mask_rays},
+                          {"mask_regions", ss.mask_regions}, {"mask_region_vertices_max", ss.mask_region_vertices_max},
+                          {"mask_region_vertices_mean", ss.mask_regions ? double(ss.mask_region_vertices) / double(ss.mask_regions) : 0.0},
+                          {"mask_regions_capped", ss.mask_regions_capped}};
   // Blocked: each cell's memory at the end (its rows within its share of --cache-mb).
   std::uint64_t cell_max = 0, cell_sum = 0;
   if (!sol->cells.empty()) {
@@ -469,6 +472,11 @@ int run(const SolveArgs& given) {
       std::printf("  copies           %llu forwarded, %llu stopped by empty masks, %llu left the scene\n",
                   static_cast<unsigned long long>(ss.copies_forwarded), static_cast<unsigned long long>(ss.copies_stopped),
                   static_cast<unsigned long long>(ss.copies_left_scene));
+    if (method == "blocked" && ss.mask_regions > 0)
+      std::printf("  polygon regions  %llu sent, vertices mean %.1f max %llu, %llu capped\n",
+                  static_cast<unsigned long long>(ss.mask_regions), double(ss.mask_region_vertices) / double(ss.mask_regions),
+                  static_cast<unsigned long long>(ss.mask_region_vertices_max),
+                  static_cast<unsigned long long>(ss.mask_regions_capped));
     if (!sol->cells.empty())
       std::printf("  cell memory      max %.2f MiB, sum %.2f MiB over %zu cells (geometry, rows, pair tables, masks)\n",
                   double(cell_max) / (1024.0 * 1024.0), double(cell_sum) / (1024.0 * 1024.0), sol->cells.size());

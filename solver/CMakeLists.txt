@@ -14,6 +14,7 @@ add_library(cellrad_solver
   src/blocked.cpp
   src/exact_visibility.cpp
   src/portal_masks.cpp
+  src/polygon_masks.cpp
   src/octahedral_masks.cpp
   src/residual.cpp
   src/view_factor_stats.cpp

@@ -28,7 +28,7 @@ cellrad_test(test_partition SOURCES partition/test_partition.cpp LIBS cellrad::p
 cellrad_test(test_pipeline SOURCES pipeline/test_pipeline.cpp pipeline/test_accuracy.cpp LIBS cellrad::pipeline)
 cellrad_test(test_solver SPLIT_SLOW SOURCES solver/test_solver.cpp solver/test_viewfactors.cpp solver/test_kernel_paths.cpp
   LIBS cellrad::pipeline)
-target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp solver/test_grey_body.cpp)
+target_sources(test_solver PRIVATE solver/test_view_factor_stats.cpp solver/test_grey_body.cpp solver/test_polygon_masks.cpp)
 # test_kernel_paths.cpp calls each CPU path's entries directly (solver/src/kernel/dispatch.h).
 target_include_directories(test_solver PRIVATE ${PROJECT_SOURCE_DIR}/solver/src)
 # The solver suite (its fast cases) once more per forced CPU path; a path this CPU lacks exits 77

@@ -19,6 +19,7 @@
 #include "exact_visibility.h"
 #include "facing.h"
 #include "octahedral_masks.h"
+#include "polygon_masks.h"
 #include "portal_masks.h"
 #include "shooting_state.h"
 
@@ -85,6 +86,14 @@ std::uint64_t exits_bytes(const detail::PortalMasks::Exits& e) {
 std::uint64_t exits_bytes(const detail::OctahedralMasks::Exits& e) {
   std::uint64_t b = (e.open.w.capacity() + e.closed.w.capacity()) * 8 + e.forward.capacity() * sizeof(e.forward[0]);
   for (const auto& [cell, mask] : e.forward) b += mask.w.capacity() * 8;
+  return b;
+}
+std::uint64_t exits_bytes(const detail::PolygonMasks::Exits& e) {
+  std::uint64_t b = e.forward.capacity() * sizeof(e.forward[0]);
+  for (const auto& [cell, face] : e.forward) {
+    b += face.pieces.capacity() * sizeof(face.pieces[0]);
+    for (const auto& p : face.pieces) b += p.capacity() * sizeof(detail::P2);
+  }
   return b;
 }
 std::uint64_t exits_bytes(const detail::ExactVisibility::Exits& e) { return e.capacity() * sizeof(e[0]); }
@@ -540,6 +549,8 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
     }
     return run_schedule(scene, options, cell_rays, std::move(exact.value()), bvh ? &*bvh : nullptr);
   }
+  if (options.mask_kind == MaskKind::Polygon)
+    return run_schedule(scene, options, cell_rays, detail::PolygonMasks(ctx, tol::kPolygonMaskMaxVertices));
   if (options.mask_kind == MaskKind::Portal)
     return run_schedule(scene, options, cell_rays, detail::PortalMasks(ctx, options.mask_res, options.mask_refine));
   return run_schedule(scene, options, cell_rays, detail::OctahedralMasks(ctx, options.mask_res));

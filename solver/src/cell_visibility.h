@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <concepts>
+#include <map>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -82,6 +83,64 @@ enum class CopyEnd {
   Stopped,    // the cell's patches closed every direction it had (Figure 3, line 24)
   LeftScene,  // whatever was still open left the scene's box here
   Untracked,  // the visibility keeps no directions (exact)
+};
+
+/// Calls f(a, side, next) for each face (axis a, side -1 lo / +1 hi) of cell l through which
+/// light from a shooter in cell `home` goes one cell further from home, into cell `next`; returns
+/// false if no such face leads to a neighbour (what was open there leaves the scene).
+template <class F>
+bool for_each_exit_face(const partition::FrozenScene& s, std::uint32_t l, std::uint32_t home, F&& f) {
+  const auto me = s.cell_coords(l), h = s.cell_coords(home);
+  bool any_interior = false;
+  for (int a = 0; a < 3; ++a)
+    for (int side : {-1, 1}) {
+      if (me[a] != h[a] && (me[a] > h[a]) != (side > 0)) continue;  // faces the shooter
+      auto nb = me;
+      nb[a] += side;
+      const std::int64_t next = s.cell_at(nb);
+      if (next < 0) continue;  // light through here leaves the scene
+      any_interior = true;
+      f(a, side, static_cast<std::uint32_t>(next));
+    }
+  return any_interior;
+}
+
+/// The waves of the visibilities that carry one map per cell face crossed (portal and polygon
+/// masks): the maps a shot's copies bring, by the cell they enter, and the next wave's.
+template <class Map>
+struct FaceWaves {
+  struct Exits {
+    std::vector<std::pair<std::uint32_t, Map>> forward;  // (neighbour cell, map on its face)
+    bool left_scene = false;  // no face led to a neighbour: what was open left the scene
+  };
+  struct Wave {
+    std::map<std::uint32_t, std::vector<Map>> portals, next;
+  };
+  static std::vector<std::uint32_t> cells(const Wave& wave) {
+    std::vector<std::uint32_t> out;
+    for (const auto& [m, maps] : wave.portals) out.push_back(m);
+    return out;
+  }
+  static std::vector<std::uint32_t> start(const Exits& e, Wave& wave) {
+    for (const auto& [m, map] : e.forward) wave.portals[m].push_back(map);
+    return cells(wave);
+  }
+  /// The maps cell l received in this wave (none: an empty list).
+  static const std::vector<Map>& incoming(const Wave& wave, std::uint32_t l) {
+    static const std::vector<Map> none;
+    const auto it = wave.portals.find(l);
+    return it != wave.portals.end() ? it->second : none;
+  }
+  static CopyEnd add(const Exits& e, Wave& wave) {
+    for (const auto& [m, map] : e.forward) wave.next[m].push_back(map);
+    if (!e.forward.empty()) return CopyEnd::Forwarded;
+    return e.left_scene ? CopyEnd::LeftScene : CopyEnd::Stopped;  // Figure 3, line 24: every map is closed
+  }
+  static std::vector<std::uint32_t> advance(Wave& wave) {
+    wave.portals = std::move(wave.next);
+    wave.next.clear();
+    return cells(wave);
+  }
 };
 
 /// A visibility strategy V, used by the blocked schedule (blocked.cpp) as follows. A shot from

@@ -108,50 +108,12 @@ bool PortalMasks::face_map(std::uint32_t l, const ShooterGeometry& g, const std:
 
 PortalMasks::Exits PortalMasks::exits(std::uint32_t l, const ShooterGeometry& g, const std::vector<FaceMap>* in,
                                       SolveStats& stats) const {
-  const auto me = ctx_.s.cell_coords(l), home = ctx_.s.cell_coords(g.home);
   Exits out;
-  bool any_interior = false;
-  for (int a = 0; a < 3; ++a)
-    for (int side : {-1, 1}) {
-      if (me[a] != home[a] && (me[a] > home[a]) != (side > 0)) continue;  // faces the shooter
-      auto nb = me;
-      nb[a] += side;
-      const std::int64_t next = ctx_.s.cell_at(nb);
-      if (next < 0) continue;  // light through here leaves the scene
-      any_interior = true;
-      FaceMap fm;
-      if (face_map(l, g, in, a, side, fm, stats)) out.forward.emplace_back(static_cast<std::uint32_t>(next), std::move(fm));
-    }
-  out.left_scene = !any_interior;
+  out.left_scene = !for_each_exit_face(ctx_.s, l, g.home, [&](int a, int side, std::uint32_t next) {
+    FaceMap fm;
+    if (face_map(l, g, in, a, side, fm, stats)) out.forward.emplace_back(next, std::move(fm));
+  });
   return out;
-}
-
-std::vector<std::uint32_t> PortalMasks::start(const Exits& e, Wave& wave) const {
-  for (const auto& [m, fm] : e.forward) wave.portals[m].push_back(fm);
-  std::vector<std::uint32_t> cells;
-  for (const auto& [m, maps] : wave.portals) cells.push_back(m);
-  return cells;
-}
-
-PortalMasks::Exits PortalMasks::copy_exits(std::uint32_t l, const ShooterGeometry& g, const Wave& wave,
-                                           SolveStats& stats) const {
-  static const std::vector<FaceMap> none;
-  const auto it = wave.portals.find(l);
-  return exits(l, g, it != wave.portals.end() ? &it->second : &none, stats);
-}
-
-CopyEnd PortalMasks::add(const Exits& e, Wave& wave) const {
-  for (const auto& [m, fm] : e.forward) wave.next[m].push_back(fm);
-  if (!e.forward.empty()) return CopyEnd::Forwarded;
-  return e.left_scene ? CopyEnd::LeftScene : CopyEnd::Stopped;  // Figure 3, line 24: every mask is all zero
-}
-
-std::vector<std::uint32_t> PortalMasks::advance(Wave& wave) const {
-  wave.portals = std::move(wave.next);
-  wave.next.clear();
-  std::vector<std::uint32_t> cells;
-  for (const auto& [m, maps] : wave.portals) cells.push_back(m);
-  return cells;
 }
 
 }  // namespace cellrad::solver::detail

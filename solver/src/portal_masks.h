@@ -25,14 +25,9 @@ struct FaceMap {
 class PortalMasks {
  public:
   static constexpr int kFine = 8;  // sub-texels per side of a refined texel
-  struct Exits {
-    std::vector<std::pair<std::uint32_t, FaceMap>> forward;  // (neighbour cell, map on its face)
-    bool left_scene = false;  // no face led to a neighbour: what was open left the scene
-  };
-  /// A wave's masks by the cell they enter, and the next wave's.
-  struct Wave {
-    std::map<std::uint32_t, std::vector<FaceMap>> portals, next;
-  };
+  using Waves = FaceWaves<FaceMap>;
+  using Exits = Waves::Exits;  // (neighbour cell, map on its face)
+  using Wave = Waves::Wave;    // a wave's masks by the cell they enter, and the next wave's
 
   /// R = mask_res texels per side; `refine`: texels on an edge of a map split into kFine × kFine.
   PortalMasks(const CellContext& ctx, int mask_res, bool refine) : ctx_(ctx), R_(mask_res), refine_(refine) {}
@@ -40,14 +35,12 @@ class PortalMasks {
   [[nodiscard]] Exits origin_exits(std::uint32_t l, const ShooterGeometry& g, SolveStats& stats) const {
     return exits(l, g, nullptr, stats);
   }
-  [[nodiscard]] std::vector<std::uint32_t> start(const Exits& e, Wave& wave) const;
+  [[nodiscard]] std::vector<std::uint32_t> start(const Exits& e, Wave& wave) const { return Waves::start(e, wave); }
   [[nodiscard]] const RayCaster& caster(std::uint32_t l) const { return ctx_.cell_rays[l]; }
   /// A receiver's ray is traced from where it enters the cell if the mask of the face it enters
   /// through is open there; this cell's own patches decide the rest.
   [[nodiscard]] auto plan(std::uint32_t l, const Wave& wave) const {
-    static const std::vector<FaceMap> none;
-    const auto it = wave.portals.find(l);
-    return [this, l, &box = ctx_.s.cells[l], in = it != wave.portals.end() ? &it->second : &none](
+    return [this, l, &box = ctx_.s.cells[l], in = &Waves::incoming(wave, l)](
                const Vec3& from, const Vec3& to, bool, Vec3& org, Vec3& dir, double& tn, double& tf) {
       const Vec3 d = from - to;  // shooter -> receiver
       const SlabHit h = slab(to, d, box.lo, box.hi);
@@ -56,9 +49,11 @@ class PortalMasks {
       return true;
     };
   }
-  [[nodiscard]] Exits copy_exits(std::uint32_t l, const ShooterGeometry& g, const Wave& wave, SolveStats& stats) const;
-  [[nodiscard]] CopyEnd add(const Exits& e, Wave& wave) const;
-  [[nodiscard]] std::vector<std::uint32_t> advance(Wave& wave) const;
+  [[nodiscard]] Exits copy_exits(std::uint32_t l, const ShooterGeometry& g, const Wave& wave, SolveStats& stats) const {
+    return exits(l, g, &Waves::incoming(wave, l), stats);
+  }
+  [[nodiscard]] CopyEnd add(const Exits& e, Wave& wave) const { return Waves::add(e, wave); }
+  [[nodiscard]] std::vector<std::uint32_t> advance(Wave& wave) const { return Waves::advance(wave); }
 
  private:
   /// Is the way from the shooter open up to point p, where it enters cell l through the face

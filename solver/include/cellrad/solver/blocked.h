@@ -15,6 +15,8 @@ enum class MaskKind {
   Portal,      // per cell face crossed: R×R texels on the face, tested where rays cross it
   Octahedral,  // one R×R octahedral map of directions around the shooter, tested along each
                // texel's central ray (closest to the paper's directional masks)
+  Polygon,     // per cell face crossed: the exact open region of the face as seen from the
+               // shooter point (polygons: the face less the projections of the occluders met)
 };
 
 struct BlockedOptions {

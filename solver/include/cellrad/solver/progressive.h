@@ -111,6 +111,11 @@ struct SolveStats {
   std::uint64_t copies_processed = 0;   // copies shot into a cell's patches
   std::uint64_t copy_cache_hits = 0;    // copies that re-used a cached (shooter, mask) list
   std::uint64_t mask_rays = 0;          // texel rays cast to build and update masks
+  std::uint64_t mask_regions = 0;       // polygon masks: non-empty face regions built (sent on)
+  std::uint64_t mask_region_vertices = 0;      // their vertices, summed (mean: / mask_regions)
+  std::uint64_t mask_region_vertices_max = 0;  // the most in one region
+  std::uint64_t mask_regions_capped = 0;  // regions that reached kPolygonMaskMaxVertices: their cell
+                                          // stopped subtracting occluders (kept larger than exact)
   double build_s = 0;                   // time building interaction lists (F and V); standard
                                         // solver: main-thread time in builds or waiting for them
   double shoot_s = 0;                   // time selecting shooters and updating receivers

@@ -1,6 +1,7 @@
 #pragma once
 // The solver's tolerances (facing, rays, the point kernel, adaptive form factors, closure),
 // each with its unit and its reason (shared ones: core/tolerances.h).
+#include <cstddef>
 
 namespace cellrad::tol {
 
@@ -114,5 +115,48 @@ inline constexpr long long kEffectsMaxFacePairs = 50'000'000;
 /// scene every patch scans every shared point (N·P); 10⁸ tests take ~0.1 s on one core, while a
 /// room decides at its first furniture patch (its walls by the bounding box alone, one test each).
 inline constexpr long long kEffectsMaxPointTests = 100'000'000;
+
+/// Polygon masks: a region's piece smaller than this fraction of its cell face's area is dropped.
+/// Unit: 1 (relative to the face's area, m²). Reason: where two occluders' shadows meet (a wall
+/// and the floor at their common edge), their projected edges agree only to rounding (~1e-16
+/// relative), leaving slivers ~1e-15·face of "open" area that would keep every copy alive; an
+/// opening of 1e-9 of a 4 × 3 m face is 0.1 mm square, far below any patch.
+inline constexpr double kPolygonMaskSliverRel = 1e-9;
+
+/// Polygon masks: a ray crossing its entry face this close (× diag) to the open region counts as
+/// inside it. Unit: 1 (relative to diag, m). Reason: on a grid, a receiver mirrored about a cell
+/// plane sends its ray exactly through a door jamb's edge; the region's edge is a projected
+/// coordinate (a few roundings, ~1e-15·diag off) and the crossing point another, so the tie must
+/// be decided with a margin; the standard solver's ray passes there (the reveal halves of the two
+/// cells meet on that edge). 1e-9·diag is 10⁶ times the rounding, 1e-4 of the ray offset.
+inline constexpr double kPolygonMaskEdgeRel = 1e-9;
+
+/// Polygon masks: a region's or shadow's edge shorter than this (× diag) is passed over in the
+/// inside tests and cuts. Unit: 1 (relative to diag, m). Reason: clipping leaves near-duplicate
+/// vertices; the line through two points 1e-15·diag apart has a random direction and would cut
+/// through the piece. At 1e-6·diag a rounding of 1e-15·diag turns the line by 1e-9 rad, which
+/// moves it at most 1e-9·diag (kPolygonMaskEdgeRel) across a piece of size diag.
+inline constexpr double kPolygonMaskShortEdgeRel = 1e-6;
+
+/// Polygon masks: an occluder's part is projected only where its depth w (the fraction of the way
+/// from the shooter point to the face's plane) is at least this. Unit: 1. Reason: w = 0 is the
+/// shooter's own plane parallel to the face, where the central projection is undefined; the
+/// pyramid's side planes already confine the projected part to the face, so the bound only has
+/// to keep the division finite.
+inline constexpr double kPolygonMaskMinDepth = 1e-12;
+
+/// Polygon masks: patches of one input face form one occluder polygon when their normals agree to
+/// this and their centroids lie this close (× diag) to the first patch's plane. Unit: 1. Reason:
+/// patches of a planar face share the face's plane up to rounding (~1e-15); a triangulated
+/// non-planar face's patches differ far more and become occluders of their own.
+inline constexpr double kPolygonMaskCoplanar = 1e-9;
+
+/// Polygon masks: the most vertices a face region may have before its cell stops subtracting its
+/// own occluders from it (the region then stays larger than exact: light may pass that the
+/// standard solver would block; counted in SolveStats::mask_regions_capped). Unit: vertices.
+/// Reason: each occluder is cut against every piece it overlaps, so a region's cost grows with its
+/// size; 2^14 vertices is far above the largest region measured on the data scenes (see
+/// docs/paper-reproduction.md).
+inline constexpr std::size_t kPolygonMaskMaxVertices = 16384;
 
 }  // namespace cellrad::tol
