@@ -108,7 +108,8 @@ void subtract(const ConvexPiece& a, const ConvexPiece& sh, double min_area, doub
   ConvexPiece rest = a;
   for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
     const P2 &p = sh[i], &q = sh[(i + 1) % m];
-    if (std::hypot(q.x - p.x, q.y - p.y) < short_edge) continue;  // its direction is rounding noise
+    const double dx = q.x - p.x, dy = q.y - p.y;
+    if (dx * dx + dy * dy < short_edge * short_edge) continue;  // its direction is rounding noise
     const Lin2 inside{(q.y - p.y) * p.x - (q.x - p.x) * p.y, -(q.y - p.y), q.x - p.x};  // left of p -> q
     ConvexPiece outside = clip(rest, -inside);
     if (area(outside) > min_area) out.push_back(std::move(outside));
@@ -160,11 +161,13 @@ bool PolygonMasks::open(const std::vector<FaceRegion>& in, int axis, int side, c
     // edge, where the standard solver's ray passes (the reveal halves of the two cells meet there).
     for (const auto& piece : f.pieces) {
       bool inside = true;
+      const double short2 = short_edge_ * short_edge_;
       for (std::size_t i = 0, m = piece.size(); i < m && inside; ++i) {
         const P2 &a = piece[i], &b = piece[(i + 1) % m];
-        const double dx = b.x - a.x, dy = b.y - a.y, len = std::hypot(dx, dy);
-        if (len < short_edge_) continue;  // its direction is rounding noise: its neighbours decide
-        inside = dx * (q.y - a.y) - dy * (q.x - a.x) >= -e * len;
+        const double dx = b.x - a.x, dy = b.y - a.y, len2 = dx * dx + dy * dy;
+        if (len2 < short2) continue;  // its direction is rounding noise: its neighbours decide
+        const double c = dx * (q.y - a.y) - dy * (q.x - a.x);  // |c| / len: distance to the edge's line
+        inside = c >= 0 || c * c <= e * e * len2;
       }
       if (inside) return true;
     }
