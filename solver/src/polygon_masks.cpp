@@ -105,6 +105,25 @@ ConvexPiece project(std::vector<Vec3> poly, const Vec3& s, const Target& t) {
 /// lines close the shadow to within a triangle on that edge).
 void subtract(const ConvexPiece& a, const ConvexPiece& sh, double min_area, double short_edge,
               std::vector<ConvexPiece>& out) {
+  // Fast paths, without clipping: an edge line of sh with all of a on its outer side (a misses
+  // the shadow: kept whole), or all of a inside every edge line (a is in the shadow: dropped).
+  bool covered = true;
+  for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
+    const P2 &p = sh[i], &q = sh[(i + 1) % m];
+    const double dx = q.x - p.x, dy = q.y - p.y;
+    if (dx * dx + dy * dy < short_edge * short_edge) continue;
+    bool all_out = true;
+    for (const P2& v : a) {
+      const double f = dx * (v.y - p.y) - dy * (v.x - p.x);
+      all_out = all_out && f <= 0;
+      covered = covered && f >= 0;
+    }
+    if (all_out) {
+      out.push_back(a);
+      return;
+    }
+  }
+  if (covered) return;
   ConvexPiece rest = a;
   for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
     const P2 &p = sh[i], &q = sh[(i + 1) % m];
