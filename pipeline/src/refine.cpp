@@ -358,8 +358,16 @@ partition::FrozenScene split_patches(const partition::FrozenScene& s, const std:
           twice += a;
         }
         area[c] = 0.5 * twice;
-        cen[c] = C / twice;
+        cen[c] = twice > 0 ? C / twice : C;  // checked below: a flat child is never emitted
         sum += area[c];
+      }
+      // A parent with collinear corners (or one folded about its normal) would give a child of no
+      // area, whose centroid divides by zero: such a parent stays whole (its midpoints stay unused).
+      const bool flat = !(sum > 0) || std::any_of(area.begin(), area.end(), [](double a) { return !(a > 0); });
+      if (flat) {
+        ++st.kept_flat;
+        emit(i, ids, s.centroid(i), s.area[i]);
+        continue;
       }
       const double scale = s.area[i] / sum;
       double rest = s.area[i];

@@ -1,5 +1,6 @@
 #pragma once
-// Internal: polygon visibility masks (lossless). A copy entering a cell carries, for each face it
+// Internal: polygon visibility masks (exact up to solver/tolerances.h's kPolygonMask* and their
+// vertex cap; see docs/paper-reproduction.md for what those drop). A copy entering a cell carries, for each face it
 // enters through, the set of points on that face that the shooter point sees: the face's
 // rectangle less the central projection, from the shooter point, of every occluder met on the
 // way, kept as disjoint convex polygons in the face's plane (doubles). A receiver is lit if its

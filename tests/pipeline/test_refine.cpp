@@ -158,6 +158,35 @@ BOOST_AUTO_TEST_CASE(children_keep_area_face_and_cell) {
   BOOST_TEST(same.corner_point == s.corner_point);
 }
 
+BOOST_AUTO_TEST_CASE(a_flat_marked_patch_stays_whole_and_no_centroid_is_nan) {
+  // A marked quadrilateral whose corners all lie on one line (a sliver folded flat) would give
+  // children of no area, whose centroids divide by zero: it must stay whole, and nothing is NaN.
+  auto p = prepared(shadow_box(), 5);
+  auto t = p.scene;
+  std::size_t i = 0;
+  while (i < t.size() && t.corners(i) != 4) ++i;
+  BOOST_REQUIRE(i < t.size());
+  const auto* c = &t.corner_point[t.corner_offset[i]];
+  const auto at = [&](std::uint32_t id) { return Vec3{t.px[id], t.py[id], t.pz[id]}; };
+  const Vec3 a = at(c[0]), b = at(c[2]);
+  for (const auto& [id, w] : {std::pair{c[1], 0.25}, std::pair{c[3], 0.75}}) {
+    const Vec3 q = a + (b - a) * w;
+    t.px[id] = q.x;
+    t.py[id] = q.y;
+    t.pz[id] = q.z;
+  }
+  std::vector<std::uint8_t> one(t.size(), 0);
+  one[i] = 1;
+  pipeline::SplitStats st;
+  const auto o = pipeline::split_patches(t, one, &st);
+  BOOST_TEST(st.kept_flat == 1u);
+  BOOST_TEST(st.parents == 0u);
+  BOOST_TEST(o.size() == t.size());
+  for (std::size_t j = 0; j < o.size(); ++j)
+    BOOST_TEST((std::isfinite(o.cx[j]) && std::isfinite(o.cy[j]) && std::isfinite(o.cz[j]) && std::isfinite(o.area[j])),
+               "patch " << j);
+}
+
 BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
   auto p = prepared(shadow_box(), 5);
   auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 2},

@@ -938,7 +938,7 @@ BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_tri
   std::uniform_real_distribution<double> U(-1, 1);
   ShadowScratch scratch;
   const double diag = 4, eps = 1e-10 * diag, slack = 1e-8 * diag;
-  int outside = 0, inside_shadowed = 0, inside_lit = 0, covered = 0, partial_in = 0;
+  int outside = 0, inside_shadowed = 0, inside_lit = 0, covered = 0, partial_in = 0, box_hidden = 0, box_not_hidden = 0;
   for (int trial = 0; trial < 4000; ++trial) {
     const Vec3 nS = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), -1});
     const Vec3 uS = normalize(cross(nS, Vec3{1, 0, 0})), vS = cross(nS, uS);
@@ -974,10 +974,18 @@ BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_tri
       // The solver's precomputed umbra test answers as occluder_hides_point does.
       const bool hid = occluder_hides_point(x, n, S.view(), O.view(), 2 * eps);
       BOOST_TEST(HideTest(S.view(), O.view()).hides(x, n, 2 * eps) == hid);
-      if (hid) {
-        // A tiny box around x (one normal) is hidden as a whole only when x is.
-        const Vec3 box[2] = {x, x + Vec3{1e-9, 1e-9, 1e-9}};
-        BOOST_TEST((!occluder_hides_points(box, n, S.view(), O.view(), 2 * eps) || hid));
+      {
+        // A box whose hull is hidden as a whole hides each of its points: x and the far corner
+        // (a box of 1e-9 when x is hidden, else of 0.05, so both answers occur).
+        const Vec3 far = x + (hid ? Vec3{1e-9, 1e-9, 1e-9} : Vec3{0.05, 0.05, 0.05});
+        const Vec3 box[2] = {x, far};
+        if (occluder_hides_points(box, n, S.view(), O.view(), 2 * eps)) {
+          ++box_hidden;
+          BOOST_TEST(hid);
+          BOOST_TEST(occluder_hides_point(far, n, S.view(), O.view(), 2 * eps));
+        } else if (hid) {
+          ++box_not_hidden;
+        }
       }
       if (may_hide && pre.may_hide(x, S.at(0)) && hid) {
         ++covered;
@@ -986,13 +994,15 @@ BOOST_AUTO_TEST_CASE(penumbra_and_umbra_bounds_agree_with_the_clip_on_random_tri
     }
   }
   BOOST_TEST_MESSAGE("outside " << outside << ", inside shadowed " << inside_shadowed << ", inside lit "
-                                << inside_lit << ", covered " << covered);
+                                << inside_lit << ", covered " << covered << ", boxes hidden " << box_hidden
+                                << ", tiny boxes of hidden points not hidden " << box_not_hidden);
   // Every class occurs, and the bound is not trivial: most shadowed points are inside, and a
   // good share of the points the clip finds lit are outside (the planes do separate).
   BOOST_TEST(outside > 5000);
   BOOST_TEST(inside_shadowed > 1000);
   BOOST_TEST(partial_in > 500);
   BOOST_TEST(covered > 50);
+  BOOST_TEST(box_hidden > 50);  // the implication above was tested, not vacuous
 }
 
 BOOST_AUTO_TEST_CASE(penumbra_planes_of_a_square_occluder_are_the_separating_planes) {

@@ -65,9 +65,12 @@ Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, co
 // point y = (1 − t) x + t s of the segment from x to s ∈ S has, since the evaluation is affine,
 // dot(m, y) − d = (1 − t)(dot(m, x) − d) + t(dot(m, s) − d) > (1 − t)·slack − t·τ, which exceeds τ
 // unless t >= (slack − τ)/(slack + τ): the segment can meet O only within 2τ/slack of its length
-// from s, and only where s itself is within τ of the plane — S's contact with the plane, a line
-// or a point, where O touches S's region at most along a set of zero area (kPenumbraSlackRel).
-// So no part of S is hidden from x by O: O is irrelevant for x.
+// from s, and only where s itself is within τ of the plane (and O within τ on the other side).
+// When S meets that band in a set of zero area (a contact line or point: the usual case, a plane
+// through an edge of S), no part of S is hidden from x by O: O is irrelevant for x. The test
+// checks only that S's corners are >= −τ, so S may also lie nearly in the plane over an area;
+// O can then hide part of that band from x only by lying within 2τ of S (stacked contact, ~1e-14
+// of the diagonal), which the test ignores: such a shadow is below what the clip resolves too.
 bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
                      std::vector<SidePlane>& out) {
   if (S.count < 3 || O.count < 3) return false;

@@ -129,7 +129,9 @@ inline constexpr double kFaceTileRel = 1e-12;
 /// that, so the only places a segment from such an x to the shooter can come within rounding
 /// of the occluder are within ~1e-6 of the segment's length from the shooter, in the shooter's
 /// part within rounding of the plane (a contact line, of zero area: the clip's bands give it
-/// nothing). A larger slack only sends more points to the clip, which then finds no shadow.
+/// nothing; or, if the shooter lies in the plane, an occluder within 2× rounding of the shooter,
+/// ignored: see penumbra.cpp). A larger slack only sends more points to the clip, which then
+/// finds no shadow.
 inline constexpr double kPenumbraSlackRel = 1e-8;
 
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1

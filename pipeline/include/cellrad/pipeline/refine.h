@@ -80,6 +80,7 @@ struct Marks {
 struct SplitStats {
   std::size_t parents = 0, children = 0;
   std::size_t points_added = 0;
+  std::size_t kept_flat = 0;  // marked parents left whole: a child would have had no area
 };
 
 /// `scene` with each marked patch replaced by its children: a triangle or a quadrilateral into

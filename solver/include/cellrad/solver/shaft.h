@@ -157,7 +157,7 @@ struct SidePlane {
 
 /// The penumbra bound of the convex occluder O for the convex shooter S (unit normal nS, a point
 /// cS of its plane): appends to `out` the planes that separate S from O — O's own plane when S
-/// lies strictly on one side of it, and the planes through an edge of O and a corner of S with S
+/// lies on one side of it (every corner at or beyond −rounding, one beyond +rounding), and the planes through an edge of O and a corner of S with S
 /// on the positive and O on the other side (checked on every corner, to within the rounding of
 /// the check; the planes through an edge of S and a corner of O are left out, penumbra.cpp). False, and nothing appended, when O has no corner more
 /// than `eps_m` in front of S's plane: then O cannot stand between S and any point in front of it.
