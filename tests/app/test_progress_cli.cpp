@@ -163,7 +163,9 @@ BOOST_AUTO_TEST_CASE(a_stop_signal_keeps_a_readable_result_marked_not_converged)
     // Tolerance 0 never converges; max shots bounds the run if the signal went astray.
     const auto r = run_and_signal({"solve", cornell(), "-o", vtp.string(), "--tolerance", "0", "--max-shots", "3000000",
                                    "--progress", "always", "--progress-interval", "0.05", "--snapshot-every", "0.05"},
-                                  sig, sig == SIGINT ? 1 : 0);
+                                  // SIGINT: ten more, 20 ms apart (on a loaded machine a second
+                                  // signal sent while the first is still pending merges with it)
+                                  sig, sig == SIGINT ? 10 : 0);
     BOOST_TEST_INFO(r.err.substr(r.err.size() > 2000 ? r.err.size() - 2000 : 0));
     BOOST_REQUIRE(r.signalled);
     BOOST_TEST(r.code == 128 + sig);  // 130 for SIGINT, 143 for SIGTERM
