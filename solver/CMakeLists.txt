@@ -43,4 +43,4 @@ target_include_directories(cellrad_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(cellrad_solver PUBLIC cellrad::partition PRIVATE embree TBB::tbb)
 # Exact shadows: the occluded point-to-polygon factor and shaft culling (solver/src/shadow/).
 target_sources(cellrad_solver PRIVATE src/shadow/occluded_form_factor.cpp src/shadow/occluded_area.cpp src/shadow/shaft.cpp
-  src/shadow/penumbra.cpp)
+  src/shadow/penumbra.cpp src/shadow/convex_blockers.cpp)

@@ -56,6 +56,15 @@ struct ShooterOccluders {
   std::vector<Info> info;
   std::vector<SidePlane> planes;
   std::vector<HideTest> hide;
+  // Per blocker of the set (OccluderSet::blocker_of): -1 not yet computed, -2 cannot block, else
+  // the index of its planes' range in bplanes (blocker_penumbra_planes, built on first use).
+  std::vector<std::int32_t> bslot;
+  std::vector<std::uint32_t> btouched;
+  std::vector<std::array<std::uint32_t, 2>> bplanes;
+  /// The penumbra planes of blocker b for the shooter, or an empty span with false when none of
+  /// its polygons can block (no corner more than plane_eps in front of S's plane).
+  bool blocker_planes(std::int32_t b, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps,
+                      std::span<const SidePlane>& out);
   /// Forgets the previous shooter's bounds when (set, shooter) changes.
   void use(const OccluderSet& s, std::uint32_t i);
   /// The bounds of occluder o for the shooter (polygon S, normal nS, centroid cS), or null when
@@ -103,6 +112,8 @@ struct BlockShadowScratch {
   std::vector<std::uint32_t> kept;          // those whose penumbra may hold some of the group
   std::vector<std::uint32_t> sub;           // of those, the ones that may reach a sub-group
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals
+  std::vector<std::int8_t> blocker_out;     // per blocker, for the current box: 0 not tested, 1 outside, 2 not
+  std::vector<std::int32_t> blockers_seen;  // those set
 };
 
 /// exact_shadow_fv for the `m` receivers idx[k] of one block (F[k] their kernel factors; those

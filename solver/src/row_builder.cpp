@@ -106,9 +106,14 @@ void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
   if (set_id != s.id()) {
     slot.assign(s.size(), -1);
     touched.clear();
+    bslot.assign(s.blockers(), -1);
+    btouched.clear();
   }
   for (const auto o : touched) slot[o] = -1;
   touched.clear();
+  for (const auto b : btouched) bslot[b] = -1;
+  btouched.clear();
+  bplanes.clear();
   info.clear();
   planes.clear();
   hide.clear();
@@ -133,6 +138,26 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
     }
   }
   return k < 0 ? nullptr : &info[static_cast<std::size_t>(k)];
+}
+
+bool ShooterOccluders::blocker_planes(std::int32_t b, const PolygonView& S, const Vec3& nS, const Vec3& cS,
+                                      double plane_eps, std::span<const SidePlane>& out) {
+  std::int32_t& k = bslot[static_cast<std::size_t>(b)];
+  if (k == -1) {
+    btouched.push_back(static_cast<std::uint32_t>(b));
+    const auto p0 = static_cast<std::uint32_t>(planes.size());
+    if (!blocker_penumbra_planes(S, nS, cS, set->blocker_corners(b), set->blocker_edges(b), set->blocker_normals(b),
+                                 plane_eps, planes)) {
+      k = -2;
+    } else {
+      k = static_cast<std::int32_t>(bplanes.size());
+      bplanes.push_back({p0, static_cast<std::uint32_t>(planes.size())});
+    }
+  }
+  if (k < 0) return false;
+  const auto& r = bplanes[static_cast<std::size_t>(k)];
+  out = {planes.data() + r[0], r[1] - r[0]};
+  return true;
 }
 
 bool ShooterOccluders::umbra_hides(std::uint32_t o, const PolygonView& S, const Vec3& x, const Vec3& n,
@@ -197,7 +222,9 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
                        SolveStats& st, Tick t0, std::uint32_t* hider = nullptr) {
   const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
   auto& occluders = sc.pair.occluders;
+  auto& ids_kept = sc.pair.occluder_ids;
   occluders.clear();
+  ids_kept.clear();
   // The occluder that hid the previous receiver first (neighbours are mostly hidden by the same
   // one): any occluder hiding the shooter settles the pair as Covered, whichever is found.
   if (hider && *hider != kNoOccluder) {
@@ -226,10 +253,18 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
       return 0.0;
     }
     occluders.push_back(q);
+    ids_kept.push_back(o);
   }
   if (occluders.empty()) {
     ++st.shadow_empty_shaft;
     st.shadow_empty_s += since(t0);
+    return F;
+  }
+  // A convex blocker's facets that face away from x add nothing to its shadow (convex_blockers.cpp).
+  occ.drop_back_facets(x, poly, ids_kept, occluders);
+  if (occluders.empty()) {  // what the clip would have found: no shadow of positive area
+    ++st.shadow_unoccluded;
+    st.shadow_unoccluded_s += since(t0);
     return F;
   }
   ShadowStats one;
@@ -276,6 +311,21 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
     // user, no gain.)
     const bool direct = occ.size() <= kDirectOccluders;
     std::size_t g[kShadowGroup];
+    if (sc.blocker_out.size() != occ.blockers()) sc.blocker_out.assign(occ.blockers(), 0);
+    // Whether the box [blo, bhi] lies outside blocker b's penumbra, once per box and blocker.
+    auto blocker_outside = [&](std::int32_t b, const Vec3& blo, const Vec3& bhi) {
+      std::int8_t& d = sc.blocker_out[static_cast<std::size_t>(b)];
+      if (d == 0) {
+        sc.blockers_seen.push_back(b);
+        std::span<const SidePlane> pl;
+        d = !sc.pair.vol.blocker_planes(b, poly, ni, ci, plane_eps, pl) || box_outside_penumbra(pl, blo, bhi, slack) ? 1 : 2;
+      }
+      return d == 1;
+    };
+    auto reset_blockers = [&] {
+      for (const std::int32_t b : sc.blockers_seen) sc.blocker_out[static_cast<std::size_t>(b)] = 0;
+      sc.blockers_seen.clear();
+    };
     for (std::size_t k0 = 0; k0 < m;) {
       sc.x.clear();
       sc.n.clear();
@@ -303,10 +353,16 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
         hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
       }
+      // A blocker's polygons are first tested together, by the blocker's planes (the node test
+      // of the occluder hierarchy: it drops nothing their own planes would keep, penumbra.cpp).
+      reset_blockers();
       for (const std::uint32_t o : sc.candidates)
-        if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
-            in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack))
+        if (const std::int32_t b = occ.blocker_of(o); b >= 0 && blocker_outside(b, lo, hi)) {
+          continue;
+        } else if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
+                   in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack)) {
           sc.kept.push_back(o);
+        }
       if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
         st.shadow_empty_shaft += count;
         for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
@@ -343,8 +399,11 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
           shi = {std::max(shi.x, sc.x[q].x), std::max(shi.y, sc.x[q].y), std::max(shi.z, sc.x[q].z)};
         }
         sc.sub.clear();
+        reset_blockers();
         for (const std::uint32_t o : sc.kept)
-          if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
+          if (const std::int32_t bk = occ.blocker_of(o); bk >= 0 && blocker_outside(bk, slo, shi))
+            continue;
+          else if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
                                     slo, shi, slack))
             sc.sub.push_back(o);
         st.shadow_group_s += since(t_sub);

@@ -1111,4 +1111,176 @@ BOOST_AUTO_TEST_CASE(a_face_polygon_casts_the_shadow_of_its_patches) {
   BOOST_TEST(covered > 20);
 }
 
+namespace {
+
+/// The faces of the box [lo, hi] turned by `angle` about z through the origin, outward, each
+/// counter-clockwise about its outward normal; `skip_bottom` leaves out the face z = lo.z.
+std::vector<Pg> box_faces(const Vec3& lo, const Vec3& hi, double angle, bool skip_bottom) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  auto P = [&](double x, double y, double z) { return Vec3{c * x - s * y, s * x + c * y, z}; };
+  const double X[2] = {lo.x, hi.x}, Y[2] = {lo.y, hi.y}, Z[2] = {lo.z, hi.z};
+  auto v = [&](int i, int j, int k) { return P(X[i], Y[j], Z[k]); };
+  std::vector<Pg> f;
+  f.push_back(Pg{v(0, 0, 1), v(1, 0, 1), v(1, 1, 1), v(0, 1, 1)});  // +z
+  if (!skip_bottom) f.push_back(Pg{v(0, 0, 0), v(0, 1, 0), v(1, 1, 0), v(1, 0, 0)});  // -z
+  f.push_back(Pg{v(0, 0, 0), v(1, 0, 0), v(1, 0, 1), v(0, 0, 1)});  // -y
+  f.push_back(Pg{v(1, 1, 0), v(0, 1, 0), v(0, 1, 1), v(1, 1, 1)});  // +y
+  f.push_back(Pg{v(0, 1, 0), v(0, 0, 0), v(0, 0, 1), v(0, 1, 1)});  // -x
+  f.push_back(Pg{v(1, 0, 0), v(1, 1, 0), v(1, 1, 1), v(1, 0, 1)});  // +x
+  return f;
+}
+
+/// The occluder set of `faces` (each its own patch, all occluders).
+OccluderSet occluders_of(const std::vector<Pg>& faces) {
+  const auto sc = scene_of(faces);
+  std::vector<std::uint32_t> all(faces.size());
+  std::iota(all.begin(), all.end(), 0u);
+  auto bvh = ShaftBvh::build(sc, all);
+  BOOST_REQUIRE(bvh.ok());
+  auto set = OccluderSet::build(sc, *bvh, all);
+  BOOST_REQUIRE(set.ok());
+  return std::move(*set);
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(a_convex_blockers_back_facets_add_nothing_to_its_shadow) {
+  // Boxes as occluder polygons: closed, open at the bottom (standing on z = 0), axis-aligned and
+  // turned. Each is one blocker; seen from random points, the clip of the facets drop_back_facets
+  // keeps equals the clip of all of them to 1e-14 (1e-13 of the unoccluded F), and it drops some. Below
+  // the open box's floor plane the missing bottom is in front of x: nothing may be dropped there
+  // (the open box's shadow from below is its sides and top, seen through the hole).
+  for (const double angle : {0.0, 0.37}) {
+    for (const bool open : {false, true}) {
+      const auto faces = box_faces({-0.2, -0.15, 0.0}, {0.25, 0.2, 0.3}, angle, open);
+      const OccluderSet occ = occluders_of(faces);
+      const OccluderSet* set = &occ;
+      std::vector<std::uint32_t> all(faces.size());
+      std::iota(all.begin(), all.end(), 0u);
+      BOOST_TEST(set->blockers() == 1u);
+      for (std::uint32_t o = 0; o < set->size(); ++o) BOOST_TEST(set->blocker_of(o) == 0);
+      std::mt19937_64 rng(11);
+      std::uniform_real_distribution<double> U(-1, 1);
+      ShadowScratch s1, s2;
+      int dropped = 0, shadowed = 0, below = 0;
+      double worst = 0, worst_rel = 0;
+      for (int k = 0; k < 3000; ++k) {
+        // The shooter: a square facing down above the box; x anywhere around it, on the floor
+        // plane z = 0 for a third of the points, below it for a tenth.
+        const double h = 0.6 + 0.3 * (U(rng) + 1), a = U(rng), b = U(rng), r = 0.1 + 0.2 * (U(rng) + 1);
+        const Pg S = rect(a - r, a + r, b - r, b + r, h, true);
+        Vec3 x{1.2 * U(rng), 1.2 * U(rng), 0.4 * U(rng) + 0.2};
+        if (k % 3 == 0) x.z = 0;
+        if (k % 10 == 1) x = {0.1 * U(rng), 0.1 * U(rng), -0.05 * (U(rng) + 1.5)};
+        const Vec3 n = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), 1});
+        std::vector<std::uint32_t> ids(all);
+        std::vector<PolygonView> polys;
+        for (const auto o : all) polys.push_back(set->polygon(o));
+        const std::vector<PolygonView> every = polys;
+        set->drop_back_facets(x, S.view(), ids, polys);
+        ShadowStats st;
+        const double Fa = occluded_point_to_polygon(x, n, S.view(), every, s1, &st);
+        const double Fd = occluded_point_to_polygon(x, n, S.view(), polys, s2);
+        const double F0 = point_to_polygon(x, n, S.view());
+        if (x.z < 0 && open) {
+          BOOST_TEST(polys.size() == every.size());
+          below += 1;
+        }
+        dropped += polys.size() < every.size();
+        shadowed += st.last != ShadowOutcome::Unoccluded;
+        worst = std::max(worst, std::fabs(Fa - Fd));
+        if (F0 > 0) worst_rel = std::max(worst_rel, std::fabs(Fa - Fd) / F0);
+      }
+      BOOST_TEST_MESSAGE("box angle " << angle << (open ? " open" : " closed") << ": dropped at " << dropped
+                                      << " points, shadowed " << shadowed << ", worst change " << worst << ", / F " << worst_rel);
+      BOOST_TEST(worst <= 1e-14);
+      BOOST_TEST(worst_rel <= 1e-13);
+      BOOST_TEST(dropped > 1000);
+      BOOST_TEST(shadowed > 500);
+      BOOST_TEST((!open || below > 100));
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(groups_that_do_not_bound_a_convex_solid_are_not_blockers) {
+  // A box missing two adjacent faces (its rim is one loop that is not planar), an L of two boxes
+  // glued along a face (not convex: every face is kept, but the glued faces double their
+  // edges), and an inward-facing box (every corner in front of the faces' planes).
+  auto no_blocker = [](const std::vector<Pg>& faces) { return occluders_of(faces).blockers() == 0; };
+  auto two_missing = box_faces({0, 0, 0}, {1, 1, 1}, 0, true);
+  two_missing.pop_back();  // and +x
+  BOOST_TEST(no_blocker(two_missing));
+  auto l_shape = box_faces({0, 0, 0}, {1, 1, 1}, 0, false);
+  const auto second = box_faces({1, 0, 0}, {2, 1, 0.5}, 0, false);
+  l_shape.insert(l_shape.end(), second.begin(), second.end());
+  BOOST_TEST(no_blocker(l_shape));
+  std::vector<Pg> inward;
+  for (const Pg& f : box_faces({0, 0, 0}, {1, 1, 1}, 0.2, false)) {
+    Pg r;
+    for (std::size_t k = f.x.size(); k-- > 0;) r.add(f.at(k));
+    inward.push_back(r);
+  }
+  BOOST_TEST(no_blocker(inward));
+  BOOST_TEST(!no_blocker(box_faces({0, 0, 0}, {1, 1, 1}, 0.2, false)));  // the same box outward is one
+}
+
+BOOST_AUTO_TEST_CASE(a_blockers_penumbra_test_never_drops_a_polygon_that_shadows_the_point) {
+  // The node test of the occluder hierarchy: random boxes (closed or open at the bottom, turned),
+  // random shooters facing them and random points. Wherever the blocker's planes put x outside
+  // its penumbra, each of its polygons alone leaves the shooter unoccluded from x (the clip finds
+  // no shadow), and the test does drop a good share of the points; wherever x is outside a
+  // member's own planes too, nothing changes for it.
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShadowScratch s1;
+  int outside = 0, inside_shadowed = 0, total = 0;
+  for (int t = 0; t < 40; ++t) {
+    const Vec3 lo{0.3 * U(rng), 0.3 * U(rng), 0.0};
+    const Vec3 hi = lo + Vec3{0.1 + 0.2 * (U(rng) + 1), 0.1 + 0.2 * (U(rng) + 1), 0.1 + 0.2 * (U(rng) + 1)};
+    const auto faces = box_faces(lo, hi, 0.5 * U(rng), t % 2 == 1);
+    const OccluderSet occ = occluders_of(faces);
+    const OccluderSet* set = &occ;
+    std::vector<std::uint32_t> all(faces.size());
+    std::iota(all.begin(), all.end(), 0u);
+    BOOST_REQUIRE(set->blockers() == 1u);
+    for (int u = 0; u < 10; ++u) {
+      // A shooter above, facing down, tilted a little.
+      const Vec3 c{U(rng), U(rng), 1.0 + 0.5 * (U(rng) + 1)};
+      const double r = 0.05 + 0.3 * (U(rng) + 1);
+      const Vec3 tilt{0.2 * U(rng), 0.2 * U(rng), 0};
+      const Pg S{c + Vec3{-r, -r, 0} + tilt * -r, c + Vec3{-r, r, 0} + tilt * r, c + Vec3{r, r, 0} + tilt * r,
+                 c + Vec3{r, -r, 0} + tilt * -r};
+      Vec3 N;
+      for (std::size_t k = 1; k + 1 < 4; ++k) N += cross(S.at(k) - S.at(0), S.at(k + 1) - S.at(0));
+      const Vec3 nS = normalize(N), cS = (S.at(0) + S.at(1) + S.at(2) + S.at(3)) / 4.0;
+      std::vector<SidePlane> planes;
+      if (!blocker_penumbra_planes(S.view(), nS, cS, set->blocker_corners(0), set->blocker_edges(0),
+                                   set->blocker_normals(0), 1e-12, planes))
+        continue;
+      for (int k = 0; k < 50; ++k) {
+        const Vec3 x{0.8 * U(rng), 0.8 * U(rng), 0.5 * (U(rng) + 1) * 0.6};
+        const Vec3 n = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), 1});
+        ++total;
+        if (!outside_penumbra(planes, x, 1e-8)) {
+          for (const auto o : all)
+            inside_shadowed += occluded_point_to_polygon(x, n, S.view(), std::vector<PolygonView>{set->polygon(o)}, s1) <
+                               point_to_polygon(x, n, S.view());
+          continue;
+        }
+        ++outside;
+        for (const auto o : all) {
+          ShadowStats st;
+          const double F = occluded_point_to_polygon(x, n, S.view(), std::vector<PolygonView>{set->polygon(o)}, s1, &st);
+          BOOST_TEST(F == point_to_polygon(x, n, S.view()));
+          BOOST_TEST((st.last == ShadowOutcome::Unoccluded));
+        }
+      }
+    }
+  }
+  BOOST_TEST_MESSAGE("blocker penumbra: " << outside << " of " << total << " points outside, " << inside_shadowed
+                                          << " (point, polygon) shadows inside");
+  BOOST_TEST(outside > total / 4);
+  BOOST_TEST(inside_shadowed > 1000);
+}
+
 BOOST_AUTO_TEST_SUITE_END()

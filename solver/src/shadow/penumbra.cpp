@@ -4,6 +4,7 @@
 #include <cellrad/solver/shaft.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <numeric>
@@ -53,6 +54,7 @@ Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, co
     if (!b) return b.error();
     o.bvh_ = std::move(b.value());
   }
+  o.find_blockers();
   o.pretest_.reserve(o.polys_.size());
   for (std::uint32_t k = 0; k < o.polys_.size(); ++k) o.pretest_.emplace_back(o.polygon(k));
   return o;
@@ -71,55 +73,106 @@ Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, co
 // checks only that S's corners are >= −τ, so S may also lie nearly in the plane over an area;
 // O can then hide part of that band from x only by lying within 2τ of S (stacked contact, ~1e-14
 // of the diagonal), which the test ignores: such a shadow is below what the clip resolves too.
-bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
-                     std::vector<SidePlane>& out) {
-  if (S.count < 3 || O.count < 3) return false;
-  auto sv = [&](std::size_t k) { return Vec3{S.x[k], S.y[k], S.z[k]}; };
-  auto ov = [&](std::size_t k) { return Vec3{O.x[k], O.y[k], O.z[k]}; };
-  bool front = false;
-  double size = 0;  // the largest coordinate magnitude of the corners
-  for (std::size_t k = 0; k < O.count; ++k) {
-    front = front || dot(nS, ov(k) - cS) > eps_m;
-    size = std::max({size, std::fabs(O.x[k]), std::fabs(O.y[k]), std::fabs(O.z[k])});
+namespace {
+
+/// The separating-plane test shared by penumbra_planes and blocker_penumbra_planes: S's corners
+/// against the corners `oc` of a convex occluder (O itself, or a blocker holding it).
+class Separator {
+ public:
+  Separator(const PolygonView& S, std::span<const Vec3> oc) : S_(S), oc_(oc) {
+    for (const Vec3& p : oc) size_ = std::max({size_, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+    for (std::size_t k = 0; k < S.count; ++k) size_ = std::max({size_, std::fabs(S.x[k]), std::fabs(S.y[k]), std::fabs(S.z[k])});
   }
-  if (!front) return false;
-  for (std::size_t k = 0; k < S.count; ++k)
-    size = std::max({size, std::fabs(S.x[k]), std::fabs(S.y[k]), std::fabs(S.z[k])});
-  // Keeps the plane through `p` with normal `m` (either orientation) when it separates.
-  auto consider = [&](Vec3 m, const Vec3& p) {
+  /// Whether some corner lies more than eps_m in front of S's plane (else nothing can block).
+  [[nodiscard]] bool in_front(const Vec3& nS, const Vec3& cS, double eps_m) const {
+    return std::any_of(oc_.begin(), oc_.end(), [&](const Vec3& p) { return dot(nS, p - cS) > eps_m; });
+  }
+  /// Keeps the plane through `p` with normal `m` (either orientation) when it separates.
+  void consider(Vec3 m, const Vec3& p, std::vector<SidePlane>& out) const {
     const double l = length(m);
     if (!(l > 0)) return;
     m = m / l;
     const double d = dot(m, p);
     // |m| = 1: the evaluation's rounding is bounded by kDotRoundingRel of (3 size + |d|).
-    const double tau = st::kDotRoundingRel * (3 * size + std::fabs(d));
+    const double tau = st::kDotRoundingRel * (3 * size_ + std::fabs(d));
     // The sign S takes (+1 or -1), from its first corner off the plane; O must then lie on the
     // other side. Early exits: most candidate planes cut one polygon or the other.
     double sign = 0;
-    for (std::size_t k = 0; k < S.count && sign == 0; ++k) {
+    for (std::size_t k = 0; k < S_.count && sign == 0; ++k) {
       const double f = dot(m, sv(k)) - d;
       sign = f > tau ? 1.0 : f < -tau ? -1.0 : 0.0;
     }
     if (sign == 0) return;  // S wholly in the plane: S's own plane, O in front of it
-    for (std::size_t k = 0; k < S.count; ++k)
+    for (std::size_t k = 0; k < S_.count; ++k)
       if (sign * (dot(m, sv(k)) - d) < -tau) return;
-    for (std::size_t k = 0; k < O.count; ++k)
-      if (sign * (dot(m, ov(k)) - d) > tau) return;
+    for (const Vec3& q : oc_)
+      if (sign * (dot(m, q) - d) > tau) return;
     out.push_back({m * sign, d * sign});
-  };
+  }
+  [[nodiscard]] Vec3 sv(std::size_t k) const { return {S_.x[k], S_.y[k], S_.z[k]}; }
+
+ private:
+  const PolygonView& S_;
+  std::span<const Vec3> oc_;
+  double size_ = 0;  // the largest coordinate magnitude of the corners
+};
+
+}  // namespace
+
+bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
+                     std::vector<SidePlane>& out) {
+  if (S.count < 3 || O.count < 3) return false;
+  Vec3 buf[16];
+  std::vector<Vec3> big;
+  Vec3* oc = buf;
+  if (O.count > 16) {
+    big.resize(O.count);
+    oc = big.data();
+  }
+  for (std::size_t k = 0; k < O.count; ++k) oc[k] = {O.x[k], O.y[k], O.z[k]};
+  const std::span<const Vec3> ov(oc, O.count);
+  const Separator sep(S, ov);
+  if (!sep.in_front(nS, cS, eps_m)) return false;
   {
     Vec3 N;
-    for (std::size_t k = 1; k + 1 < O.count; ++k) N += cross(ov(k) - ov(0), ov(k + 1) - ov(0));
-    consider(N, ov(0));
+    for (std::size_t k = 1; k + 1 < O.count; ++k) N += cross(ov[k] - ov[0], ov[k + 1] - ov[0]);
+    sep.consider(N, ov[0], out);
   }
   for (std::size_t e = 0; e < O.count; ++e) {
-    const Vec3 a = ov(e), b = ov(e + 1 == O.count ? 0 : e + 1);
-    for (std::size_t k = 0; k < S.count; ++k) consider(cross(b - a, sv(k) - a), a);
+    const Vec3 a = ov[e], b = ov[e + 1 == O.count ? 0 : e + 1];
+    for (std::size_t k = 0; k < S.count; ++k) sep.consider(cross(b - a, sep.sv(k) - a), a, out);
   }
   // The planes through an edge of S and a corner of O separate too, and bound the penumbra near
   // S; left out: on largeroom_model (--patch-size 0.7) they cost 20.5 s against 17.5 s user
   // without them (the same factors: a looser bound only sends more points to the clip), and the
   // Cornell box did not change (1.49 / 1.54 s).
+  return true;
+}
+
+// A blocker's planes (round 6): the same test with O's corners replaced by all of the blocker
+// K's. A plane kept here has S's corners on its positive side and every corner of K — so every
+// corner of each member polygon O of K — within τ on the other side, with τ taken over K's and
+// S's coordinates (at least O's and S's): it passes penumbra_planes' check for each member O, so
+// the proof above holds for each: a point more than the slack on S's side of it has no segment
+// to S that meets any member. A node test of the occluder hierarchy (blocker, then its facets)
+// that drops nothing a member's own test would keep; the slack is kPenumbraSlackRel, as there.
+bool blocker_penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, std::span<const Vec3> corners,
+                             std::span<const std::array<std::uint32_t, 2>> edges, std::span<const Vec3> facet_normals,
+                             double eps_m, std::vector<SidePlane>& out) {
+  if (S.count < 3 || corners.size() < 3) return false;
+  const Separator sep(S, corners);
+  if (!sep.in_front(nS, cS, eps_m)) return false;
+  // Facet planes: through the corner of K farthest along the normal (the facet's own corners).
+  for (const Vec3& n : facet_normals) {
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < corners.size(); ++k)
+      if (dot(n, corners[k]) > dot(n, corners[best])) best = k;
+    sep.consider(n, corners[best], out);
+  }
+  for (const auto& e : edges) {
+    const Vec3 a = corners[e[0]], b = corners[e[1]];
+    for (std::size_t k = 0; k < S.count; ++k) sep.consider(cross(b - a, sep.sv(k) - a), a, out);
+  }
   return true;
 }
 

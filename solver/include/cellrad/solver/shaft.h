@@ -10,6 +10,7 @@
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/occluded_form_factor.h>
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -141,7 +142,59 @@ class OccluderSet {
   /// Distinct for every set built in the process (per-thread caches key on it, not on the address).
   [[nodiscard]] std::uint64_t id() const { return id_; }
 
+  /// Convex blockers (round 6): groups of polygons that share their edges (exact corners, each
+  /// edge once in each direction) and bound a convex solid K with every polygon an outward facet;
+  /// the rim left by missing facets (a box standing on the floor) must close into planar convex
+  /// loops, K's missing facets. How many were found, and polygon o's blocker (or -1).
+  [[nodiscard]] std::size_t blockers() const { return blocker_begin_.empty() ? 0 : blocker_begin_.size() - 1; }
+  [[nodiscard]] std::int32_t blocker_of(std::uint32_t o) const { return blocker_of_.empty() ? -1 : blocker_of_[o]; }
+  /// Drops from `ids` (occluder ids) and `polys` (their polygons, same order) the back facets of
+  /// convex blockers for the point x and shooter S: a facet with x strictly behind its plane,
+  /// of a blocker x lies outside of and whose facets x may be in front of are all present (or,
+  /// if missing, S lies nowhere behind them). Its shadow from x lies inside the shadow of K's
+  /// facets x is in front of, so the union of the shadows does not change (proof:
+  /// convex_blockers.cpp). Stable: the kept entries keep their order.
+  void drop_back_facets(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,
+                        std::vector<PolygonView>& polys) const;
+  /// Blocker b's corners (each once), its edges (pairs of indices into them, each once) and its
+  /// facets' unit outward normals, missing facets included: the node of the occluder hierarchy
+  /// above its polygons (blocker_penumbra_planes).
+  [[nodiscard]] std::span<const Vec3> blocker_corners(std::int32_t b) const {
+    const auto u = static_cast<std::size_t>(b);
+    return {blocker_corners_.data() + corner_begin_[u], corner_begin_[u + 1] - corner_begin_[u]};
+  }
+  [[nodiscard]] std::span<const std::array<std::uint32_t, 2>> blocker_edges(std::int32_t b) const {
+    const auto u = static_cast<std::size_t>(b);
+    return {blocker_edges_.data() + edge_begin_[u], edge_begin_[u + 1] - edge_begin_[u]};
+  }
+  [[nodiscard]] std::span<const Vec3> blocker_normals(std::int32_t b) const {
+    const auto u = static_cast<std::size_t>(b);
+    return {facet_normals_.data() + blocker_begin_[u], blocker_begin_[u + 1] - blocker_begin_[u]};
+  }
+
  private:
+  struct BlockerFacet {
+    Vec3 n;          // unit outward normal
+    double d = 0;    // plane dot(n, y) = d
+    double tau = 0;  // rounding bound of dot(n, y) - d for the scene's points (0: n is an axis)
+    std::uint32_t edge_begin = 0, edge_end = 0;  // a missing facet's in-plane outward edge planes
+    bool present = true;
+  };
+  struct EdgePlane {
+    Vec3 m;
+    double d = 0, tau = 0;
+  };
+  void find_blockers();
+  [[nodiscard]] bool blocker_usable(std::int32_t b, const Vec3& x, const PolygonView& S) const;
+  std::vector<std::int32_t> blocker_of_;      // per polygon
+  std::vector<std::uint32_t> facet_of_;       // per polygon in a blocker: its facet
+  std::vector<std::uint32_t> blocker_begin_;  // blocker b: facets [begin[b], begin[b+1])
+  std::vector<BlockerFacet> facets_;
+  std::vector<EdgePlane> edge_planes_;
+  std::vector<Vec3> facet_normals_;                   // parallel to facets_
+  std::vector<std::uint32_t> corner_begin_, edge_begin_;  // per blocker, as blocker_begin_
+  std::vector<Vec3> blocker_corners_;
+  std::vector<std::array<std::uint32_t, 2>> blocker_edges_;
   std::uint64_t id_ = 0;
   partition::FrozenScene polys_;  // the polygons' corners only (area: 0 per polygon, for size())
   ShaftBvh bvh_;
@@ -166,6 +219,15 @@ struct SidePlane {
 bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const PolygonView& O, double eps_m,
                      std::vector<SidePlane>& out);
 
+/// penumbra_planes for a convex blocker of an OccluderSet (its corners, edges and facet normals):
+/// its facet planes and the planes through its edges and S's corners that separate S from all of
+/// it. A point more than the slack (kPenumbraSlackRel) on S's side of one has no segment to S
+/// that meets any of the blocker's polygons (penumbra.cpp). False when no corner lies more than
+/// `eps_m` in front of S's plane.
+bool blocker_penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, std::span<const Vec3> corners,
+                             std::span<const std::array<std::uint32_t, 2>> edges, std::span<const Vec3> facet_normals,
+                             double eps_m, std::vector<SidePlane>& out);
+
 /// Whether the point x lies more than `slack_m` on the positive side of one of `planes`.
 [[nodiscard]] inline bool outside_penumbra(std::span<const SidePlane> planes, const Vec3& x, double slack_m) {
   for (const SidePlane& p : planes)
@@ -189,6 +251,7 @@ struct PatchShadowScratch {
   Shaft shaft;
   std::vector<std::uint32_t> candidates;
   std::vector<PolygonView> occluders;
+  std::vector<std::uint32_t> occluder_ids;  // the occluders' ids where the caller keeps them
   ShadowScratch shadow;
 };
 
