@@ -82,6 +82,7 @@ struct ShooterOccluders {
 struct PairShadowScratch {
   PatchShadowScratch pair;
   ShooterOccluders vol;
+  std::vector<std::uint32_t> units;  // OccluderSet::candidates' working memory
 };
 
 /// F·V of receiver j (centroid, normal) towards shooter i (polygon `poly`) with exact shadows:
@@ -109,6 +110,7 @@ struct BlockShadowScratch {
   PairShadowScratch pair;
   Shaft shaft;                              // the group's points_shaft
   std::vector<std::uint32_t> candidates;    // its candidate occluders, ascending
+  std::vector<std::uint32_t> units;         // OccluderSet::candidates' working memory
   std::vector<std::uint32_t> kept;          // those whose penumbra may hold some of the group
   std::vector<std::uint32_t> sub;           // of those, the ones that may reach a sub-group
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals

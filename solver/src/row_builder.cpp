@@ -127,14 +127,33 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
   std::int32_t& k = slot[o];
   if (k == -1) {
     touched.push_back(o);
-    const auto b = static_cast<std::uint32_t>(planes.size());
-    if (!penumbra_planes(S, nS, cS, set->polygon(o), plane_eps, planes)) {
+    auto b = static_cast<std::uint32_t>(planes.size());
+    auto e = b;
+    bool can_block = false;
+    if (const std::int32_t bl = set->blocker_of(o); bl >= 0) {
+      // A blocker's polygon takes the blocker's planes (built once for all of them): a looser
+      // bound than its own, but valid for it (penumbra.cpp), and any extra polygon it lets through
+      // is a back facet drop_back_facets removes or one the clip finds no shadow of.
+      const PolygonView q = set->polygon(o);
+      bool front = false;
+      for (std::size_t c = 0; c < q.count && !front; ++c) front = dot(nS, Vec3{q.x[c], q.y[c], q.z[c]} - cS) > plane_eps;
+      std::span<const SidePlane> pl;
+      if (front && blocker_planes(bl, S, nS, cS, plane_eps, pl)) {
+        can_block = true;
+        b = static_cast<std::uint32_t>(pl.data() - planes.data());
+        e = b + static_cast<std::uint32_t>(pl.size());
+      }
+    } else {
+      can_block = penumbra_planes(S, nS, cS, set->polygon(o), plane_eps, planes);
+      e = static_cast<std::uint32_t>(planes.size());
+    }
+    if (!can_block) {
       k = -2;
     } else {
       k = static_cast<std::int32_t>(info.size());
       // Its umbra test is built when a receiver first needs it (umbra_hides).
       const std::int32_t h = set->pretest(o).may_hide_from(S) ? -2 : -1;
-      info.push_back({b, static_cast<std::uint32_t>(planes.size()), h});
+      info.push_back({b, e, h});
     }
   }
   return k < 0 ? nullptr : &info[static_cast<std::size_t>(k)];
@@ -236,9 +255,19 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
       return 0.0;
     }
   }
+  std::int32_t last_blocker = -1;  // a blocker's polygons share its planes: its answer once
+  bool last_outside = false;
   for (const std::uint32_t o : ids) {
     const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[o])];
-    if (outside_penumbra(sc.vol.planes_of(in), x, slack)) continue;
+    if (const std::int32_t b = occ.blocker_of(o); b >= 0) {
+      if (b != last_blocker) {
+        last_blocker = b;
+        last_outside = outside_penumbra(sc.vol.planes_of(in), x, slack);
+      }
+      if (last_outside) continue;
+    } else if (outside_penumbra(sc.vol.planes_of(in), x, slack)) {
+      continue;
+    }
     const PolygonView q = occ.polygon(o);
     bool front_r = false;
     for (std::size_t c = 0; c < q.count && !front_r; ++c) front_r = dot(n, Vec3{q.x[c], q.y[c], q.z[c]} - x) > plane_eps;
@@ -288,7 +317,7 @@ double exact_shadow_fv(const partition::FrozenScene& s, const OccluderSet& occ, 
     const Tick t0 = now_ticks();
     const Vec3 x = s.centroid(j), n = s.normal(j), ci = s.centroid(i), ni = s.normal(i);
     point_shaft(x, n, poly, sc.pair.shaft);
-    occ.bvh().candidates(sc.pair.shaft, kNoOccluder, kNoOccluder, sc.pair.candidates);
+    occ.candidates(sc.pair.shaft, sc.pair.candidates, sc.units);
     sc.vol.use(occ, i);
     std::erase_if(sc.pair.candidates, [&](std::uint32_t o) { return !sc.vol.get(o, poly, ni, ci, plane_eps); });
     fv = fv_of_occluders(occ, sc.pair.candidates, x, n, poly, F, plane_eps, penumbra_slack(s), sc, loc, t0);
@@ -343,7 +372,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         std::iota(sc.candidates.begin(), sc.candidates.end(), 0u);
       } else {
         points_shaft(sc.x, sc.n, poly, sc.shaft);
-        occ.bvh().candidates(sc.shaft, kNoOccluder, kNoOccluder, sc.candidates);
+        occ.candidates(sc.shaft, sc.candidates, sc.units);
       }
       // Of those, the occluders that can block the shooter and whose penumbra may reach the
       // group's box (a box wholly on the shooter's side of one separating plane is outside it).
@@ -356,9 +385,10 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
       // A blocker's polygons are first tested together, by the blocker's planes (the node test
       // of the occluder hierarchy: it drops nothing their own planes would keep, penumbra.cpp).
       reset_blockers();
+      // (A polygon of a blocker has the blocker's planes, so the blocker's answer is its own.)
       for (const std::uint32_t o : sc.candidates)
-        if (const std::int32_t b = occ.blocker_of(o); b >= 0 && blocker_outside(b, lo, hi)) {
-          continue;
+        if (const std::int32_t b = occ.blocker_of(o); b >= 0) {
+          if (!blocker_outside(b, lo, hi) && sc.pair.vol.get(o, poly, ni, ci, plane_eps)) sc.kept.push_back(o);
         } else if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
                    in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack)) {
           sc.kept.push_back(o);
@@ -401,9 +431,9 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         sc.sub.clear();
         reset_blockers();
         for (const std::uint32_t o : sc.kept)
-          if (const std::int32_t bk = occ.blocker_of(o); bk >= 0 && blocker_outside(bk, slo, shi))
-            continue;
-          else if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
+          if (const std::int32_t bk = occ.blocker_of(o); bk >= 0) {
+            if (!blocker_outside(bk, slo, shi)) sc.sub.push_back(o);
+          } else if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
                                     slo, shi, slack))
             sc.sub.push_back(o);
         st.shadow_group_s += since(t_sub);

@@ -47,17 +47,59 @@ Expected<OccluderSet> OccluderSet::build(const partition::FrozenScene& scene, co
     add(bvh.face_polygon(f));
     ++o.faces_;
   }
-  std::vector<std::uint32_t> all(o.polys_.size());
+  o.find_blockers();
+  // The BVH's units: a blocker as one item (its corners), each other polygon as itself.
+  partition::FrozenScene units;
+  units.corner_offset.assign(1, 0);
+  o.unit_begin_.assign(1, 0);
+  o.unit_members_.clear();
+  auto add_unit = [&](std::span<const Vec3> c) {
+    for (const Vec3& p : c) {
+      units.vx.push_back(p.x);
+      units.vy.push_back(p.y);
+      units.vz.push_back(p.z);
+    }
+    units.corner_offset.push_back(static_cast<std::uint32_t>(units.vx.size()));
+    units.area.push_back(0.0);
+    o.unit_begin_.push_back(static_cast<std::uint32_t>(o.unit_members_.size()));
+  };
+  std::vector<std::vector<std::uint32_t>> members(o.blockers());
+  std::vector<Vec3> c;
+  for (std::uint32_t k = 0; k < o.polys_.size(); ++k) {
+    if (const std::int32_t b = o.blocker_of(k); b >= 0) {
+      members[static_cast<std::size_t>(b)].push_back(k);
+      continue;
+    }
+    const PolygonView q = o.polygon(k);
+    c.clear();
+    for (std::size_t j = 0; j < q.count; ++j) c.push_back({q.x[j], q.y[j], q.z[j]});
+    o.unit_members_.push_back(k);
+    add_unit(c);
+  }
+  for (std::size_t b = 0; b < members.size(); ++b) {
+    o.unit_members_.insert(o.unit_members_.end(), members[b].begin(), members[b].end());
+    add_unit(o.blocker_corners(static_cast<std::int32_t>(b)));
+  }
+  std::vector<std::uint32_t> all(units.size());
   std::iota(all.begin(), all.end(), 0u);
   if (!all.empty()) {
-    auto b = ShaftBvh::build(o.polys_, all);
+    auto b = ShaftBvh::build(units, all);
     if (!b) return b.error();
     o.bvh_ = std::move(b.value());
   }
-  o.find_blockers();
   o.pretest_.reserve(o.polys_.size());
   for (std::uint32_t k = 0; k < o.polys_.size(); ++k) o.pretest_.emplace_back(o.polygon(k));
   return o;
+}
+
+void OccluderSet::candidates(const Shaft& shaft, std::vector<std::uint32_t>& out,
+                             std::vector<std::uint32_t>& units) const {
+  constexpr std::uint32_t kNone = 0xffffffffu;
+  bvh_.candidates(shaft, kNone, kNone, units);
+  out.clear();
+  for (const std::uint32_t u : units)
+    out.insert(out.end(), unit_members_.begin() + unit_begin_[u], unit_members_.begin() + unit_begin_[u + 1]);
+  std::sort(out.begin(), out.end());
 }
 
 // Why a point x with dot(m, x) − d > slack for one of these planes cannot have O between it and

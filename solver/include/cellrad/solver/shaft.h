@@ -136,8 +136,11 @@ class OccluderSet {
     const auto b = polys_.corner_offset[o];
     return {polys_.vx.data() + b, polys_.vy.data() + b, polys_.vz.data() + b, polys_.corners(o)};
   }
-  /// A BVH over the polygons' boxes: its candidates are polygon ids (not patch ids).
-  [[nodiscard]] const ShaftBvh& bvh() const { return bvh_; }
+  /// The polygons whose box may meet the shaft (ascending polygon ids, not patch ids): from a BVH
+  /// over units, each blocker's box (the box of its corners, holding each member's) as one unit
+  /// and every other polygon as its own, a unit's polygons returned together. A superset of the
+  /// polygons whose own box meets the shaft, never missing one. `units` is working memory.
+  void candidates(const Shaft& shaft, std::vector<std::uint32_t>& out, std::vector<std::uint32_t>& units) const;
   [[nodiscard]] const HidePretest& pretest(std::uint32_t o) const { return pretest_[o]; }
   /// Distinct for every set built in the process (per-thread caches key on it, not on the address).
   [[nodiscard]] std::uint64_t id() const { return id_; }
@@ -195,6 +198,7 @@ class OccluderSet {
   std::vector<std::uint32_t> corner_begin_, edge_begin_;  // per blocker, as blocker_begin_
   std::vector<Vec3> blocker_corners_;
   std::vector<std::array<std::uint32_t, 2>> blocker_edges_;
+  std::vector<std::uint32_t> unit_begin_, unit_members_;  // BVH unit u: polygons [begin[u], begin[u+1])
   std::uint64_t id_ = 0;
   partition::FrozenScene polys_;  // the polygons' corners only (area: 0 per polygon, for size())
   ShaftBvh bvh_;
