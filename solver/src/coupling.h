@@ -61,6 +61,9 @@ struct ShooterOccluders {
   std::vector<std::int32_t> bslot;
   std::vector<std::uint32_t> btouched;
   std::vector<std::array<std::uint32_t, 2>> bplanes;
+  // Whether a blocker's polygons take the blocker's planes (sets of more than kDirectOccluders
+  // polygons), so that every decision is the blocker's; else each keeps its own.
+  bool share = false;
   /// The penumbra planes of blocker b for the shooter, or an empty span with false when none of
   /// its polygons can block (no corner more than plane_eps in front of S's plane).
   bool blocker_planes(std::int32_t b, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps,

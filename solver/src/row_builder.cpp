@@ -96,6 +96,15 @@ PairVisibility::PairVisibility(std::uint32_t begin, std::uint32_t m)
 
 void PairVisibility::Free::operator()(std::uint64_t* p) const { ::munmap(p, bytes); }
 
+namespace {
+/// Occluder sets up to this size are not queried through their BVH: every occluder is a
+/// candidate of every group and the penumbra box test alone filters them (Cornell box: 10 faces);
+/// their blockers' polygons keep their own penumbra planes (tighter; the per-blocker decisions
+/// pay only for many polygons: Cornell box --patch-size 0.06, 1.134 G instructions with the
+/// blocker's planes against 1.121 G for main's per-polygon planes).
+constexpr std::size_t kDirectOccluders = 32;
+}  // namespace
+
 RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays, const OccluderSet* shadows)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
@@ -112,6 +121,7 @@ void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
   for (const auto o : touched) slot[o] = -1;
   touched.clear();
   for (const auto b : btouched) bslot[b] = -1;
+  share = s.size() > kDirectOccluders;
   btouched.clear();
   bplanes.clear();
   info.clear();
@@ -130,7 +140,7 @@ const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const Polyg
     auto b = static_cast<std::uint32_t>(planes.size());
     auto e = b;
     bool can_block = false;
-    if (const std::int32_t bl = set->blocker_of(o); bl >= 0) {
+    if (const std::int32_t bl = share ? set->blocker_of(o) : -1; bl >= 0) {
       // A blocker's polygon takes the blocker's planes (built once for all of them): a looser
       // bound than its own, but valid for it (penumbra.cpp), and any extra polygon it lets through
       // is a back facet drop_back_facets removes or one the clip finds no shadow of.
@@ -224,9 +234,6 @@ void timed_in_ticks(SolveStats& st, Body&& body) {
   add_shadow_counts(st, loc);
 }
 constexpr std::uint32_t kNoOccluder = 0xffffffffu;
-/// Occluder sets up to this size are not queried through their BVH: every occluder is a
-/// candidate of every group and the penumbra box test alone filters them (Cornell box: 10 faces).
-constexpr std::size_t kDirectOccluders = 32;
 /// Receivers per sub-group of a group of 64 (its own box test of the group's occluders).
 constexpr std::size_t kShadowSubgroup = 8;
 /// How far (m) a point must lie on the shooter's side of a penumbra plane to drop the occluder.
@@ -259,7 +266,7 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
   bool last_outside = false;
   for (const std::uint32_t o : ids) {
     const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[o])];
-    if (const std::int32_t b = occ.blocker_of(o); b >= 0) {
+    if (const std::int32_t b = sc.vol.share ? occ.blocker_of(o) : -1; b >= 0) {
       if (b != last_blocker) {
         last_blocker = b;
         last_outside = outside_penumbra(sc.vol.planes_of(in), x, slack);
@@ -387,7 +394,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
       reset_blockers();
       // (A polygon of a blocker has the blocker's planes, so the blocker's answer is its own.)
       for (const std::uint32_t o : sc.candidates)
-        if (const std::int32_t b = occ.blocker_of(o); b >= 0) {
+        if (const std::int32_t b = sc.pair.vol.share ? occ.blocker_of(o) : -1; b >= 0) {
           if (!blocker_outside(b, lo, hi) && sc.pair.vol.get(o, poly, ni, ci, plane_eps)) sc.kept.push_back(o);
         } else if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
                    in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack)) {
@@ -431,7 +438,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         sc.sub.clear();
         reset_blockers();
         for (const std::uint32_t o : sc.kept)
-          if (const std::int32_t bk = occ.blocker_of(o); bk >= 0) {
+          if (const std::int32_t bk = sc.pair.vol.share ? occ.blocker_of(o) : -1; bk >= 0) {
             if (!blocker_outside(bk, slo, shi)) sc.sub.push_back(o);
           } else if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
                                     slo, shi, slack))
