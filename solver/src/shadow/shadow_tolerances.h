@@ -62,6 +62,9 @@ inline constexpr double kShooterPlaneRel = 1e-10;
 /// The rounding of a plane test dot(m, v) + c on coordinates relative to x, as a fraction of
 /// |m||v|. Unit: 1. Reason: 16 ε — a dot product of 3 terms and a sum carry <= 4 ε|m||v|; the rest
 /// is margin, so that no band is below the noise of the value it classifies.
+/// Also the convex blockers' side decisions (convex_blockers.cpp, side_tau: a point in front of,
+/// behind, or on a facet's plane, and the convexity and planarity checks), except on planes of
+/// one constant coordinate, where the sign of ±y_a − d is exact and the bound is 0.
 inline constexpr double kDotRoundingRel = 16 * 2.220446049250313e-16;
 
 /// A vertex within this angle of a plane through x and an edge (of the shooter's pyramid or of a
@@ -131,7 +134,10 @@ inline constexpr double kFaceTileRel = 1e-12;
 /// part within rounding of the plane (a contact line, of zero area: the clip's bands give it
 /// nothing; or, if the shooter lies in the plane, an occluder within 2× rounding of the shooter,
 /// ignored: see penumbra.cpp). A larger slack only sends more points to the clip, which then
-/// finds no shadow.
+/// finds no shadow. The same slack serves the blockers' planes (blocker_penumbra_planes, the node
+/// test above a convex blocker's polygons): each is checked on S's corners and on all of the
+/// blocker's corners with the same rounding bound, so it is a plane the check above accepts for
+/// every member, and the same argument holds (penumbra.cpp).
 inline constexpr double kPenumbraSlackRel = 1e-8;
 
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
