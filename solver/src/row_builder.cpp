@@ -303,6 +303,15 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
     st.shadow_unoccluded_s += since(t0);
     return F;
   }
+  // A blocker that hides the shooter as a whole (at a box's edge no single facet does).
+  for (std::size_t k = 0; k < ids_kept.size(); ++k)
+    if (const std::int32_t b = occ.blocker_of(ids_kept[k]);
+        b >= 0 && (k == 0 || occ.blocker_of(ids_kept[k - 1]) != b) && occ.blocker_hides(b, x, poly, 2 * plane_eps)) {
+      st.shadow_occluders += occluders.size();
+      ++st.shadow_covered;
+      st.shadow_covered_s += since(t0);
+      return 0.0;
+    }
   ShadowStats one;
   const double fv = occluded_point_to_polygon(x, n, poly, occluders, sc.pair.shadow, &one);
   st.shadow_occluders += occluders.size();

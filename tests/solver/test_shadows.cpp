@@ -1162,7 +1162,7 @@ BOOST_AUTO_TEST_CASE(a_convex_blockers_back_facets_add_nothing_to_its_shadow) {
       std::mt19937_64 rng(11);
       std::uniform_real_distribution<double> U(-1, 1);
       ShadowScratch s1, s2;
-      int dropped = 0, shadowed = 0, below = 0;
+      int dropped = 0, shadowed = 0, below = 0, hidden = 0, edge_hidden = 0;
       double worst = 0, worst_rel = 0;
       for (int k = 0; k < 3000; ++k) {
         // The shooter: a square facing down above the box; x anywhere around it, on the floor
@@ -1187,12 +1187,24 @@ BOOST_AUTO_TEST_CASE(a_convex_blockers_back_facets_add_nothing_to_its_shadow) {
           below += 1;
         }
         dropped += polys.size() < every.size();
+        // The blocker's umbra: where it hides S, the clip of all facets finds (next to) nothing,
+        // also where no single facet hides S (at the box's edges).
+        if (set->blocker_hides(0, x, S.view(), 1e-9)) {
+          ++hidden;
+          BOOST_TEST(Fa <= 1e-12 * F0);
+          edge_hidden += std::none_of(every.begin(), every.end(),
+                                      [&](const PolygonView& q) { return occluder_hides_point(x, n, S.view(), q); });
+        }
         shadowed += st.last != ShadowOutcome::Unoccluded;
         worst = std::max(worst, std::fabs(Fa - Fd));
         if (F0 > 0) worst_rel = std::max(worst_rel, std::fabs(Fa - Fd) / F0);
       }
       BOOST_TEST_MESSAGE("box angle " << angle << (open ? " open" : " closed") << ": dropped at " << dropped
-                                      << " points, shadowed " << shadowed << ", worst change " << worst << ", / F " << worst_rel);
+                                      << " points, shadowed " << shadowed << ", worst change " << worst << ", / F " << worst_rel
+                                      << ", hidden by the blocker " << hidden << " (" << edge_hidden
+                                      << " by no single facet)");
+      BOOST_TEST(hidden > 20);
+      BOOST_TEST(edge_hidden > 0);
       BOOST_TEST(worst <= 1e-14);
       BOOST_TEST(worst_rel <= 1e-13);
       BOOST_TEST(dropped > 1000);

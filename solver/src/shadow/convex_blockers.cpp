@@ -265,12 +265,44 @@ bool OccluderSet::blocker_usable(std::int32_t b, const Vec3& x, const PolygonVie
     const double tau = side_tau(is_axis(f.n), ss, f.d);
     const double h = dot(f.n, x) - f.d;
     if (h > tau) outside = true;
-    if (f.present || h < -tau) continue;
+    if (f.present || h <= -tau) continue;  // x not strictly in front (on the plane: axis planes, exactly)
     // A missing facet x may be in front of: only harmless if S lies nowhere behind its plane.
     for (std::size_t k = 0; k < S.count; ++k)
       if (dot(f.n, Vec3{S.x[k], S.y[k], S.z[k]}) - f.d < tau) return false;
   }
   return outside;
+}
+
+// Why blocker_hides may settle x as covered. The set U of the points s whose segment [x, s] meets
+// the interior of K is convex: s1 = x + t1 (k1 − x), s2 = x + t2 (k2 − x) with k1, k2 in int K and
+// t1, t2 >= 1 give λ s1 + (1 − λ) s2 = x + T (k − x), T = λ t1 + (1 − λ) t2 >= 1, k a convex
+// combination of k1 and k2 (in int K). The test finds, for each corner of S, a point of its
+// segment more than the margin (far above the rounding of the evaluation) inside every facet's
+// plane, so the corners lie in U, and S, their convex hull, too. For s in S, the first point p0
+// of K on [x, s] lies on a facet F with x strictly in front (blocker_usable's proof) and p0 comes
+// before a point of int K, so p0 ≠ s; F missing would need S nowhere behind F, and then p0 = s
+// (ibid.): F is present, and [x, s] meets it. So no point of S is visible from x.
+bool OccluderSet::blocker_hides(std::int32_t b, const Vec3& x, const PolygonView& S, double margin_m) const {
+  if (!blocker_usable(b, x, S)) return false;
+  const auto bu = static_cast<std::size_t>(b);
+  const std::uint32_t f0 = blocker_begin_[bu], f1 = blocker_begin_[bu + 1];
+  for (std::size_t k = 0; k < S.count; ++k) {
+    const Vec3 s{S.x[k], S.y[k], S.z[k]};
+    double t_in = 0, t_out = 1;
+    for (std::uint32_t i = f0; i < f1; ++i) {
+      const BlockerFacet& f = facets_[i];
+      const double h0 = dot(f.n, x) - f.d, h1 = dot(f.n, s) - f.d;
+      if (h0 > 0 && h1 >= 0) return false;  // the segment stays in front of this facet
+      if (h0 > 0) t_in = std::max(t_in, h0 / (h0 - h1));
+      else if (h1 > 0) t_out = std::min(t_out, h0 / (h0 - h1));
+    }
+    if (!(t_in < t_out)) return false;
+    const double t = 0.5 * (t_in + t_out);
+    const Vec3 p = x + (s - x) * t;
+    for (std::uint32_t i = f0; i < f1; ++i)
+      if (!(dot(facets_[i].n, p) - facets_[i].d < -margin_m)) return false;
+  }
+  return true;
 }
 
 void OccluderSet::drop_back_facets(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,

@@ -159,6 +159,12 @@ class OccluderSet {
   /// convex_blockers.cpp). Stable: the kept entries keep their order.
   void drop_back_facets(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,
                         std::vector<PolygonView>& polys) const;
+  /// Whether blocker b hides all of S from x: x outside b's solid K, every missing facet x may be
+  /// in front of with S nowhere behind it (as drop_back_facets), and each segment from x to a
+  /// corner of S passing through K at a point more than `margin_m` inside every facet's plane.
+  /// Then every segment from x to S meets K's interior and enters it through a present facet
+  /// (proof: convex_blockers.cpp): the point factor is exactly 0.
+  [[nodiscard]] bool blocker_hides(std::int32_t b, const Vec3& x, const PolygonView& S, double margin_m) const;
   /// Blocker b's corners (each once), its edges (pairs of indices into them, each once) and its
   /// facets' unit outward normals, missing facets included: the node of the occluder hierarchy
   /// above its polygons (blocker_penumbra_planes).
