@@ -29,13 +29,23 @@ constexpr double gamma_n(double n) { return n * kUnitRoundoff / (1 - n * kUnitRo
 /// associative: the same total in any order). Each term is rounded up, so the total stays a bound.
 __extension__ typedef unsigned __int128 U128;
 inline constexpr int kFixedPointBits = 50;  // fixed_point_up's 0x1p50
-/// e (clamped to [0, 2^13]: an estimate is a form factor, at most ~1) in units of 2^-50, rounded up.
+/// The largest term held exactly: 2^13 · 2^50 = 2^63 still converts to uint64 (a form factor's
+/// estimate is at most ~1; larger ones come only from pairs whose bound failed).
+inline constexpr double kFixedPointMax = 8192.0;
+/// What a term above kFixedPointMax (or NaN) adds: 2^100, so that the total reads as +inf, and
+/// up to 2^27 such terms still fit in 128 bits.
+inline constexpr U128 kFixedPointUnbounded = static_cast<U128>(1) << 100;
+/// e in units of 2^-50, rounded up: 0 for e <= 0, kFixedPointUnbounded above kFixedPointMax
+/// or NaN (an estimate is never clamped down: the total stays a bound).
 inline U128 fixed_point_up(double e) {
-  const double x = std::ceil(std::clamp(e, 0.0, 8192.0) * 0x1p50);  // exact scaling by 2^50
+  if (!(e > 0)) return e == e ? 0 : kFixedPointUnbounded;
+  if (!(e <= kFixedPointMax)) return kFixedPointUnbounded;
+  const double x = std::ceil(e * 0x1p50);  // exact scaling by 2^50
   return static_cast<U128>(static_cast<std::uint64_t>(x));
 }
-/// The total back as a double, rounded up.
+/// The total back as a double, rounded up (+inf once an unbounded term is in it).
 inline double from_fixed_point_up(U128 v) {
+  if (v >= kFixedPointUnbounded) return std::numeric_limits<double>::infinity();
   return std::ldexp(static_cast<double>(v), -kFixedPointBits) * (1 + 2 * kUnitRoundoff);
 }
 

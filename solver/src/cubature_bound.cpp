@@ -46,7 +46,7 @@ struct BoundTable {
     return std::pow(rho, 2.0 - 2.0 * q) / ((rho * rho - 1) * g * g);
   }
   /// Golden-section search of the convex log φ on (1, ρ_max); the value at the point found is a
-  /// valid bound whatever the search's accuracy (each ρ gives one). Rounded up by 1e-12.
+  /// valid bound whatever the search's accuracy (each ρ gives one). Rounded up by tol::kBoundRoundUpRel.
   static double minimum(int q, double delta, bool plane) {
     const double hi = plane ? delta + std::sqrt(delta * delta + 1) : 1 + delta;  // gap(hi) = 0
     double a = 1, b = hi;
@@ -65,7 +65,7 @@ struct BoundTable {
       }
     }
     const double C = 4 + 4 / (4.0 * q * q - 1);
-    return C * std::min(f1, f2) * (1 + 1e-12);
+    return C * std::min(f1, f2) * (1 + tol::kBoundRoundUpRel);
   }
 };
 
@@ -107,7 +107,7 @@ AffineCell affine_cell(const Vec3* c, std::size_t n) {
       R.inv_h[k] = 1 / h * (1 - 4 * kUnitRoundoff);
       R.coef[k] = 2 * R.jac / (kPi * h * h) * (1 + 8 * kUnitRoundoff);
     }
-  R.radius = std::max(length(R.e1 + R.e2), length(R.e1 - R.e2)) * (1 + 1e-12) + R.skew;
+  R.radius = std::max(length(R.e1 + R.e2), length(R.e1 - R.e2)) * (1 + tol::kBoundRoundUpRel) + R.skew;
   return R;
 }
 
@@ -120,22 +120,24 @@ Vec3 corner_mean(const Vec3* P, std::size_t n) {
 double corner_radius(const Vec3* P, std::size_t n, const Vec3& c) {
   double r2 = 0;
   for (std::size_t k = 0; k < n; ++k) r2 = std::max(r2, dot(P[k] - c, P[k] - c));
-  return std::sqrt(r2) * (1 + 1e-12);
+  return std::sqrt(r2) * (1 + tol::kBoundRoundUpRel);
 }
 
 PairSeparation pair_separation(const AffineCell& R, const Vec3& nS, const Vec3& cS, double rS, double smin,
                                double rmin, double margin) {
   PairSeparation p;
-  // The balls about the centres hold the polygons (R's radius counts the skew too).
+  // The balls about the centres hold the polygons (R's radius counts the skew too). The rule's
+  // points are on the parallelogram, whose corners are within skew/4 of the quad's: smin and
+  // rmin (measured from the quad's corners and plane) lose the skew too.
   const double balls = length(cS - R.c) - rS - R.radius;
-  p.dist = std::max(0.0, std::max({smin, rmin, balls}) - margin);
+  p.dist = std::max(0.0, std::max({smin - R.skew, rmin - R.skew, balls}) - margin);
   const Vec3* e[2] = {&R.e1, &R.e2};
   for (int k = 0; k < 2; ++k) {
     // S's height above R's plane holds on the whole grown region (it stays in R's plane); R's
     // height above S's plane too when e_k is parallel to S's plane.
     double h = smin;
     if (dot(nS, *e[k]) == 0) h = std::max(h, rmin);
-    p.plane[k] = std::max(0.0, h - margin);
+    p.plane[k] = std::max(0.0, h - margin - R.skew);
   }
   return p;
 }

@@ -109,7 +109,7 @@ CornerBall corner_ball(const PolygonView& P) {
     const Vec3 d = Vec3{P.x[k], P.y[k], P.z[k]} - b.c;
     r2 = std::max(r2, dot(d, d));
   }
-  b.r = std::sqrt(r2) * (1 + 1e-12);
+  b.r = std::sqrt(r2) * (1 + tol::kBoundRoundUpRel);
   return b;
 }
 

@@ -238,7 +238,7 @@ void MatrixBuilder::patch_bounds() {
         box_[p].add(scene_.corner(k));
         r2 = std::max(r2, dot(scene_.corner(k) - c, scene_.corner(k) - c));
       }
-      radius_[p] = std::sqrt(r2) * (1 + 1e-12);  // rounded up: a bound, not an estimate
+      radius_[p] = std::sqrt(r2) * (1 + tol::kBoundRoundUpRel);  // rounded up: a bound, not an estimate
     }
   });
 }

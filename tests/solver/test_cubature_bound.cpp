@@ -210,4 +210,18 @@ BOOST_AUTO_TEST_CASE(far_pairs_take_a_low_order) {
                                     0.0, o).q1 <= 2);
 }
 
+BOOST_AUTO_TEST_CASE(row_error_sums_never_clamp_down) {
+  // The fixed-point row sums of estimates: a term above 2^13 or NaN makes the total +inf (it was
+  // clamped to 8192 before, which under-reported); ordinary terms round up; negatives add 0.
+  using solver::detail::fixed_point_up;
+  using solver::detail::from_fixed_point_up;
+  BOOST_TEST(from_fixed_point_up(fixed_point_up(1e-7) + fixed_point_up(2e-7)) >= 3e-7);
+  BOOST_TEST(from_fixed_point_up(fixed_point_up(1e-7) + fixed_point_up(2e-7)) <= 3e-7 * (1 + 1e-15) + 0x1p-49);  // a unit each
+  BOOST_TEST(from_fixed_point_up(fixed_point_up(-1.0)) == 0.0);
+  BOOST_TEST(from_fixed_point_up(fixed_point_up(8192.0)) == 8192.0 * (1 + 2 * solver::detail::kUnitRoundoff));
+  BOOST_TEST(std::isinf(from_fixed_point_up(fixed_point_up(1e-7) + fixed_point_up(1e4))));
+  BOOST_TEST(std::isinf(from_fixed_point_up(fixed_point_up(std::nan("")))));
+  BOOST_TEST(std::isinf(from_fixed_point_up(fixed_point_up(std::numeric_limits<double>::infinity()))));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -86,6 +86,13 @@ inline constexpr double kAreaFFLadderMargin = 8.0;
 /// ~1e-9 of F, far below any tolerance asked, and sends real trapezoids to the adaptive path.
 inline constexpr double kAffineSkewRel = 1e-9;
 
+/// Relative round-up of the bounded rule's and the ladder's geometric bounds (a radius from
+/// sqrt of a sum of squares, a table value from pow and divisions): each is multiplied by
+/// 1 + this so that it stays an upper bound after rounding. Unit: 1 (relative). Reason: the few
+/// operations behind each are within ~10 ulps (~2e-15) of exact; 1e-12 covers that by ~500×
+/// and moves no bound by a visible amount.
+inline constexpr double kBoundRoundUpRel = 1e-12;
+
 /// Highest Gauss–Legendre order per direction the bounded rule may take before a pair goes to
 /// the ladder and the adaptive subdivision. Unit: points per direction. Reason: the rule table's
 /// maximum (kMaxFormFactorOrder); a pair needing more is so close (δ = D/h ≲ 2) that the
