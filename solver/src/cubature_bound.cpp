@@ -242,6 +242,19 @@ BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, doub
   return choose_bounded(R, sep, area_S, area_R, relative_matters ? centroid_estimate(R, nR, cS, nS, area_S) : 0.0, o);
 }
 
+void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
+                         const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
+                         const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
+                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest) {
+  for (const auto& c : cand) {
+    const AffineCell& A = affine[c.j];
+    const auto sep = pair_separation(A, nS, cS, rS, c.smin, c.rmin, margin);
+    const auto b = choose_bounded(A, sep, area_S, area_R[c.j], Vec3{nx[c.j], ny[c.j], nz[c.j]}, cS, nS, o);
+    if (b.q1 > 0) bounded.push_back({c.j, b});
+    else rest.push_back(c.j);
+  }
+}
+
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o) {
   return b.q1 > 0 && b.bound <= std::max(o.tolerance * std::fabs(I / area_R), absolute_floor(o));
 }

@@ -25,7 +25,10 @@
 // table, cubature_bound.cpp), which only makes the bound larger, never invalid.
 #include "cubature.h"
 
+#include <cstdint>
 #include <limits>
+#include <span>
+#include <vector>
 
 namespace cellrad::solver::detail {
 
@@ -95,6 +98,27 @@ BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, doub
 /// cannot exceed the absolute floor (F ≤ A_S / (π D²)).
 BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
                             const Vec3& nR, const Vec3& cS, const Vec3& nS, const FormFactorOptions& o);
+/// A receiver the matrix may put on the bounded rule: its index and its heights (smin, rmin as
+/// pair_separation takes them).
+struct BoundedCandidate {
+  std::uint32_t j = 0;
+  double smin = 0, rmin = 0;
+};
+/// A receiver on the bounded rule: its index and orders.
+struct BoundedReceiver {
+  std::uint32_t j = 0;
+  BoundedOrder b;
+};
+/// One shooter's candidates at once (the matrix's batched path; the same choose_bounded per
+/// candidate, in one loop of this file, inlined): receiver c.j is affine[c.j] with area
+/// area_R[c.j] and normal (nx, ny, nz)[c.j]; the shooter has corner mean cS, corner radius rS,
+/// normal nS and area area_S. Candidates an order meets go to `bounded` (in order), the others'
+/// indices to `rest`.
+void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
+                         const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
+                         const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
+                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest);
+
 /// Whether the bound meets the tolerance for the F found, I / area_R (I = Σ w K, m²).
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o);
 /// The pair's result: F = I / area_R, estimate = bound + (Σ w·rounding(K) + the sum's rounding) / area_R.

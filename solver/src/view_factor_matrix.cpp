@@ -73,15 +73,15 @@ struct LocalStats {
   }
 };
 
-/// A receiver the bounded rule takes (cubature_bound.h): its orders and bound.
-struct BoundedReceiver {
-  std::uint32_t j = 0;
-  detail::BoundedOrder b;
-};
+using detail::BoundedCandidate;
+using detail::BoundedReceiver;
 
 /// Per-thread working memory of the matrix.
 struct ShooterScratch {
-  std::vector<BoundedReceiver> bounded;  // this shooter's receivers on the bounded rule
+  std::vector<BoundedCandidate> candidates;  // this shooter's receivers that may take the bounded rule
+  std::vector<std::uint32_t> unbounded;      // those no order meets
+  std::vector<BoundedReceiver> bounded;      // the others, on the bounded rule
+  std::vector<BoundedReceiver> bounded22;    // those of them at 2 × 2 (rule22_)
   PointBatch bpts;                       // their rules' points, a chunk at a time
   std::vector<double> bw;
 
@@ -170,8 +170,13 @@ class MatrixBuilder {
             LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  bool settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round, const Column& col,
+                      ShooterScratch& ss, LocalStats& st) const;
   void bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col, ShooterScratch& ss,
                      LocalStats& st) const;
+  void unbounded_clean(std::size_t i, std::size_t j, double area_S, const Column& col, ShooterScratch& ss,
+                       LocalStats& st) const;
   void shoot(std::size_t i, const Column& col, std::uint32_t first_row = 0);
 
   const partition::FrozenScene& scene_;
@@ -192,6 +197,10 @@ class MatrixBuilder {
   std::vector<double> plane_d_, radius_;
   std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
   std::vector<detail::AffineCell> affine_;  // adaptive: each patch as a parallelogram (or not ok)
+  // Adaptive: every parallelogram's 2 × 2 bounded rule (points 4p .. 4p + 4, weights in m²; zeros
+  // for other patches), the order most far pairs take (28 doubles a patch).
+  PointBatch rule22_;
+  std::vector<double> rule22_w_;
   std::array<const double*, kMaxFormFactorOrder + 1> gauss_t_{}, gauss_w_{};  // detail::gauss01's
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
@@ -324,6 +333,17 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
         for (std::size_t k = 0; k < 4; ++k) c[k] = scene_.corner(scene_.corner_offset[p] + k);
         affine_[p] = detail::affine_cell(c, 4);
       }
+    rule22_.clear();
+    rule22_w_.assign(4 * N_, 0.0);
+    for (std::size_t p = 0; p < N_; ++p) {  // detail::affine_rule's points and weights at 2 × 2
+      const auto& A = affine_[p];
+      const Vec3 n = scene_.normal(p);
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+          rule22_.push(A.ok ? detail::affine_point(A, gauss_t_[2][a], gauss_t_[2][b]) : Vec3{}, n);
+          rule22_w_[4 * p + 2 * a + b] = A.ok ? 4 * gauss_w_[2][a] * gauss_w_[2][b] * A.jac : 0.0;
+        }
+    }
     first_level_rules();  // after affine_: parallelograms keep none
     ball_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
@@ -584,6 +604,14 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 // points a chunk at a time through the kernel; a pair whose bound misses the tolerance for the F
 // found goes through integrate_pair.
 void MatrixBuilder::bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  // 2 × 2 receivers from their stored rules; the others' points built here, a chunk at a time.
+  ss.bounded22.clear();
+  std::size_t kept = 0;
+  for (const auto& br : ss.bounded)
+    if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
+    else ss.bounded[kept++] = br;
+  ss.bounded.resize(kept);
+  if (!ss.bounded22.empty()) bounded_stored(i, col, ss, st);
   std::size_t first = 0, points = 0;
   for (std::size_t r = 0; r < ss.bounded.size(); ++r) {
     points += static_cast<std::size_t>(ss.bounded[r].b.q1) * static_cast<std::size_t>(ss.bounded[r].b.q2);
@@ -624,6 +652,7 @@ void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t 
   kernel::active().form_factors_bounded(ss.geom.view(), P.view(), ss.K.data(), ss.Kabs.data());
   const auto m = static_cast<std::size_t>(scene_.corners(i));
   std::size_t q = 0;
+  std::uint64_t accepted = 0, evals = 0;
   for (std::size_t r = first; r < last; ++r) {
     const auto& br = ss.bounded[r];
     const std::size_t n = static_cast<std::size_t>(br.b.q1) * static_cast<std::size_t>(br.b.q2);
@@ -632,14 +661,72 @@ void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t 
       I += ss.bw[q] * ss.K[q];
       round += ss.bw[q] * detail::kernel_rounding(ss.Kabs[q], m);
     }
-    const double A = scene_.area[br.j];
-    if (!detail::bounded_accepts(br.b, I, A, o_)) {
-      st.evals += n;  // spent here; integrate_pair evaluates again
-      pair_path(br.j, i, false, col, ss, st);
-      continue;
-    }
-    add_pair(br.j, detail::bounded_result(br.b, I, round, A), false, col, st);
+    evals += n;  // a pair that fails spent them here; integrate_pair evaluates again
+    accepted += settle_bounded(i, br, I, round, col, ss, st);
   }
+  st.evals += evals;
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// The 2 × 2 receivers (ss.bounded22, ascending) through the kernel straight from rule22_, run by
+// run of consecutive receivers (no copies); the same points, weights and sums as bounded_chunk.
+void MatrixBuilder::bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const auto& list = ss.bounded22;
+  ss.K.resize(4 * list.size());
+  ss.Kabs.resize(4 * list.size());
+  std::size_t q = 0;
+  for (std::size_t a = 0; a < list.size();) {
+    std::size_t b = a + 1;
+    while (b < list.size() && list[b].j == list[b - 1].j + 1) ++b;
+    const std::size_t k0 = 4 * static_cast<std::size_t>(list[a].j), count = 4 * (b - a);
+    kernel::active().form_factors_bounded(ss.geom.view(), rule22_.view(k0, count), ss.K.data() + q,
+                                          ss.Kabs.data() + q);
+    q += count;
+    a = b;
+  }
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  std::uint64_t accepted = 0;
+  q = 0;
+  for (const auto& br : list) {
+    const double* w = &rule22_w_[4 * static_cast<std::size_t>(br.j)];
+    double I = 0, round = 0;
+    for (std::size_t k = 0; k < 4; ++k, ++q) {
+      I += w[k] * ss.K[q];
+      round += w[k] * detail::kernel_rounding(ss.Kabs[q], m);
+    }
+    accepted += settle_bounded(i, br, I, round, col, ss, st);
+  }
+  st.evals += 4 * list.size();
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// A bounded pair's sums: accepted, add_pair's sums for a depth-0, unclipped, unshadowed,
+// converged pair without rays (the caller counts its depth); else integrate_pair takes it.
+bool MatrixBuilder::settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round,
+                                   const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const double A = scene_.area[br.j];
+  if (!detail::bounded_accepts(br.b, I, A, o_)) {
+    pair_path(br.j, i, false, col, ss, st);
+    return false;
+  }
+  const auto res = detail::bounded_result(br.b, I, round, A);
+  const auto row = row_of_patch_[br.j];
+  col.acc[row] += A * res.F;
+  if (col.eacc) col.eacc[row] += A * res.error_estimate;
+  if (col.ord) col.ord[row] = std::max(col.ord[row], static_cast<std::uint8_t>(res.method.order));
+  return true;
+}
+
+// A clean pair the bounded rule does not take: integrate_pair when there are no batched rules,
+// else the ladder's first rung (adaptive; 0: none, the first level at Q) or the fixed order's batch.
+void MatrixBuilder::unbounded_clean(std::size_t i, std::size_t j, double area_S, const Column& col,
+                                    ShooterScratch& ss, LocalStats& st) const {
+  if (adaptive_ && first_.offset[5 * j + 5] == first_.offset[5 * j]) {  // no batched rules
+    pair_path(j, i, false, col, ss, st);
+    return;
+  }
+  const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], area_S, o_) : 0;
+  (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
 }
 
 // Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
@@ -656,6 +743,8 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
   ss.clean.clear();
+  ss.candidates.clear();
+  ss.unbounded.clear();
   ss.bounded.clear();
   ss.clean_at.resize(adaptive_ ? rungs_.size() : 0);
   for (auto& l : ss.clean_at) l.clear();
@@ -688,23 +777,22 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     }
     double smin = 0, rmin = 0;
     const bool candidate = c == detail::kPairClean && !shadow && (!adaptive_ || first_level_candidate(j, i, smin, rmin));
-    if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
-      const auto& A = affine_[j];
-      const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
-      const auto sep = detail::pair_separation(A, ns, cS, rS, smin, rmin, eps_);
-      const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j], nr, cS, ns, o_);
-      if (b.q1 > 0) {
-        ss.bounded.push_back({static_cast<std::uint32_t>(j), b});
-        continue;
-      }
+    if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order), below
+      ss.candidates.push_back({static_cast<std::uint32_t>(j), smin, rmin});
+      continue;
     }
-    if (!candidate || (adaptive_ && first_.offset[5 * j + 5] == first_.offset[5 * j])) {  // no batched rules
+    if (!candidate) {
       pair_path(j, i, shadow, col, ss, st);
       continue;
     }
-    // adaptive: the ladder's first rung (0: none, the first level at Q)
-    const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
-    (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
+    unbounded_clean(i, j, shooter.area, col, ss, st);
+  }
+  // Each entry is added once per shooter, so the order of the receivers does not change a sum.
+  if (!ss.candidates.empty()) {
+    detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
+                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,
+                                ss.unbounded);
+    for (auto j : ss.unbounded) unbounded_clean(i, j, shooter.area, col, ss, st);
   }
   st.facing += (symmetric_ ? 2 : 1) * facing;
   if (!adaptive_) {
