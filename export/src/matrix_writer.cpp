@@ -5,6 +5,7 @@
 
 #include <array>
 #include <charconv>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -38,12 +39,24 @@ std::string shortest(double x, std::chars_format fmt = std::chars_format::genera
 /// Writes `path` through a buffered FILE*, atomically; `body` returns false on a failed write.
 Status write_file(const std::filesystem::path& path, const std::function<bool(std::FILE*)>& body) {
   return write_atomically(path, [&](const std::filesystem::path& tmp) -> Status {
+    // Messages name the target (the temporary is removed) and the OS reason (errno of the
+    // failed fwrite or fclose, e.g. "No space left on device").
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) return Error{ErrorKind::Io, "cannot open for writing", tmp.string(), 0};
+    if (!f) {
+      const int err = errno;
+      return Error{ErrorKind::Io, std::string("cannot create a temporary file beside it: ") + std::strerror(err),
+                   path.string(), 0};
+    }
     std::vector<char> buf(1 << 20);
     std::setvbuf(f, buf.data(), _IOFBF, buf.size());
+    errno = 0;
     const bool ok = body(f);
-    if (std::fclose(f) != 0 || !ok) return Error{ErrorKind::Io, "cannot write file", tmp.string(), 0};
+    int err = ok ? 0 : errno;
+    const int rc = std::fclose(f);
+    if (rc != 0 && err == 0) err = errno;
+    if (rc != 0 || !ok)
+      return Error{ErrorKind::Io, err != 0 ? std::string("cannot write: ") + std::strerror(err) : std::string("cannot write"),
+                   path.string(), 0};
     return {};
   });
 }

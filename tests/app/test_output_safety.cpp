@@ -131,6 +131,25 @@ BOOST_AUTO_TEST_CASE(a_full_disk_keeps_the_previous_output_and_leaves_no_tempora
   }
 }
 
+BOOST_AUTO_TEST_CASE(viewfactors_on_a_full_disk_says_why) {
+  // `viewfactors -o F.npy` (the matrix writers' stdio path): the message gives the OS reason, not
+  // only "cannot write", and the previous matrix stays whole.
+  const auto obj = scene_copy();
+  const auto npy = folder() / "full_vf.npy";
+  const std::string args = "viewfactors " + obj.string() + " --ff-order 1 --dense -o " + npy.string() + " -q";
+  BOOST_REQUIRE(run(args).code == 0);
+  const auto before = slurp(npy);
+  BOOST_REQUIRE(before.size() > 128);
+  for (long long after : {0LL, 64LL}) {
+    const auto r = ::cellrad::testing::run_cellrad_disk_full_after(folder(), after, args);
+    BOOST_TEST(r.code == 1, "after " << after << ": " << r.err);
+    BOOST_TEST(r.err.find("No space left on device") != std::string::npos, r.err);
+    BOOST_TEST(r.err.find("full_vf.npy") != std::string::npos, r.err);
+    BOOST_TEST(slurp(npy) == before);
+    BOOST_TEST(temporaries() == 0u);
+  }
+}
+
 BOOST_AUTO_TEST_CASE(temporaries_of_killed_runs_are_removed) {
   const auto obj = scene_copy();
   const auto vtp = folder() / "stale.vtp";
