@@ -146,6 +146,8 @@ class MatrixBuilder {
   /// The per-row error sums and maxima into m (adaptive).
   void collect_row_errors(ViewFactorMatrix& m);
   [[nodiscard]] bool symmetric() const { return symmetric_; }
+  /// The exchange buffer is freshly allocated (calloc: reads as zeros), so columns need no zero-fill.
+  void set_zeroed(bool z) { zeroed_ = z; }
 
  private:
   void patch_bounds();
@@ -191,6 +193,7 @@ class MatrixBuilder {
   // twice. Not at a fixed order: there a row sums to 1 to rounding only when all its entries
   // integrate over its own receiver points (the point kernel closes in an enclosure).
   bool symmetric_ = false;
+  bool zeroed_ = false;  // set_zeroed
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
   std::vector<double> inv_area_of_row_;  // 1 / the row's area, 0 for rows of no area
@@ -845,11 +848,11 @@ void MatrixBuilder::fill_column_values(std::size_t J, const Column& col) {
   if (symmetric_) {
     // Column J's rows >= J only: entries (I, J) with I > J are integrated here (receiver I);
     // mirror_upper copies them to (J, I) once every column is done.
-    std::fill(col.acc + J, col.acc + rows, 0.0);
+    if (!zeroed_) std::fill(col.acc + J, col.acc + rows, 0.0);
     shoot(shooters[0], col, static_cast<std::uint32_t>(J + 1));
     return;  // the entries above the diagonal: mirror_upper, after every column
   }
-  std::fill(col.acc, col.acc + rows, 0.0);
+  if (!zeroed_) std::fill(col.acc, col.acc + rows, 0.0);
   if (shooters.size() == 1) {
     shoot(shooters[0], col);
     return;
@@ -942,15 +945,18 @@ void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t
 }
 
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
-/// buffers left uninitialised: each column's task zeroes its own, so the pages of a large matrix
-/// are first touched in parallel.
+/// buffers not initialised here: a fresh exchange buffer reads as zeros (calloc, `zeroed`: its
+/// pages are first touched by the columns' tasks, in parallel), a reused one is zeroed by each
+/// column's task.
 ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
-                          std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse) {
+                          std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse,
+                          bool& zeroed) {
   ViewFactorMatrix m;
   if (reuse) {  // keep the big buffers (and their faulted-in pages)
     m.exchange = std::move(reuse->exchange);
     m.error = std::move(reuse->error);
   }
+  zeroed = m.exchange.capacity() == 0;  // the resize below allocates fresh storage
   m.rows = rows;
   m.area.assign(rows, 0.0);
   for (std::size_t p = 0; p < scene.size(); ++p)
@@ -984,8 +990,10 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   FormFactorOptions o = options.pair;
   if (auto st = check_inputs(scene, row_of_patch, rows, o); !st) return st.error();
   if (!(o.length_scale_m > 0)) o.length_scale_m = scene.diagonal;
-  ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse);
+  bool zeroed = false;
+  ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse, zeroed);
   MatrixBuilder builder(scene, row_of_patch, rows, o);
+  builder.set_zeroed(zeroed);
   if (auto st = builder.prepare(m.stats); !st) return st.error();
   std::atomic<std::size_t> done{0};
   std::mutex progress_mutex;

@@ -6,7 +6,9 @@
 #include <cellrad/solver/pair_form_factor.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <functional>
+#include <new>
 #include <limits>
 #include <memory>
 #include <span>
@@ -48,11 +50,25 @@ struct ViewFactorStats {
   double seconds = 0;
 };
 
-/// std::allocator whose value-initialisation does nothing: a large matrix's pages are then first
-/// touched (faulted in) by the threads that fill its columns, in parallel, not by one zero-fill.
+/// An allocator whose value-initialisation does nothing and whose storage comes from calloc: a
+/// fresh buffer reads as zeros without a zero-fill (a large one is fresh pages, zeroed by the OS
+/// when first touched), so a large matrix's pages are first touched (faulted in) by the threads
+/// that fill its columns, in parallel, and written once.
 template <class T>
-struct UninitializedAllocator : std::allocator<T> {
-  using std::allocator<T>::allocator;
+struct UninitializedAllocator {
+  using value_type = T;
+  UninitializedAllocator() noexcept = default;
+  template <class U>
+  UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}  // NOLINT: converting, as std::allocator's
+  T* allocate(std::size_t n) {
+    if (n == 0) n = 1;
+    void* p = std::calloc(n, sizeof(T));
+    if (!p) throw std::bad_alloc();
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, std::size_t) noexcept { std::free(p); }
+  template <class U>
+  bool operator==(const UninitializedAllocator<U>&) const noexcept { return true; }
   template <class U>
   struct rebind {
     using other = UninitializedAllocator<U>;
