@@ -194,6 +194,7 @@ class MatrixBuilder {
   // integrate over its own receiver points (the point kernel closes in an enclosure).
   bool symmetric_ = false;
   bool zeroed_ = false;  // set_zeroed
+  bool identity_rows_ = false;  // row_of_patch_[p] == p for every patch (no obstruction-only ones)
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
   std::vector<double> inv_area_of_row_;  // 1 / the row's area, 0 for rows of no area
@@ -325,6 +326,8 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) inv_area_of_row_[row_of_patch_[p]] += scene_.area[p];
   for (auto& a : inv_area_of_row_) a = a > 0 ? 1 / a : 0.0;
+  identity_rows_ = rows_ == N_;
+  for (std::size_t p = 0; p < N_ && identity_rows_; ++p) identity_rows_ = row_of_patch_[p] == p;
   symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
   if (adaptive_) {
@@ -739,9 +742,13 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   auto& ss = scratch_.local();
   auto& st = stats_.local();
   ss.cls.resize(N_);
-  const detail::PatchPlanes planes{scene_.cx.data(), scene_.cy.data(), scene_.cz.data(), scene_.nx.data(),
-                                   scene_.ny.data(), scene_.nz.data(), plane_d_.data(), radius_.data(), N_};
-  detail::classify_patch_pairs(planes, i, eps_, ss.cls.data());
+  // Rows in patch order: receivers below first_row are all skipped, so only [base, N) is
+  // classified (the symmetric matrix's later columns: half the pairs).
+  const std::size_t base = identity_rows_ ? std::min<std::size_t>(i, first_row) : 0;
+  const detail::PatchPlanes planes{scene_.cx.data() + base, scene_.cy.data() + base, scene_.cz.data() + base,
+                                   scene_.nx.data() + base, scene_.ny.data() + base, scene_.nz.data() + base,
+                                   plane_d_.data() + base, radius_.data() + base, N_ - base};
+  detail::classify_patch_pairs(planes, i - base, eps_, ss.cls.data() + base);
   ss.corners.clear();
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
@@ -757,7 +764,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   std::uint64_t facing = 0;
   const bool pretest = shadows_ && cull_;
   if (pretest) shooter_penumbrae(i, ss);
-  for (std::size_t j = 0; j < N_; ++j) {
+  for (std::size_t j = identity_rows_ ? first_row : 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
     if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly || row_of_patch_[j] < first_row) continue;
     if (c == detail::kPairExact) {
