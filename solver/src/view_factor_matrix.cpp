@@ -73,15 +73,15 @@ struct LocalStats {
   }
 };
 
-/// A receiver the bounded rule takes (cubature_bound.h): its orders and bound.
-struct BoundedReceiver {
-  std::uint32_t j = 0;
-  detail::BoundedOrder b;
-};
+using detail::BoundedCandidate;
+using detail::BoundedReceiver;
 
 /// Per-thread working memory of the matrix.
 struct ShooterScratch {
-  std::vector<BoundedReceiver> bounded;  // this shooter's receivers on the bounded rule
+  std::vector<BoundedCandidate> candidates;  // this shooter's receivers that may take the bounded rule
+  std::vector<std::uint32_t> unbounded;      // those no order meets
+  std::vector<BoundedReceiver> bounded;      // the others, on the bounded rule
+  std::vector<BoundedReceiver> bounded22;    // those of them at 2 × 2 (rule22_)
   PointBatch bpts;                       // their rules' points, a chunk at a time
   std::vector<double> bw;
 
@@ -146,6 +146,8 @@ class MatrixBuilder {
   /// The per-row error sums and maxima into m (adaptive).
   void collect_row_errors(ViewFactorMatrix& m);
   [[nodiscard]] bool symmetric() const { return symmetric_; }
+  /// The exchange buffer is freshly allocated (calloc: reads as zeros), so columns need no zero-fill.
+  void set_zeroed(bool z) { zeroed_ = z; }
 
  private:
   void patch_bounds();
@@ -170,8 +172,13 @@ class MatrixBuilder {
             LocalStats& st) const;
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  bool settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round, const Column& col,
+                      ShooterScratch& ss, LocalStats& st) const;
   void bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col, ShooterScratch& ss,
                      LocalStats& st) const;
+  void unbounded_clean(std::size_t i, std::size_t j, double area_S, const Column& col, ShooterScratch& ss,
+                       LocalStats& st) const;
   void shoot(std::size_t i, const Column& col, std::uint32_t first_row = 0);
 
   const partition::FrozenScene& scene_;
@@ -186,12 +193,18 @@ class MatrixBuilder {
   // twice. Not at a fixed order: there a row sums to 1 to rounding only when all its entries
   // integrate over its own receiver points (the point kernel closes in an enclosure).
   bool symmetric_ = false;
+  bool zeroed_ = false;  // set_zeroed
+  bool identity_rows_ = false;  // row_of_patch_[p] == p for every patch (no obstruction-only ones)
 
   std::vector<std::vector<std::uint32_t>> patches_of_row_;
   std::vector<double> inv_area_of_row_;  // 1 / the row's area, 0 for rows of no area
   std::vector<double> plane_d_, radius_;
   std::vector<detail::CornerBall> ball_;  // adaptive: each patch's, for the ladder
   std::vector<detail::AffineCell> affine_;  // adaptive: each patch as a parallelogram (or not ok)
+  // Adaptive: every parallelogram's 2 × 2 bounded rule (points 4p .. 4p + 4, weights in m²; zeros
+  // for other patches), the order most far pairs take (28 doubles a patch).
+  PointBatch rule22_;
+  std::vector<double> rule22_w_;
   std::array<const double*, kMaxFormFactorOrder + 1> gauss_t_{}, gauss_w_{};  // detail::gauss01's
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
@@ -238,7 +251,7 @@ void MatrixBuilder::patch_bounds() {
         box_[p].add(scene_.corner(k));
         r2 = std::max(r2, dot(scene_.corner(k) - c, scene_.corner(k) - c));
       }
-      radius_[p] = std::sqrt(r2) * (1 + 1e-12);  // rounded up: a bound, not an estimate
+      radius_[p] = std::sqrt(r2) * (1 + tol::kBoundRoundUpRel);  // rounded up: a bound, not an estimate
     }
   });
 }
@@ -313,6 +326,8 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) inv_area_of_row_[row_of_patch_[p]] += scene_.area[p];
   for (auto& a : inv_area_of_row_) a = a > 0 ? 1 / a : 0.0;
+  identity_rows_ = rows_ == N_;
+  for (std::size_t p = 0; p < N_ && identity_rows_; ++p) identity_rows_ = row_of_patch_[p] == p;
   symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
   patch_bounds();
   if (adaptive_) {
@@ -324,6 +339,17 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
         for (std::size_t k = 0; k < 4; ++k) c[k] = scene_.corner(scene_.corner_offset[p] + k);
         affine_[p] = detail::affine_cell(c, 4);
       }
+    rule22_.clear();
+    rule22_w_.assign(4 * N_, 0.0);
+    for (std::size_t p = 0; p < N_; ++p) {  // detail::affine_rule's points and weights at 2 × 2
+      const auto& A = affine_[p];
+      const Vec3 n = scene_.normal(p);
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+          rule22_.push(A.ok ? detail::affine_point(A, gauss_t_[2][a], gauss_t_[2][b]) : Vec3{}, n);
+          rule22_w_[4 * p + 2 * a + b] = A.ok ? 4 * gauss_w_[2][a] * gauss_w_[2][b] * A.jac : 0.0;
+        }
+    }
     first_level_rules();  // after affine_: parallelograms keep none
     ball_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
@@ -584,6 +610,14 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 // points a chunk at a time through the kernel; a pair whose bound misses the tolerance for the F
 // found goes through integrate_pair.
 void MatrixBuilder::bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  // 2 × 2 receivers from their stored rules; the others' points built here, a chunk at a time.
+  ss.bounded22.clear();
+  std::size_t kept = 0;
+  for (const auto& br : ss.bounded)
+    if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
+    else ss.bounded[kept++] = br;
+  ss.bounded.resize(kept);
+  if (!ss.bounded22.empty()) bounded_stored(i, col, ss, st);
   std::size_t first = 0, points = 0;
   for (std::size_t r = 0; r < ss.bounded.size(); ++r) {
     points += static_cast<std::size_t>(ss.bounded[r].b.q1) * static_cast<std::size_t>(ss.bounded[r].b.q2);
@@ -624,6 +658,7 @@ void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t 
   kernel::active().form_factors_bounded(ss.geom.view(), P.view(), ss.K.data(), ss.Kabs.data());
   const auto m = static_cast<std::size_t>(scene_.corners(i));
   std::size_t q = 0;
+  std::uint64_t accepted = 0, evals = 0;
   for (std::size_t r = first; r < last; ++r) {
     const auto& br = ss.bounded[r];
     const std::size_t n = static_cast<std::size_t>(br.b.q1) * static_cast<std::size_t>(br.b.q2);
@@ -632,14 +667,72 @@ void MatrixBuilder::bounded_chunk(std::size_t i, std::size_t first, std::size_t 
       I += ss.bw[q] * ss.K[q];
       round += ss.bw[q] * detail::kernel_rounding(ss.Kabs[q], m);
     }
-    const double A = scene_.area[br.j];
-    if (!detail::bounded_accepts(br.b, I, A, o_)) {
-      st.evals += n;  // spent here; integrate_pair evaluates again
-      pair_path(br.j, i, false, col, ss, st);
-      continue;
-    }
-    add_pair(br.j, detail::bounded_result(br.b, I, round, A), false, col, st);
+    evals += n;  // a pair that fails spent them here; integrate_pair evaluates again
+    accepted += settle_bounded(i, br, I, round, col, ss, st);
   }
+  st.evals += evals;
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// The 2 × 2 receivers (ss.bounded22, ascending) through the kernel straight from rule22_, run by
+// run of consecutive receivers (no copies); the same points, weights and sums as bounded_chunk.
+void MatrixBuilder::bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const auto& list = ss.bounded22;
+  ss.K.resize(4 * list.size());
+  ss.Kabs.resize(4 * list.size());
+  std::size_t q = 0;
+  for (std::size_t a = 0; a < list.size();) {
+    std::size_t b = a + 1;
+    while (b < list.size() && list[b].j == list[b - 1].j + 1) ++b;
+    const std::size_t k0 = 4 * static_cast<std::size_t>(list[a].j), count = 4 * (b - a);
+    kernel::active().form_factors_bounded(ss.geom.view(), rule22_.view(k0, count), ss.K.data() + q,
+                                          ss.Kabs.data() + q);
+    q += count;
+    a = b;
+  }
+  const auto m = static_cast<std::size_t>(scene_.corners(i));
+  std::uint64_t accepted = 0;
+  q = 0;
+  for (const auto& br : list) {
+    const double* w = &rule22_w_[4 * static_cast<std::size_t>(br.j)];
+    double I = 0, round = 0;
+    for (std::size_t k = 0; k < 4; ++k, ++q) {
+      I += w[k] * ss.K[q];
+      round += w[k] * detail::kernel_rounding(ss.Kabs[q], m);
+    }
+    accepted += settle_bounded(i, br, I, round, col, ss, st);
+  }
+  st.evals += 4 * list.size();
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// A bounded pair's sums: accepted, add_pair's sums for a depth-0, unclipped, unshadowed,
+// converged pair without rays (the caller counts its depth); else integrate_pair takes it.
+bool MatrixBuilder::settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round,
+                                   const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const double A = scene_.area[br.j];
+  if (!detail::bounded_accepts(br.b, I, A, o_)) {
+    pair_path(br.j, i, false, col, ss, st);
+    return false;
+  }
+  const auto res = detail::bounded_result(br.b, I, round, A);
+  const auto row = row_of_patch_[br.j];
+  col.acc[row] += A * res.F;
+  if (col.eacc) col.eacc[row] += A * res.error_estimate;
+  if (col.ord) col.ord[row] = std::max(col.ord[row], static_cast<std::uint8_t>(res.method.order));
+  return true;
+}
+
+// A clean pair the bounded rule does not take: integrate_pair when there are no batched rules,
+// else the ladder's first rung (adaptive; 0: none, the first level at Q) or the fixed order's batch.
+void MatrixBuilder::unbounded_clean(std::size_t i, std::size_t j, double area_S, const Column& col,
+                                    ShooterScratch& ss, LocalStats& st) const {
+  if (adaptive_ && first_.offset[5 * j + 5] == first_.offset[5 * j]) {  // no batched rules
+    pair_path(j, i, false, col, ss, st);
+    return;
+  }
+  const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], area_S, o_) : 0;
+  (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
 }
 
 // Adds A_j·F_{j→i} for every receiver j into the column; the order of the additions depends on
@@ -649,13 +742,19 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   auto& ss = scratch_.local();
   auto& st = stats_.local();
   ss.cls.resize(N_);
-  const detail::PatchPlanes planes{scene_.cx.data(), scene_.cy.data(), scene_.cz.data(), scene_.nx.data(),
-                                   scene_.ny.data(), scene_.nz.data(), plane_d_.data(), radius_.data(), N_};
-  detail::classify_patch_pairs(planes, i, eps_, ss.cls.data());
+  // Rows in patch order: receivers below first_row are all skipped, so only [base, N) is
+  // classified (the symmetric matrix's later columns: half the pairs).
+  const std::size_t base = identity_rows_ ? std::min<std::size_t>(i, first_row) : 0;
+  const detail::PatchPlanes planes{scene_.cx.data() + base, scene_.cy.data() + base, scene_.cz.data() + base,
+                                   scene_.nx.data() + base, scene_.ny.data() + base, scene_.nz.data() + base,
+                                   plane_d_.data() + base, radius_.data() + base, N_ - base};
+  detail::classify_patch_pairs(planes, i - base, eps_, ss.cls.data() + base);
   ss.corners.clear();
   for (auto c = scene_.corner_offset[i]; c < scene_.corner_offset[i + 1]; ++c) ss.corners.push_back(scene_.corner(c));
   ss.geom.set(ss.corners.data(), ss.corners.size());
   ss.clean.clear();
+  ss.candidates.clear();
+  ss.unbounded.clear();
   ss.bounded.clear();
   ss.clean_at.resize(adaptive_ ? rungs_.size() : 0);
   for (auto& l : ss.clean_at) l.clear();
@@ -665,7 +764,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   std::uint64_t facing = 0;
   const bool pretest = shadows_ && cull_;
   if (pretest) shooter_penumbrae(i, ss);
-  for (std::size_t j = 0; j < N_; ++j) {
+  for (std::size_t j = identity_rows_ ? first_row : 0; j < N_; ++j) {
     std::uint8_t c = ss.cls[j];
     if (c == detail::kPairZero || row_of_patch_[j] == kObstructionOnly || row_of_patch_[j] < first_row) continue;
     if (c == detail::kPairExact) {
@@ -688,23 +787,22 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     }
     double smin = 0, rmin = 0;
     const bool candidate = c == detail::kPairClean && !shadow && (!adaptive_ || first_level_candidate(j, i, smin, rmin));
-    if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order)
-      const auto& A = affine_[j];
-      const Vec3 nr = scene_.normal(j), ns = scene_.normal(i);
-      const auto sep = detail::pair_separation(A, ns, cS, rS, smin, rmin, eps_);
-      const auto b = detail::choose_bounded(A, sep, shooter.area, scene_.area[j], nr, cS, ns, o_);
-      if (b.q1 > 0) {
-        ss.bounded.push_back({static_cast<std::uint32_t>(j), b});
-        continue;
-      }
+    if (candidate && adaptive_ && affine_[j].ok) {  // the bounded rule first (integrate_pair's order), below
+      ss.candidates.push_back({static_cast<std::uint32_t>(j), smin, rmin});
+      continue;
     }
-    if (!candidate || (adaptive_ && first_.offset[5 * j + 5] == first_.offset[5 * j])) {  // no batched rules
+    if (!candidate) {
       pair_path(j, i, shadow, col, ss, st);
       continue;
     }
-    // adaptive: the ladder's first rung (0: none, the first level at Q)
-    const int q = adaptive_ ? detail::ladder_order(ball_[j], ball_[i], shooter.area, o_) : 0;
-    (q == 0 ? ss.clean : ss.clean_at[q]).push_back(static_cast<std::uint32_t>(j));
+    unbounded_clean(i, j, shooter.area, col, ss, st);
+  }
+  // Each entry is added once per shooter, so the order of the receivers does not change a sum.
+  if (!ss.candidates.empty()) {
+    detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
+                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,
+                                ss.unbounded);
+    for (auto j : ss.unbounded) unbounded_clean(i, j, shooter.area, col, ss, st);
   }
   st.facing += (symmetric_ ? 2 : 1) * facing;
   if (!adaptive_) {
@@ -757,11 +855,11 @@ void MatrixBuilder::fill_column_values(std::size_t J, const Column& col) {
   if (symmetric_) {
     // Column J's rows >= J only: entries (I, J) with I > J are integrated here (receiver I);
     // mirror_upper copies them to (J, I) once every column is done.
-    std::fill(col.acc + J, col.acc + rows, 0.0);
+    if (!zeroed_) std::fill(col.acc + J, col.acc + rows, 0.0);
     shoot(shooters[0], col, static_cast<std::uint32_t>(J + 1));
     return;  // the entries above the diagonal: mirror_upper, after every column
   }
-  std::fill(col.acc, col.acc + rows, 0.0);
+  if (!zeroed_) std::fill(col.acc, col.acc + rows, 0.0);
   if (shooters.size() == 1) {
     shoot(shooters[0], col);
     return;
@@ -854,15 +952,18 @@ void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t
 }
 
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
-/// buffers left uninitialised: each column's task zeroes its own, so the pages of a large matrix
-/// are first touched in parallel.
+/// buffers not initialised here: a fresh exchange buffer reads as zeros (calloc, `zeroed`: its
+/// pages are first touched by the columns' tasks, in parallel), a reused one is zeroed by each
+/// column's task.
 ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
-                          std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse) {
+                          std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse,
+                          bool& zeroed) {
   ViewFactorMatrix m;
   if (reuse) {  // keep the big buffers (and their faulted-in pages)
     m.exchange = std::move(reuse->exchange);
     m.error = std::move(reuse->error);
   }
+  zeroed = m.exchange.capacity() == 0;  // the resize below allocates fresh storage
   m.rows = rows;
   m.area.assign(rows, 0.0);
   for (std::size_t p = 0; p < scene.size(); ++p)
@@ -896,8 +997,10 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   FormFactorOptions o = options.pair;
   if (auto st = check_inputs(scene, row_of_patch, rows, o); !st) return st.error();
   if (!(o.length_scale_m > 0)) o.length_scale_m = scene.diagonal;
-  ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse);
+  bool zeroed = false;
+  ViewFactorMatrix m = allocate(scene, row_of_patch, rows, o.tolerance > 0, options.pair_methods, reuse, zeroed);
   MatrixBuilder builder(scene, row_of_patch, rows, o);
+  builder.set_zeroed(zeroed);
   if (auto st = builder.prepare(m.stats); !st) return st.error();
   std::atomic<std::size_t> done{0};
   std::mutex progress_mutex;
