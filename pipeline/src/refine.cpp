@@ -259,11 +259,11 @@ Marks mark_patches(const partition::FrozenScene& s, const solver::Solution& sol,
     std::size_t k = 0;
     for (; k < list.size() && remaining > budget && err[list[k]] > 0; ++k) {
       const auto i = list[k];
-      remaining -= err[i];
-      if (s.area[i] < 4 * min_area) {  // its children would fall below the smallest size
-        ++mk.at_min_size;
+      if (s.area[i] < 4 * min_area) {  // its children would fall below the smallest size: its
+        ++mk.at_min_size;              // error stays in the group's remainder
         continue;
       }
+      remaining -= err[i];
       mk.split[i] = 1;
       ++(v.shadow[i] ? mk.shadow_boundary : mk.gradient);
     }

@@ -187,6 +187,63 @@ BOOST_AUTO_TEST_CASE(a_flat_marked_patch_stays_whole_and_no_centroid_is_nan) {
                "patch " << j);
 }
 
+// A patch too small to split keeps its error in its group's remainder: the group is not within
+// budget for having met it. The far plate, its first smallest patch split until four children lie
+// below 4x the smallest area (diag / 640 squared); hand-set spreads: each child twice the group's
+// budget (the largest errors, marked first, none splittable), one whole patch 0.75 of it (within
+// the budget alone, not with the children's error left).
+BOOST_AUTO_TEST_CASE(a_patch_at_the_smallest_size_leaves_its_error_in_the_budget) {
+  auto p = prepared(far_plate(), 2);
+  std::uint32_t plate = 0;
+  while (p.input.groups[plate] != "plate") ++plate;
+  auto s = p.scene;
+  const double min_area = std::pow(s.diagonal / pipeline::tol::kMinDivision, 2);
+  const auto on_plate = [&](std::size_t i) { return p.input.face_group[s.source_face[i]] == plate; };
+  for (;;) {
+    std::size_t smallest = s.size();
+    for (std::size_t i = 0; i < s.size(); ++i)
+      if (on_plate(i) && (smallest == s.size() || s.area[i] < s.area[smallest])) smallest = i;
+    BOOST_REQUIRE(smallest < s.size());
+    if (s.area[smallest] < 4 * min_area) break;
+    std::vector<std::uint8_t> one(s.size(), 0);
+    one[smallest] = 1;
+    s = pipeline::split_patches(s, one);
+  }
+  const auto absorbing = [&](std::size_t i) {
+    return s.area[i] * (3.0 - s.reflectance[0][i] - s.reflectance[1][i] - s.reflectance[2][i]) / 3.0;
+  };
+  const double target = 0.1;
+  double budget = 0;
+  pipeline::Variation v;
+  v.centre.assign(s.size(), 0.0);
+  v.spread.assign(s.size(), 0.0);
+  v.vis_power.assign(s.size(), 0.0);
+  v.shadow.assign(s.size(), 0);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    v.group.push_back(p.input.face_group[s.source_face[i]]);
+    if (!on_plate(i)) continue;
+    v.centre[i] = 1.0;  // the budget: target x the sampled power (the solution below has none)
+    budget += target * absorbing(i);
+  }
+  std::size_t tiny = 0, whole = s.size();
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (!on_plate(i)) continue;
+    if (s.area[i] < 4 * min_area) {
+      v.spread[i] = 2 * budget / absorbing(i);
+      ++tiny;
+    } else if (whole == s.size()) {
+      whole = i;
+      v.spread[i] = 0.75 * budget / absorbing(i);
+    }
+  }
+  BOOST_REQUIRE(tiny == 4u);
+  BOOST_REQUIRE(whole < s.size());
+  const auto mk = pipeline::mark_patches(s, pipeline::emitters_only(s), v, target);
+  BOOST_TEST(mk.at_min_size == 4u);
+  BOOST_TEST(mk.split[whole] == 1);  // counting the children as fixed would leave it whole
+  BOOST_TEST(mk.gradient == 1u);
+}
+
 BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
   auto p = prepared(shadow_box(), 5);
   auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 2},
