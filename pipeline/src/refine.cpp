@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <numeric>
 #include <unordered_map>
 
@@ -94,11 +95,21 @@ Expected<Variation> irradiance_variation(const meshing::InputScene& input, const
   const double offset = cellrad::tol::kRayOffsetRel * s.diagonal;
   std::atomic<std::uint64_t> ray_count{0};
 
+  // Per receiver, every ray it needs is gathered first and cast in one batch (Embree's packets;
+  // the same answers as one call per ray), then consumed in the same order as they were made.
+  struct Pair {
+    std::uint32_t shooter;
+    std::uint32_t ray;  // its first ray in the batch
+  };
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::vector<Vec3> pts;
-    std::vector<double> F, H;
+    std::vector<Vec3> pts, from, to;
+    std::vector<double> px, py, pz, pnx, pny, pnz;  // the samples as the vector kernel takes them
+    std::vector<double> F, H;  // F: the pairs' factors, np per pair
+    std::vector<Pair> pairs;
     std::vector<std::uint8_t> V;
     std::uint64_t cast = 0;
+    std::unique_ptr<bool[]> hit;
+    std::size_t hit_size = 0;
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Vec3 c = s.centroid(i), ni = s.normal(i);
       const std::size_t m = s.corners(i);
@@ -108,48 +119,94 @@ Expected<Variation> irradiance_variation(const meshing::InputScene& input, const
         pts.push_back(corner + (c - corner) * tol::kCornerInset);
       }
       const std::size_t np = pts.size();
+      px.resize(np), py.resize(np), pz.resize(np);
+      for (std::size_t q = 0; q < np; ++q) px[q] = pts[q].x, py[q] = pts[q].y, pz[q] = pts[q].z;
+      pnx.assign(np, ni.x), pny.assign(np, ni.y), pnz.assign(np, ni.z);
       H.assign(np, 0.0);
-      double vis = 0;
-      bool shadow = false;
+      F.clear();
+      pairs.clear();
+      from.clear();
+      to.clear();
       for (const std::uint32_t j : order) {
         if (j == i) continue;
         const auto poly = polygon(s, j);
         const Vec3 cj = s.centroid(j), nj = s.normal(j);
         // Both ends pushed off their planes, by at most a quarter of their separation (the
         // solver's rule, cellrad::tol::kRayOffsetGapFraction).
-        auto visible = [&](const Vec3& x, const Vec3& y) {
+        auto ray = [&](const Vec3& x, const Vec3& y) {
           const double h = std::min(dot(x - y, nj), dot(y - x, ni));
           const double off = h > 0 ? std::min(offset, cellrad::tol::kRayOffsetGapFraction * h) : offset;
-          ++cast;
-          return rays->unoccluded(x + ni * off, y + nj * off) ? 1 : 0;
+          from.push_back(x + ni * off);
+          to.push_back(y + nj * off);
         };
-        F.assign(np, 0.0);
-        V.assign(np, 0);
+        const std::size_t f0 = F.size();
+        const auto first_ray = static_cast<std::uint32_t>(from.size());
+        F.resize(f0 + np);
+        // A shooter strictly in front of every sample's plane needs no clipping: all samples at
+        // once through the vector kernel (the solver's; polynomial atan, within 1e-9 of the
+        // clipping scalar path); any other through the scalar path, sample by sample.
+        bool front = poly.count >= 3;
+        for (std::size_t q = 0; q < np && front; ++q)
+          for (std::size_t k = 0; k < poly.count && front; ++k)
+            front = dot(Vec3{poly.x[k], poly.y[k], poly.z[k]} - pts[q], ni) > 0;
+        if (front) {
+          solver::point_to_polygon_unclipped(poly, {px.data(), py.data(), pz.data(), pnx.data(), pny.data(), pnz.data(), np},
+                                             F.data() + f0);
+          for (std::size_t q = 0; q < np; ++q) {  // the scalar path's clamp: seen from behind is 0
+            double& f = F[f0 + q];
+            f = f > 0 ? (f < 1 ? f : 1.0) : 0.0;
+          }
+        } else {
+          for (std::size_t q = 0; q < np; ++q) F[f0 + q] = solver::point_to_polygon(pts[q], ni, poly);
+        }
         bool any = false;
         for (std::size_t q = 0; q < np; ++q) {
-          F[q] = solver::point_to_polygon(pts[q], ni, poly);
-          if (!(F[q] > 0)) continue;
-          V[q] = static_cast<std::uint8_t>(visible(pts[q], cj));
+          if (!(F[f0 + q] > 0)) continue;
+          ray(pts[q], cj);
           any = true;
         }
-        if (!any) continue;
-        for (std::size_t q = 0; q < np; ++q) {
-          H[q] += Bm[j] * F[q] * V[q];
-          if (q > 0 && F[q] > 0 && F[0] > 0 && V[q] != V[0]) shadow = true;
+        if (!any) {
+          F.resize(f0);
+          continue;
         }
+        pairs.push_back({j, first_ray});
         // Ray shadows decide the pair by the one centroid-to-centroid ray: rays from the
         // receiver's centroid to the shooter's (inset) corners that disagree with it measure how
         // much of the shooter that ray gets wrong.
-        if (opt.ray_visibility && F[0] > 0) {
+        if (opt.ray_visibility && F[f0] > 0) {
           const std::size_t mj = s.corners(j);
-          std::size_t differ = 0;
           for (std::size_t q = 0; q < mj; ++q) {
             const Vec3 corner = s.corner(s.corner_offset[j] + q);
-            if (visible(c, corner + (cj - corner) * tol::kCornerInset) != V[0]) ++differ;
+            ray(c, corner + (cj - corner) * tol::kCornerInset);
           }
+        }
+      }
+      if (from.size() > hit_size) {
+        hit_size = from.size();
+        hit = std::make_unique<bool[]>(hit_size);
+      }
+      if (!from.empty()) rays->unoccluded_many(from.data(), to.data(), from.size(), hit.get());
+      double vis = 0;
+      bool shadow = false;
+      for (std::size_t p = 0; p < pairs.size(); ++p) {
+        const std::uint32_t j = pairs[p].shooter;
+        const double* Fp = F.data() + p * np;
+        std::size_t k = pairs[p].ray;
+        V.assign(np, 0);
+        for (std::size_t q = 0; q < np; ++q)
+          if (Fp[q] > 0) V[q] = hit[k++] ? 1 : 0;
+        for (std::size_t q = 0; q < np; ++q) {
+          H[q] += Bm[j] * Fp[q] * V[q];
+          if (q > 0 && Fp[q] > 0 && Fp[0] > 0 && V[q] != V[0]) shadow = true;
+        }
+        if (opt.ray_visibility && Fp[0] > 0) {
+          const std::size_t mj = s.corners(j);
+          std::size_t differ = 0;
+          for (std::size_t q = 0; q < mj; ++q)
+            if ((hit[k++] ? 1 : 0) != V[0]) ++differ;
           if (differ) {
             shadow = true;
-            vis += Bm[j] * F[0] * double(differ) / double(mj);
+            vis += Bm[j] * Fp[0] * double(differ) / double(mj);
           }
         }
       }
@@ -164,6 +221,7 @@ Expected<Variation> irradiance_variation(const meshing::InputScene& input, const
       v.vis_power[i] = vis;
       v.centre[i] = H[0];
       v.shadow[i] = shadow ? 1 : 0;
+      cast += from.size();
     }
     ray_count += cast;
   });
