@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -405,6 +406,46 @@ BOOST_AUTO_TEST_CASE(a_priori_marking_splits_the_penumbra_only_and_solves_once) 
   BOOST_TEST(children <= 4 * straddling);        // at most the straddling ones
   BOOST_TEST(r->levels[0].marks.shadow_boundary > 0u);
   BOOST_TEST(r->solution.converged);
+}
+
+// The Cornell box against the shipped reference group powers (data/tests/cornell_box_groups.csv:
+// Richardson-extrapolated exact-shadow solves, bench/richardson.py; docs/accuracy.md). The a-priori
+// mesh from diag/20 (target 3e-3, one direct level with the concave edges) measured 3.3e-3 worst
+// group power error with the marking fix (no worse than before it: no patch reaches the smallest
+// size here); the assertion leaves 10 % of it for rounding across CPU paths and thread counts.
+// Uniform diag/20 errs 1.03e-2 against the same reference.
+BOOST_AUTO_TEST_CASE(the_cornell_box_a_priori_mesh_stays_within_its_measured_error) {
+  std::map<std::string, double> want;
+  {
+    std::ifstream f(::cellrad::testing::data("tests/cornell_box_groups.csv"));
+    BOOST_REQUIRE(f);
+    std::string line;
+    std::getline(f, line);  // kind,name,absorbed_W
+    while (std::getline(f, line)) {
+      const auto a = line.find(','), b = line.find(',', a + 1);
+      if (line.substr(0, a) == "group") want[line.substr(a + 1, b - a - 1)] = std::stod(line.substr(b + 1));
+    }
+  }
+  BOOST_REQUIRE(want.size() == 8u);
+  auto p = prepared(::cellrad::testing::data("cornell_box.obj"), 20);
+  auto r = pipeline::solve_adaptive(p.input, p.scene,
+                                    {.target = 3e-3, .max_levels = 1, .mode = pipeline::RefineMode::APriori,
+                                     .corner_levels = 1},
+                                    solver_with(1e-3, solver::Shadows::Ray));
+  BOOST_REQUIRE(r.ok());
+  const auto got = group_power(p.input, r->scene, r->solution);
+  double worst = 0;
+  std::size_t matched = 0;
+  for (std::size_t g = 0; g < p.input.groups.size(); ++g) {
+    const auto it = want.find(p.input.groups[g]);
+    if (it == want.end()) continue;  // a group the reference does not list (no faces of its own)
+    ++matched;
+    worst = std::max(worst, std::abs(got[g] - it->second) / it->second);
+  }
+  BOOST_REQUIRE(matched == want.size());
+  BOOST_TEST_MESSAGE("a-priori from diag/20: " << r->scene.size() << " patches, worst group power error " << worst);
+  BOOST_TEST(r->scene.size() > p.scene.size());
+  BOOST_TEST(worst <= 1.1 * 3.3e-3);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -64,7 +64,8 @@ struct ErrorEstimate {
 /// Which patches to split: per group, the patches with the largest A_i (1 − ρ_i) spread_i
 /// until what is left unmarked is within `target` of the group's absorbed power (the solution's,
 /// or the shooters' sampled at the centroids when larger: a group the solve has not lit yet);
-/// never one below (diagonal / tol::kMinDivision)².
+/// never one below (diagonal / tol::kMinDivision)²: such a patch is counted in at_min_size and its
+/// error stays in what is left unmarked.
 struct Marks {
   std::vector<std::uint8_t> split;        // per patch
   std::size_t shadow_boundary = 0;        // marked: samples disagree in visibility
