@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -187,6 +188,63 @@ BOOST_AUTO_TEST_CASE(a_flat_marked_patch_stays_whole_and_no_centroid_is_nan) {
                "patch " << j);
 }
 
+// A patch too small to split keeps its error in its group's remainder: the group is not within
+// budget for having met it. The far plate, its first smallest patch split until four children lie
+// below 4x the smallest area (diag / 640 squared); hand-set spreads: each child twice the group's
+// budget (the largest errors, marked first, none splittable), one whole patch 0.75 of it (within
+// the budget alone, not with the children's error left).
+BOOST_AUTO_TEST_CASE(a_patch_at_the_smallest_size_leaves_its_error_in_the_budget) {
+  auto p = prepared(far_plate(), 2);
+  std::uint32_t plate = 0;
+  while (p.input.groups[plate] != "plate") ++plate;
+  auto s = p.scene;
+  const double min_area = std::pow(s.diagonal / pipeline::tol::kMinDivision, 2);
+  const auto on_plate = [&](std::size_t i) { return p.input.face_group[s.source_face[i]] == plate; };
+  for (;;) {
+    std::size_t smallest = s.size();
+    for (std::size_t i = 0; i < s.size(); ++i)
+      if (on_plate(i) && (smallest == s.size() || s.area[i] < s.area[smallest])) smallest = i;
+    BOOST_REQUIRE(smallest < s.size());
+    if (s.area[smallest] < 4 * min_area) break;
+    std::vector<std::uint8_t> one(s.size(), 0);
+    one[smallest] = 1;
+    s = pipeline::split_patches(s, one);
+  }
+  const auto absorbing = [&](std::size_t i) {
+    return s.area[i] * (3.0 - s.reflectance[0][i] - s.reflectance[1][i] - s.reflectance[2][i]) / 3.0;
+  };
+  const double target = 0.1;
+  double budget = 0;
+  pipeline::Variation v;
+  v.centre.assign(s.size(), 0.0);
+  v.spread.assign(s.size(), 0.0);
+  v.vis_power.assign(s.size(), 0.0);
+  v.shadow.assign(s.size(), 0);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    v.group.push_back(p.input.face_group[s.source_face[i]]);
+    if (!on_plate(i)) continue;
+    v.centre[i] = 1.0;  // the budget: target x the sampled power (the solution below has none)
+    budget += target * absorbing(i);
+  }
+  std::size_t tiny = 0, whole = s.size();
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (!on_plate(i)) continue;
+    if (s.area[i] < 4 * min_area) {
+      v.spread[i] = 2 * budget / absorbing(i);
+      ++tiny;
+    } else if (whole == s.size()) {
+      whole = i;
+      v.spread[i] = 0.75 * budget / absorbing(i);
+    }
+  }
+  BOOST_REQUIRE(tiny == 4u);
+  BOOST_REQUIRE(whole < s.size());
+  const auto mk = pipeline::mark_patches(s, pipeline::emitters_only(s), v, target);
+  BOOST_TEST(mk.at_min_size == 4u);
+  BOOST_TEST(mk.split[whole] == 1);  // counting the children as fixed would leave it whole
+  BOOST_TEST(mk.gradient == 1u);
+}
+
 BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
   auto p = prepared(shadow_box(), 5);
   auto r = pipeline::solve_adaptive(p.input, p.scene, {.target = 5e-3, .max_levels = 2},
@@ -348,6 +406,46 @@ BOOST_AUTO_TEST_CASE(a_priori_marking_splits_the_penumbra_only_and_solves_once) 
   BOOST_TEST(children <= 4 * straddling);        // at most the straddling ones
   BOOST_TEST(r->levels[0].marks.shadow_boundary > 0u);
   BOOST_TEST(r->solution.converged);
+}
+
+// The Cornell box against the shipped reference group powers (data/tests/cornell_box_groups.csv:
+// Richardson-extrapolated exact-shadow solves, bench/richardson.py; docs/accuracy.md). The a-priori
+// mesh from diag/20 (target 3e-3, one direct level with the concave edges) measured 3.3e-3 worst
+// group power error with the marking fix (no worse than before it: no patch reaches the smallest
+// size here); the assertion leaves 10 % of it for rounding across CPU paths and thread counts.
+// Uniform diag/20 errs 1.03e-2 against the same reference.
+BOOST_AUTO_TEST_CASE(the_cornell_box_a_priori_mesh_stays_within_its_measured_error) {
+  std::map<std::string, double> want;
+  {
+    std::ifstream f(::cellrad::testing::data("tests/cornell_box_groups.csv"));
+    BOOST_REQUIRE(f);
+    std::string line;
+    std::getline(f, line);  // kind,name,absorbed_W
+    while (std::getline(f, line)) {
+      const auto a = line.find(','), b = line.find(',', a + 1);
+      if (line.substr(0, a) == "group") want[line.substr(a + 1, b - a - 1)] = std::stod(line.substr(b + 1));
+    }
+  }
+  BOOST_REQUIRE(want.size() == 8u);
+  auto p = prepared(::cellrad::testing::data("cornell_box.obj"), 20);
+  auto r = pipeline::solve_adaptive(p.input, p.scene,
+                                    {.target = 3e-3, .max_levels = 1, .mode = pipeline::RefineMode::APriori,
+                                     .corner_levels = 1},
+                                    solver_with(1e-3, solver::Shadows::Ray));
+  BOOST_REQUIRE(r.ok());
+  const auto got = group_power(p.input, r->scene, r->solution);
+  double worst = 0;
+  std::size_t matched = 0;
+  for (std::size_t g = 0; g < p.input.groups.size(); ++g) {
+    const auto it = want.find(p.input.groups[g]);
+    if (it == want.end()) continue;  // a group the reference does not list (no faces of its own)
+    ++matched;
+    worst = std::max(worst, std::abs(got[g] - it->second) / it->second);
+  }
+  BOOST_REQUIRE(matched == want.size());
+  BOOST_TEST_MESSAGE("a-priori from diag/20: " << r->scene.size() << " patches, worst group power error " << worst);
+  BOOST_TEST(r->scene.size() > p.scene.size());
+  BOOST_TEST(worst <= 1.1 * 3.3e-3);
 }
 
 BOOST_AUTO_TEST_SUITE_END()
