@@ -549,8 +549,11 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
     }
     return run_schedule(scene, options, cell_rays, std::move(exact.value()), bvh ? &*bvh : nullptr);
   }
-  if (options.mask_kind == MaskKind::Polygon)
-    return run_schedule(scene, options, cell_rays, detail::PolygonMasks(ctx, tol::kPolygonMaskMaxVertices));
+  if (options.mask_kind == MaskKind::Polygon) {
+    auto masks = detail::PolygonMasks::make(ctx, tol::kPolygonMaskMaxVertices);
+    if (!masks) return masks.error();
+    return run_schedule(scene, options, cell_rays, std::move(masks.value()));
+  }
   if (options.mask_kind == MaskKind::Portal)
     return run_schedule(scene, options, cell_rays, detail::PortalMasks(ctx, options.mask_res, options.mask_refine));
   return run_schedule(scene, options, cell_rays, detail::OctahedralMasks(ctx, options.mask_res));

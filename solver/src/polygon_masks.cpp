@@ -157,16 +157,42 @@ Bounds bounds(const ConvexPiece& p) {
 
 PolygonMasks::PolygonMasks(const CellContext& ctx, std::size_t max_vertices)
     : ctx_(ctx), edge_eps_(tol::kPolygonMaskEdgeRel * ctx.s.diagonal),
-      short_edge_(tol::kPolygonMaskShortEdgeRel * ctx.s.diagonal), max_vertices_(max_vertices),
-      order_(ctx.s.cells.size()) {
-  for (std::size_t l = 0; l < ctx.s.cells.size(); ++l) {
-    const auto& r = ctx.s.cells[l];
-    auto& o = order_[l];
-    o.resize(r.size());
-    std::iota(o.begin(), o.end(), r.begin);
-    // Largest first: a wall's patches empty a region soonest, and the rest are then skipped.
-    std::stable_sort(o.begin(), o.end(), [&](std::uint32_t i, std::uint32_t j) { return ctx.s.area[i] > ctx.s.area[j]; });
+      short_edge_(tol::kPolygonMaskShortEdgeRel * ctx.s.diagonal), max_vertices_(max_vertices) {}
+
+Expected<PolygonMasks> PolygonMasks::make(const CellContext& ctx, std::size_t max_vertices) {
+  PolygonMasks m(ctx, max_vertices);
+  const auto& s = ctx.s;
+  m.order_.resize(s.cells.size());
+  m.occ_.reserve(s.cells.size());
+  std::vector<std::uint32_t> subset;
+  std::vector<double> area;
+  for (std::size_t l = 0; l < s.cells.size(); ++l) {
+    const auto& r = s.cells[l];
+    subset.resize(r.size());
+    std::iota(subset.begin(), subset.end(), r.begin);
+    // The cell's own patches only: a face with patches in another cell stays as its patches.
+    auto bvh = ShaftBvh::build(s, subset);
+    if (!bvh) return bvh.error();
+    auto occ = OccluderSet::build(s, bvh.value(), subset);
+    if (!occ) return occ.error();
+    const OccluderSet& o = m.occ_.emplace_back(std::move(occ.value()));
+    area.resize(o.size());
+    for (std::uint32_t k = 0; k < o.size(); ++k) {
+      const PolygonView q = o.polygon(k);
+      Vec3 n;  // Newell: twice the vector area
+      for (std::size_t c = 0; c < q.count; ++c) {
+        const std::size_t d = c + 1 == q.count ? 0 : c + 1;
+        n += cross(Vec3{q.x[c], q.y[c], q.z[c]}, Vec3{q.x[d], q.y[d], q.z[d]});
+      }
+      area[k] = length(n);
+    }
+    auto& ord = m.order_[l];
+    ord.resize(o.size());
+    std::iota(ord.begin(), ord.end(), 0u);
+    // Largest first: a wall empties a region soonest, and the rest are then skipped.
+    std::stable_sort(ord.begin(), ord.end(), [&](std::uint32_t i, std::uint32_t j) { return area[i] > area[j]; });
   }
+  return m;
 }
 
 bool PolygonMasks::open(const std::vector<FaceRegion>& in, int axis, int side, const Vec3& p) const {
@@ -223,7 +249,7 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
           }
         }
       }
-      // Less the shadows of the cell's own patches, largest first (each piece's bounds kept
+      // Less the shadows of the cell's own occluders, largest first (each piece's bounds kept
       // beside it: most shadows miss most pieces).
       std::vector<Bounds> pb;
       Bounds rb;
@@ -236,6 +262,7 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
       }
       std::vector<ConvexPiece> rest, cut;
       std::vector<Bounds> rest_b;
+      const OccluderSet& occ = occ_[l];
       for (const std::uint32_t i : order_[l]) {
         if (reg.empty()) break;
         if (vertices > max_vertices_) {
@@ -245,8 +272,9 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
         poly.clear();
         bool some_front = false, all_front = true;
         Bounds cb;  // of the corners' projections, when all are in front: the shadow lies in it
-        for (auto c = sc.corner_offset[i]; c < sc.corner_offset[i + 1]; ++c) {
-          const Vec3 p = sc.corner(c);
+        const PolygonView q = occ.polygon(i);
+        for (std::size_t c = 0; c < q.count; ++c) {
+          const Vec3 p{q.x[c], q.y[c], q.z[c]};
           poly.push_back(p);
           const double w = (p[t.a] - s[t.a]) / (t.c - s[t.a]);
           some_front = some_front || w > 0;

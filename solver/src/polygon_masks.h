@@ -5,6 +5,8 @@
 // rectangle less the central projection, from the shooter point, of every occluder met on the
 // way, kept as disjoint convex polygons in the face's plane (doubles). A receiver is lit if its
 // ray crosses its entry face inside that region and the receiving cell's own ray test passes.
+#include <cellrad/solver/shaft.h>
+
 #include <utility>
 
 #include "cell_visibility.h"
@@ -37,8 +39,10 @@ class PolygonMasks {
   using Wave = Waves::Wave;
 
   /// `max_vertices`: the most vertices a region may reach before its cell stops subtracting
-  /// occluders from it (counted in SolveStats::mask_regions_capped).
-  PolygonMasks(const CellContext& ctx, std::size_t max_vertices);
+  /// occluders from it (counted in SolveStats::mask_regions_capped). Each cell's occluders are
+  /// its patches merged by OccluderSet (an input face whose patches, all in this cell, tile it
+  /// becomes one polygon). Errors: as OccluderSet::build.
+  [[nodiscard]] static Expected<PolygonMasks> make(const CellContext& ctx, std::size_t max_vertices);
 
   [[nodiscard]] Exits origin_exits(std::uint32_t l, const ShooterGeometry& g, SolveStats& stats) const {
     return exits(l, g, nullptr, stats);
@@ -75,11 +79,14 @@ class PolygonMasks {
   [[nodiscard]] Exits exits(std::uint32_t l, const ShooterGeometry& g, const std::vector<FaceRegion>* in,
                             SolveStats& stats) const;
 
+  PolygonMasks(const CellContext& ctx, std::size_t max_vertices);
+
   CellContext ctx_;
   double edge_eps_;    // m: kPolygonMaskEdgeRel · diag
   double short_edge_;  // m: kPolygonMaskShortEdgeRel · diag
   std::size_t max_vertices_;
-  std::vector<std::vector<std::uint32_t>> order_;  // per cell: its patches, largest first
+  std::vector<OccluderSet> occ_;                   // per cell: its patches, merged into input faces
+  std::vector<std::vector<std::uint32_t>> order_;  // per cell: occ_'s polygons, largest first
 };
 
 static_assert(CellVisibilityStrategy<PolygonMasks>);

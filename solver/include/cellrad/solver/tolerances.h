@@ -158,12 +158,6 @@ inline constexpr double kPolygonMaskShortEdgeRel = 1e-6;
 /// to keep the division finite.
 inline constexpr double kPolygonMaskMinDepth = 1e-12;
 
-/// Polygon masks: patches of one input face form one occluder polygon when their normals agree to
-/// this and their centroids lie this close (× diag) to the first patch's plane. Unit: 1. Reason:
-/// patches of a planar face share the face's plane up to rounding (~1e-15); a triangulated
-/// non-planar face's patches differ far more and become occluders of their own.
-inline constexpr double kPolygonMaskCoplanar = 1e-9;
-
 /// Polygon masks: the most vertices a face region may have before its cell stops subtracting its
 /// own occluders from it (the region then stays larger than exact: light may pass that the
 /// standard solver would block; counted in SolveStats::mask_regions_capped). Unit: vertices.
