@@ -49,7 +49,7 @@ struct CopyList {
   std::vector<double> fv;
   detail::RowSums sums;
   typename V::Exits exits;
-  bool stored = false;    // receivers kept in the cell's cache (else rebuilt per copy)
+  bool stored = false;    // receivers and exits kept in the cell's cache (else freed once shot)
   std::uint64_t tick = 0;  // its key in the cell's cache while stored
 };
 
@@ -208,23 +208,22 @@ class Schedule {
       c.by_last_shot.erase(c.by_last_shot.begin());
       c.used -= e.bytes;
       ++c.dropped;
-      if (e.local) {
-        auto& row = cell.local[e.id - s_.cells[l].begin].row;
-        row.clear();
-        row.stored = false;
+      if (e.local) {  // the row and the shooter's exits, rebuilt (identically) at its next shot
+        auto& list = cell.local[e.id - s_.cells[l].begin];
+        list.row.clear();
+        list.row.stored = false;
+        list.exits.reset();
       } else {
-        auto& list = cell.copy_lists.at(e.id);
-        std::vector<std::uint32_t>().swap(list.receiver);  // not `= {}`, which keeps the capacity
-        std::vector<double>().swap(list.fv);
-        list.stored = false;
+        cell.copy_lists.erase(e.id);  // receivers and exits alike
       }
     }
     return c.used + bytes <= share;
   }
 
-  /// Keeps a just-built list of `count` entries in cell l's cache if it fits; returns its tick (0: not kept).
-  std::uint64_t keep(std::uint32_t l, bool local, std::uint32_t id, std::size_t count) {
-    const std::uint64_t bytes = count * (sizeof(std::uint32_t) + sizeof(double));
+  /// Keeps a just-built list of `count` entries and its exits (`exit_bytes`) in cell l's cache if
+  /// they fit; returns its tick (0: not kept).
+  std::uint64_t keep(std::uint32_t l, bool local, std::uint32_t id, std::size_t count, std::uint64_t exit_bytes) {
+    const std::uint64_t bytes = count * (sizeof(std::uint32_t) + sizeof(double)) + exit_bytes;
     auto& c = cells_[l].cache;
     if (!make_room(l, bytes)) {
       ++run_.sol.stats.cache_rows_unstored;
@@ -255,14 +254,15 @@ class Schedule {
       std::size_t corners = 0;
       for (auto i = r.begin; i < r.end; ++i) corners += s_.corners(i);
       m.geometry = r.size() == 0 ? 0 : r.size() * bytes_per_patch(double(corners) / double(r.size()));
-      m.rows = cell.cache.used;
       m.rows_peak = cell.cache.peak;
       m.row_share = cell.cache.share;
       m.pair_table = builder_.pair_table_bytes(r.begin, r.end);
       m.rows_dropped = cell.cache.dropped;
+      // Exits exist only with a stored list (the cache counts them with its entries).
       for (const auto& list : cell.local)
         if (list.exits) m.masks += exits_bytes(*list.exits);
       for (const auto& [id, list] : cell.copy_lists) m.masks += exits_bytes(list.exits);
+      m.rows = cell.cache.used - std::min(cell.cache.used, m.masks);
     }
     return out;
   }
@@ -386,12 +386,18 @@ class Schedule {
     auto& list = cell.local[i - s_.cells[l].begin];
     auto& stats = run_.sol.stats;
     auto& row = list.row;
+    if (!list.geometry) list.geometry = geometry_of(l, i);
+    if (!list.exits) {
+      const auto t0 = Clock::now();
+      list.exits = vis_.origin_exits(l, *list.geometry, stats);
+      build_s_ += detail::seconds_since(t0);
+    }
     if (!row.stored) {
       // Receivers in this cell only, its own rays: a segment between two points of a convex
       // cell stays in the cell, so the cell's own patches are all that can block it.
       const auto t0 = Clock::now();
       builder_.build(i, s_.cells[l].begin, s_.cells[l].end, cell_rays_[l], row, stats);
-      list.tick = keep(l, true, static_cast<std::uint32_t>(i), row.count);
+      list.tick = keep(l, true, static_cast<std::uint32_t>(i), row.count, exits_bytes(*list.exits));
       row.stored = list.tick != 0;
       build_s_ += detail::seconds_since(t0);
     } else {
@@ -408,17 +414,12 @@ class Schedule {
     for (std::size_t k = s_.cells[l].begin; k < s_.cells[l].end; ++k) sum += run_.power[k];
     cell.unshot = sum;
 
-    if (!list.geometry) list.geometry = geometry_of(l, i);
-    if (!list.exits) {
-      const auto t0 = Clock::now();
-      list.exits = vis_.origin_exits(l, *list.geometry, stats);
-      build_s_ += detail::seconds_since(t0);
-    }
     Shot<V> shot;
     shot.shooter = list.geometry;
     shot.dB = dB;
     for (int b = 0; b < s_.bands; ++b) shot.remaining[b] = power[b] - got[b];
     const auto first_wave = vis_.start(*list.exits, shot.wave);
+    if (!row.stored) list.exits.reset();  // outside the budget: rebuilt at the next shot
     if (first_wave.empty()) {
       for (int b = 0; b < s_.bands; ++b) run_.escaped[b].add(shot.remaining[b]);
       return;
@@ -440,28 +441,28 @@ class Schedule {
   CopyList<V>& copy_list(std::uint32_t l, const Shot<V>& shot) {
     const ShooterGeometry& g = *shot.shooter;
     auto& stats = run_.sol.stats;
+    // A list in the map is stored (receivers and exits within the budget): unstored ones are
+    // erased once shot, dropped ones when dropped.
     auto it = cells_[l].copy_lists.find(g.id);
-    if (it != cells_[l].copy_lists.end() && it->second.stored) {
+    if (it != cells_[l].copy_lists.end()) {
       ++stats.copy_cache_hits;
       it->second.tick = touch(l, it->second.tick);
       return it->second;
     }
-    const bool known = it != cells_[l].copy_lists.end();  // exits known, receivers not stored
     const auto t0 = Clock::now();
-    CopyList<V> fresh;
-    CopyList<V>& e = known ? it->second : fresh;
+    CopyList<V> e;
     receivers(l, g, shot.wave, e.receiver, e.fv);
     e.sums = detail::row_sums(s_, e.receiver.data(), e.fv.data(), e.receiver.size());
     ++stats.cache_misses;
-    if (!known) e.exits = vis_.copy_exits(l, g, shot.wave, stats);
-    e.tick = keep(l, false, g.id, e.receiver.size());
+    e.exits = vis_.copy_exits(l, g, shot.wave, stats);
+    e.tick = keep(l, false, g.id, e.receiver.size(), exits_bytes(e.exits));
     e.stored = e.tick != 0;
     if (e.stored) {  // the cache counts 12 bytes an entry: no spare capacity
       e.receiver.shrink_to_fit();
       e.fv.shrink_to_fit();
     }
     build_s_ += detail::seconds_since(t0);
-    return known ? it->second : cells_[l].copy_lists.emplace(g.id, std::move(e)).first->second;
+    return cells_[l].copy_lists.emplace(g.id, std::move(e)).first->second;
   }
 
   /// A copy of `id` is shot into cell l's patches; the last copy of a wave sends the next wave.
@@ -471,10 +472,6 @@ class Schedule {
     CopyList<V>& e = copy_list(l, shots_[id]);
     Shot<V>& shot = shots_[id];
     const auto got = apply(shot.dB, e.receiver.data(), e.fv.data(), e.receiver.size(), e.sums);
-    if (!e.stored) {  // over the budget: free the receivers, keep the (small) exits
-      std::vector<std::uint32_t>().swap(e.receiver);  // not `= {}`, which keeps the capacity
-      std::vector<double>().swap(e.fv);
-    }
     for (int b = 0; b < s_.bands; ++b) {
       shot.remaining[b] -= got[b];
       in_flight_ -= got[b];
@@ -485,6 +482,8 @@ class Schedule {
       case detail::CopyEnd::Forwarded:
       case detail::CopyEnd::Untracked: break;
     }
+    // Over the budget: receivers and exits are freed (the wave holds what goes on).
+    if (!e.stored) cells_[l].copy_lists.erase(shots_[id].shooter->id);
     if (--shot.pending > 0) return;
     for (const auto m : vis_.advance(shot.wave)) send(id, m);
     if (shots_[id].pending == 0) {  // no wave left: what no patch received has left the scene

@@ -127,10 +127,10 @@ struct CellMemory {
   std::uint32_t patches = 0;
   std::uint64_t geometry = 0;      // the cell's patches' solver arrays (bytes_per_patch each)
   std::uint64_t rows = 0;          // cached rows and copy lists (receiver + F·V, 12 B an entry)
-  std::uint64_t rows_peak = 0;     // the most they held at once
-  std::uint64_t row_share = 0;     // the budget's share by patch count, less the pair table
+  std::uint64_t rows_peak = 0;     // the most they and their masks held at once
+  std::uint64_t row_share = 0;     // the budget's share by patch count, less the pair table (rows + masks)
   std::uint64_t pair_table = 0;    // reverse-pair answers of the cell's own rows
-  std::uint64_t masks = 0;         // exits (masks, next cells) kept for its shooters and copies
+  std::uint64_t masks = 0;         // exits (masks, next cells) of the cached lists, kept and dropped with them
   std::uint64_t rows_dropped = 0;  // cached lists dropped, least recently shot first, to fit the share
 };
 
