@@ -143,6 +143,18 @@ struct FaceWaves {
   }
 };
 
+/// The start, add and advance of a visibility whose waves are FaceWaves<Map> (portal and polygon
+/// masks inherit them).
+template <class Map>
+struct FaceWaveSteps {
+  using Waves = FaceWaves<Map>;
+  using Exits = typename Waves::Exits;  // (neighbour cell, map on its face)
+  using Wave = typename Waves::Wave;    // a wave's maps by the cell they enter, and the next wave's
+  [[nodiscard]] std::vector<std::uint32_t> start(const Exits& e, Wave& wave) const { return Waves::start(e, wave); }
+  [[nodiscard]] CopyEnd add(const Exits& e, Wave& wave) const { return Waves::add(e, wave); }
+  [[nodiscard]] std::vector<std::uint32_t> advance(Wave& wave) const { return Waves::advance(wave); }
+};
+
 /// A visibility strategy V, used by the blocked schedule (blocked.cpp) as follows. A shot from
 /// cell l starts with V::Exits e = origin_exits(l, g) (kept per shooter) and its first wave goes
 /// to the cells start(e, wave) returns. A copy in cell l builds its receivers once per shooter:

@@ -45,15 +45,6 @@ std::vector<P> clip(const std::vector<P>& in, const F& f) {
   return out;
 }
 
-double area(const ConvexPiece& p) {
-  double a = 0;
-  for (std::size_t i = 0, n = p.size(); i < n; ++i) {
-    const P2 &u = p[i], &v = p[(i + 1) % n];
-    a += u.x * v.y - v.x * u.y;
-  }
-  return 0.5 * a;
-}
-
 Vec3 unit_axis(int a) { return {a == 0 ? 1.0 : 0.0, a == 1 ? 1.0 : 0.0, a == 2 ? 1.0 : 0.0}; }
 
 /// A face of a cell box: axis a, plane x_a = c, rectangle [ulo, uhi] × [vlo, vhi] in (u, v).
@@ -99,44 +90,6 @@ ConvexPiece project(std::vector<Vec3> poly, const Vec3& s, const Target& t) {
   return out;
 }
 
-/// Appends to `out` the parts of the convex piece a outside the convex shadow sh (both
-/// counter-clockwise): a is cut by each of sh's edge lines in turn, the outer side kept. Edges
-/// shorter than `short_edge` are passed over (their lines' directions are noise; the neighbours'
-/// lines close the shadow to within a triangle on that edge).
-void subtract(const ConvexPiece& a, const ConvexPiece& sh, double min_area, double short_edge,
-              std::vector<ConvexPiece>& out) {
-  // Fast paths, without clipping: an edge line of sh with all of a on its outer side (a misses
-  // the shadow: kept whole), or all of a inside every edge line (a is in the shadow: dropped).
-  bool covered = true;
-  for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
-    const P2 &p = sh[i], &q = sh[(i + 1) % m];
-    const double dx = q.x - p.x, dy = q.y - p.y;
-    if (dx * dx + dy * dy < short_edge * short_edge) continue;
-    bool all_out = true;
-    for (const P2& v : a) {
-      const double f = dx * (v.y - p.y) - dy * (v.x - p.x);
-      all_out = all_out && f <= 0;
-      covered = covered && f >= 0;
-    }
-    if (all_out) {
-      out.push_back(a);
-      return;
-    }
-  }
-  if (covered) return;
-  ConvexPiece rest = a;
-  for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
-    const P2 &p = sh[i], &q = sh[(i + 1) % m];
-    const double dx = q.x - p.x, dy = q.y - p.y;
-    if (dx * dx + dy * dy < short_edge * short_edge) continue;  // its direction is rounding noise
-    const Lin2 inside{(q.y - p.y) * p.x - (q.x - p.x) * p.y, -(q.y - p.y), q.x - p.x};  // left of p -> q
-    ConvexPiece outside = clip(rest, -inside);
-    if (area(outside) > min_area) out.push_back(std::move(outside));
-    rest = clip(rest, inside);
-    if (rest.size() < 3) return;
-  }
-}
-
 struct Bounds {
   P2 lo{INFINITY, INFINITY}, hi{-INFINITY, -INFINITY};
   void add(const P2& p) {
@@ -154,6 +107,67 @@ Bounds bounds(const ConvexPiece& p) {
 }
 
 }  // namespace
+
+double area(const ConvexPiece& p) {
+  double a = 0;
+  for (std::size_t i = 0, n = p.size(); i < n; ++i) {
+    const P2 &u = p[i], &v = p[(i + 1) % n];
+    a += u.x * v.y - v.x * u.y;
+  }
+  return 0.5 * a;
+}
+
+void drop_short_edges(ConvexPiece& p, double short_edge) {
+  const double s2 = short_edge * short_edge;
+  auto close = [s2](const P2& a, const P2& b) { return (a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) < s2; };
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (k == 0 || !close(p[i], p[k - 1])) p[k++] = p[i];
+  while (k >= 2 && close(p[k - 1], p[0])) --k;
+  p.resize(k < 3 ? 0 : k);
+}
+
+/// a is cut by each of sh's edge lines in turn, the outer side kept (sh has no short edges, so
+/// every line is a true edge's: a shadow narrower than short_edge never reaches here).
+void subtract(const ConvexPiece& a, const ConvexPiece& sh, double min_area, std::vector<ConvexPiece>& out) {
+  // Fast paths, without clipping: an edge line of sh with all of a on its outer side (a misses
+  // the shadow: kept whole), or all of a inside every edge line (a is in the shadow: dropped).
+  bool covered = true;
+  for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
+    const P2 &p = sh[i], &q = sh[(i + 1) % m];
+    const double dx = q.x - p.x, dy = q.y - p.y;
+    bool all_out = true;
+    for (const P2& v : a) {
+      const double f = dx * (v.y - p.y) - dy * (v.x - p.x);
+      all_out = all_out && f <= 0;
+      covered = covered && f >= 0;
+    }
+    if (all_out) {
+      out.push_back(a);
+      return;
+    }
+  }
+  if (covered || sh.size() < 3) return;
+  ConvexPiece rest = a;
+  for (std::size_t i = 0, m = sh.size(); i < m; ++i) {
+    const P2 &p = sh[i], &q = sh[(i + 1) % m];
+    const Lin2 inside{(q.y - p.y) * p.x - (q.x - p.x) * p.y, -(q.y - p.y), q.x - p.x};  // left of p -> q
+    ConvexPiece outside = clip(rest, -inside);
+    if (area(outside) > min_area) out.push_back(std::move(outside));
+    rest = clip(rest, inside);
+    if (rest.size() < 3) return;
+  }
+}
+
+bool contains(const ConvexPiece& p, const P2& q, double e) {
+  for (std::size_t i = 0, m = p.size(); i < m; ++i) {
+    const P2 &a = p[i], &b = p[(i + 1) % m];
+    const double dx = b.x - a.x, dy = b.y - a.y;
+    const double c = dx * (q.y - a.y) - dy * (q.x - a.x);  // |c| / len: distance to the edge's line
+    if (c < 0 && c * c > e * e * (dx * dx + dy * dy)) return false;
+  }
+  return p.size() >= 3;
+}
 
 PolygonMasks::PolygonMasks(const CellContext& ctx, std::size_t max_vertices)
     : ctx_(ctx), edge_eps_(tol::kPolygonMaskEdgeRel * ctx.s.diagonal),
@@ -204,18 +218,8 @@ bool PolygonMasks::open(const std::vector<FaceRegion>& in, int axis, int side, c
     // Tie rule: a ray through the region's boundary, to within e, is open. In a building on a
     // grid, a receiver mirrored about a door's plane sends its ray exactly through the jamb's
     // edge, where the standard solver's ray passes (the reveal halves of the two cells meet there).
-    for (const auto& piece : f.pieces) {
-      bool inside = true;
-      const double short2 = short_edge_ * short_edge_;
-      for (std::size_t i = 0, m = piece.size(); i < m && inside; ++i) {
-        const P2 &a = piece[i], &b = piece[(i + 1) % m];
-        const double dx = b.x - a.x, dy = b.y - a.y, len2 = dx * dx + dy * dy;
-        if (len2 < short2) continue;  // its direction is rounding noise: its neighbours decide
-        const double c = dx * (q.y - a.y) - dy * (q.x - a.x);  // |c| / len: distance to the edge's line
-        inside = c >= 0 || c * c <= e * e * len2;
-      }
-      if (inside) return true;
-    }
+    for (const auto& piece : f.pieces)
+      if (contains(piece, q, e)) return true;
     return false;
   }
   return false;  // no light came in through that face
@@ -283,8 +287,9 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
         }
         if (!some_front) continue;                   // wholly behind the shooter point
         if (all_front && cb.disjoint(rb)) continue;  // its shadow misses the region
-        const ConvexPiece sh = project(poly, s, t);
-        if (!(area(sh) > min_area)) continue;
+        ConvexPiece sh = project(poly, s, t);
+        drop_short_edges(sh, short_edge_);
+        if (!(area(sh) > min_area)) continue;  // none, or narrower than short_edge_ across
         const Bounds sb = bounds(sh);
         if (sb.disjoint(rb)) continue;
         rest.clear();
@@ -296,7 +301,7 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
             continue;
           }
           cut.clear();
-          subtract(reg[k], sh, min_area, short_edge_, cut);
+          subtract(reg[k], sh, min_area, cut);
           for (auto& c : cut) {
             rest_b.push_back(bounds(c));
             rest.push_back(std::move(c));
@@ -312,6 +317,11 @@ PolygonMasks::Exits PolygonMasks::exits(std::uint32_t l, const ShooterGeometry& 
           vertices += reg[k].size();
         }
       }
+      // Near-duplicate vertices of the cuts merged: every edge a true one for open's tests.
+      std::erase_if(reg, [&](ConvexPiece& p) {
+        drop_short_edges(p, short_edge_);
+        return p.empty();
+      });
       if (reg.empty()) return;
       FaceRegion fr{a, -side, std::move(reg), rb.lo, rb.hi};
       const auto n = static_cast<std::uint64_t>(fr.vertices());

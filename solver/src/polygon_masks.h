@@ -18,6 +18,19 @@ struct P2 {
 };
 using ConvexPiece = std::vector<P2>;  // counter-clockwise, no repeated closing vertex
 
+/// The signed area of a piece (positive counter-clockwise), m².
+[[nodiscard]] double area(const ConvexPiece& p);
+/// Drops each vertex closer than `short_edge` to the last one kept (and trailing ones close to
+/// the first): the piece, still convex, loses at most thin triangles along its short edges, and
+/// every edge left has a direction that is not rounding noise. Fewer than 3 vertices left: the
+/// piece is narrower than `short_edge` across (a sliver or a speck) and counts as empty.
+void drop_short_edges(ConvexPiece& p, double short_edge);
+/// Appends to `out` the parts of the convex piece a outside the convex shadow sh (both
+/// counter-clockwise, sh through drop_short_edges), pieces of area above `min_area` only.
+void subtract(const ConvexPiece& a, const ConvexPiece& sh, double min_area, std::vector<ConvexPiece>& out);
+/// Whether q lies in the piece (through drop_short_edges) or within `e` of its boundary.
+[[nodiscard]] bool contains(const ConvexPiece& p, const P2& q, double e);
+
 /// The open part of one face of the receiving cell (axis, side: -1 lo, +1 hi face, as the
 /// receiving cell sees it), in the face's plane coordinates (u, v) = ((axis+1)%3, (axis+2)%3):
 /// disjoint convex pieces and their bounding box.
@@ -32,11 +45,8 @@ struct FaceRegion {
   }
 };
 
-class PolygonMasks {
+class PolygonMasks : public FaceWaveSteps<FaceRegion> {
  public:
-  using Waves = FaceWaves<FaceRegion>;
-  using Exits = Waves::Exits;  // (neighbour cell, region on its face)
-  using Wave = Waves::Wave;
 
   /// `max_vertices`: the most vertices a region may reach before its cell stops subtracting
   /// occluders from it (counted in SolveStats::mask_regions_capped). Each cell's occluders are
@@ -47,7 +57,6 @@ class PolygonMasks {
   [[nodiscard]] Exits origin_exits(std::uint32_t l, const ShooterGeometry& g, SolveStats& stats) const {
     return exits(l, g, nullptr, stats);
   }
-  [[nodiscard]] std::vector<std::uint32_t> start(const Exits& e, Wave& wave) const { return Waves::start(e, wave); }
   [[nodiscard]] const RayCaster& caster(std::uint32_t l) const { return ctx_.cell_rays[l]; }
   /// A receiver's ray is traced from where it enters the cell if it crosses the face it enters
   /// through inside the region that face received (to within kPolygonMaskEdgeRel·diag); this
@@ -71,8 +80,6 @@ class PolygonMasks {
   [[nodiscard]] Exits copy_exits(std::uint32_t l, const ShooterGeometry& g, const Wave& wave, SolveStats& stats) const {
     return exits(l, g, &Waves::incoming(wave, l), stats);
   }
-  [[nodiscard]] CopyEnd add(const Exits& e, Wave& wave) const { return Waves::add(e, wave); }
-  [[nodiscard]] std::vector<std::uint32_t> advance(Wave& wave) const { return Waves::advance(wave); }
 
  private:
   [[nodiscard]] bool open(const std::vector<FaceRegion>& in, int axis, int side, const Vec3& p) const;

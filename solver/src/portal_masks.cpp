@@ -41,17 +41,15 @@ int PortalMasks::trace(std::uint32_t l, const ShooterGeometry& g, const std::vec
   const Vec3 d = Vec3{c[0], c[1], c[2]} - g.origin;
   const double len = length(d);
   if (!(len > 0)) return -1;
-  double t0 = 0;
   if (!in) {
     if (!(dot(d, g.normal) > 0)) return -1;  // behind the shooter
   } else {
     const SlabHit h = slab(g.origin, d, box.lo, box.hi);
     if (!open(in, l, h.in_axis, h.in_dir, g.origin + d * h.tin)) return 0;
-    t0 = std::max(0.0, h.tin - off / len);
-  }
+  }  // from the shooter: l's patches that straddle its plane count where they reach out of it
   ++rays;
   // Reach a little past the face so a patch lying exactly in it is tested too.
-  return ctx_.cell_rays[l].unoccluded(g.origin, d, t0, 1.0 + off / len) ? 1 : 0;
+  return ctx_.cell_rays[l].unoccluded(g.origin, d, 0.0, 1.0 + off / len) ? 1 : 0;
 }
 
 bool PortalMasks::face_map(std::uint32_t l, const ShooterGeometry& g, const std::vector<FaceMap>* in, int a,

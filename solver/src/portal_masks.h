@@ -22,12 +22,9 @@ struct FaceMap {
   std::vector<std::uint64_t> fine_bits;
 };
 
-class PortalMasks {
+class PortalMasks : public FaceWaveSteps<FaceMap> {
  public:
   static constexpr int kFine = 8;  // sub-texels per side of a refined texel
-  using Waves = FaceWaves<FaceMap>;
-  using Exits = Waves::Exits;  // (neighbour cell, map on its face)
-  using Wave = Waves::Wave;    // a wave's masks by the cell they enter, and the next wave's
 
   /// R = mask_res texels per side; `refine`: texels on an edge of a map split into kFine × kFine.
   PortalMasks(const CellContext& ctx, int mask_res, bool refine) : ctx_(ctx), R_(mask_res), refine_(refine) {}
@@ -35,25 +32,27 @@ class PortalMasks {
   [[nodiscard]] Exits origin_exits(std::uint32_t l, const ShooterGeometry& g, SolveStats& stats) const {
     return exits(l, g, nullptr, stats);
   }
-  [[nodiscard]] std::vector<std::uint32_t> start(const Exits& e, Wave& wave) const { return Waves::start(e, wave); }
   [[nodiscard]] const RayCaster& caster(std::uint32_t l) const { return ctx_.cell_rays[l]; }
-  /// A receiver's ray is traced from where it enters the cell if the mask of the face it enters
-  /// through is open there; this cell's own patches decide the rest.
+  /// A receiver's ray is traced if the mask of the face it enters through is open where it
+  /// crosses it; this cell's own patches decide the rest, along the whole segment (a patch is a
+  /// cell's by its centroid, so one straddling the cell plane, a door's reveal or threshold,
+  /// reaches out of the box, and the ray may meet its outer part before it enters the box).
   [[nodiscard]] auto plan(std::uint32_t l, const Wave& wave) const {
     return [this, l, &box = ctx_.s.cells[l], in = &Waves::incoming(wave, l)](
                const Vec3& from, const Vec3& to, bool, Vec3& org, Vec3& dir, double& tn, double& tf) {
       const Vec3 d = from - to;  // shooter -> receiver
       const SlabHit h = slab(to, d, box.lo, box.hi);
       if (!open(in, l, h.in_axis, h.in_dir, to + d * h.tin)) return false;
-      in_cell_segment(to, d, h, ctx_.ray_offset, org, dir, tn, tf);
+      org = to;
+      dir = d;
+      tn = 0;
+      tf = 1;
       return true;
     };
   }
   [[nodiscard]] Exits copy_exits(std::uint32_t l, const ShooterGeometry& g, const Wave& wave, SolveStats& stats) const {
     return exits(l, g, &Waves::incoming(wave, l), stats);
   }
-  [[nodiscard]] CopyEnd add(const Exits& e, Wave& wave) const { return Waves::add(e, wave); }
-  [[nodiscard]] std::vector<std::uint32_t> advance(Wave& wave) const { return Waves::advance(wave); }
 
  private:
   /// Is the way from the shooter open up to point p, where it enters cell l through the face

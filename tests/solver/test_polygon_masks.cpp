@@ -6,6 +6,8 @@
 #include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>
 
+#include "polygon_masks.h"
+
 #include <cmath>
 
 using namespace cellrad;
@@ -122,6 +124,89 @@ BOOST_AUTO_TEST_CASE(an_empty_region_stops_the_copy) {
   const auto bo = blocked(open, 1e-3, MaskKind::Polygon);
   BOOST_TEST(bo.stats.copies_forwarded > 0u);
   BOOST_TEST(bo.stats.copies_stopped > 0u);  // forwarded copies that found every region empty
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+// One face's region, cut by single shadows (detail::subtract after detail::drop_short_edges, as
+// the cells do): the unit square [0, 1]², short edges of 1e-6 (kPolygonMaskShortEdgeRel · diag
+// for diag = 1), slivers of 1e-12 of the face dropped.
+BOOST_AUTO_TEST_SUITE(polygon_mask_face)
+
+namespace {
+namespace pm = cellrad::solver::detail;
+using pm::ConvexPiece;
+constexpr double kShort = 1e-6, kMinArea = 1e-12;
+const ConvexPiece kSquare{{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+std::vector<ConvexPiece> cut(ConvexPiece shadow) {
+  pm::drop_short_edges(shadow, kShort);
+  std::vector<ConvexPiece> out;
+  if (shadow.empty()) return {kSquare};  // as exits: a shadow narrower than kShort is not subtracted
+  pm::subtract(kSquare, shadow, kMinArea, out);
+  return out;
+}
+double total_area(const std::vector<ConvexPiece>& r) {
+  double a = 0;
+  for (const auto& p : r) a += pm::area(p);
+  return a;
+}
+bool open_at(const std::vector<ConvexPiece>& r, pm::P2 q) {
+  for (const auto& p : r)
+    if (pm::contains(p, q, 1e-12)) return true;
+  return false;
+}
+}  // namespace
+
+// A shadow well above the short-edge length: exactly its area is removed, its centre closed.
+BOOST_AUTO_TEST_CASE(a_square_shadow_removes_its_area) {
+  const auto r = cut({{0.25, 0.25}, {0.75, 0.25}, {0.75, 0.75}, {0.25, 0.75}});
+  BOOST_TEST(std::fabs(total_area(r) - 0.75) <= 1e-14);
+  BOOST_TEST(!open_at(r, {0.5, 0.5}));
+  BOOST_TEST(open_at(r, {0.1, 0.5}));
+}
+
+// A shadow smaller across than the short-edge length: not subtracted (the region stays whole).
+// Before drop_short_edges, every edge of it was passed over and the fast path found the piece
+// 'inside all' of none: the whole face was closed.
+BOOST_AUTO_TEST_CASE(a_shadow_below_the_short_edge_length_leaves_the_face_open) {
+  const double h = 1e-7;
+  const auto r = cut({{0.5, 0.5}, {0.5 + h, 0.5}, {0.5 + h, 0.5 + h}, {0.5, 0.5 + h}});
+  BOOST_TEST(std::fabs(total_area(r) - 1.0) <= 1e-14);
+  BOOST_TEST(open_at(r, {0.1, 0.1}));
+}
+
+// A sliver shadow (two long edges 0.6 long, ends 1e-8): at most its own area may close, never
+// the strip between its long lines across the whole face (which passing over its short ends
+// did: the point (0.1, 0.5 + 5e-9), 0.1 beside the sliver, was closed).
+BOOST_AUTO_TEST_CASE(a_sliver_shadow_does_not_cut_a_strip_across_the_face) {
+  const double w = 1e-8;
+  const auto r = cut({{0.2, 0.5}, {0.8, 0.5}, {0.8, 0.5 + w}, {0.2, 0.5 + w}});
+  BOOST_TEST(total_area(r) >= 1.0 - 0.6 * w - 1e-14);
+  BOOST_TEST(open_at(r, {0.1, 0.5 + w / 2}));
+  BOOST_TEST(open_at(r, {0.9, 0.5 + w / 2}));
+}
+
+// A long shadow thin at one end only (a needle, its tip 1e-8 wide) keeps its true edges: it
+// closes its inside and nothing beyond its tip.
+BOOST_AUTO_TEST_CASE(a_needle_shadow_closes_its_inside_only) {
+  const auto r = cut({{0.1, 0.4}, {0.9, 0.5}, {0.9, 0.5 + 1e-8}, {0.1, 0.6}});
+  BOOST_TEST(!open_at(r, {0.2, 0.5}));
+  BOOST_TEST(open_at(r, {0.95, 0.5}));
+  // Its tip's two vertices merge: the shadow loses at most the thin triangle there (0.4 · 1e-8).
+  BOOST_TEST(std::fabs(total_area(r) - (1.0 - 0.5 * 0.8 * 0.2)) <= 0.5 * 0.8 * 1e-8 + 1e-14);
+}
+
+// A region piece that is a sliver with short ends is empty after drop_short_edges (otherwise its
+// two long lines would open the whole strip beyond its ends to contains()).
+BOOST_AUTO_TEST_CASE(a_sliver_region_piece_is_dropped) {
+  ConvexPiece sliver{{0.2, 0.5}, {0.8, 0.5}, {0.8, 0.5 + 1e-8}, {0.2, 0.5 + 1e-8}};
+  BOOST_TEST(pm::contains(sliver, {0.5, 0.5 + 5e-9}, 0.0));
+  pm::drop_short_edges(sliver, kShort);
+  BOOST_TEST(sliver.empty());
+  ConvexPiece near_duplicates{{0, 0}, {1, 0}, {1, 1e-9}, {1, 1}, {0, 1}, {1e-10, 1}};
+  pm::drop_short_edges(near_duplicates, kShort);
+  BOOST_TEST(near_duplicates.size() == 4u);
+  BOOST_TEST(pm::area(near_duplicates) == 1.0);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

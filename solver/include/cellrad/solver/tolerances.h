@@ -144,10 +144,13 @@ inline constexpr double kPolygonMaskSliverRel = 1e-9;
 /// cells meet on that edge). 1e-9·diag is 10⁶ times the rounding, 1e-4 of the ray offset.
 inline constexpr double kPolygonMaskEdgeRel = 1e-9;
 
-/// Polygon masks: a region's or shadow's edge shorter than this (× diag) is passed over in the
-/// inside tests and cuts. Unit: 1 (relative to diag, m). Reason: clipping leaves near-duplicate
-/// vertices; the line through two points 1e-15·diag apart has a random direction and would cut
-/// through the piece. At 1e-6·diag a rounding of 1e-15·diag turns the line by 1e-9 rad, which
+/// Polygon masks: a shadow's or a region piece's vertex closer than this (× diag) to its
+/// predecessor is dropped (detail::drop_short_edges), and a piece left with fewer than 3 vertices,
+/// narrower than this across, is empty: a shadow that thin is not subtracted (more open, by at
+/// most this times its length), a region piece that thin is not kept (more closed, likewise).
+/// Unit: 1 (relative to diag, m). Reason: clipping leaves near-duplicate vertices; the line
+/// through two points 1e-15·diag apart has a random direction and would cut through the piece
+/// (passing over such edges instead left a sliver's two long lines, which cut a whole strip). At 1e-6·diag a rounding of 1e-15·diag turns the line by 1e-9 rad, which
 /// moves it at most 1e-9·diag (kPolygonMaskEdgeRel) across a piece of size diag.
 inline constexpr double kPolygonMaskShortEdgeRel = 1e-6;
 
