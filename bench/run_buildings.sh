@@ -40,17 +40,19 @@ run() {  # size scene grid max_shots residual(0/1)
     [[ $shots != 0 ]] && args+=(--max-shots "$shots")
     [[ $residual == 1 ]] && args+=(--residual)
     echo "cellrad ${args[*]}" >&2
-    /usr/bin/time -f "%M" -o "$WORK/rss" "$CELLRAD" "${args[@]}" || true
-    python3 - "$WORK/$size-$solver.json" "$(cat "$WORK/rss")" "$size" "$solver" "$grid" >> "$WORK/rows" <<'EOF'
+    /usr/bin/time -f "%M %U" -o "$WORK/rss" "$CELLRAD" "${args[@]}" || true
+    read -r rss user < "$WORK/rss"
+    python3 - "$WORK/$size-$solver.json" "$rss" "$size" "$solver" "$grid" "$user" >> "$WORK/rows" <<'EOF'
 import json, sys
 j = json.load(open(sys.argv[1]))
 rss_mib = int(sys.argv[2]) / 1024
+user_s = float(sys.argv[6])
 b = j.get("blocked_stats", {})
 stopped = b.get("copies_stopped_by_empty_mask", 0)
 processed = b.get("copies_processed", 0)
 res = j.get("mean_residual")
 print(f"{sys.argv[3]:>4} {sys.argv[4]:>15} {sys.argv[5]:>7} {j['patches']:>8} {j['shots']:>7} "
-      f"{'yes' if j['converged'] else 'no':>4} {j['unshot_fraction']:>9.3e} {j['timings_s']['solve']:>8.1f} "
+      f"{'yes' if j['converged'] else 'no':>4} {j['unshot_fraction']:>9.3e} {j['timings_s']['solve']:>8.1f} {user_s:>7.1f} "
       f"{j['solver_stats']['rays'] / 1e6:>8.1f} {stopped:>9}/{processed:<9} {rss_mib:>8.0f} "
       f"{(f'{res:.3e}' if isinstance(res, (int, float)) else '-'):>10} "
       f"{b.get('mask_region_vertices_max', '-') if b.get('mask_regions') else '-':>8}")
@@ -72,10 +74,11 @@ done
 mkdir -p "$(dirname "$OUT")"
 {
   echo "# bench/run_buildings.sh (SIZES=$SIZES TOL=$TOL THREADS=$THREADS), $(date -u +%FT%TZ), $(git -C "$ROOT" rev-parse --short HEAD)"
-  echo "# solve s: the solve phase; rays: M pair rays cast (mask rays not included); stopped: copies stopped by"
+  echo "# solve s: the solve phase (wall); user s: the whole process's user CPU (/usr/bin/time; with --residual"
+  echo "# it includes the residual's O(N²)), the better measure on a shared machine; rays: M pair rays cast (mask rays not included); stopped: copies stopped by"
   echo "# empty masks / copies processed; RSS: peak resident MiB of the whole process; residual: --residual's mean;"
   echo "# max vtx: polygon masks, the most vertices in one face region"
-  printf "%4s %15s %7s %8s %7s %4s %9s %8s %8s %19s %8s %10s %8s\n" size solver grid patches shots conv unshot "solve s" "rays M" "stopped/copies" "RSS MiB" residual "max vtx"
+  printf "%4s %15s %7s %8s %7s %4s %9s %8s %7s %8s %19s %8s %10s %8s\n" size solver grid patches shots conv unshot "solve s" "user s" "rays M" "stopped/copies" "RSS MiB" residual "max vtx"
   cat "$WORK/rows"
 } > "$OUT.tmp"
 mv "$OUT.tmp" "$OUT"
