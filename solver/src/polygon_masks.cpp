@@ -106,6 +106,32 @@ Bounds bounds(const ConvexPiece& p) {
   return b;
 }
 
+/// The patches of cell r of s as a scene (ids from 0): positions, normals, areas, input faces
+/// and corners, what an OccluderSet reads.
+partition::FrozenScene cell_scene(const partition::FrozenScene& s, const partition::Cell& r) {
+  partition::FrozenScene c;
+  c.source = s.source;
+  c.origin = s.origin;
+  c.diagonal = s.diagonal;
+  c.bands = s.bands;
+  auto part = [&](const std::vector<double>& v) { return std::vector<double>(v.begin() + r.begin, v.begin() + r.end); };
+  c.cx = part(s.cx);
+  c.cy = part(s.cy);
+  c.cz = part(s.cz);
+  c.nx = part(s.nx);
+  c.ny = part(s.ny);
+  c.nz = part(s.nz);
+  c.area = part(s.area);
+  c.source_face.assign(s.source_face.begin() + r.begin, s.source_face.begin() + r.end);
+  const auto c0 = s.corner_offset[r.begin], c1 = s.corner_offset[r.end];
+  for (auto i = r.begin; i <= r.end; ++i) c.corner_offset.push_back(s.corner_offset[i] - c0);
+  c.vx.assign(s.vx.begin() + c0, s.vx.begin() + c1);
+  c.vy.assign(s.vy.begin() + c0, s.vy.begin() + c1);
+  c.vz.assign(s.vz.begin() + c0, s.vz.begin() + c1);
+  c.cells.push_back({0, r.size(), r.lo, r.hi});
+  return c;
+}
+
 }  // namespace
 
 double area(const ConvexPiece& p) {
@@ -182,12 +208,18 @@ Expected<PolygonMasks> PolygonMasks::make(const CellContext& ctx, std::size_t ma
   std::vector<double> area;
   for (std::size_t l = 0; l < s.cells.size(); ++l) {
     const auto& r = s.cells[l];
+    if (r.size() == 0) {
+      m.occ_.emplace_back();
+      continue;
+    }
+    // The cell's own patches only, as a scene of their own (the set's face search walks the
+    // whole scene it is given): a face with patches in another cell stays as its patches.
+    const partition::FrozenScene cell = cell_scene(s, r);
     subset.resize(r.size());
-    std::iota(subset.begin(), subset.end(), r.begin);
-    // The cell's own patches only: a face with patches in another cell stays as its patches.
-    auto bvh = ShaftBvh::build(s, subset);
+    std::iota(subset.begin(), subset.end(), 0u);
+    auto bvh = ShaftBvh::build(cell, subset);
     if (!bvh) return bvh.error();
-    auto occ = OccluderSet::build(s, bvh.value(), subset);
+    auto occ = OccluderSet::build(cell, bvh.value(), subset);
     if (!occ) return occ.error();
     const OccluderSet& o = m.occ_.emplace_back(std::move(occ.value()));
     area.resize(o.size());
