@@ -213,7 +213,8 @@ Expected<PolygonMasks> PolygonMasks::make(const CellContext& ctx, std::size_t ma
       continue;
     }
     // The cell's own patches only, as a scene of their own (the set's face search walks the
-    // whole scene it is given): a face with patches in another cell stays as its patches.
+    // whole scene it is given): a face's part in this cell, clipped at the cell planes, becomes
+    // one polygon when its patches tile their hull (the set's area check), as a whole face does.
     const partition::FrozenScene cell = cell_scene(s, r);
     subset.resize(r.size());
     std::iota(subset.begin(), subset.end(), 0u);

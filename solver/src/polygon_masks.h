@@ -50,8 +50,8 @@ class PolygonMasks : public FaceWaveSteps<FaceRegion> {
 
   /// `max_vertices`: the most vertices a region may reach before its cell stops subtracting
   /// occluders from it (counted in SolveStats::mask_regions_capped). Each cell's occluders are
-  /// its patches merged by OccluderSet (an input face whose patches, all in this cell, tile it
-  /// becomes one polygon). Errors: as OccluderSet::build.
+  /// its patches merged by OccluderSet on a scene of the cell's patches (an input face's part in
+  /// this cell whose patches tile their hull becomes one polygon). Errors: as OccluderSet::build.
   [[nodiscard]] static Expected<PolygonMasks> make(const CellContext& ctx, std::size_t max_vertices);
 
   [[nodiscard]] Exits origin_exits(std::uint32_t l, const ShooterGeometry& g, SolveStats& stats) const {
