@@ -159,6 +159,7 @@ struct Scratch {
   // every receiver point) and the clipping scratch.
   std::vector<std::uint32_t> occluder_ids;
   std::vector<PolygonView> occluders;
+  std::vector<HideTest> hiders;  // per occluder: its umbra test against the pair's shooter
   ShadowScratch shadow;
 };
 

@@ -186,6 +186,7 @@ bool same_polygon(const PolygonView& a, const PolygonView& b) {
 bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisibility& vis, Scratch& s) {
   vis.shadows->candidates(polygon_shaft(R.polygon, S.polygon), R.id, S.id, s.occluder_ids);
   s.occluders.clear();
+  s.hiders.clear();
   bool hidden = false;
   for (const std::uint32_t k : s.occluder_ids) {
     const PolygonView q = polygon_of(*vis.scene, k);
@@ -195,6 +196,7 @@ bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisi
     if (std::any_of(s.occluders.begin(), s.occluders.end(), [&](const PolygonView& o) { return same_polygon(o, q); }))
       continue;
     s.occluders.push_back(q);
+    s.hiders.emplace_back(S.polygon, q);
     hidden = hidden || occluder_hides_pair(R.polygon, S.polygon, q);
   }
   return hidden;
@@ -267,10 +269,14 @@ double shadowed_sum(PairContext& c, std::size_t first_point_index) {
   if (c.vis.shadows) {  // exact: each point's factor to the part of the shooter it sees
     // The pair's candidates (pair_occluders) hold every point shaft's, so this is
     // occluded_point_to_patch bit for bit (non-candidates clip to nothing), without a shaft query
-    // per point; with none it is the kernel at each point.
+    // per point; with none it is the kernel at each point. A point one occluder alone hides from
+    // all of S by the pair test's margin (HideTest: occluder_hides_point) adds exactly 0, as its
+    // clip would end Covered: the umbra's points skip the clip.
     for (std::size_t q = 0; q < s.batch.size(); ++q) {
       if (!(s.K[q] > 0)) continue;
       const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
+      if (std::any_of(s.hiders.begin(), s.hiders.end(), [&](const HideTest& h) { return h.hides(x, c.nr, 0.0); }))
+        continue;
       sum += s.w[q] * (s.occluders.empty() ? point_to_polygon(x, c.nr, c.S.polygon)
                                            : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.occluders, s.shadow));
     }
