@@ -7,6 +7,7 @@
 #include <cellrad/core/hash.h>
 #include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/pair_form_factor.h>
+#include <cellrad/solver/shaft.h>
 #include <cellrad/solver/tolerances.h>
 
 #include <algorithm>
@@ -160,6 +161,9 @@ struct Scratch {
   std::vector<std::uint32_t> occluder_ids;
   std::vector<PolygonView> occluders;
   std::vector<HideTest> hiders;  // per occluder: its umbra test against the pair's shooter
+  std::vector<SidePlane> pen_planes;     // per occluder: its penumbra planes for the shooter,
+  std::vector<std::uint32_t> pen_offs;   // occluder k's in [pen_offs[k], pen_offs[k + 1])
+  std::vector<PolygonView> point_occluders;  // one point's occluders in reach (in its penumbra)
   ShadowScratch shadow;
 };
 

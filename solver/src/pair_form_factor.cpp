@@ -11,6 +11,7 @@
 #include "coupling.h"
 #include "cubature.h"
 #include "cubature_bound.h"
+#include "shadow/shadow_tolerances.h"
 
 #include <algorithm>
 #include <cmath>
@@ -183,10 +184,16 @@ bool same_polygon(const PolygonView& a, const PolygonView& b) {
 
 /// The candidates without repeated polygons (same_polygon). True when one of them hides S from all of R (occluder_hides_pair): every point's factor is then
 /// exactly 0, and the shadowed integral is 0 without evaluating it.
-bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisibility& vis, Scratch& s) {
+/// Each kept occluder's penumbra planes for S (penumbra_planes, as the matrix builder's pair
+/// test) go to s.pen_planes for the per-point filter (shadowed_sum); none when it has no corner
+/// in front of S (then no plane, and the filter keeps it for every point).
+bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisibility& vis, double eps, Scratch& s) {
   vis.shadows->candidates(polygon_shaft(R.polygon, S.polygon), R.id, S.id, s.occluder_ids);
   s.occluders.clear();
   s.hiders.clear();
+  s.pen_planes.clear();
+  s.pen_offs.assign(1, 0);
+  const Vec3 nS = vis.scene->normal(S.id), cS = vis.scene->centroid(S.id);
   bool hidden = false;
   for (const std::uint32_t k : s.occluder_ids) {
     const PolygonView q = polygon_of(*vis.scene, k);
@@ -197,6 +204,8 @@ bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisi
       continue;
     s.occluders.push_back(q);
     s.hiders.emplace_back(S.polygon, q);
+    (void)penumbra_planes(S.polygon, nS, cS, q, eps, s.pen_planes);  // false: nothing appended
+    s.pen_offs.push_back(static_cast<std::uint32_t>(s.pen_planes.size()));
     hidden = hidden || occluder_hides_pair(R.polygon, S.polygon, q);
   }
   return hidden;
@@ -269,16 +278,27 @@ double shadowed_sum(PairContext& c, std::size_t first_point_index) {
   if (c.vis.shadows) {  // exact: each point's factor to the part of the shooter it sees
     // The pair's candidates (pair_occluders) hold every point shaft's, so this is
     // occluded_point_to_patch bit for bit (non-candidates clip to nothing), without a shaft query
-    // per point; with none it is the kernel at each point. A point one occluder alone hides from
-    // all of S by the pair test's margin (HideTest: occluder_hides_point) adds exactly 0, as its
-    // clip would end Covered: the umbra's points skip the clip.
+    // per point; with none it is the kernel at each point. Per point, only the occluders whose
+    // penumbra holds it (outside_penumbra with the matrix builder's slack: no segment from x to
+    // S meets the others, so their clips cut nothing), as the solver's row builder filters them;
+    // a point one of those hides from all of S by the pair test's margin (HideTest:
+    // occluder_hides_point) adds exactly 0, as its clip would end Covered.
+    const double slack = shadow_tol::kPenumbraSlackRel * c.vis.scene->diagonal;
     for (std::size_t q = 0; q < s.batch.size(); ++q) {
       if (!(s.K[q] > 0)) continue;
       const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
-      if (std::any_of(s.hiders.begin(), s.hiders.end(), [&](const HideTest& h) { return h.hides(x, c.nr, 0.0); }))
-        continue;
-      sum += s.w[q] * (s.occluders.empty() ? point_to_polygon(x, c.nr, c.S.polygon)
-                                           : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.occluders, s.shadow));
+      s.point_occluders.clear();
+      bool hidden = false;
+      for (std::size_t k = 0; k < s.occluders.size() && !hidden; ++k) {
+        const std::span<const SidePlane> planes(s.pen_planes.data() + s.pen_offs[k], s.pen_offs[k + 1] - s.pen_offs[k]);
+        if (outside_penumbra(planes, x, slack)) continue;
+        hidden = s.hiders[k].hides(x, c.nr, 0.0);
+        s.point_occluders.push_back(s.occluders[k]);
+      }
+      if (hidden) continue;
+      sum += s.w[q] * (s.point_occluders.empty()
+                           ? point_to_polygon(x, c.nr, c.S.polygon)
+                           : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.point_occluders, s.shadow));
     }
     return sum;
   }
@@ -578,7 +598,7 @@ PairFormFactor integrate_pair(const PatchRef& R, const PatchRef& S, const FormFa
   c.shadow = (vis.rays != nullptr && o.vis_samples > 0) || vis.shadows != nullptr;
   out.method.shadowed = c.shadow;
   if (c.shadow && !vis.shadows) s.sampler.set(s.S);
-  if (vis.shadows) c.hidden = pair_occluders(R, S, vis, s);
+  if (vis.shadows) c.hidden = pair_occluders(R, S, vis, eps, s);
   c.pair_seed = mix64((static_cast<std::uint64_t>(R.id) << 32) ^ S.id);
   if (adaptive) {
     if (!bounded_pair(c) && !ladder_pair(c)) adaptive_pair(c);
