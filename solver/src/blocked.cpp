@@ -15,6 +15,10 @@
 #include <optional>
 #include <unordered_map>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include "coupling.h"
 #include "exact_visibility.h"
 #include "facing.h"
@@ -519,9 +523,7 @@ Expected<Solution> run_schedule(const partition::FrozenScene& s, const BlockedOp
   return Schedule<V>(s, o, cell_rays, vis, shadows).run();
 }
 
-}  // namespace
-
-Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const BlockedOptions& options) {
+Expected<Solution> solve_cells(const partition::FrozenScene& scene, const BlockedOptions& options) {
   if (auto st = detail::check_tolerance(options.tolerance); !st) return st.error();
   if (options.mask_res < 2 || options.mask_res > 1024)
     return bad_input("", 0, "--mask-res must be in [2, 1024]");
@@ -556,6 +558,20 @@ Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const Bloc
   if (options.mask_kind == MaskKind::Portal)
     return run_schedule(scene, options, cell_rays, detail::PortalMasks(ctx, options.mask_res, options.mask_refine));
   return run_schedule(scene, options, cell_rays, detail::OctahedralMasks(ctx, options.mask_res));
+}
+
+}  // namespace
+
+Expected<Solution> solve_blocked(const partition::FrozenScene& scene, const BlockedOptions& options) {
+  auto sol = solve_cells(scene, options);
+  // The cells' data (BVHs, occluders, rows, masks: many small blocks, most allocated by the worker
+  // threads) is freed by now, but glibc keeps freed pages inside its per-thread arenas, where the
+  // caller's later allocations on the main thread (the export) cannot reuse them: give them back,
+  // or they stay resident on top of everything allocated after the solve.
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+  return sol;
 }
 
 }  // namespace cellrad::solver
