@@ -109,7 +109,7 @@ void add_scene_options(CLI::App& sub, SceneArgs& a);
 /// Options of the blocked solver and the row cache, shared by `solve` and `bench partitions`.
 struct BlockedArgs {
   std::string visibility = "masks";
-  std::string mask_kind = "portal";
+  std::string mask_kind = "polygon";
   int mask_res = 8;
   bool mask_no_refine = false;
   double cache_mb = -1;

@@ -189,8 +189,8 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_option("--mask-res", a.mask_res, "blocked solver: R x R texels per mask")
       ->default_val(8)->check(CLI::Range(2, 1024));
   sub.add_option("--mask-kind", a.mask_kind,
-                 "blocked solver: portal (R x R texels on the cell face crossed), octahedral (one R x R map of the sphere) or polygon (the exact open region of the face crossed, as polygons; --mask-res unused)")
-      ->default_val("portal")->check(CLI::IsMember({"portal", "octahedral", "polygon"}));
+                 "blocked solver: polygon (the exact open region of the cell face crossed, as polygons; lossless; --mask-res unused), portal (R x R texels on the face crossed) or octahedral (one R x R map of the sphere)")
+      ->default_val("polygon")->check(CLI::IsMember({"portal", "octahedral", "polygon"}));
   sub.add_flag("--no-mask-refine", a.mask_no_refine,
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");
   sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of the memory this process may use: the least of RAM, ulimit -v and its cgroup's limit)")
@@ -205,8 +205,8 @@ solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, s
           .mask_res = a.mask_res,
           .visibility = a.visibility == "exact" ? solver::CellVisibility::Exact : solver::CellVisibility::Masks,
           .mask_kind = a.mask_kind == "octahedral" ? solver::MaskKind::Octahedral
-                       : a.mask_kind == "polygon"  ? solver::MaskKind::Polygon
-                                                   : solver::MaskKind::Portal,
+                       : a.mask_kind == "portal"   ? solver::MaskKind::Portal
+                                                   : solver::MaskKind::Polygon,
           .mask_refine = !a.mask_no_refine,
           .cache_mb = a.cache_mb,
           .reuse_rays = !a.no_ray_reuse};

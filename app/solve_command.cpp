@@ -315,6 +315,7 @@ int run(const SolveArgs& given) {
   auto triage = a.triage.options();
   if (!triage) return fail(triage.error());
   popt->triage = *triage;
+  popt->probe = blocked_options(a.blocked, a.tolerance, a.max_shots);  // auto probes with the run's masks
   if (target) {
     popt->patch_size = -1;
     popt->patch_divisions = target->rule.patch_divisions;

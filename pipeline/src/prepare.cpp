@@ -101,7 +101,11 @@ Expected<PreparedScene> prepare(const std::filesystem::path& path, const Prepare
     AutoProbe pr;
     pr.partitions = static_cast<int>(out.scene.cells.size());
     const auto t0 = std::chrono::steady_clock::now();
-    auto sol = solver::solve_blocked(out.scene, {.tolerance = 0, .max_shots = kAutoProbeShots});
+    solver::BlockedOptions probe = opt.probe;
+    probe.tolerance = 0;
+    probe.max_shots = kAutoProbeShots;
+    probe.monitor = nullptr;
+    auto sol = solver::solve_blocked(out.scene, probe);
     if (!sol) return sol.error();
     pr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     pr.shots = sol->shots;

@@ -322,7 +322,7 @@ BOOST_AUTO_TEST_SUITE(blocked_solver)
 BOOST_AUTO_TEST_CASE(one_cell_is_exactly_the_standard_solver) {
   const auto p = prepared(data("cornell_box.obj"), 0.05, 1);
   const auto st = solve(p.scene, 1e-4);
-  for (auto kind : {MaskKind::Portal, MaskKind::Octahedral}) {
+  for (auto kind : {MaskKind::Polygon, MaskKind::Portal, MaskKind::Octahedral}) {
     const auto bl = blocked(p.scene, {.tolerance = 1e-4, .mask_kind = kind});
     BOOST_TEST(bl.shots == st.shots);
     for (int b = 0; b < 3; ++b) BOOST_TEST(bl.radiosity[b] == st.radiosity[b]);  // bitwise
@@ -393,11 +393,13 @@ BOOST_AUTO_TEST_CASE(ledger_balances_with_copies_in_flight) {
 BOOST_AUTO_TEST_CASE(white_furnace_is_exact_with_masks) {
   // Nothing occludes inside a convex box, so masks must lose nothing: B = 2 everywhere.
   const auto p = prepared(data("tests/white_furnace.obj"), 0.125, 8);
-  const auto sol = blocked(p.scene, {.tolerance = 1e-9, .mask_res = 8});
-  double worst = 0;
-  for (std::size_t i = 0; i < p.scene.size(); ++i) worst = std::max(worst, std::fabs(sol.radiosity[0][i] - 2.0));
-  BOOST_TEST(worst <= 1e-6);
-  check_ledger(sol);
+  for (auto kind : {MaskKind::Polygon, MaskKind::Portal}) {
+    const auto sol = blocked(p.scene, {.tolerance = 1e-9, .mask_res = 8, .mask_kind = kind});
+    double worst = 0;
+    for (std::size_t i = 0; i < p.scene.size(); ++i) worst = std::max(worst, std::fabs(sol.radiosity[0][i] - 2.0));
+    BOOST_TEST(worst <= 1e-6);
+    check_ledger(sol);
+  }
 }
 
 BOOST_AUTO_TEST_CASE(exact_visibility_with_8_cells_agrees_with_one_cell, *boost::unit_test::label("slow")) {
@@ -422,7 +424,7 @@ BOOST_AUTO_TEST_CASE(masks_converge_to_exact_visibility_as_resolution_grows, *bo
   const auto ref = blocked(p.scene, {.tolerance = 1e-4, .visibility = CellVisibility::Exact});
   std::vector<double> err;
   for (int R : {8, 32, 128}) {
-    const auto sol = blocked(p.scene, {.tolerance = 1e-4, .mask_res = R});
+    const auto sol = blocked(p.scene, {.tolerance = 1e-4, .mask_res = R, .mask_kind = MaskKind::Portal});
     check_ledger(sol);
     err.push_back(face_difference(p.scene, ref, p.scene, sol));
     BOOST_TEST_MESSAGE("R=" << R << ": area-weighted per-face difference to exact " << err.back());
@@ -432,8 +434,8 @@ BOOST_AUTO_TEST_CASE(masks_converge_to_exact_visibility_as_resolution_grows, *bo
   BOOST_TEST(err[2] < 1e-4);
   // Refining the texels on mask edges beats the plain map at the same resolution, and
   // octahedral masks (one map of the sphere) converge too.
-  const auto plain = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 16, .mask_refine = false});
-  const auto refined = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 16});
+  const auto plain = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 16, .mask_kind = MaskKind::Portal, .mask_refine = false});
+  const auto refined = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 16, .mask_kind = MaskKind::Portal});
   BOOST_TEST(face_difference(p.scene, ref, p.scene, refined) < face_difference(p.scene, ref, p.scene, plain));
   const auto oct_lo = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 16, .mask_kind = MaskKind::Octahedral});
   const auto oct_hi = blocked(p.scene, {.tolerance = 1e-4, .mask_res = 128, .mask_kind = MaskKind::Octahedral});

@@ -10,6 +10,7 @@
 #include <cellrad/partition/clip.h>
 #include <cellrad/partition/freeze.h>
 #include <cellrad/partition/grid.h>
+#include <cellrad/solver/blocked.h>
 
 #include <cstdint>
 #include <filesystem>
@@ -54,6 +55,8 @@ struct PrepareOptions {
   double scale = 1, scale_divisor = 1;  // coordinates × scale / divisor at read time (ReadOptions)
   bool confine = false;                 // ReadOptions::confine
   meshing::TriageOptions triage;  // the policy per finding kind (cellrad check's --policy)
+  solver::BlockedOptions probe;   // auto's probe: the run's blocked options (mask kind, resolution,
+                                  // cache); its tolerance, shot cap and monitor are the probe's own
 };
 
 struct PreparedScene {

@@ -24,7 +24,7 @@ struct BlockedOptions {
   std::int64_t max_shots = 10'000'000;  // local shots over all cells
   int mask_res = 8;                     // R: texels per side of a mask (edges refined 8×8)
   CellVisibility visibility = CellVisibility::Masks;
-  MaskKind mask_kind = MaskKind::Portal;
+  MaskKind mask_kind = MaskKind::Polygon;  // lossless; portal and octahedral texels lose fine occluders
   bool mask_refine = true;              // portal masks: refine texels on a mask edge into 8×8
   double cache_mb = -1;                 // row cache budget in MiB; < 0: a quarter of physical RAM
   bool reuse_rays = true;               // in-cell rows: one ray for both directions of a pair
@@ -37,8 +37,9 @@ struct BlockedOptions {
 /// cells are shot into l's patches; then l's patch with the largest unshot power shoots into l's
 /// own patches (its interaction list is built, within the cell, the first time). A shot whose
 /// light leaves the cell is copied to the neighbour cells it enters, carrying a visibility mask:
-/// a map of directions around the shooter whose texels say which are still unoccluded. Portal
-/// masks (the default) parameterise those directions by where they cross the cell face the copy
+/// a map of directions around the shooter that says which are still unoccluded. Polygon masks (the
+/// default) keep the exact open region of the cell face the copy enters through; portal masks
+/// parameterise those directions by where they cross the cell face the copy
 /// enters through (a gnomonic map on that face), so the decision is taken exactly where the
 /// light leaves the previous cell; octahedral masks parameterise the whole sphere once.
 /// A cell receiving a copy shoots it into its patches with V = mask(direction) × its own ray test
