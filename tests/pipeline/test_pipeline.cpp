@@ -8,6 +8,7 @@
 #include <cellrad/meshing/obj_reader.h>
 #include <cellrad/partition/freeze.h>
 #include <cellrad/pipeline/prepare.h>
+#include <cellrad/solver/blocked.h>
 #include <cellrad/solver/progressive.h>
 #include <cellrad/solver/visibility.h>
 
@@ -187,6 +188,27 @@ BOOST_AUTO_TEST_CASE(auto_never_picks_blocked_on_single_rooms) {
       BOOST_TEST(pr->auto_choice->reasoning.find("standard solver (P = 1)") != std::string::npos);
     }
   }
+}
+
+// The probe runs with the run's blocked options: its counts are those of the first probe shots of
+// the run's own mask kind on the probed cells (polygon and portal masks stop different copies on a
+// building, so a probe that ignored the kind would match at most one of them).
+BOOST_AUTO_TEST_CASE(auto_probes_with_the_runs_mask_kind) {
+  std::map<solver::MaskKind, std::uint64_t> processed;
+  for (const auto kind : {solver::MaskKind::Polygon, solver::MaskKind::Portal}) {
+    pipeline::PrepareOptions o{.patch_size = 0.25, .partitions = 0};
+    o.probe.mask_kind = kind;
+    auto pr = pipeline::prepare(data("building_2x6x6.obj"), o);
+    BOOST_REQUIRE_MESSAGE(pr.ok(), (pr.ok() ? std::string() : pr.error().to_string()));
+    BOOST_REQUIRE(pr->auto_probe.has_value());
+    BOOST_REQUIRE(pr->auto_probe->blocked);  // the probed cells are the scene's
+    const auto direct = solver::solve_blocked(pr->scene, {.tolerance = 0, .max_shots = pipeline::kAutoProbeShots, .mask_kind = kind});
+    BOOST_REQUIRE(direct.ok());
+    BOOST_TEST(pr->auto_probe->copies_processed == direct->stats.copies_processed);
+    BOOST_TEST(pr->auto_probe->copies_stopped == direct->stats.copies_stopped);
+    processed[kind] = pr->auto_probe->copies_processed;
+  }
+  BOOST_TEST(processed[solver::MaskKind::Polygon] != processed[solver::MaskKind::Portal]);
 }
 
 BOOST_AUTO_TEST_SUITE_END()
