@@ -5,6 +5,10 @@
 #include <csignal>
 #include <cstring>
 #include <fstream>
+#include <ostream>
+#include <streambuf>
+#include <string>
+#include <vector>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -145,11 +149,11 @@ namespace {
 /// without an error is caught before the rename, at the cost of one small read.
 constexpr std::size_t kVerifyBytes = 4096;
 
-Status verify_written(const fs::path& tmp, const fs::path& path, std::string_view bytes) {
+Status verify_written(const fs::path& tmp, const fs::path& path, std::uintmax_t total, std::string_view head_bytes) {
   std::error_code ec;
   const auto size = fs::file_size(tmp, ec);
-  if (ec || size != bytes.size())
-    return Error{ErrorKind::Io, "the written file has " + std::to_string(ec ? 0 : size) + " bytes, not " + std::to_string(bytes.size()),
+  if (ec || size != total)
+    return Error{ErrorKind::Io, "the written file has " + std::to_string(ec ? 0 : size) + " bytes, not " + std::to_string(total),
                  path.string(), 0};
   const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
@@ -157,7 +161,7 @@ Status verify_written(const fs::path& tmp, const fs::path& path, std::string_vie
     return io_error("cannot read back the written file", path, err);
   }
   char head[kVerifyBytes];
-  const std::size_t want = std::min(bytes.size(), kVerifyBytes);
+  const std::size_t want = std::min(head_bytes.size(), kVerifyBytes);
   std::size_t got = 0;
   while (got < want) {
     const ssize_t n = ::read(fd, head + got, want - got);
@@ -166,7 +170,7 @@ Status verify_written(const fs::path& tmp, const fs::path& path, std::string_vie
     got += static_cast<std::size_t>(n);
   }
   ::close(fd);
-  if (got != want || std::memcmp(head, bytes.data(), want) != 0)
+  if (got != want || std::memcmp(head, head_bytes.data(), want) != 0)
     return Error{ErrorKind::Io, "the written file does not read back as written (its first " + std::to_string(want) + " bytes)",
                  path.string(), 0};
   return {};
@@ -199,7 +203,113 @@ Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
       const int err = errno;
       return io_error("cannot write", path, err);
     }
-    return verify_written(tmp, path, bytes);
+    return verify_written(tmp, path, bytes.size(), bytes);
+  });
+}
+
+namespace {
+
+/// The stream buffer of write_stream_atomically. Unit: bytes. Reason: large enough that write(2)
+/// calls are few (a 10^6-patch .vtp is ~140 MB: 140 calls), small beside any output worth
+/// streaming.
+constexpr std::size_t kStreamBufferBytes = std::size_t{1} << 20;
+
+/// An output stream buffer on a file descriptor. Every write(2) is checked; the first failure's
+/// errno is kept and everything after it is discarded, so the stream itself never fails (VTK's
+/// writer, on a failed stream, tries to delete a file by a name it does not have). Seeks flush and
+/// move the descriptor; positions count every byte accepted, written or discarded. The first
+/// kVerifyBytes bytes are kept for the read-back check.
+class FdStreamBuf final : public std::streambuf {
+ public:
+  explicit FdStreamBuf(int fd) : fd_(fd), buf_(kStreamBufferBytes) { setp(buf_.data(), buf_.data() + buf_.size()); }
+  int error() const { return err_; }
+  std::uintmax_t end() const { return end_; }
+  const std::string& head() const { return head_; }
+  void flush_buffer() {
+    const char* p = pbase();
+    std::size_t left = static_cast<std::size_t>(pptr() - pbase());
+    record_head(p, left);
+    pos_ += left;
+    end_ = std::max(end_, pos_);
+    while (left > 0 && err_ == 0) {
+      const ssize_t n = ::write(fd_, p, left);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        err_ = n < 0 ? errno : EIO;
+        break;
+      }
+      p += n;
+      left -= static_cast<std::size_t>(n);
+    }
+    setp(buf_.data(), buf_.data() + buf_.size());
+  }
+
+ protected:
+  int_type overflow(int_type ch) override {
+    flush_buffer();
+    if (!traits_type::eq_int_type(ch, traits_type::eof())) {
+      *pptr() = traits_type::to_char_type(ch);
+      pbump(1);
+    }
+    return traits_type::not_eof(ch);
+  }
+  int sync() override {
+    flush_buffer();
+    return 0;
+  }
+  pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override {
+    const auto here = static_cast<off_type>(pos_) + (pptr() - pbase());
+    if (off == 0 && dir == std::ios_base::cur) return pos_type(here);  // tellp
+    if (!(which & std::ios_base::out)) return pos_type(off_type(-1));
+    const off_type base = dir == std::ios_base::beg ? 0 : dir == std::ios_base::cur ? here : static_cast<off_type>(std::max(end_, pos_ + static_cast<std::uintmax_t>(pptr() - pbase())));
+    return seekpos(pos_type(base + off), which);
+  }
+  pos_type seekpos(pos_type target, std::ios_base::openmode which) override {
+    if (!(which & std::ios_base::out) || static_cast<off_type>(target) < 0) return pos_type(off_type(-1));
+    flush_buffer();
+    pos_ = static_cast<std::uintmax_t>(static_cast<off_type>(target));
+    if (err_ == 0 && ::lseek(fd_, static_cast<off_t>(pos_), SEEK_SET) < 0) err_ = errno;
+    return target;
+  }
+
+ private:
+  void record_head(const char* p, std::size_t n) {
+    if (pos_ >= kVerifyBytes) return;
+    const std::size_t at = static_cast<std::size_t>(pos_);
+    const std::size_t take = std::min(n, kVerifyBytes - at);
+    if (head_.size() < at + take) head_.resize(at + take);
+    std::memcpy(head_.data() + at, p, take);
+  }
+  int fd_;
+  std::vector<char> buf_;
+  std::uintmax_t pos_ = 0;  // the file position of pbase()
+  std::uintmax_t end_ = 0;  // the file's size so far
+  std::string head_;
+  int err_ = 0;
+};
+
+}  // namespace
+
+Status write_stream_atomically(const fs::path& path, const std::function<Status(std::ostream&)>& write) {
+  return write_atomically(path, [&](const fs::path& tmp) -> Status {
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) {
+      const int err = errno;
+      return io_error("cannot create a temporary file beside it", path, err);
+    }
+    FdStreamBuf buf(fd);
+    std::ostream out(&buf);
+    Status st = write(out);
+    out.flush();
+    buf.flush_buffer();
+    const int werr = buf.error();
+    if (::close(fd) != 0 && st && werr == 0) {
+      const int err = errno;
+      return io_error("cannot write", path, err);
+    }
+    if (werr != 0) return io_error("cannot write", path, werr);
+    if (!st) return st;
+    return verify_written(tmp, path, buf.end(), buf.head());
   });
 }
 

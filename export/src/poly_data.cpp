@@ -14,7 +14,10 @@
 #include <vtkSmartPointer.h>
 #include <vtkStringArray.h>
 #include <vtkUnsignedCharArray.h>
+#include <vtkObjectFactory.h>
 #include <vtkXMLPolyDataWriter.h>
+
+#include <ostream>
 
 namespace cellrad::exporting {
 namespace {
@@ -71,6 +74,19 @@ Status check_mesh(const PolyMesh& m, const std::filesystem::path& path) {
   return check_arrays(m.point_arrays, m.point_count(), "point", path);
 }
 
+/// vtkXMLPolyDataWriter onto a caller's stream: vtkXMLWriter writes to a set `Stream` as it is
+/// (rewound to 0, left open), but the member has no public setter.
+class StreamPolyDataWriter : public vtkXMLPolyDataWriter {
+ public:
+  static StreamPolyDataWriter* New();
+  vtkTypeMacro(StreamPolyDataWriter, vtkXMLPolyDataWriter)
+  void SetOutputStream(std::ostream* out) { this->Stream = out; }
+
+ protected:
+  StreamPolyDataWriter() = default;
+};
+vtkStandardNewMacro(StreamPolyDataWriter);
+
 }  // namespace
 
 Status write_polydata(const std::filesystem::path& path, const PolyMesh& m) {
@@ -98,15 +114,19 @@ Status write_polydata(const std::filesystem::path& path, const PolyMesh& m) {
   for (const auto& s : m.field_strings) pd->GetFieldData()->AddArray(make_array(s));
   for (const auto& a : m.field_arrays) pd->GetFieldData()->AddArray(make_array(a));
 
-  // VTK writes into memory; the bytes reach the disk through write_bytes_atomically, which checks
-  // every write (VTK's own file output ignores a full disk and can crash part-way through).
-  vtkNew<vtkXMLPolyDataWriter> writer;
-  writer->WriteToOutputStringOn();
+  // VTK writes onto write_stream_atomically's stream, which checks every write(2) (VTK's own file
+  // output ignores a full disk and can crash part-way through) and holds no copy of the file
+  // (writing to VTK's output string held the compressed file two or three times over: ~400 MB
+  // for a 10^6-patch building).
+  vtkNew<StreamPolyDataWriter> writer;
   writer->SetInputData(pd);
   writer->SetDataModeToBinary();
   writer->SetCompressorTypeToZLib();
-  if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", path.string(), 0};
-  return write_bytes_atomically(path, writer->GetOutputString());
+  return write_stream_atomically(path, [&](std::ostream& out) -> Status {
+    writer->SetOutputStream(&out);
+    if (writer->Write() != 1) return Error{ErrorKind::Io, "VTK writer failed", path.string(), 0};
+    return {};
+  });
 }
 
 }  // namespace cellrad::exporting

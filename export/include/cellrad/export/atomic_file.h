@@ -15,6 +15,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <iosfwd>
 #include <span>
 #include <string>
 #include <string_view>
@@ -43,6 +44,14 @@ struct OutputTarget {
 /// Writes `bytes` to `path` atomically with POSIX write(2), every short write and error checked,
 /// then reads back the temporary's size and first 4 KiB and compares them before the rename.
 [[nodiscard]] Status write_bytes_atomically(const std::filesystem::path& path, std::string_view bytes);
+
+/// Writes what `write` puts on the stream it is given to `path` atomically, without holding the
+/// file in memory (VTK's XML writer streams a .vtp of 10^6 patches, ~140 MB): write(2) behind a
+/// 1 MiB buffer, every call checked; after the first failure the rest is discarded and the OS
+/// reason returned (the stream itself never fails); then the size and first 4 KiB are read back
+/// and compared, as write_bytes_atomically does.
+[[nodiscard]] Status write_stream_atomically(const std::filesystem::path& path,
+                                             const std::function<Status(std::ostream&)>& write);
 
 /// Writes `text` to `path` atomically (write_bytes_atomically).
 [[nodiscard]] Status write_text_atomically(const std::filesystem::path& path, const std::string& text);
