@@ -189,7 +189,7 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_option("--mask-res", a.mask_res, "blocked solver: R x R texels per mask")
       ->default_val(8)->check(CLI::Range(2, 1024));
   sub.add_option("--mask-kind", a.mask_kind,
-                 "blocked solver: polygon (the exact open region of the cell face crossed, as polygons; lossless; --mask-res unused), portal (R x R texels on the face crossed) or octahedral (one R x R map of the sphere)")
+                 "blocked solver: polygon (the exact open region of the cell face crossed, as polygons; lossless up to named tolerances, docs/paper-reproduction.md; --mask-res unused), portal (R x R texels on the face crossed) or octahedral (one R x R map of the sphere)")
       ->default_val("polygon")->check(CLI::IsMember({"portal", "octahedral", "polygon"}));
   sub.add_flag("--no-mask-refine", a.mask_no_refine,
                "portal masks: do not refine texels on a mask edge into 8x8 sub-texels");

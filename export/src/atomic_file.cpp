@@ -299,7 +299,15 @@ Status write_stream_atomically(const fs::path& path, const std::function<Status(
     }
     FdStreamBuf buf(fd);
     std::ostream out(&buf);
-    Status st = write(out);
+    Status st;
+    try {
+      st = write(out);
+    } catch (...) {  // e.g. std::bad_alloc inside VTK: no descriptor or temporary left behind
+      ::close(fd);
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw;
+    }
     out.flush();
     buf.flush_buffer();
     const int werr = buf.error();

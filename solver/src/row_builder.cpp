@@ -356,7 +356,12 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
     // user, no gain.)
     const bool direct = occ.size() <= kDirectOccluders;
     std::size_t g[kShadowGroup];
-    if (sc.blocker_out.size() != occ.blockers()) sc.blocker_out.assign(occ.blockers(), 0);
+    // A new blocker count (another occluder set on this thread): the marks restart, and so does the
+    // list of those set, whose indices belong to the old set (reset_blockers would write past the end).
+    if (sc.blocker_out.size() != occ.blockers()) {
+      sc.blocker_out.assign(occ.blockers(), 0);
+      sc.blockers_seen.clear();
+    }
     // Whether the box [blo, bhi] lies outside blocker b's penumbra, once per box and blocker.
     auto blocker_outside = [&](std::int32_t b, const Vec3& blo, const Vec3& bhi) {
       std::int8_t& d = sc.blocker_out[static_cast<std::size_t>(b)];

@@ -797,7 +797,9 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
     }
     unbounded_clean(i, j, shooter.area, col, ss, st);
   }
-  // Each entry is added once per shooter, so the order of the receivers does not change a sum.
+  // Deterministic for any thread count: a column's additions follow the receivers' fixed order, the
+  // bounded pairs after the loop. (When a row groups several patches, several receivers add into one
+  // entry, so deferring the bounded pairs changed the last bits against the order before it.)
   if (!ss.candidates.empty()) {
     detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
                                 scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,

@@ -24,7 +24,7 @@ struct BlockedOptions {
   std::int64_t max_shots = 10'000'000;  // local shots over all cells
   int mask_res = 8;                     // R: texels per side of a mask (edges refined 8×8)
   CellVisibility visibility = CellVisibility::Masks;
-  MaskKind mask_kind = MaskKind::Polygon;  // lossless; portal and octahedral texels lose fine occluders
+  MaskKind mask_kind = MaskKind::Polygon;  // lossless up to named tolerances; portal and octahedral texels lose fine occluders
   bool mask_refine = true;              // portal masks: refine texels on a mask edge into 8×8
   double cache_mb = -1;                 // row cache budget in MiB; < 0: a quarter of physical RAM
   bool reuse_rays = true;               // in-cell rows: one ray for both directions of a pair
