@@ -18,7 +18,9 @@
 # Usage: bash bench/run_paper_sweeps.sh [--skip-x10] [--only-x10]
 # Environment: P_LIST (default 1,2,4,6,8,12,16), REPEAT (3), X10_MAX_SHOTS (50000; 0 = no cap),
 #              X10_DIR (where the 10x scene is generated; default /tmp/cellrad_scenes),
-#              THREADS (0 = all cores), SCENES (default "room_model largeroom_model bunny_room").
+#              THREADS (0 = all cores), SCENES (default "room_model largeroom_model bunny_room"),
+#              MASK_KIND (portal: the kind docs/paper-reproduction.md's Figure 5 tables were measured
+#              with; `polygon`, the blocked solver's default since round 5, or `octahedral`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,6 +30,7 @@ X10_MAX_SHOTS=${X10_MAX_SHOTS:-50000}
 X10_DIR=${X10_DIR:-/tmp/cellrad_scenes}
 THREADS=${THREADS:-0}
 SCENES=${SCENES:-room_model largeroom_model bunny_room}
+MASK_KIND=${MASK_KIND:-portal}
 PY=/usr/bin/python3   # Debian's interpreter, which sees python3-matplotlib (pyenv's may not)
 CELLRAD=./build/app/cellrad
 RESULTS=bench/results
@@ -73,7 +76,7 @@ if (( run_main )); then
   for s in $SCENES; do
     part "sweep $s (repeat $REPEAT)" \
       $CELLRAD bench partitions "data/$s.obj" --p "$P_LIST" --repeat "$REPEAT" --threads "$THREADS" \
-        --csv "$RESULTS/$s.csv"
+        --mask-kind "$MASK_KIND" --csv "$RESULTS/$s.csv"
   done
 fi
 
@@ -89,7 +92,7 @@ if (( run_x10 )); then
     x10_note="largeroom_model_x10: capped at --max-shots $X10_MAX_SHOTS (converged=false in the CSV; times are to the cap, not to the tolerance)"
   fi
   part "sweep largeroom_model_x10 (repeat 1, residual off)" \
-    $CELLRAD bench partitions "$x10" --p "$P_LIST" --repeat 1 --residual off --threads "$THREADS" "${cap[@]}" \
+    $CELLRAD bench partitions "$x10" --p "$P_LIST" --repeat 1 --residual off --threads "$THREADS" --mask-kind "$MASK_KIND" "${cap[@]}" \
       --csv "$RESULTS/largeroom_model_x10.csv"
 fi
 
@@ -101,7 +104,7 @@ part "plot" bash -c "$PY scripts/plot_bench.py time --out docs/bench_time_vs_p.p
 {
   echo "bench/run_paper_sweeps.sh, $(date -u +%Y-%m-%dT%H:%M:%SZ), cellrad built at $rev"
   echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), L2 $(getconf LEVEL2_CACHE_SIZE) B"
-  echo "p = $P_LIST, repeat $REPEAT (x10: 1), threads $THREADS (0 = all)"
+  echo "p = $P_LIST, repeat $REPEAT (x10: 1), threads $THREADS (0 = all), --mask-kind $MASK_KIND"
   [[ -n $x10_note ]] && echo "$x10_note"
   echo "wall time per part:"
   printf '  %s\n' "${timing[@]}"
