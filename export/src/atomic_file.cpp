@@ -149,6 +149,19 @@ namespace {
 /// without an error is caught before the rename, at the cost of one small read.
 constexpr std::size_t kVerifyBytes = 4096;
 
+/// Writes all n bytes at p to fd, retrying on EINTR and short writes. Returns 0, or the errno of
+/// the failure (EIO when write(2) returned 0, which it should not for a regular file).
+int write_all(int fd, const char* p, std::size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return w < 0 ? errno : EIO;
+    p += w;
+    n -= static_cast<std::size_t>(w);
+  }
+  return 0;
+}
+
 Status verify_written(const fs::path& tmp, const fs::path& path, std::uintmax_t total, std::string_view head_bytes) {
   std::error_code ec;
   const auto size = fs::file_size(tmp, ec);
@@ -186,18 +199,9 @@ Status write_bytes_atomically(const fs::path& path, std::string_view bytes) {
       const int err = errno;
       return io_error("cannot create a temporary file beside it", path, err);
     }
-    const char* p = bytes.data();
-    std::size_t left = bytes.size();
-    while (left > 0) {
-      const ssize_t n = ::write(fd, p, left);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) {
-        const int err = n < 0 ? errno : EIO;
-        ::close(fd);
-        return io_error("cannot write", path, err);
-      }
-      p += n;
-      left -= static_cast<std::size_t>(n);
+    if (const int err = write_all(fd, bytes.data(), bytes.size()); err != 0) {
+      ::close(fd);
+      return io_error("cannot write", path, err);
     }
     if (::close(fd) != 0) {
       const int err = errno;
@@ -231,16 +235,7 @@ class FdStreamBuf final : public std::streambuf {
     record_head(p, left);
     pos_ += left;
     end_ = std::max(end_, pos_);
-    while (left > 0 && err_ == 0) {
-      const ssize_t n = ::write(fd_, p, left);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) {
-        err_ = n < 0 ? errno : EIO;
-        break;
-      }
-      p += n;
-      left -= static_cast<std::size_t>(n);
-    }
+    if (err_ == 0) err_ = write_all(fd_, p, left);
     setp(buf_.data(), buf_.data() + buf_.size());
   }
 
@@ -297,27 +292,34 @@ Status write_stream_atomically(const fs::path& path, const std::function<Status(
       const int err = errno;
       return io_error("cannot create a temporary file beside it", path, err);
     }
-    FdStreamBuf buf(fd);
-    std::ostream out(&buf);
+    // Everything that can throw (the 1 MiB buffer's allocation, VTK inside `write`) is inside the
+    // try: no descriptor or temporary is left behind by an exception.
     Status st;
+    int werr = 0;
+    std::uintmax_t written = 0;
+    std::string head;
     try {
+      FdStreamBuf buf(fd);
+      std::ostream out(&buf);
       st = write(out);
-    } catch (...) {  // e.g. std::bad_alloc inside VTK: no descriptor or temporary left behind
+      out.flush();
+      buf.flush_buffer();
+      werr = buf.error();
+      written = buf.end();
+      head = buf.head();
+    } catch (...) {
       ::close(fd);
       std::error_code ec;
       fs::remove(tmp, ec);
       throw;
     }
-    out.flush();
-    buf.flush_buffer();
-    const int werr = buf.error();
     if (::close(fd) != 0 && st && werr == 0) {
       const int err = errno;
       return io_error("cannot write", path, err);
     }
     if (werr != 0) return io_error("cannot write", path, werr);
     if (!st) return st;
-    return verify_written(tmp, path, buf.end(), buf.head());
+    return verify_written(tmp, path, written, head);
   });
 }
 
@@ -339,17 +341,10 @@ Status write_journal(const fs::path& journal, const std::vector<OutputGroup::Sta
     const int err = errno;
     return io_error("cannot create the commit journal", journal, err);
   }
-  std::size_t done = 0;
-  while (done < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int err = n < 0 ? errno : EIO;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return io_error("cannot write the commit journal", journal, err);
-    }
-    done += static_cast<std::size_t>(n);
+  if (const int err = write_all(fd, text.data(), text.size()); err != 0) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return io_error("cannot write the commit journal", journal, err);
   }
   const int rc = ::fsync(fd), err = errno;
   ::close(fd);

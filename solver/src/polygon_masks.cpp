@@ -122,7 +122,9 @@ partition::FrozenScene cell_scene(const partition::FrozenScene& s, const partiti
   c.ny = part(s.ny);
   c.nz = part(s.nz);
   c.area = part(s.area);
-  c.source_face.assign(s.source_face.begin() + r.begin, s.source_face.begin() + r.end);
+  // source_face is optional in a FrozenScene (freeze fills it; ShaftBvh::build_faces falls back to
+  // patches without it): copy it only when it is there.
+  if (s.source_face.size() == s.size()) c.source_face.assign(s.source_face.begin() + r.begin, s.source_face.begin() + r.end);
   const auto c0 = s.corner_offset[r.begin], c1 = s.corner_offset[r.end];
   for (auto i = r.begin; i <= r.end; ++i) c.corner_offset.push_back(s.corner_offset[i] - c0);
   c.vx.assign(s.vx.begin() + c0, s.vx.begin() + c1);

@@ -331,6 +331,28 @@ BOOST_AUTO_TEST_CASE(one_cell_is_exactly_the_standard_solver) {
   }
 }
 
+// A FrozenScene's source_face is optional (freeze fills it; hand-built scenes may leave it empty):
+// the polygon masks' per-cell scenes read it only when it is there (they indexed past an empty one).
+BOOST_AUTO_TEST_CASE(polygon_masks_without_source_faces) {
+  const auto p = prepared(data("cornell_box.obj"), 0.1, 4);
+  BOOST_REQUIRE(p.scene.cells.size() > 1u);
+  auto bare = p.scene;
+  bare.source_face.clear();
+  const auto with = blocked(p.scene, {.tolerance = 1e-6, .mask_kind = MaskKind::Polygon});
+  const auto without = blocked(bare, {.tolerance = 1e-6, .mask_kind = MaskKind::Polygon});
+  BOOST_TEST(without.stats.copies_forwarded > 0u);
+  // Without input faces the occluders are the patches themselves: the same surfaces, so the same
+  // solution up to the masks' rounding tolerances.
+  double num = 0, den = 0;
+  for (int b = 0; b < 3; ++b)
+    for (std::size_t i = 0; i < p.scene.size(); ++i) {
+      BOOST_TEST(std::isfinite(without.radiosity[b][i]));
+      num += p.scene.area[i] * std::fabs(with.radiosity[b][i] - without.radiosity[b][i]);
+      den += p.scene.area[i] * with.radiosity[b][i];
+    }
+  BOOST_TEST(num / den <= 1e-9);
+}
+
 // The Cornell box above has no pair whose segment Embree decides differently when it is cast the
 // other way, so it could not see the two solvers decide such a pair from opposite ends (blocked
 // P = 1 had 9034161 interactions, the standard solver 9034608). The room has such pairs.
