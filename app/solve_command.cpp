@@ -429,7 +429,7 @@ int run(const SolveArgs& given) {
     own_variation = std::move(*v);
   }
   const pipeline::Variation& variation = adaptive ? adaptive->variation : *own_variation;
-  const auto estimate = pipeline::estimate_error(scene, *sol, variation, p.input.groups);
+  const auto estimate = pipeline::estimate_error(p.input, scene, *sol, variation);
   lap();  // the estimate is timed on its own (timings_s.error_estimate), outside `total`
   std::optional<solver::ResidualResult> residual;
   if (a.residual) {
@@ -493,7 +493,8 @@ int run(const SolveArgs& given) {
                          {"convergence", estimate.convergence}, {"discretisation", estimate.discretisation},
                          {"visibility", estimate.visibility}, {"shooters_evaluated", variation.shooters},
                          {"rays", variation.rays},
-                         {"what", "relative error of a group's absorbed power, largest over groups: unshot power + "
+                         {"what", "relative error of a group's absorbed power, largest over groups: a bound on the unshot power "
+                                  "that can still reach the group + "
                                   "the irradiance of the strongest shooters varying across patches (corner samples "
                                   "against the centroid) + (ray shadows) pairs whose samples disagree in visibility"}};
   if (target)
@@ -506,7 +507,7 @@ int run(const SolveArgs& given) {
   j["timings_s"]["solve_build_interactions"] = ss.build_s;
   j["timings_s"]["solve_shoot"] = ss.shoot_s;
   j["timings_s"]["effects"] = effects->seconds;
-  j["timings_s"]["error_estimate"] = variation.seconds;
+  j["timings_s"]["error_estimate"] = variation.seconds + estimate.seconds;
   if (residual) {
     j["timings_s"]["residual"] = residual->seconds;
     j["mean_residual"] = residual->mean_residual;
@@ -580,7 +581,7 @@ int run(const SolveArgs& given) {
                 method == "blocked" ? (" (" + a.blocked.describe() + ")").c_str() : "");
     print_effects(*effects, effects_applied, method, ss);
     if (adaptive) print_adaptive(*adaptive, a.adaptive_target);
-    std::printf("  error estimate   %.2e worst group power (%s): unshot %.1e + discretisation %.1e + visibility %.1e\n",
+    std::printf("  error estimate   %.2e worst group power (%s): unshot reach %.1e + discretisation %.1e + visibility %.1e\n",
                 estimate.total, estimate.worst_group.c_str(), estimate.convergence, estimate.discretisation,
                 estimate.visibility);
     if (target)

@@ -7,6 +7,7 @@
 #include <cellrad/solver/visibility.h>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -267,28 +268,123 @@ Expected<Variation> irradiance_variation(const meshing::InputScene& input, const
   return v;
 }
 
-ErrorEstimate estimate_error(const partition::FrozenScene& s, const solver::Solution& sol, const Variation& v,
-                             const std::vector<std::string>& names) {
+namespace {
+
+/// Per group, an upper bound on the power (band mean, W) the light still unshot in `sol` adds to
+/// the group's absorbed power when the solve is carried to convergence: each patch j's unshot
+/// power U_j = ΔB_j A_j lands first on group g at most U_j F̂(j → g), F̂ the unoccluded factor from
+/// j's centroid to g's input faces (the solver's own point rule, no occluder: V ≤ 1), at most 1;
+/// what it reflects, at most r = the largest ρ, bounces on, each bounce putting at most the largest
+/// F̂ from any patch's centroid to g on g: U r / (1 − r) × max_k F̂(k → g). Each band's bound times
+/// the group's largest (1 − ρ), and never more than the unshot power itself.
+std::vector<double> unshot_reach(const meshing::InputScene& input, const partition::FrozenScene& s,
+                                 const solver::Solution& sol, const std::vector<std::uint32_t>& group,
+                                 std::size_t groups) {
+  const std::size_t n = s.size(), faces = input.face_count();
+  std::vector<double> out(groups, 0.0);
+  bool per_patch = true;
+  for (int b = 0; b < 3; ++b) per_patch = per_patch && sol.unshot[b].size() == n;
+  if (!per_patch) {  // no per-patch ledger (not a shooting solve): all of the unshot power, anywhere
+    std::fill(out.begin(), out.end(), sol.unshot_fraction * sol.energy.emitted / 3.0);
+    return out;
+  }
+  // The input faces as polygon views, front and back orientation (a face is lit from either side).
+  std::vector<double> fx, fy, fz;
+  std::vector<std::uint32_t> off(faces + 1, 0);
+  for (std::size_t f = 0; f < faces; ++f) {
+    for (std::size_t k = 0; k < input.face_size(f); ++k) {
+      const Vec3& p = input.face_vertex(f, k);
+      fx.push_back(p.x), fy.push_back(p.y), fz.push_back(p.z);
+    }
+    off[f + 1] = static_cast<std::uint32_t>(fx.size());
+  }
+  std::vector<double> rx(fx.rbegin(), fx.rend()), ry(fy.rbegin(), fy.rend()), rz(fz.rbegin(), fz.rend());
+  const std::size_t tot = fx.size();
+  std::array<double, 3> U{0, 0, 0}, r{0, 0, 0};
+  std::vector<std::array<double, 3>> absorb(groups, {0, 0, 0});
+  for (std::size_t i = 0; i < n; ++i)
+    for (int b = 0; b < 3; ++b) {
+      U[b] += sol.unshot[b][i] * s.area[i];
+      r[b] = std::max(r[b], s.reflectance[b][i]);
+      auto& a = absorb[group[i]][b];
+      a = std::max(a, 1.0 - s.reflectance[b][i]);
+    }
+  // Per patch centroid, F̂ to every group; the first landing summed, the largest kept.
+  struct Acc {
+    std::vector<std::array<double, 3>> first;
+    std::vector<double> fmax;
+  };
+  tbb::enumerable_thread_specific<Acc> acc([&] { return Acc{std::vector<std::array<double, 3>>(groups, {0, 0, 0}), std::vector<double>(groups, 0.0)}; });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& range) {
+    auto& a = acc.local();
+    std::vector<double> fg(groups);
+    for (std::size_t j = range.begin(); j != range.end(); ++j) {
+      const Vec3 c = s.centroid(j), nj = s.normal(j);
+      std::fill(fg.begin(), fg.end(), 0.0);
+      for (std::size_t f = 0; f < faces; ++f) {
+        if (f == s.source_face[j]) continue;
+        const std::size_t m = off[f + 1] - off[f];
+        if (m < 3) continue;
+        bool ahead = false;  // some corner in front of j's tangent plane
+        for (std::size_t k = off[f]; k < off[f + 1] && !ahead; ++k) ahead = dot(Vec3{fx[k], fy[k], fz[k]} - c, nj) > 0;
+        if (!ahead) continue;
+        const solver::PolygonView fwd{fx.data() + off[f], fy.data() + off[f], fz.data() + off[f], m};
+        const std::size_t b0 = tot - off[f + 1];
+        const solver::PolygonView back{rx.data() + b0, ry.data() + b0, rz.data() + b0, m};
+        fg[input.face_group[f]] += std::max(solver::point_to_polygon(c, nj, fwd), solver::point_to_polygon(c, nj, back));
+      }
+      for (std::size_t g = 0; g < groups; ++g) {
+        const double F = std::min(1.0, fg[g]);
+        a.fmax[g] = std::max(a.fmax[g], F);
+        for (int b = 0; b < 3; ++b) a.first[g][b] += sol.unshot[b][j] * s.area[j] * F;
+      }
+    }
+  });
+  std::vector<std::array<double, 3>> first(groups, {0, 0, 0});
+  std::vector<double> fmax(groups, 0.0);
+  for (const auto& a : acc)
+    for (std::size_t g = 0; g < groups; ++g) {
+      fmax[g] = std::max(fmax[g], a.fmax[g]);
+      for (int b = 0; b < 3; ++b) first[g][b] += a.first[g][b];
+    }
+  for (std::size_t g = 0; g < groups; ++g) {
+    double sum = 0;
+    for (int b = 0; b < 3; ++b) {
+      const double later = r[b] < 1 ? U[b] * r[b] / (1 - r[b]) * fmax[g] : U[b];
+      sum += std::min(U[b], absorb[g][b] * (first[g][b] + later));
+    }
+    out[g] = sum / 3.0;
+  }
+  return out;
+}
+
+}  // namespace
+
+ErrorEstimate estimate_error(const meshing::InputScene& input, const partition::FrozenScene& s,
+                             const solver::Solution& sol, const Variation& v) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto& names = input.groups;
   ErrorEstimate e;
-  e.convergence = sol.unshot_fraction;
   const std::size_t groups = std::max(group_count(v.group), names.size());
   const auto absorbed = group_absorbed(s, sol, v.group, groups);
+  const auto reach = unshot_reach(input, s, sol, v.group, groups);
   std::vector<CompensatedSum> disc(groups), vis(groups);
   for (std::size_t i = 0; i < s.size(); ++i) {
     disc[v.group[i]].add(absorbing_area(s, i) * v.spread[i]);
     vis[v.group[i]].add(absorbing_area(s, i) * v.vis_power[i]);
   }
-  e.total = e.convergence;
   for (std::size_t g = 0; g < groups; ++g) {
     if (!(absorbed[g] > 0)) continue;
-    const double d = disc[g].value() / absorbed[g], w = vis[g].value() / absorbed[g];
+    const double c = reach[g] / absorbed[g], d = disc[g].value() / absorbed[g], w = vis[g].value() / absorbed[g];
+    e.convergence = std::max(e.convergence, c);
     e.discretisation = std::max(e.discretisation, d);
     e.visibility = std::max(e.visibility, w);
-    if (e.convergence + d + w >= e.total) {
-      e.total = e.convergence + d + w;
+    if (c + d + w >= e.total) {
+      e.total = c + d + w;
       e.worst_group = g < names.size() ? names[g] : std::to_string(g);
     }
   }
+  e.seconds = seconds_since(t0);
   return e;
 }
 

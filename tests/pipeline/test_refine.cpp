@@ -265,8 +265,8 @@ BOOST_AUTO_TEST_CASE(the_ledger_balances_after_refinement) {
   BOOST_REQUIRE(coarse.ok());
   auto v0 = pipeline::irradiance_variation(p.input, p.scene, *coarse);
   BOOST_REQUIRE(v0.ok());
-  const auto e0 = pipeline::estimate_error(p.scene, *coarse, *v0, p.input.groups);
-  const auto e1 = pipeline::estimate_error(r->scene, r->solution, r->variation, p.input.groups);
+  const auto e0 = pipeline::estimate_error(p.input, p.scene, *coarse, *v0);
+  const auto e1 = pipeline::estimate_error(p.input, r->scene, r->solution, r->variation);
   BOOST_TEST(e1.discretisation < e0.discretisation);
   BOOST_TEST(e1.total > 0);
 }
@@ -301,7 +301,7 @@ BOOST_AUTO_TEST_CASE(a_refined_solve_is_closer_to_a_fine_reference) {
   BOOST_TEST_MESSAGE("coarse " << p.scene.size() << " patches: " << e0 << "; refined " << r->scene.size() << ": " << e1);
   BOOST_TEST(e1 < 0.5 * e0);
   // The solve's own estimate bounds its error here.
-  const auto est = pipeline::estimate_error(r->scene, r->solution, r->variation, p.input.groups);
+  const auto est = pipeline::estimate_error(p.input, r->scene, r->solution, r->variation);
   BOOST_TEST(est.total >= e1);
 }
 
@@ -408,44 +408,96 @@ BOOST_AUTO_TEST_CASE(a_priori_marking_splits_the_penumbra_only_and_solves_once) 
   BOOST_TEST(r->solution.converged);
 }
 
-// The Cornell box against the shipped reference group powers (data/tests/cornell_box_groups.csv:
-// Richardson-extrapolated exact-shadow solves, bench/richardson.py; docs/accuracy.md). The a-priori
-// mesh from diag/20 (target 3e-3, one direct level with the concave edges) measured 3.3e-3 worst
-// group power error with the marking fix (no worse than before it: no patch reaches the smallest
-// size here); the assertion leaves 10 % of it for rounding across CPU paths and thread counts.
-// Uniform diag/20 errs 1.03e-2 against the same reference.
-BOOST_AUTO_TEST_CASE(the_cornell_box_a_priori_mesh_stays_within_its_measured_error) {
+// The Cornell box against the shipped reference group powers (data/tests/cornell_box_groups.csv,
+// by input group name; docs/accuracy.md says how it was made and how well it is resolved).
+std::map<std::string, double> cornell_reference() {
   std::map<std::string, double> want;
-  {
-    std::ifstream f(::cellrad::testing::data("tests/cornell_box_groups.csv"));
-    BOOST_REQUIRE(f);
-    std::string line;
-    std::getline(f, line);  // kind,name,absorbed_W
-    while (std::getline(f, line)) {
-      const auto a = line.find(','), b = line.find(',', a + 1);
-      if (line.substr(0, a) == "group") want[line.substr(a + 1, b - a - 1)] = std::stod(line.substr(b + 1));
-    }
+  std::ifstream f(::cellrad::testing::data("tests/cornell_box_groups.csv"));
+  BOOST_REQUIRE(f);
+  std::string line;
+  std::getline(f, line);  // kind,name,absorbed_W
+  while (std::getline(f, line)) {
+    const auto a = line.find(','), b = line.find(',', a + 1);
+    if (line.substr(0, a) == "group") want[line.substr(a + 1, b - a - 1)] = std::stod(line.substr(b + 1));
   }
   BOOST_REQUIRE(want.size() == 8u);
+  return want;
+}
+
+/// Worst relative group power error of `got` (per input group) against the named reference.
+double worst_named_error(const meshing::InputScene& in, const std::vector<double>& got,
+                         const std::map<std::string, double>& want) {
+  double worst = 0;
+  std::size_t matched = 0;
+  for (std::size_t g = 0; g < in.groups.size(); ++g) {
+    const auto it = want.find(in.groups[g]);
+    if (it == want.end()) continue;  // a group the reference does not list (no faces of its own)
+    ++matched;
+    worst = std::max(worst, std::abs(got[g] - it->second) / it->second);
+  }
+  BOOST_REQUIRE(matched == want.size());
+  return worst;
+}
+
+// The a-priori mesh from diag/20 (target 3e-3, one direct level with the concave edges) measured
+// 3.3e-3 worst group power error against the reference; the assertion leaves 10 % of
+// it for rounding across CPU paths and thread counts. Its own estimate must bound that error.
+BOOST_AUTO_TEST_CASE(the_cornell_box_a_priori_mesh_stays_within_its_measured_error) {
+  const auto want = cornell_reference();
   auto p = prepared(::cellrad::testing::data("cornell_box.obj"), 20);
   auto r = pipeline::solve_adaptive(p.input, p.scene,
                                     {.target = 3e-3, .max_levels = 1, .mode = pipeline::RefineMode::APriori,
                                      .corner_levels = 1},
                                     solver_with(1e-3, solver::Shadows::Ray));
   BOOST_REQUIRE(r.ok());
-  const auto got = group_power(p.input, r->scene, r->solution);
-  double worst = 0;
-  std::size_t matched = 0;
-  for (std::size_t g = 0; g < p.input.groups.size(); ++g) {
-    const auto it = want.find(p.input.groups[g]);
-    if (it == want.end()) continue;  // a group the reference does not list (no faces of its own)
-    ++matched;
-    worst = std::max(worst, std::abs(got[g] - it->second) / it->second);
-  }
-  BOOST_REQUIRE(matched == want.size());
-  BOOST_TEST_MESSAGE("a-priori from diag/20: " << r->scene.size() << " patches, worst group power error " << worst);
+  const double worst = worst_named_error(p.input, group_power(p.input, r->scene, r->solution), want);
+  const auto est = pipeline::estimate_error(p.input, r->scene, r->solution, r->variation);
+  BOOST_TEST_MESSAGE("a-priori from diag/20: " << r->scene.size() << " patches, worst group power error " << worst
+                                               << ", estimate " << est.total);
   BOOST_TEST(r->scene.size() > p.scene.size());
   BOOST_TEST(worst <= 1.1 * 3.3e-3);
+  BOOST_TEST(est.total >= worst);
+}
+
+/// A plain ray-shadow solve of `p` to `tolerance` and its own error estimate.
+std::pair<solver::Solution, pipeline::ErrorEstimate> solve_and_estimate(const pipeline::PreparedScene& p, double tolerance) {
+  auto sol = solver_with(tolerance, solver::Shadows::Ray)(p.scene, 0);
+  BOOST_REQUIRE(sol.ok());
+  auto v = pipeline::irradiance_variation(p.input, p.scene, *sol);
+  BOOST_REQUIRE(v.ok());
+  const auto est = pipeline::estimate_error(p.input, p.scene, *sol, *v);
+  return {std::move(*sol), est};
+}
+
+// The estimate bounds the measured error of plain solves too: uniform diag/20 with ray shadows at
+// a loose tolerance (1e-1: the unshot light dominates) and at 1e-3 (the mesh dominates).
+BOOST_AUTO_TEST_CASE(the_cornell_box_estimate_bounds_the_measured_error) {
+  const auto want = cornell_reference();
+  auto p = prepared(::cellrad::testing::data("cornell_box.obj"), 20);
+  for (const double tolerance : {1e-1, 1e-3}) {
+    const auto [sol, est] = solve_and_estimate(p, tolerance);
+    const double worst = worst_named_error(p.input, group_power(p.input, p.scene, sol), want);
+    BOOST_TEST_MESSAGE("uniform diag/20, tolerance " << tolerance << ": error " << worst << ", estimate " << est.total
+                                                     << " (convergence " << est.convergence << ")");
+    BOOST_TEST(est.total >= worst);
+  }
+}
+
+// The convergence term bounds, per group, what the unshot light still changes on the same mesh
+// (against a solve to 1e-7): unshot / emitted alone does not (at 1e-2 the ceiling moves 1.55e-2).
+BOOST_AUTO_TEST_CASE(the_convergence_term_bounds_the_unshot_light_per_group) {
+  auto p = prepared(::cellrad::testing::data("cornell_box.obj"), 20);
+  auto tight = solver_with(1e-7, solver::Shadows::Ray)(p.scene, 0);
+  BOOST_REQUIRE(tight.ok());
+  const auto want = group_power(p.input, p.scene, *tight);
+  for (const double tolerance : {1e-1, 1e-2}) {
+    const auto [sol, est] = solve_and_estimate(p, tolerance);
+    const double moved = worst_group_error(group_power(p.input, p.scene, sol), want);
+    BOOST_TEST_MESSAGE("tolerance " << tolerance << ": unshot fraction " << sol.unshot_fraction << ", groups move "
+                                    << moved << ", convergence bound " << est.convergence);
+    BOOST_TEST(moved > sol.unshot_fraction);  // the old one-number term would not bound it
+    BOOST_TEST(est.convergence >= moved);
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()

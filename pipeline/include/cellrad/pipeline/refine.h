@@ -49,17 +49,22 @@ struct Variation {
 
 /// A solve's own error estimate, as relative errors of a group's absorbed power (the sweep's
 /// worst group power error), each the largest over the groups:
-///   convergence    = unshot power / emitted power (light not yet shot; it lands in proportion);
+///   convergence    = per group, a bound on the power the unshot light can still add to it (each
+///                    patch's unshot power × the unoccluded factor from its centroid to the group's
+///                    input faces, plus the reflected rest × the largest such factor from any patch,
+///                    a geometric series in the largest ρ; × the group's largest 1 − ρ) / its
+///                    absorbed power;
 ///   discretisation = Σ_i A_i (1 − ρ_i) spread_i over the group's patches / the group's absorbed power;
 ///   visibility     = the same with vis_power (ray mode only: pairs whose corner samples disagree);
 ///   total          = the largest over groups of the sum of the three for that group.
 struct ErrorEstimate {
   double convergence = 0, discretisation = 0, visibility = 0, total = 0;
   std::string worst_group;  // the group whose total is `total`
+  double seconds = 0;       // wall time of estimate_error (the convergence bound's factors)
 };
 
-[[nodiscard]] ErrorEstimate estimate_error(const partition::FrozenScene& scene, const solver::Solution& solution,
-                                           const Variation& variation, const std::vector<std::string>& group_names);
+[[nodiscard]] ErrorEstimate estimate_error(const meshing::InputScene& input, const partition::FrozenScene& scene,
+                                           const solver::Solution& solution, const Variation& variation);
 
 /// Which patches to split: per group, the patches with the largest A_i (1 − ρ_i) spread_i
 /// until what is left unmarked is within `target` of the group's absorbed power (the solution's,
