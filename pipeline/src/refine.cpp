@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <numbers>
 #include <numeric>
 #include <unordered_map>
 
@@ -299,6 +300,25 @@ std::vector<double> unshot_reach(const meshing::InputScene& input, const partiti
     off[f + 1] = static_cast<std::uint32_t>(fx.size());
   }
   std::vector<double> rx(fx.rbegin(), fx.rend()), ry(fy.rbegin(), fy.rend()), rz(fz.rbegin(), fz.rend());
+  // Per face its vertex centre, the radius about it holding every vertex, and its area: a point
+  // farther than tol::kFarFaceRadii radii takes the bound A / (π (d − R)²) (every point of the face
+  // at least d − R away, both cosines at most 1) instead of the exact factor.
+  std::vector<Vec3> centre(faces);
+  std::vector<double> radius(faces, 0.0), farea(faces, 0.0);
+  for (std::size_t f = 0; f < faces; ++f) {
+    const std::size_t m = off[f + 1] - off[f];
+    Vec3 c{0, 0, 0}, newell{0, 0, 0};
+    for (std::size_t k = off[f]; k < off[f + 1]; ++k) c = c + Vec3{fx[k], fy[k], fz[k]};
+    if (m > 0) c = c * (1.0 / double(m));
+    for (std::size_t k = off[f]; k < off[f + 1]; ++k) {
+      const Vec3 a{fx[k], fy[k], fz[k]};
+      const std::size_t k1 = k + 1 < off[f + 1] ? k + 1 : off[f];
+      newell = newell + cross(a - c, Vec3{fx[k1], fy[k1], fz[k1]} - c);
+      radius[f] = std::max(radius[f], length(a - c));
+    }
+    centre[f] = c;
+    farea[f] = 0.5 * length(newell);
+  }
   const std::size_t tot = fx.size();
   std::array<double, 3> U{0, 0, 0}, r{0, 0, 0};
   std::vector<std::array<double, 3>> absorb(groups, {0, 0, 0});
@@ -325,6 +345,12 @@ std::vector<double> unshot_reach(const meshing::InputScene& input, const partiti
         if (f == s.source_face[j]) continue;
         const std::size_t m = off[f + 1] - off[f];
         if (m < 3) continue;
+        if (dot(centre[f] - c, nj) < -radius[f]) continue;  // wholly behind j's tangent plane
+        const double d = length(centre[f] - c);
+        if (d > tol::kFarFaceRadii * radius[f]) {
+          fg[input.face_group[f]] += farea[f] / (std::numbers::pi * (d - radius[f]) * (d - radius[f]));
+          continue;
+        }
         bool ahead = false;  // some corner in front of j's tangent plane
         for (std::size_t k = off[f]; k < off[f + 1] && !ahead; ++k) ahead = dot(Vec3{fx[k], fy[k], fz[k]} - c, nj) > 0;
         if (!ahead) continue;

@@ -44,4 +44,12 @@ inline constexpr double kOnPlaneRel = 1e-7;
 /// skips parallel faces and keeps every real fold (the Cornell box's blocks are tilted by 16°).
 inline constexpr double kCoplanarCos = 1e-6;
 
+/// The error estimate's convergence bound takes a face's factor from a point farther than this many
+/// of the face's radii (about its vertex centre, d) as A / (π (d − R)²) rather than evaluating it.
+/// Unit: 1. Reason: that bound is never below the exact factor (every point of the face lies at
+/// least d − R away and both cosines are at most 1), at 4 radii it exceeds the factor of a face
+/// seen head-on by at most (4/3)² = 1.8x, and it skips the polygon factor for the many small
+/// distant faces (the largeroom's 2947 faces against each of 7100 patches).
+inline constexpr double kFarFaceRadii = 4;
+
 }  // namespace cellrad::pipeline::tol
