@@ -11,3 +11,7 @@ if(benchmark_FOUND)
 else()
   message(STATUS "Google Benchmark not found: bench_kernels not built (apt-get install libbenchmark-dev)")
 endif()
+
+# The nested graded ladder for the Cornell box reference (docs/accuracy.md); run it by hand.
+add_executable(nested_ladder nested_ladder.cpp)
+target_link_libraries(nested_ladder PRIVATE cellrad::pipeline cellrad::flags)
