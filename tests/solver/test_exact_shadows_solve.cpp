@@ -2,6 +2,7 @@
 // the analytic kernel, and against ray shadows where nothing occludes.
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/solver/form_factor.h>
+#include <cellrad/solver/shaft.h>
 #include <cellrad/solver/solve.h>
 #include <cellrad/solver/view_factor_matrix.h>
 #include <cellrad/testing/files.h>
@@ -111,6 +112,27 @@ BOOST_AUTO_TEST_CASE(without_occluders_exact_and_ray_shadows_agree) {
   for (std::size_t i = 0; i < s.size(); ++i)
     BOOST_TEST(std::fabs(exact.radiosity[0][i] - ray.radiosity[0][i]) <= 1e-12 * (1 + ray.radiosity[0][i]));
   BOOST_TEST(exact.stats.rays == 0u);
+}
+
+BOOST_AUTO_TEST_CASE(both_cornell_blocks_are_convex_blockers) {
+  // The shipped Cornell box's two blocks are boxes standing on the floor: each is one blocker of
+  // five facets (its bottom missing). Their face polygons carry the partition's T-junctions (patch
+  // corners on a face's edge, which the face across the edge does not have); before they were
+  // left out of the edge matching, the short block was no blocker and the tall one a blocker of
+  // four sides with its top loose.
+  for (const double size : {0.1, 0.06}) {
+    auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = size, .partitions = 1});
+    BOOST_REQUIRE(p.ok());
+    const auto& s = p->scene;
+    const auto subset = solver::possible_occluders(s, 1e-9 * s.diagonal);
+    auto bvh = solver::ShaftBvh::build(s, subset);
+    BOOST_REQUIRE(bvh.ok());
+    auto occ = solver::OccluderSet::build(s, *bvh, subset);
+    BOOST_REQUIRE(occ.ok());
+    BOOST_TEST(occ->size() == 10u);  // the blocks' ten faces, each one polygon
+    BOOST_TEST(occ->blockers() == 2u);
+    for (std::uint32_t o = 0; o < occ->size(); ++o) BOOST_TEST(occ->blocker_of(o) >= 0);
+  }
 }
 
 BOOST_AUTO_TEST_CASE(exact_shadows_do_not_depend_on_thread_count_and_balance) {

@@ -69,10 +69,37 @@ void OccluderSet::find_blockers() {
     out.clear();
     for (std::size_t c = 0; c < q.count; ++c) out.push_back({q.x[c], q.y[c], q.z[c]});
   };
+  // A face polygon's corners without its T-junctions: the partition puts a patch corner that lies
+  // on the face's edge into the face's outline (rounded to doubles), and the face across the edge
+  // has other such points or none, so the edges would not match. A corner within
+  // kBlockerJunctionRel of the polygon's size from the segment between its neighbours, strictly
+  // between them, is not a corner of the solid: the edges are matched, the rims chained and K's
+  // edges taken on what is left. The polygon itself (the clip's) keeps every point; it differs
+  // from the facet with these corners by slivers of that width, which is what the facets' own
+  // side decisions resolve (side_tau), and every point of it still goes through the convexity
+  // check below.
+  auto simple_of = [&](std::uint32_t o, std::vector<Vec3>& out) {
+    corners_of(o, out);
+    double size = 0;
+    for (const Vec3& p : out) size = std::max(size, max_abs(p));
+    const double tol = st::kBlockerJunctionRel * size;
+    for (bool again = true; again && out.size() > 3;) {
+      again = false;
+      for (std::size_t k = 0; k < out.size() && out.size() > 3; ++k) {
+        const Vec3 a = out[k == 0 ? out.size() - 1 : k - 1], v = out[k], b = out[k + 1 == out.size() ? 0 : k + 1];
+        const Vec3 u = b - a, w = v - a;
+        const double uu = dot(u, u), t = dot(w, u);
+        if (t > 0 && t < uu && length(cross(u, w)) <= tol * std::sqrt(uu)) {
+          out.erase(out.begin() + static_cast<std::ptrdiff_t>(k));
+          again = true;
+        }
+      }
+    }
+  };
   std::vector<Edge> edges;
   std::vector<Vec3> c;
   for (std::uint32_t o = 0; o < P; ++o) {
-    corners_of(o, c);
+    simple_of(o, c);
     for (std::size_t k = 0; k < c.size(); ++k) {
       const Vec3 a = c[k], b = c[k + 1 == c.size() ? 0 : k + 1];
       edges.push_back({{a.x, a.y, a.z, b.x, b.y, b.z}, o});
@@ -219,7 +246,7 @@ void OccluderSet::find_blockers() {
       return static_cast<std::uint32_t>(blocker_corners_.size() - 1 - cb);
     };
     for (const std::uint32_t o : g) {
-      corners_of(o, c);
+      simple_of(o, c);
       for (std::size_t k = 0; k < c.size(); ++k) {
         const Vec3 a = c[k], e = c[k + 1 == c.size() ? 0 : k + 1];
         const std::array<double, 3> ka{a.x, a.y, a.z}, ke{e.x, e.y, e.z};
@@ -230,6 +257,8 @@ void OccluderSet::find_blockers() {
         if (on_rim || ka < ke) blocker_edges_.push_back({index_of(a), index_of(e)});
       }
     }
+    // The T-junctions too: the blocker's planes are checked on every point of its polygons.
+    for (const Vec3& p : pts) index_of(p);
     corner_begin_.push_back(static_cast<std::uint32_t>(blocker_corners_.size()));
     edge_begin_.push_back(static_cast<std::uint32_t>(blocker_edges_.size()));
   }

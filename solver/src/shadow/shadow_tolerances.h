@@ -67,6 +67,16 @@ inline constexpr double kShooterPlaneRel = 1e-10;
 /// one constant coordinate, where the sign of ±y_a − d is exact and the bound is 0.
 inline constexpr double kDotRoundingRel = 16 * 2.220446049250313e-16;
 
+/// Convex blockers (convex_blockers.cpp, find_blockers): a corner of a face polygon closer than
+/// this fraction of the polygon's largest coordinate to the segment between its neighbours (and
+/// strictly between them) is a T-junction, not a corner of the solid. Unit: 1 (m per m of
+/// coordinate size). Reason: the partition writes a patch corner lying on a face's edge into the
+/// face's outline rounded to doubles, ~0.1 ε of the size off the edge (the shipped Cornell box's
+/// blocks: 1.5-1.9e-17 m at coordinates up to 0.27 m); the face across that edge has other such
+/// points or none, so its edges match only without them. The same bound as the blockers' side
+/// decisions (kDotRoundingRel): a bend below it is rounding, resolved as the facets' planes are.
+inline constexpr double kBlockerJunctionRel = kDotRoundingRel;
+
 /// A vertex within this angle of a plane through x and an edge (of the shooter's pyramid or of a
 /// shadow cone) lies on that plane. Unit: 1 (sine of the angle, |m·v| / (|m||v|)). Reason: an
 /// occluder edge that coincides with a shooter edge (occluder touching P) or with another
