@@ -375,4 +375,127 @@ void OccluderSet::drop_back_facets(const Vec3& x, const PolygonView& S, std::vec
   polys.resize(w);
 }
 
+// Why one polygon, K's silhouette, may replace K's facets in x's clip. Let x lie outside K and K
+// be usable (blocker_usable): by its proof, up to a set of zero area, a point s of S is hidden by
+// K's present facets exactly when the segment [x, s] meets K. Let every corner of K lie strictly
+// on x's side of S's plane (beyond 10^4 of the clip's band there): then every point of K does (K
+// is their convex hull), so for s in S's plane the segment [x, s] meets K exactly when the ray
+// from x through s does (K cannot lie beyond s). So the facets' shadow on S is S ∩ C, C = the
+// cone of rays from x through K. Take the facet F with the largest h = h_F(x) > 0 (x outside K:
+// some facet has x strictly in front); K lies behind F's plane, so each ray from x through a
+// point k of K crosses F's plane at x + t (k − x), t = h / (h − h_F(k)) in (0, 1]: a central
+// projection π onto F's plane, defined on all of K and mapping segments of K onto segments. Hence
+// π(K) = π(conv corners) = conv π(corners), a convex polygon Q in F's plane, and the cone from x
+// through Q is C. Q lies between x and K: on x's side of S's plane too, so the clip's cuts of Q
+// by x's tangent plane and S's pyramid (planes through x: they act on directions only) and by
+// S's plane (none: Q lies strictly on x's side) give C's part that can block, the same region
+// the facets' clips give; the clip of Q therefore computes the same occluded factor, up to the
+// clip's bands and the projection's rounding (kSilhouetteClearanceRel). An open blocker (missing
+// facets) is covered by this argument when blocker_usable accepts it (a missing facet with x in
+// front has S nowhere behind it, so a segment through that hole reaches K only at its end s): its
+// solid is still the convex hull of its corners. Where the proof does not hold (x inside K or on
+// its surface, a missing facet that S lies partly behind while x is in front, K reaching S's
+// plane, x closer to K's facets than the clearance), the facets are clipped as before.
+void OccluderSet::use_silhouettes(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,
+                                  std::vector<PolygonView>& polys, SilhouetteScratch& sc) const {
+  if (blocker_of_.empty() || ids.size() < 2) return;
+  sc.x.clear();
+  sc.y.clear();
+  sc.z.clear();
+  sc.begin.assign(1, 0);
+  sc.blocker.clear();
+  Vec3 NP;
+  for (std::size_t k = 1; k + 1 < S.count; ++k)
+    NP += cross(Vec3{S.x[k] - S.x[0], S.y[k] - S.y[0], S.z[k] - S.z[0]},
+                Vec3{S.x[k + 1] - S.x[0], S.y[k + 1] - S.y[0], S.z[k + 1] - S.z[0]});
+  const double NPl = length(NP);
+  if (!(NPl > 0)) return;
+  const Vec3 nP = NP / NPl;
+  const Vec3 s0{S.x[0], S.y[0], S.z[0]};
+  const double D = dot(nP, x - s0);  // x's signed distance to S's plane
+  if (!(std::fabs(D) > 0)) return;
+  const double sgn = D > 0 ? 1.0 : -1.0, margin = st::kSilhouetteShooterRel * std::fabs(D);
+  // Which blockers occur with at least two members (a single facet gains nothing), and their silhouettes.
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    const std::int32_t b = blocker_of_[ids[k]];
+    if (b < 0 || std::find(sc.blocker.begin(), sc.blocker.end(), b) != sc.blocker.end()) continue;
+    std::size_t members = 0;
+    for (std::size_t q = k; q < ids.size(); ++q) members += blocker_of_[ids[q]] == b;
+    if (members < 2 || !blocker_usable(b, x, S)) continue;
+    const auto bu = static_cast<std::size_t>(b);
+    const std::span<const Vec3> corners = blocker_corners(b);
+    double far = 0;
+    bool ok = true;
+    for (const Vec3& v : corners) {
+      far = std::max(far, length(v - x));
+      ok = ok && sgn * dot(nP, v - s0) > margin;
+    }
+    if (!ok) continue;
+    const BlockerFacet* F = nullptr;
+    double h = 0;
+    for (std::uint32_t i = blocker_begin_[bu]; i < blocker_begin_[bu + 1]; ++i)
+      if (const double hi = dot(facets_[i].n, x) - facets_[i].d; hi > h) {
+        h = hi;
+        F = &facets_[i];
+      }
+    if (F == nullptr || !(h > st::kSilhouetteClearanceRel * far)) continue;
+    // π(v) = x + (v − x) h / (h − h_F(v)), in F's plane; its hull in coordinates of that plane.
+    sc.proj.clear();
+    sc.uv.clear();
+    const Vec3 e1 = normalize(std::fabs(F->n.x) < 0.6 ? cross(F->n, Vec3{1, 0, 0}) : cross(F->n, Vec3{0, 1, 0}));
+    const Vec3 e2 = cross(F->n, e1);
+    for (const Vec3& v : corners) {
+      const double hv = dot(F->n, v) - F->d;
+      const Vec3 p = x + (v - x) * (h / (h - hv));
+      sc.proj.push_back(p);
+      sc.uv.push_back({dot(e1, p - x), dot(e2, p - x)});
+    }
+    sc.order.resize(sc.uv.size());
+    std::iota(sc.order.begin(), sc.order.end(), 0u);
+    std::sort(sc.order.begin(), sc.order.end(), [&](std::uint32_t a, std::uint32_t c) { return sc.uv[a] < sc.uv[c]; });
+    // Andrew's monotone chain, counter-clockwise about F's normal; collinear points dropped.
+    auto turn = [&](std::uint32_t o, std::uint32_t a, std::uint32_t c) {
+      const auto &O = sc.uv[o], &A = sc.uv[a], &C = sc.uv[c];
+      return (A[0] - O[0]) * (C[1] - O[1]) - (A[1] - O[1]) * (C[0] - O[0]);
+    };
+    sc.hull.clear();
+    for (int pass = 0; pass < 2; ++pass) {
+      const std::size_t base = sc.hull.size();
+      for (std::size_t q = 0; q < sc.order.size(); ++q) {
+        const std::uint32_t c = sc.order[pass == 0 ? q : sc.order.size() - 1 - q];
+        while (sc.hull.size() >= base + 2 && turn(sc.hull[sc.hull.size() - 2], sc.hull.back(), c) <= 0) sc.hull.pop_back();
+        sc.hull.push_back(c);
+      }
+      sc.hull.pop_back();  // the last point starts the other chain
+    }
+    if (sc.hull.size() < 3) continue;
+    for (const std::uint32_t c : sc.hull) {
+      sc.x.push_back(sc.proj[c].x);
+      sc.y.push_back(sc.proj[c].y);
+      sc.z.push_back(sc.proj[c].z);
+    }
+    sc.begin.push_back(static_cast<std::uint32_t>(sc.x.size()));
+    sc.blocker.push_back(b);
+  }
+  // The views, now that the corners no longer move; the blocker's first member takes its place.
+  sc.placed.assign(sc.blocker.size(), 0);
+  std::size_t w = 0;
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    const std::int32_t b = blocker_of_[ids[k]];
+    const auto it = b < 0 ? sc.blocker.end() : std::find(sc.blocker.begin(), sc.blocker.end(), b);
+    if (it == sc.blocker.end()) {
+      ids[w] = ids[k];
+      polys[w++] = polys[k];
+      continue;
+    }
+    const auto q = static_cast<std::size_t>(it - sc.blocker.begin());
+    if (sc.placed[q]) continue;
+    sc.placed[q] = 1;
+    ids[w] = ids[k];
+    polys[w++] = {sc.x.data() + sc.begin[q], sc.y.data() + sc.begin[q], sc.z.data() + sc.begin[q], sc.begin[q + 1] - sc.begin[q]};
+  }
+  ids.resize(w);
+  polys.resize(w);
+}
+
 }  // namespace cellrad::solver
