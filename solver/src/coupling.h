@@ -86,7 +86,6 @@ struct PairShadowScratch {
   PatchShadowScratch pair;
   ShooterOccluders vol;
   std::vector<std::uint32_t> units;  // OccluderSet::candidates' working memory
-  OccluderSet::SilhouetteScratch silhouettes;
 };
 
 /// F·V of receiver j (centroid, normal) towards shooter i (polygon `poly`) with exact shadows:

@@ -312,8 +312,6 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
       st.shadow_covered_s += since(t0);
       return 0.0;
     }
-  // A blocker's front facets as one polygon, its silhouette from x (convex_blockers.cpp).
-  occ.use_silhouettes(x, poly, ids_kept, occluders, sc.silhouettes);
   ShadowStats one;
   const double fv = occluded_point_to_polygon(x, n, poly, occluders, sc.pair.shadow, &one);
   st.shadow_occluders += occluders.size();

@@ -20,7 +20,6 @@
 #include <numbers>
 #include <numeric>
 #include <random>
-#include <string>
 #include <thread>
 #include <vector>
 
@@ -1143,23 +1142,6 @@ OccluderSet occluders_of(const std::vector<Pg>& faces) {
   return std::move(*set);
 }
 
-/// A shooter, a point and its normal around a blocker standing on z = 0 (the k-th of a series):
-/// the shooter a square facing down above it; x anywhere around it, on the floor plane z = 0 for
-/// a third of the points, below it for a tenth.
-struct View {
-  Pg S;
-  Vec3 x, n;
-};
-View random_view(std::mt19937_64& rng, int k) {
-  std::uniform_real_distribution<double> U(-1, 1);
-  const double h = 0.6 + 0.3 * (U(rng) + 1), a = U(rng), b = U(rng), r = 0.1 + 0.2 * (U(rng) + 1);
-  View v{rect(a - r, a + r, b - r, b + r, h, true), {1.2 * U(rng), 1.2 * U(rng), 0.4 * U(rng) + 0.2}, {}};
-  if (k % 3 == 0) v.x.z = 0;
-  if (k % 10 == 1) v.x = {0.1 * U(rng), 0.1 * U(rng), -0.05 * (U(rng) + 1.5)};
-  v.n = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), 1});
-  return v;
-}
-
 }  // namespace
 
 BOOST_AUTO_TEST_CASE(a_convex_blockers_back_facets_add_nothing_to_its_shadow) {
@@ -1183,7 +1165,14 @@ BOOST_AUTO_TEST_CASE(a_convex_blockers_back_facets_add_nothing_to_its_shadow) {
       int dropped = 0, shadowed = 0, below = 0, hidden = 0, edge_hidden = 0;
       double worst = 0, worst_rel = 0;
       for (int k = 0; k < 3000; ++k) {
-        const auto [S, x, n] = random_view(rng, k);
+        // The shooter: a square facing down above the box; x anywhere around it, on the floor
+        // plane z = 0 for a third of the points, below it for a tenth.
+        const double h = 0.6 + 0.3 * (U(rng) + 1), a = U(rng), b = U(rng), r = 0.1 + 0.2 * (U(rng) + 1);
+        const Pg S = rect(a - r, a + r, b - r, b + r, h, true);
+        Vec3 x{1.2 * U(rng), 1.2 * U(rng), 0.4 * U(rng) + 0.2};
+        if (k % 3 == 0) x.z = 0;
+        if (k % 10 == 1) x = {0.1 * U(rng), 0.1 * U(rng), -0.05 * (U(rng) + 1.5)};
+        const Vec3 n = normalize(Vec3{0.3 * U(rng), 0.3 * U(rng), 1});
         std::vector<std::uint32_t> ids(all);
         std::vector<PolygonView> polys;
         for (const auto o : all) polys.push_back(set->polygon(o));
@@ -1245,80 +1234,6 @@ BOOST_AUTO_TEST_CASE(groups_that_do_not_bound_a_convex_solid_are_not_blockers) {
   }
   BOOST_TEST(no_blocker(inward));
   BOOST_TEST(!no_blocker(box_faces({0, 0, 0}, {1, 1, 1}, 0.2, false)));  // the same box outward is one
-}
-
-BOOST_AUTO_TEST_CASE(a_blockers_silhouette_casts_the_shadow_of_all_its_facets) {
-  // use_silhouettes replaces a blocker's facets by one convex polygon, K's corners projected from
-  // x onto a facet's plane and their hull. On closed and open (bottom missing), axis-aligned and
-  // turned boxes and on a random convex polytope (a pyramid over a random convex heptagon,
-  // with a random apex), from random points around them: the clip of the silhouette equals the
-  // clip of every polygon to 1e-13 of the unoccluded F (the clip of the facets drop_back_facets
-  // keeps, the same shadow as a set of polygons, differs from it by as much: its rounding, measured
-  // here as `baseline`), and the silhouette is used at most points
-  // that see K in front of S. Below the open box's floor (its hole in front of x, S partly behind
-  // it) the facets stay.
-  std::mt19937_64 rng(31);
-  std::uniform_real_distribution<double> U(-1, 1);
-  std::vector<std::pair<std::string, std::vector<Pg>>> shapes;
-  for (const double angle : {0.0, 0.37})
-    for (const bool open : {false, true})
-      shapes.emplace_back(std::string(open ? "open" : "closed") + (angle > 0 ? " turned" : "") + " box",
-                          box_faces({-0.2, -0.15, 0.0}, {0.25, 0.2, 0.3}, angle, open));
-  {
-    std::vector<double> t(7);
-    for (double& a : t) a = pi * (U(rng) + 1);
-    std::sort(t.begin(), t.end());
-    std::vector<Vec3> base;
-    for (const double a : t) base.push_back({0.25 * std::cos(a) + 0.02, 0.18 * std::sin(a) - 0.01, 0.0});
-    const Vec3 apex{0.05 * U(rng), 0.05 * U(rng), 0.3 + 0.05 * U(rng)};
-    std::vector<Pg> faces;
-    Pg bottom;  // facing down: clockwise seen from above
-    for (std::size_t k = base.size(); k-- > 0;) bottom.add(base[k]);
-    faces.push_back(bottom);
-    for (std::size_t k = 0; k < base.size(); ++k) faces.push_back(Pg{base[k], base[(k + 1) % base.size()], apex});
-    shapes.emplace_back("random pyramid", faces);
-  }
-  for (const auto& [name, faces] : shapes) {
-    const OccluderSet occ = occluders_of(faces);
-    BOOST_REQUIRE(occ.blockers() == 1u);
-    std::vector<std::uint32_t> all(faces.size());
-    std::iota(all.begin(), all.end(), 0u);
-    const bool open = name.rfind("open", 0) == 0;
-    ShadowScratch s1, s2;
-    OccluderSet::SilhouetteScratch sil;
-    int used = 0, shadowed = 0, below_kept = 0;
-    double worst = 0, baseline = 0;
-    for (int k = 0; k < 3000; ++k) {
-      const auto [S, x, n] = random_view(rng, k);
-      std::vector<std::uint32_t> ids(all);
-      std::vector<PolygonView> polys;
-      for (const auto o : all) polys.push_back(occ.polygon(o));
-      const std::vector<PolygonView> every = polys;
-      occ.drop_back_facets(x, S.view(), ids, polys);
-      const std::size_t kept = polys.size();
-      const std::vector<PolygonView> front = polys;
-      occ.use_silhouettes(x, S.view(), ids, polys, sil);
-      BOOST_TEST(ids.size() == polys.size());
-      const bool replaced = polys.size() < kept;
-      if (replaced) BOOST_TEST(polys.size() == 1u);
-      ShadowStats st;
-      const double Fa = occluded_point_to_polygon(x, n, S.view(), every, s1, &st);
-      const double Fs = occluded_point_to_polygon(x, n, S.view(), polys, s2);
-      const double F0 = point_to_polygon(x, n, S.view());
-      if (x.z < 0 && open) below_kept += !replaced;
-      used += replaced;
-      shadowed += st.last != ShadowOutcome::Unoccluded;
-      if (F0 > 0) worst = std::max(worst, std::fabs(Fa - Fs) / F0);
-      if (F0 > 0 && replaced)
-        baseline = std::max(baseline, std::fabs(Fa - occluded_point_to_polygon(x, n, S.view(), front, s2)) / F0);
-    }
-    BOOST_TEST_MESSAGE(name << ": silhouette at " << used << " of 3000 points, " << shadowed
-                            << " shadowed, worst change / F " << worst << " (front facets: " << baseline << ")");
-    BOOST_TEST(worst <= 1e-13, name << ": " << worst);
-    BOOST_TEST(used > 1000, name);
-    BOOST_TEST(shadowed > 300, name);
-    if (open) BOOST_TEST(below_kept >= 250, name);
-  }
 }
 
 BOOST_AUTO_TEST_CASE(a_blockers_penumbra_test_never_drops_a_polygon_that_shadows_the_point) {

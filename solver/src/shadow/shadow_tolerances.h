@@ -77,21 +77,6 @@ inline constexpr double kDotRoundingRel = 16 * 2.220446049250313e-16;
 /// decisions (kDotRoundingRel): a bend below it is rounding, resolved as the facets' planes are.
 inline constexpr double kBlockerJunctionRel = kDotRoundingRel;
 
-/// A convex blocker's silhouette (convex_blockers.cpp, use_silhouettes) is used only when x lies
-/// in front of one of its facets by more than this fraction of x's distance to K's farthest
-/// corner; else its facets are clipped. Unit: 1 (m/m). Reason: K's corners are projected onto
-/// that facet's plane along rays from x, scaled by h / (h − h_F(v)) with h = h_F(x); the rounding
-/// of a projected corner is ~ε·|v − x|·(|v − x| / h) relative to its distance from x, so the
-/// projection's shadow moves by < 1e2·ε ≈ 2e-14 of F (against the 1e-12 that may change per
-/// patch) where h exceeds 1e-2 of |v − x|; closer points (next to a box) are few.
-inline constexpr double kSilhouetteClearanceRel = 1e-2;
-/// ... and only when each of K's corners lies on x's side of the shooter's plane by more than
-/// this fraction of x's distance D to it. Unit: 1 (m/m). Reason: 10^4 × the clip's own band
-/// there (kShooterPlaneRel): the clip of K's facets cuts none of them at the shooter's plane, so
-/// that cut (which depends on the occluder's depth, not only on its directions from x) is not
-/// needed for the silhouette either, whose corners lie between x and K.
-inline constexpr double kSilhouetteShooterRel = 1e-6;
-
 /// A vertex within this angle of a plane through x and an edge (of the shooter's pyramid or of a
 /// shadow cone) lies on that plane. Unit: 1 (sine of the angle, |m·v| / (|m||v|)). Reason: an
 /// occluder edge that coincides with a shooter edge (occluder touching P) or with another

@@ -159,25 +159,6 @@ class OccluderSet {
   /// convex_blockers.cpp). Stable: the kept entries keep their order.
   void drop_back_facets(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,
                         std::vector<PolygonView>& polys) const;
-  /// Working memory of use_silhouettes: the silhouettes' corners (SoA, what PolygonView reads).
-  struct SilhouetteScratch {
-    std::vector<double> x, y, z;
-    std::vector<Vec3> proj;
-    std::vector<std::array<double, 2>> uv;
-    std::vector<std::uint32_t> order, hull, begin;
-    std::vector<std::int32_t> blocker;
-    std::vector<std::uint8_t> placed;
-  };
-  /// After drop_back_facets: each blocker K among `ids` that x lies outside of (usable as for
-  /// drop_back_facets), wholly on x's side of S's plane and whose facets leave x a clearance
-  /// (kSilhouetteClearanceRel) is replaced by ONE convex polygon, its silhouette: K's corners
-  /// projected centrally from x onto the plane of its facet x is farthest in front of, and their
-  /// convex hull. Its shadow from x is K's, which is the union of the present facets' shadows
-  /// (proof: convex_blockers.cpp). The entries of the others stay, in order; a replaced blocker's
-  /// id in `ids` is its first member's, and its view points into `scratch` (valid until the next
-  /// call with it).
-  void use_silhouettes(const Vec3& x, const PolygonView& S, std::vector<std::uint32_t>& ids,
-                       std::vector<PolygonView>& polys, SilhouetteScratch& scratch) const;
   /// Whether blocker b hides all of S from x: x outside b's solid K, every missing facet x may be
   /// in front of with S nowhere behind it (as drop_back_facets), and each segment from x to a
   /// corner of S passing through K at a point more than `margin_m` inside every facet's plane.
