@@ -135,6 +135,88 @@ BOOST_AUTO_TEST_CASE(both_cornell_blocks_are_convex_blockers) {
   }
 }
 
+namespace {
+
+/// A grey 2 x 2 floor (z = 0, facing up) under a 0.5 x 0.5 light at z = 2 (facing down), four
+/// grey cubes of side 0.2 floating above the floor and `below` more under it, where the floor
+/// hides them from the light and from everything above: they change no radiosity above the floor.
+std::string floor_with_cubes(int below) {
+  std::ostringstream o;
+  o.precision(17);
+  o << "mtllib plates.mtl\n"
+    << "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nv -0.25 -0.25 2\nv 0.25 -0.25 2\nv 0.25 0.25 2\nv -0.25 0.25 2\n"
+    << "usemtl receiver\nf 1 2 3 4\nusemtl light\nf 8 7 6 5\nusemtl receiver\n";
+  int v = 8;
+  auto cube = [&](double x, double y, double z) {
+    const double h = 0.1;
+    for (int k = 0; k < 8; ++k)
+      o << "v " << x + ((k & 1) ? h : -h) << " " << y + ((k & 2) ? h : -h) << " " << z + ((k & 4) ? h : -h) << "\n";
+    // Corner k = 1 + x bit + 2 y bit + 4 z bit (OBJ indices from v + 1); outward faces.
+    const int f[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+    for (const auto& q : f) o << "f " << v + q[0] << " " << v + q[1] << " " << v + q[2] << " " << v + q[3] << "\n";
+    v += 8;
+  };
+  for (const double x : {-0.4, 0.4})
+    for (const double y : {-0.4, 0.4}) cube(x, y, 0.6);
+  for (int k = 0; k < below; ++k) cube(-0.6 + 0.4 * k, 0.0, -0.5);
+  return o.str();
+}
+
+}  // namespace
+
+// Occluder sets of more than kDirectOccluders (32) polygons take the blockers' shared planes
+// (row_builder's ShooterOccluders), smaller ones each polygon's own: the same radiosity above the
+// floor from both paths, and a set solved after another with a different blocker count on the
+// same thread gives what it gave first (its per-thread marks once indexed past the new end).
+BOOST_AUTO_TEST_CASE(blocker_planes_of_large_sets_match_per_polygon_planes) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  auto prep = [](const std::string& name, int below) {
+    testing::write_file("plates.mtl", kPlatesMtl);
+    auto p = pipeline::prepare(testing::write_file(name, floor_with_cubes(below)), {.patch_size = 0.1, .partitions = 1});
+    BOOST_REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().to_string()));
+    return std::move(p->scene);
+  };
+  const auto small = prep("cubes4.obj", 0), large = prep("cubes8.obj", 4);
+  auto blockers = [](const partition::FrozenScene& s) {
+    const auto subset = solver::possible_occluders(s, 1e-9 * s.diagonal);
+    auto bvh = solver::ShaftBvh::build(s, subset);
+    BOOST_REQUIRE(bvh.ok());
+    auto occ = solver::OccluderSet::build(s, *bvh, subset);
+    BOOST_REQUIRE(occ.ok());
+    return std::pair{occ->size(), occ->blockers()};
+  };
+  const auto [small_polys, small_blockers] = blockers(small);
+  const auto [large_polys, large_blockers] = blockers(large);
+  BOOST_TEST_REQUIRE(small_polys <= 32u);
+  BOOST_TEST_REQUIRE(large_polys > 32u);
+  BOOST_TEST(small_blockers == 4u);
+  BOOST_TEST(large_blockers == 8u);
+  const auto a = solved(small, solver::Shadows::Exact, 1e-9);
+  const auto b = solved(large, solver::Shadows::Exact, 1e-9);
+  const auto again = solved(small, solver::Shadows::Exact, 1e-9);
+  for (int band = 0; band < 3; ++band) BOOST_TEST((again.radiosity[band] == a.radiosity[band]));  // bitwise
+  BOOST_TEST(a.stats.shadow_partial > 0u);
+  BOOST_TEST(b.stats.shadow_partial > 0u);
+  double top = 0;
+  for (double x : a.radiosity[0]) top = std::max(top, x);
+  std::size_t matched = 0;
+  for (std::size_t i = 0; i < small.size(); ++i) {
+    const double x = small.cx[i] + small.origin.x, y = small.cy[i] + small.origin.y, z = small.cz[i] + small.origin.z;
+    for (std::size_t j = 0; j < large.size(); ++j) {
+      if (large.source_face[j] != small.source_face[i]) continue;
+      const double dx = large.cx[j] + large.origin.x - x, dy = large.cy[j] + large.origin.y - y,
+                   dz = large.cz[j] + large.origin.z - z;
+      if (dx * dx + dy * dy + dz * dz > 1e-18) continue;
+      ++matched;
+      BOOST_TEST(std::fabs(a.radiosity[0][i] - b.radiosity[0][j]) <= 1e-9 * top,
+                 "patch " << i << ": " << a.radiosity[0][i] << " vs " << b.radiosity[0][j]);
+    }
+  }
+  BOOST_TEST(matched == small.size());
+  for (std::size_t j = 0; j < large.size(); ++j)
+    if (large.cz[j] + large.origin.z < -0.05) BOOST_TEST(b.radiosity[0][j] == 0.0);  // hidden by the floor
+}
+
 BOOST_AUTO_TEST_CASE(exact_shadows_do_not_depend_on_thread_count_and_balance) {
   auto p = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.1, .partitions = 1});
   BOOST_REQUIRE(p.ok());

@@ -131,6 +131,18 @@ void OccluderSet::find_blockers() {
   for (std::uint32_t o = 0; o < P; ++o) groups[find(o)].push_back(o);
   for (std::uint32_t o = 0; o < P; ++o)
     if (bad[o]) groups[find(o)].clear();
+  // Each group's rim edges, gathered in one pass (CSR by group root, in edge order): scanning all
+  // edges once per group would be O(groups × edges) (32 000 separate boxes: 24 s).
+  std::vector<std::uint32_t> rim_begin(std::size_t{P} + 1, 0), rim_edges;
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    if (rim[e]) ++rim_begin[find(edges[e].poly) + 1];
+  for (std::uint32_t o = 0; o < P; ++o) rim_begin[o + 1] += rim_begin[o];
+  rim_edges.resize(rim_begin[P]);
+  {
+    std::vector<std::uint32_t> at(rim_begin.begin(), rim_begin.end() - 1);
+    for (std::size_t e = 0; e < edges.size(); ++e)
+      if (rim[e]) rim_edges[at[find(edges[e].poly)]++] = static_cast<std::uint32_t>(e);
+  }
   std::vector<Vec3> pts, loop;
   std::vector<BlockerFacet> fs;
   std::vector<EdgePlane> es;
@@ -148,11 +160,11 @@ void OccluderSet::find_blockers() {
     }
     double sz = 0;
     for (const Vec3& p : pts) sz = std::max(sz, max_abs(p));
-    for (std::size_t e = 0; e < edges.size(); ++e)
-      if (rim[e] && find(edges[e].poly) == find(g[0])) {
-        const Key& k = edges[e].k;
-        rims.push_back({{k[0], k[1], k[2]}, {k[3], k[4], k[5]}});
-      }
+    const std::uint32_t root = find(g[0]);
+    for (std::uint32_t r = rim_begin[root]; r < rim_begin[root + 1]; ++r) {
+      const Key& k = edges[rim_edges[r]].k;
+      rims.push_back({{k[0], k[1], k[2]}, {k[3], k[4], k[5]}});
+    }
     fs.clear();
     es.clear();
     // A facet through `fc` (outward orientation); false when it is not planar or some corner of

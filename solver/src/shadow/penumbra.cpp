@@ -192,12 +192,16 @@ bool penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, const
 }
 
 // A blocker's planes (round 6): the same test with O's corners replaced by all of the blocker
-// K's. A plane kept here has S's corners on its positive side and every corner of K — so every
-// corner of each member polygon O of K — within τ on the other side, with τ taken over K's and
-// S's coordinates (at least O's and S's): it passes penumbra_planes' check for each member O, so
-// the proof above holds for each: a point more than the slack on S's side of it has no segment
-// to S that meets any member. A node test of the occluder hierarchy (blocker, then its facets)
-// that drops nothing a member's own test would keep; the slack is kPenumbraSlackRel, as there.
+// K's. A plane kept here has S's corners >= −τ_K and every corner of K — so every corner of each
+// member polygon O of K, and by convexity all of each O — <= τ_K, with τ_K the evaluation's
+// rounding bound over K's and S's coordinates. The proof above uses τ only as a bound that the
+// plane's evaluations satisfy, so it holds with τ_K in place of τ: a point x more than the slack on
+// S's side has segments to S that can meet a member only within 2τ_K/slack of their length from
+// S, in S's part within τ_K of the plane — of zero area, or a stacked contact within 2τ_K of S,
+// ignored as there. τ_K is as small as τ (both ~1e-15 of the coordinates' size: K's corners are
+// as far from the origin as O's), far below the slack (kPenumbraSlackRel, 1e-8 of the diagonal).
+// (This does not make a member's own check accept the same plane — a larger τ_K is looser, and
+// the blocker's planes and a member's are different outer bounds, not nested — only sound.)
 bool blocker_penumbra_planes(const PolygonView& S, const Vec3& nS, const Vec3& cS, std::span<const Vec3> corners,
                              std::span<const std::array<std::uint32_t, 2>> edges, std::span<const Vec3> facet_normals,
                              double eps_m, std::vector<SidePlane>& out) {

@@ -146,8 +146,9 @@ inline constexpr double kFaceTileRel = 1e-12;
 /// ignored: see penumbra.cpp). A larger slack only sends more points to the clip, which then
 /// finds no shadow. The same slack serves the blockers' planes (blocker_penumbra_planes, the node
 /// test above a convex blocker's polygons): each is checked on S's corners and on all of the
-/// blocker's corners with the same rounding bound, so it is a plane the check above accepts for
-/// every member, and the same argument holds (penumbra.cpp).
+/// blocker's corners to within that evaluation's rounding bound (over K's and S's coordinates,
+/// as small as a member's), and the argument needs only that bound far below the slack
+/// (penumbra.cpp).
 inline constexpr double kPenumbraSlackRel = 1e-8;
 
 /// Gauss–Legendre node computation (Newton on P_n) stops when a step is below this. Unit: 1
