@@ -314,15 +314,36 @@ int run(const ViewFactorArgs& a) {
     if (!o) return fail(o.error());
     obstruction = std::move(*o);
   }
-  // The matrix is computed dense whatever the file's format: refuse one the process cannot hold.
-  if (const double need = dense_bytes(rows.count, opt), have = solver::memory_limit_bytes(); need > kDenseMemoryShare * have)
+  // A sparse format is computed sparse (no N² buffer) unless an option needs the dense matrix
+  // (--enforce-closure, --pair-report, grey body). Either way, refuse a matrix the process cannot
+  // hold before computing it.
+  const bool sparse_run = exporting::is_sparse(*format) && !a.enforce_closure && !thermal && a.pair_report.empty();
+  const double have = solver::memory_limit_bytes();
+  std::optional<solver::SparseEstimate> estimate;
+  if (sparse_run) {
+    auto e = solver::estimate_sparse_view_factors(p.scene, rows.of_patch, rows.count, opt);
+    if (!e) return fail(e.error());
+    estimate = *e;
+    if (e->bytes > kDenseMemoryShare * have)
+      return fail(bad_input(scene_path.string(), 0,
+                            "a " + std::to_string(rows.count) + "-row sparse view-factor matrix needs about " +
+                                gigabytes(e->bytes) + " (about " + sci(e->entries) + " facing pairs, counted for " +
+                                std::to_string(e->sampled) + " sampled rows, × " + shortest(e->bytes_per_entry) +
+                                " bytes), more than 80 % of the " + gigabytes(have) +
+                                " this process may use; fewer rows (--by group) or a coarser mesh would fit"));
+  } else if (const double need = dense_bytes(rows.count, opt); need > kDenseMemoryShare * have) {
+    const std::string sparse_hint =
+        exporting::is_sparse(*format)
+            ? "; --enforce-closure, --pair-report and the grey-body options need the dense matrix"
+            : "; a sparse output (-o F.npz or F.mtx) is computed without the N² matrix";
     return fail(bad_input(scene_path.string(), 0,
                           "a " + std::to_string(rows.count) + "-row view-factor matrix asks for " + gigabytes(need) +
                               " (" + std::to_string(rows.count) + "² × " +
                               (opt.pair_methods ? (opt.pair.tolerance > 0 ? "22" : "14") : "8") + " bytes" +
                               (opt.pair_methods ? ", with the pair report" : "") + "), more than 80 % of the " +
                               gigabytes(have) + " this process may use; fewer rows (--by group) or a coarser mesh "
-                              "would fit" + (opt.pair_methods ? ", or no --pair-report" : "")));
+                              "would fit" + (opt.pair_methods ? ", or no --pair-report" : "") + sparse_hint));
+  }
 
   auto t0 = std::chrono::steady_clock::now();
   ProgressLine progress(a.progress, a.quiet, 0, 0);
@@ -330,10 +351,24 @@ int run(const ViewFactorArgs& a) {
     opt.progress_every_s = progress.interval_s();
     opt.on_progress = [&progress](std::size_t done, std::size_t total, double s) { progress.update_columns(done, total, s); };
   }
-  auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
-  progress.finish();
-  if (!mat) return fail(mat.error());
-  auto& m = *mat;
+  // `m` is the dense matrix; a sparse run keeps only its rows and areas there (the .vtp's shape).
+  solver::ViewFactorMatrix m;
+  std::optional<solver::SparseViewFactorMatrix> sparse;
+  if (sparse_run) {
+    auto mat = solver::sparse_view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
+    progress.finish();
+    if (!mat) return fail(mat.error());
+    sparse = std::move(*mat);
+    m.rows = sparse->rows;
+    m.area = sparse->area;
+  } else {
+    auto mat = solver::view_factor_matrix(p.scene, rows.of_patch, rows.count, opt);
+    progress.finish();
+    if (!mat) return fail(mat.error());
+    m = std::move(*mat);
+  }
+  const solver::ViewFactorStats& S = sparse ? sparse->stats : m.stats;
+  const bool estimated = sparse ? sparse->estimated() : m.estimated();
   const double vf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   std::optional<solver::ClosureAdjustment> closure;
@@ -345,7 +380,7 @@ int run(const ViewFactorArgs& a) {
     closure = solver::enforce_closure(m);
     closure_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  const solver::ViewFactorRowStats st = solver::row_stats(m);
+  const solver::ViewFactorRowStats st = sparse ? solver::row_stats(*sparse) : solver::row_stats(m);
   const auto labels = exporting::matrix_row_labels(p.input, rows.names, rows.face_rows, m.area);
 
   // Grey-body exchange (radiosity method) on the matrix as computed (or closed).
@@ -372,7 +407,10 @@ int run(const ViewFactorArgs& a) {
 
   t0 = std::chrono::steady_clock::now();
   exporting::OutputGroup outputs;  // matrix, .vtp, pair report and report: together or not at all
-  if (auto s = exporting::write_view_factor_matrix(out, m, labels); !s) return fail(s.error());
+  if (auto s = sparse ? exporting::write_view_factor_matrix(out, *sparse, labels)
+                      : exporting::write_view_factor_matrix(out, m, labels);
+      !s)
+    return fail(s.error());
   if (grey && !a.heat_flux.empty())
     if (auto s = exporting::write_heat_flux_csv(a.heat_flux, labels, eps, temp, *grey); !s) return fail(s.error());
   if (grey && !a.exchange_factors.empty()) {
@@ -395,7 +433,6 @@ int run(const ViewFactorArgs& a) {
     if (auto s = exporting::write_pair_report(a.pair_report, m); !s) return fail(s.error());
   const double export_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  const auto& S = m.stats;
   nlohmann::json j;
   j["input"] = scene_path.string();
   j["units"] = a.units.units;
@@ -416,12 +453,20 @@ int run(const ViewFactorArgs& a) {
   }
   const std::string finding_line = findings_summary(p.findings, *triage, j["findings"]);
   j["pairs_nonzero"] = st.pairs_nonzero;
+  if (sparse)
+    j["storage"] = {{"kind", "sparse"},
+                    {"entries_stored", sparse->entries()},
+                    {"estimated_entries", estimate->entries},
+                    {"estimated_bytes", estimate->bytes},
+                    {"estimate_sampled_rows", estimate->sampled}};
+  else
+    j["storage"] = {{"kind", "dense"}, {"bytes", dense_bytes(rows.count, opt)}};
   j["row_sum_min"] = finite_or_null(st.row_sum_min);
   j["row_sum_max"] = finite_or_null(st.row_sum_max);
   j["reciprocity_max_rel"] = st.reciprocity_max;
-  j["error_estimate_max"] = !m.estimated() ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
-  j["row_error_estimate_max"] = !m.estimated() ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
-  if (!m.estimated()) j["error_estimate_note"] = kNoEstimate;
+  j["error_estimate_max"] = !estimated ? nlohmann::json(nullptr) : nlohmann::json(st.error_max);
+  j["row_error_estimate_max"] = !estimated ? nlohmann::json(nullptr) : nlohmann::json(st.row_error_max);
+  if (!estimated) j["error_estimate_note"] = kNoEstimate;
   j["enclosure"] = enclosure;
   if (obstruction)
     j["obstruction"] = {{"names", obstruction_names},
@@ -508,7 +553,7 @@ int run(const ViewFactorArgs& a) {
       std::printf("  closure          largest adjustment %.3e (row sums were [%.9f, %.9f])\n", closure->max_abs_change,
                   before.row_sum_min, before.row_sum_max);
     std::printf("  reciprocity      max relative error %.3e\n", st.reciprocity_max);
-    if (m.estimated()) std::printf("  error estimate   max %.3e per factor, %.3e per row\n", st.error_max, st.row_error_max);
+    if (estimated) std::printf("  error estimate   max %.3e per factor, %.3e per row\n", st.error_max, st.row_error_max);
     else std::printf("  error estimate   none: %s\n", kNoEstimate);
     std::printf("  pairs            %llu facing, %llu shadowed, %llu rays, %llu not converged, max depth %d\n",
                 static_cast<unsigned long long>(S.facing_pairs), static_cast<unsigned long long>(S.shadowed_pairs),

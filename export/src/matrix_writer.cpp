@@ -14,6 +14,7 @@
 #include <initializer_list>
 #include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace cellrad::exporting {
@@ -85,6 +86,19 @@ bool for_each_positive(const solver::ViewFactorMatrix& m, Visit&& visit) {
   return true;
 }
 
+/// The same for a sparse matrix: its stored entries with F_IJ > 0, in the same order.
+template <class Visit>
+bool for_each_positive(const solver::SparseViewFactorMatrix& m, Visit&& visit) {
+  for (std::size_t I = 0; I < m.rows; ++I) {
+    if (!(m.area[I] > 0)) continue;
+    for (std::uint64_t k = m.row_start[I]; k < m.row_start[I + 1]; ++k) {
+      const double F = m.F(I, k);
+      if (F > 0 && !visit(I, static_cast<std::size_t>(m.column[k]), F)) return false;
+    }
+  }
+  return true;
+}
+
 /// A NumPy shape tuple: "(3, 3)", "(2,)", "()". Built by append: GCC 12's -Wrestrict misfires
 /// on `"(" + std::string&&`.
 std::string npy_shape(std::initializer_list<std::size_t> dims) {
@@ -118,18 +132,19 @@ std::string npy_vector(const std::string& descr, const std::vector<T>& v) {
   return s;
 }
 
-std::uint32_t crc32(std::string_view bytes) {
+/// CRC-32 (zip's) of bytes appended to a running value c (start: 0).
+std::uint32_t crc32(std::uint32_t c, const char* bytes, std::size_t n) {
   static const auto table = [] {
     std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t n = 0; n < 256; ++n) {
-      std::uint32_t c = n;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[n] = c;
+    for (std::uint32_t k = 0; k < 256; ++k) {
+      std::uint32_t v = k;
+      for (int b = 0; b < 8; ++b) v = (v & 1) ? 0xEDB88320u ^ (v >> 1) : v >> 1;
+      t[k] = v;
     }
     return t;
   }();
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (unsigned char b : bytes) c = table[(c ^ b) & 0xff] ^ (c >> 8);
+  c ^= 0xFFFFFFFFu;
+  for (std::size_t k = 0; k < n; ++k) c = table[(c ^ static_cast<unsigned char>(bytes[k])) & 0xff] ^ (c >> 8);
   return c ^ 0xFFFFFFFFu;
 }
 
@@ -137,50 +152,223 @@ void le(std::string& s, std::uint64_t v, int bytes) {
   for (int k = 0; k < bytes; ++k) s += static_cast<char>((v >> (8 * k)) & 0xff);
 }
 
-/// A zip archive of stored (uncompressed) entries, as numpy.load reads an .npz.
-std::string zip_stored(const std::vector<std::pair<std::string, std::string>>& entries) {
-  std::string out, central;
-  for (const auto& [name, data] : entries) {
-    const std::uint32_t crc = crc32(data);
-    const std::size_t offset = out.size();
+/// Receives a member's bytes piece by piece; false stops (a failed write).
+using ByteSink = std::function<bool(const char*, std::size_t)>;
+
+/// A stored zip member whose `size` bytes `produce` hands to a sink, the same every call (it is
+/// called twice: for the CRC, which the local header needs first, then to write).
+struct ZipMember {
+  std::string name;
+  std::uint64_t size = 0;
+  std::function<bool(const ByteSink&)> produce;
+};
+
+/// A zip archive of stored (uncompressed) members, as numpy.load reads an .npz, written to f
+/// without holding any member in memory.
+bool write_zip(std::FILE* f, const std::vector<ZipMember>& members) {
+  std::string central;
+  std::uint64_t offset = 0;
+  for (const auto& mb : members) {
+    std::uint32_t crc = 0;
+    mb.produce([&](const char* p, std::size_t n) { return crc = crc32(crc, p, n), true; });
     // Local file header: version 2.0, no flags, method 0 (stored), DOS time 1980-01-01 00:00.
-    le(out, 0x04034b50, 4), le(out, 20, 2), le(out, 0, 2), le(out, 0, 2), le(out, 0, 2), le(out, 0x21, 2);
-    le(out, crc, 4), le(out, data.size(), 4), le(out, data.size(), 4), le(out, name.size(), 2), le(out, 0, 2);
-    out += name;
-    out += data;
+    std::string h;
+    le(h, 0x04034b50, 4), le(h, 20, 2), le(h, 0, 2), le(h, 0, 2), le(h, 0, 2), le(h, 0x21, 2);
+    le(h, crc, 4), le(h, mb.size, 4), le(h, mb.size, 4), le(h, mb.name.size(), 2), le(h, 0, 2);
+    h += mb.name;
+    if (!put_line(f, h)) return false;
+    std::uint64_t written = 0;
+    if (!mb.produce([&](const char* p, std::size_t n) { return written += n, std::fwrite(p, 1, n, f) == n; }) ||
+        written != mb.size)
+      return false;
     le(central, 0x02014b50, 4), le(central, 20, 2), le(central, 20, 2), le(central, 0, 2), le(central, 0, 2);
-    le(central, 0, 2), le(central, 0x21, 2), le(central, crc, 4), le(central, data.size(), 4);
-    le(central, data.size(), 4), le(central, name.size(), 2), le(central, 0, 2), le(central, 0, 2);
+    le(central, 0, 2), le(central, 0x21, 2), le(central, crc, 4), le(central, mb.size, 4);
+    le(central, mb.size, 4), le(central, mb.name.size(), 2), le(central, 0, 2), le(central, 0, 2);
     le(central, 0, 2), le(central, 0, 2), le(central, 0, 4), le(central, offset, 4);
-    central += name;
+    central += mb.name;
+    offset += h.size() + mb.size;
   }
-  const std::size_t cd_offset = out.size();
-  out += central;
-  le(out, 0x06054b50, 4), le(out, 0, 2), le(out, 0, 2), le(out, entries.size(), 2), le(out, entries.size(), 2);
-  le(out, central.size(), 4), le(out, cd_offset, 4), le(out, 0, 2);
+  std::string end = central;
+  le(end, 0x06054b50, 4), le(end, 0, 2), le(end, 0, 2), le(end, members.size(), 2), le(end, members.size(), 2);
+  le(end, central.size(), 4), le(end, offset, 4), le(end, 0, 2);
+  return put_line(f, end);
+}
+
+/// Values of type T handed to a sink in buffered pieces.
+template <class T>
+class Pieces {
+ public:
+  explicit Pieces(const ByteSink& sink) : sink_(sink) { buf_.reserve(kSize); }
+  bool add(T v) {
+    buf_.push_back(v);
+    return buf_.size() < kSize || flush();
+  }
+  bool flush() {
+    const bool ok = buf_.empty() || sink_(reinterpret_cast<const char*>(buf_.data()), buf_.size() * sizeof(T));
+    buf_.clear();
+    return ok;
+  }
+
+ private:
+  static constexpr std::size_t kSize = 1 << 14;
+  const ByteSink& sink_;
+  std::vector<T> buf_;
+};
+
+/// A member holding a .npy header and then values produced by `each(pieces)`.
+template <class T, class Each>
+ZipMember npy_member(std::string name, const std::string& descr, std::uint64_t count, Each each) {
+  const std::string h = npy_header(descr, npy_shape({static_cast<std::size_t>(count)}), false);
+  return {std::move(name), h.size() + count * sizeof(T), [h, each](const ByteSink& sink) {
+            if (!sink(h.data(), h.size())) return false;
+            Pieces<T> p(sink);
+            return each(p) && p.flush();
+          }};
+}
+
+/// A member of fixed bytes.
+ZipMember bytes_member(std::string name, std::string bytes) {
+  const std::uint64_t n = bytes.size();
+  return {std::move(name), n, [b = std::move(bytes)](const ByteSink& sink) { return sink(b.data(), b.size()); }};
+}
+
+/// SciPy CSR members of m's F_IJ > 0 (each array produced from the matrix as it is written).
+template <class Index, class M>
+std::vector<ZipMember> npz_csr(const M& m, std::size_t nnz, const std::string& index_descr) {
+  std::string shape = npy_header("<i8", npy_shape({2}), false);
+  for (int k = 0; k < 2; ++k) le(shape, m.rows, 8);
+  std::vector<ZipMember> out;
+  out.push_back(npy_member<Index>("indices.npy", index_descr, nnz, [&m](Pieces<Index>& p) {
+    return for_each_positive(m, [&](std::size_t, std::size_t J, double) { return p.add(static_cast<Index>(J)); });
+  }));
+  out.push_back(npy_member<Index>("indptr.npy", index_descr, m.rows + 1, [&m](Pieces<Index>& p) {
+    std::vector<Index> count(m.rows, 0);
+    for_each_positive(m, [&](std::size_t I, std::size_t, double) { return ++count[I], true; });
+    Index at = 0;
+    if (!p.add(at)) return false;
+    for (const Index c : count)
+      if (!p.add(at += c)) return false;
+    return true;
+  }));
+  out.push_back(bytes_member("format.npy", npy_header("|S3", npy_shape({}), false) + "csr"));
+  out.push_back(bytes_member("shape.npy", shape));
+  out.push_back(npy_member<double>("data.npy", "<f8", nnz, [&m](Pieces<double>& p) {
+    return for_each_positive(m, [&](std::size_t, std::size_t, double F) { return p.add(F); });
+  }));
   return out;
 }
 
-template <class Index>
-std::string npz_csr(const solver::ViewFactorMatrix& m, const std::string& index_descr) {
-  std::vector<double> data;
-  std::vector<Index> indices, indptr{0};
-  indptr.reserve(m.rows + 1);
-  for (std::size_t I = 0; I < m.rows; ++I) {
-    if (m.area[I] > 0)
-      for (std::size_t J = 0; J < m.rows; ++J)
-        if (const double F = m.F(I, J); F > 0) {
-          data.push_back(F);
-          indices.push_back(static_cast<Index>(J));
-        }
-    indptr.push_back(static_cast<Index>(data.size()));
+template <class M>
+std::size_t count_positive(const M& m) {
+  std::size_t nnz = 0;
+  for_each_positive(m, [&](std::size_t, std::size_t, double) { return ++nnz, true; });
+  return nnz;
+}
+
+/// The CSV, Matrix Market and .npz writers, for a dense or a sparse matrix.
+template <class M>
+Status csv_of(const std::filesystem::path& path, const M& m, std::span<const MatrixRowLabel> labels) {
+  const bool named = labels.size() == m.rows && m.rows > 0;
+  std::vector<std::string> names;
+  if (named)
+    for (const auto& l : labels) names.push_back(csv_field(l.name));
+  return write_file(path, [&](std::FILE* f) {
+    if (std::fputs(named ? "i,j,F_ij,name_i,name_j,area_i_m2\n" : "i,j,F_ij\n", f) < 0) return false;
+    char line[96];
+    return for_each_positive(m, [&](std::size_t I, std::size_t J, double F) {
+      char* const end = line + sizeof line;
+      char* p = put(put(put(line, end, I, ','), end, J, ','), end, F, named ? ',' : '\n');
+      if (!p || std::fwrite(line, 1, static_cast<std::size_t>(p - line), f) != static_cast<std::size_t>(p - line))
+        return false;
+      return !named || put_line(f, names[I] + "," + names[J] + "," + shortest(m.area[I]) + "\n");
+    });
+  });
+}
+
+template <class M>
+Status mtx_of(const std::filesystem::path& path, const M& m, std::span<const MatrixRowLabel> labels) {
+  const std::size_t nnz = count_positive(m);
+  return write_file(path, [&](std::FILE* f) {
+    std::string head = "%%MatrixMarket matrix coordinate real general\n"
+                       "% cellrad view factors F_ij (row i sees column j), 1-based\n";
+    if (labels.size() == m.rows)
+      for (std::size_t I = 0; I < m.rows; ++I) {
+        std::string name = labels[I].name;
+        for (char& c : name)
+          if (c == '\n' || c == '\r') c = ' ';
+        head += "% row " + std::to_string(I + 1) + ": area_m2 " + shortest(labels[I].area_m2) + " " + name + "\n";
+      }
+    head += std::to_string(m.rows) + " " + std::to_string(m.rows) + " " + std::to_string(nnz) + "\n";
+    if (!put_line(f, head)) return false;
+    char line[96];
+    return for_each_positive(m, [&](std::size_t I, std::size_t J, double F) {
+      char* const end = line + sizeof line;
+      char* p = put(put(put(line, end, I + 1, ' '), end, J + 1, ' '), end, F, '\n');
+      return p && std::fwrite(line, 1, static_cast<std::size_t>(p - line), f) == static_cast<std::size_t>(p - line);
+    });
+  });
+}
+
+template <class M>
+Status npz_of(const std::filesystem::path& path, const M& m) {
+  const std::size_t nnz = count_positive(m);
+  // Zip entries and offsets without Zip64 are 32-bit: the data array (8 bytes an entry) bounds it.
+  if (static_cast<double>(nnz) * 12 + static_cast<double>(m.rows) * 8 > 4.0e9)
+    return Error{ErrorKind::BadInput,
+                 std::to_string(nnz) + " non-zero factors exceed what an .npz without Zip64 holds (4 GiB); "
+                 "write .mtx instead", path.string(), 0};
+  const bool wide = nnz > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()) ||
+                    m.rows > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
+  const auto members = wide ? npz_csr<std::int64_t>(m, nnz, "<i8") : npz_csr<std::int32_t>(m, nnz, "<i4");
+  return write_file(path, [&](std::FILE* f) { return write_zip(f, members); });
+}
+
+/// The sidecar JSON of a matrix file.
+Status write_sidecar(const std::filesystem::path& path, std::size_t rows, const char* how,
+                     std::span<const MatrixRowLabel> labels) {
+  nlohmann::json j;
+  j["matrix"] = path.filename().string();
+  j["rows"] = rows;
+  j["load"] = how;
+  auto& out = j["surfaces"] = nlohmann::json::array();
+  for (std::size_t I = 0; I < labels.size(); ++I) {
+    nlohmann::json r = {{"index", I}, {"name", labels[I].name}, {"area_m2", labels[I].area_m2},
+                        {"group", labels[I].group}};
+    if (labels[I].face >= 0) {
+      r["face"] = labels[I].face;
+      r["material"] = labels[I].material;
+      r["location"] = labels[I].location;
+    }
+    out.push_back(std::move(r));
   }
-  const std::vector<std::int64_t> shape{static_cast<std::int64_t>(m.rows), static_cast<std::int64_t>(m.rows)};
-  return zip_stored({{"indices.npy", npy_vector(index_descr, indices)},
-                     {"indptr.npy", npy_vector(index_descr, indptr)},
-                     {"format.npy", npy_header("|S3", npy_shape({}), false) + "csr"},
-                     {"shape.npy", npy_vector("<i8", shape)},
-                     {"data.npy", npy_vector("<f8", data)}});
+  return write_text_atomically(matrix_sidecar_path(path), j.dump(1) + "\n");
+}
+
+constexpr const char* kLoadCsv = "pandas.read_csv(path): one line per F_ij > 0, rows i and columns j 0-based";
+constexpr const char* kLoadNpy = "numpy.load(path): F[i, j], rows and columns 0-based";
+constexpr const char* kLoadMtx = "scipy.io.mmread(path): coordinate entries 1-based in the file, 0-based once read";
+constexpr const char* kLoadNpz = "scipy.sparse.load_npz(path): CSR, F[i, j] 0-based";
+
+/// The matrix in the format of path's extension and its sidecar; .npy only from a dense matrix.
+template <class M>
+Status matrix_of(const std::filesystem::path& path, const M& m, std::span<const MatrixRowLabel> labels) {
+  auto format = matrix_format(path);
+  if (!format) return format.error();
+  Status st;
+  const char* how = "";
+  switch (*format) {
+    case MatrixFormat::Csv: st = csv_of(path, m, labels), how = kLoadCsv; break;
+    case MatrixFormat::Npy:
+      if constexpr (std::is_same_v<M, solver::ViewFactorMatrix>) st = write_view_factor_npy(path, m), how = kLoadNpy;
+      else
+        return Error{ErrorKind::BadInput, "a sparse matrix is written as .csv, .mtx or .npz, not as dense .npy",
+                     path.string(), 0};
+      break;
+    case MatrixFormat::Mtx: st = mtx_of(path, m, labels), how = kLoadMtx; break;
+    case MatrixFormat::Npz: st = npz_of(path, m), how = kLoadNpz; break;
+  }
+  if (!st) return st;
+  return write_sidecar(path, m.rows, how, labels);
 }
 
 }  // namespace
@@ -225,64 +413,17 @@ std::filesystem::path matrix_sidecar_path(const std::filesystem::path& matrix) {
 
 Status write_view_factor_matrix(const std::filesystem::path& path, const solver::ViewFactorMatrix& m,
                                 std::span<const MatrixRowLabel> labels) {
-  auto format = matrix_format(path);
-  if (!format) return format.error();
-  Status st;
-  const char* how = "";
-  switch (*format) {
-    case MatrixFormat::Csv:
-      st = write_view_factor_csv(path, m, labels);
-      how = "pandas.read_csv(path): one line per F_ij > 0, rows i and columns j 0-based";
-      break;
-    case MatrixFormat::Npy:
-      st = write_view_factor_npy(path, m);
-      how = "numpy.load(path): F[i, j], rows and columns 0-based";
-      break;
-    case MatrixFormat::Mtx:
-      st = write_view_factor_mtx(path, m, labels);
-      how = "scipy.io.mmread(path): coordinate entries 1-based in the file, 0-based once read";
-      break;
-    case MatrixFormat::Npz:
-      st = write_view_factor_npz(path, m);
-      how = "scipy.sparse.load_npz(path): CSR, F[i, j] 0-based";
-      break;
-  }
-  if (!st) return st;
-  nlohmann::json j;
-  j["matrix"] = path.filename().string();
-  j["rows"] = m.rows;
-  j["load"] = how;
-  auto& rows = j["surfaces"] = nlohmann::json::array();
-  for (std::size_t I = 0; I < labels.size(); ++I) {
-    nlohmann::json r = {{"index", I}, {"name", labels[I].name}, {"area_m2", labels[I].area_m2},
-                        {"group", labels[I].group}};
-    if (labels[I].face >= 0) {
-      r["face"] = labels[I].face;
-      r["material"] = labels[I].material;
-      r["location"] = labels[I].location;
-    }
-    rows.push_back(std::move(r));
-  }
-  return write_text_atomically(matrix_sidecar_path(path), j.dump(1) + "\n");
+  return matrix_of(path, m, labels);
+}
+
+Status write_view_factor_matrix(const std::filesystem::path& path, const solver::SparseViewFactorMatrix& m,
+                                std::span<const MatrixRowLabel> labels) {
+  return matrix_of(path, m, labels);
 }
 
 Status write_view_factor_csv(const std::filesystem::path& path, const solver::ViewFactorMatrix& m,
                              std::span<const MatrixRowLabel> labels) {
-  const bool named = labels.size() == m.rows && m.rows > 0;
-  std::vector<std::string> names;
-  if (named)
-    for (const auto& l : labels) names.push_back(csv_field(l.name));
-  return write_file(path, [&](std::FILE* f) {
-    if (std::fputs(named ? "i,j,F_ij,name_i,name_j,area_i_m2\n" : "i,j,F_ij\n", f) < 0) return false;
-    char line[96];
-    return for_each_positive(m, [&](std::size_t I, std::size_t J, double F) {
-      char* const end = line + sizeof line;
-      char* p = put(put(put(line, end, I, ','), end, J, ','), end, F, named ? ',' : '\n');
-      if (!p || std::fwrite(line, 1, static_cast<std::size_t>(p - line), f) != static_cast<std::size_t>(p - line))
-        return false;
-      return !named || put_line(f, names[I] + "," + names[J] + "," + shortest(m.area[I]) + "\n");
-    });
-  });
+  return csv_of(path, m, labels);
 }
 
 Status write_view_factor_npy(const std::filesystem::path& path, const solver::ViewFactorMatrix& m) {
@@ -301,41 +442,11 @@ Status write_view_factor_npy(const std::filesystem::path& path, const solver::Vi
 
 Status write_view_factor_mtx(const std::filesystem::path& path, const solver::ViewFactorMatrix& m,
                              std::span<const MatrixRowLabel> labels) {
-  std::size_t nnz = 0;
-  for_each_positive(m, [&](std::size_t, std::size_t, double) { return ++nnz, true; });
-  return write_file(path, [&](std::FILE* f) {
-    std::string head = "%%MatrixMarket matrix coordinate real general\n"
-                       "% cellrad view factors F_ij (row i sees column j), 1-based\n";
-    if (labels.size() == m.rows)
-      for (std::size_t I = 0; I < m.rows; ++I) {
-        std::string name = labels[I].name;
-        for (char& c : name)
-          if (c == '\n' || c == '\r') c = ' ';
-        head += "% row " + std::to_string(I + 1) + ": area_m2 " + shortest(labels[I].area_m2) + " " + name + "\n";
-      }
-    head += std::to_string(m.rows) + " " + std::to_string(m.rows) + " " + std::to_string(nnz) + "\n";
-    if (!put_line(f, head)) return false;
-    char line[96];
-    return for_each_positive(m, [&](std::size_t I, std::size_t J, double F) {
-      char* const end = line + sizeof line;
-      char* p = put(put(put(line, end, I + 1, ' '), end, J + 1, ' '), end, F, '\n');
-      return p && std::fwrite(line, 1, static_cast<std::size_t>(p - line), f) == static_cast<std::size_t>(p - line);
-    });
-  });
+  return mtx_of(path, m, labels);
 }
 
 Status write_view_factor_npz(const std::filesystem::path& path, const solver::ViewFactorMatrix& m) {
-  std::size_t nnz = 0;
-  for_each_positive(m, [&](std::size_t, std::size_t, double) { return ++nnz, true; });
-  // Zip entries and offsets without Zip64 are 32-bit: the data array (8 bytes an entry) bounds it.
-  if (static_cast<double>(nnz) * 12 + static_cast<double>(m.rows) * 8 > 4.0e9)
-    return Error{ErrorKind::BadInput,
-                 std::to_string(nnz) + " non-zero factors exceed what an .npz without Zip64 holds (4 GiB); "
-                 "write .mtx instead", path.string(), 0};
-  const bool wide = nnz > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()) ||
-                    m.rows > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
-  const std::string zip = wide ? npz_csr<std::int64_t>(m, "<i8") : npz_csr<std::int32_t>(m, "<i4");
-  return write_bytes_atomically(path, zip);
+  return npz_of(path, m);
 }
 
 Status write_pair_report(const std::filesystem::path& path, const solver::ViewFactorMatrix& m) {

@@ -139,6 +139,13 @@ class MatrixBuilder {
   /// Column J (the patches of row J as shooters) of m.
   void fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods);
   void fill_column_values(std::size_t J, const Column& col);
+  /// Column J's exchange areas into acc[0, rows) (symmetric_: only [J + 1, rows) is meaningful),
+  /// the row errors as fill_column adds them; no per-entry arrays.
+  void fill_sparse_column(std::size_t J, double* acc);
+  /// The facing receivers of shooter i over all patches (an upper bound of its non-zero
+  /// entries); needs only patch_bounds (bounds_only).
+  [[nodiscard]] std::uint64_t facing_receivers(std::size_t i);
+  void bounds_only() { patch_bounds(); }
   /// symmetric_: the entries above the diagonal from those below.
   void mirror_upper(ViewFactorMatrix& m) const;
   /// The per-thread statistics into the matrix's.
@@ -233,6 +240,8 @@ class MatrixBuilder {
     std::vector<double> max;
   };
   void add_row_error(RowErrors& r, std::size_t I, double exchange_error) const;
+  /// Column J's estimates (errors[I], exchange units) into the per-thread row sums and maxima.
+  void add_column_errors(std::size_t J, const std::vector<double>& errors);
   tbb::enumerable_thread_specific<RowErrors> row_errors_;
   tbb::enumerable_thread_specific<ShooterScratch> scratch_;
   tbb::combinable<LocalStats> stats_;
@@ -843,12 +852,33 @@ void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_me
   // Symmetric: column J holds rows > J; each such entry also stands for its mirror (J, I).
   const std::size_t first = symmetric_ ? J + 1 : 0;
   if (!m.error.empty()) std::copy(errors.begin() + first, errors.end(), m.error.begin() + J * rows + first);
+  add_column_errors(J, errors);
+  if (symmetric_ && !m.error.empty()) m.error[J * rows + J] = 0.0;
+}
+
+void MatrixBuilder::add_column_errors(std::size_t J, const std::vector<double>& errors) {
   auto& re = row_errors_.local();
-  for (std::size_t I = first; I < rows; ++I) {
+  for (std::size_t I = symmetric_ ? J + 1 : 0; I < rows_; ++I) {
     add_row_error(re, I, errors[I]);
     if (symmetric_) add_row_error(re, J, errors[I]);
   }
-  if (symmetric_ && !m.error.empty()) m.error[J * rows + J] = 0.0;
+}
+
+void MatrixBuilder::fill_sparse_column(std::size_t J, double* acc) {
+  std::vector<double> errors(adaptive_ ? rows_ : 0, 0.0);
+  fill_column_values(J, Column{acc, adaptive_ ? errors.data() : nullptr});
+  if (adaptive_) add_column_errors(J, errors);
+}
+
+std::uint64_t MatrixBuilder::facing_receivers(std::size_t i) {
+  auto& cls = scratch_.local().cls;
+  cls.resize(N_);
+  const detail::PatchPlanes planes{scene_.cx.data(), scene_.cy.data(), scene_.cz.data(), scene_.nx.data(),
+                                   scene_.ny.data(), scene_.nz.data(), plane_d_.data(), radius_.data(), N_};
+  detail::classify_patch_pairs(planes, i, eps_, cls.data());
+  std::uint64_t n = 0;
+  for (std::size_t j = 0; j < N_; ++j) n += cls[j] != detail::kPairZero && row_of_patch_[j] != kObstructionOnly;
+  return n;
 }
 
 void MatrixBuilder::fill_column_values(std::size_t J, const Column& col) {
@@ -953,6 +983,62 @@ void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t
 #endif
 }
 
+/// The per-row areas of a matrix over `rows` rows.
+std::vector<double> row_areas(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
+                              std::size_t rows) {
+  std::vector<double> area(rows, 0.0);
+  for (std::size_t p = 0; p < scene.size(); ++p)
+    if (row_of_patch[p] != kObstructionOnly) area[row_of_patch[p]] += scene.area[p];
+  return area;
+}
+
+/// The sparse build's columns of scratch per block: about kSparseBlockBytes of them, at least
+/// kSparseBlockMin (parallelism within the block), at most kSparseBlockMax. Performance settings;
+/// the entries do not depend on them (each column is one task, as in the dense build).
+constexpr double kSparseBlockBytes = 64.0 * (1 << 20);
+constexpr std::size_t kSparseBlockMin = 8, kSparseBlockMax = 256;
+std::size_t sparse_block_columns(std::size_t rows) {
+  const double fit = kSparseBlockBytes / (8.0 * static_cast<double>(std::max<std::size_t>(rows, 1)));
+  return std::min(std::max(rows, std::size_t{1}),
+                  std::clamp(static_cast<std::size_t>(fit), kSparseBlockMin, kSparseBlockMax));
+}
+/// Shooters the estimate classifies (spread evenly over the patches). A cost/accuracy setting:
+/// each costs one pass over the patches.
+constexpr std::size_t kSparseEstimateShooters = 256;
+
+/// ViewFactorOptions::on_progress, called from the worker that finished a column, one at a time,
+/// at most every progress_every_s.
+class ColumnProgress {
+ public:
+  ColumnProgress(const ViewFactorOptions& o, std::size_t total, std::chrono::steady_clock::time_point t0)
+      : o_(o), total_(total), t0_(t0), next_s_(o.progress_every_s) {}
+  void column_done() {
+    const std::size_t d = done_.fetch_add(1, std::memory_order_relaxed) + 1;
+    if (!o_.on_progress || !mutex_.try_lock()) return;  // a column costs far more than this
+    const std::lock_guard<std::mutex> held(mutex_, std::adopt_lock);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    if (s >= next_s_) {
+      next_s_ = s + o_.progress_every_s;
+      o_.on_progress(d, total_, s);
+    }
+  }
+
+ private:
+  const ViewFactorOptions& o_;
+  std::size_t total_;
+  std::chrono::steady_clock::time_point t0_;
+  double next_s_;
+  std::atomic<std::size_t> done_{0};
+  std::mutex mutex_;
+};
+
+/// One block of columns, compressed: column J0 + t's entries are [start[t], start[t + 1]).
+struct SparseColumns {
+  std::vector<std::uint64_t> start;
+  std::vector<std::uint32_t> row;
+  std::vector<double> value;
+};
+
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
 /// buffers not initialised here: a fresh exchange buffer reads as zeros (calloc, `zeroed`: its
 /// pages are first touched by the columns' tasks, in parallel), a reused one is zeroed by each
@@ -967,9 +1053,7 @@ ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const s
   }
   zeroed = m.exchange.capacity() == 0;  // the resize below allocates fresh storage
   m.rows = rows;
-  m.area.assign(rows, 0.0);
-  for (std::size_t p = 0; p < scene.size(); ++p)
-    if (row_of_patch[p] != kObstructionOnly) m.area[row_of_patch[p]] += scene.area[p];
+  m.area = row_areas(scene, row_of_patch, rows);
   m.exchange.resize(rows * rows);
   advise_huge_pages(m.exchange.data(), m.exchange.size() * sizeof(double));
   if (adaptive && pair_methods) {  // every entry's estimate, for the pair report
@@ -1004,26 +1088,145 @@ Expected<ViewFactorMatrix> view_factor_matrix(const partition::FrozenScene& scen
   MatrixBuilder builder(scene, row_of_patch, rows, o);
   builder.set_zeroed(zeroed);
   if (auto st = builder.prepare(m.stats); !st) return st.error();
-  std::atomic<std::size_t> done{0};
-  std::mutex progress_mutex;
-  double next_progress_s = options.progress_every_s;
+  ColumnProgress progress(options, rows, t0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 1), [&](const auto& range) {
     for (std::size_t J = range.begin(); J != range.end(); ++J) {
       builder.fill_column(J, m, options.pair_methods);
-      const std::size_t d = done.fetch_add(1, std::memory_order_relaxed) + 1;
-      if (!options.on_progress || !progress_mutex.try_lock()) continue;  // a column costs far more than this
-      const std::lock_guard<std::mutex> held(progress_mutex, std::adopt_lock);
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (s >= next_progress_s) {
-        next_progress_s = s + options.progress_every_s;
-        options.on_progress(d, rows, s);
-      }
+      progress.column_done();
     }
   });
   builder.mirror_upper(m);
   builder.collect_stats(m.stats);
   builder.collect_row_errors(m);
   m.symmetric = builder.symmetric();
+  m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return m;
+}
+
+Expected<SparseEstimate> estimate_sparse_view_factors(const partition::FrozenScene& scene,
+                                                      std::span<const std::uint32_t> row_of_patch, std::size_t rows,
+                                                      const ViewFactorOptions& options) {
+  FormFactorOptions o = options.pair;
+  if (auto st = check_inputs(scene, row_of_patch, rows, o); !st) return st.error();
+  if (!(o.length_scale_m > 0)) o.length_scale_m = scene.diagonal;
+  MatrixBuilder builder(scene, row_of_patch, rows, o);
+  builder.bounds_only();
+  std::vector<std::uint32_t> shooters;
+  for (std::size_t p = 0; p < scene.size(); ++p)
+    if (row_of_patch[p] != kObstructionOnly) shooters.push_back(static_cast<std::uint32_t>(p));
+  SparseEstimate e;
+  const std::size_t n = std::min(shooters.size(), kSparseEstimateShooters);
+  std::vector<std::uint64_t> facing(n, 0);
+  tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
+    facing[k] = builder.facing_receivers(shooters[k * shooters.size() / n]);
+  });
+  double sum = 0;
+  for (auto f : facing) sum += static_cast<double>(f);
+  e.sampled = n;
+  const double r = static_cast<double>(rows);
+  e.entries = n > 0 ? std::min(r * r, sum / static_cast<double>(n) * static_cast<double>(shooters.size())) : 0.0;
+  // Symmetric (adaptive, one patch a row): the rows (12 bytes an entry) and the lower half (6);
+  // otherwise the columns and their transpose (12 + 12).
+  const bool symmetric = o.tolerance > 0 && rows == shooters.size();
+  e.bytes_per_entry = symmetric ? 18.0 : 24.0;
+  e.bytes = e.entries * e.bytes_per_entry + 8.0 * r * static_cast<double>(sparse_block_columns(rows)) + 40.0 * r;
+  return e;
+}
+
+// Blocks of columns in parallel (each column one task, as in the dense build: the same entries
+// bit for bit, for any thread count), each block compressed to its non-zero entries; then the rows
+// assembled from the columns. Symmetric: column J holds rows I > J only (L, below the diagonal),
+// and row I is L's row I (columns J < I, from the columns before it) then L's column I (columns
+// J > I), the entries the dense build mirrors.
+Expected<SparseViewFactorMatrix> sparse_view_factor_matrix(const partition::FrozenScene& scene,
+                                                           std::span<const std::uint32_t> row_of_patch,
+                                                           std::size_t rows, const ViewFactorOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (options.pair_methods)
+    return Error{ErrorKind::SolverFailure, "the sparse matrix keeps no per-pair methods (pair report)", "", 0};
+  FormFactorOptions o = options.pair;
+  if (auto st = check_inputs(scene, row_of_patch, rows, o); !st) return st.error();
+  if (!(o.length_scale_m > 0)) o.length_scale_m = scene.diagonal;
+  SparseViewFactorMatrix m;
+  m.rows = rows;
+  m.area = row_areas(scene, row_of_patch, rows);
+  MatrixBuilder builder(scene, row_of_patch, rows, o);
+  if (auto st = builder.prepare(m.stats); !st) return st.error();
+  const bool sym = builder.symmetric();
+  const std::size_t B = sparse_block_columns(rows);
+  std::vector<double> block(B * rows);
+  std::vector<SparseColumns> blocks;
+  ColumnProgress progress(options, rows, t0);
+  for (std::size_t J0 = 0; J0 < rows; J0 += B) {
+    const std::size_t n = std::min(B, rows - J0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), [&](const auto& range) {
+      for (std::size_t t = range.begin(); t != range.end(); ++t) {
+        builder.fill_sparse_column(J0 + t, &block[t * rows]);
+        progress.column_done();
+      }
+    });
+    SparseColumns c;
+    c.start.assign(n + 1, 0);
+    for (std::size_t t = 0; t < n; ++t) {
+      const double* col = &block[t * rows];
+      std::uint64_t k = 0;
+      for (std::size_t I = sym ? J0 + t + 1 : 0; I < rows; ++I) k += col[I] != 0;
+      c.start[t + 1] = c.start[t] + k;
+    }
+    c.row.resize(c.start[n]);
+    c.value.resize(c.start[n]);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t t) {
+      const double* col = &block[t * rows];
+      std::uint64_t k = c.start[t];
+      for (std::size_t I = sym ? J0 + t + 1 : 0; I < rows; ++I)
+        if (col[I] != 0) {
+          c.row[k] = static_cast<std::uint32_t>(I);
+          c.value[k++] = col[I];
+        }
+    });
+    blocks.push_back(std::move(c));
+  }
+  std::vector<double>().swap(block);
+  // Entries per row: from every column's rows; symmetric, also row I's own column (its mirror).
+  std::vector<std::uint64_t> count(rows + 1, 0);
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& c = blocks[b];
+    for (const auto I : c.row) ++count[I];
+    if (sym)
+      for (std::size_t t = 0; t + 1 < c.start.size(); ++t) count[b * B + t] += c.start[t + 1] - c.start[t];
+  }
+  m.row_start.assign(rows + 1, 0);
+  for (std::size_t I = 0; I < rows; ++I) m.row_start[I + 1] = m.row_start[I] + count[I];
+  m.column.resize(m.row_start[rows]);
+  m.exchange.resize(m.row_start[rows]);
+  std::vector<std::uint64_t> cursor(m.row_start.begin(), m.row_start.end() - 1);
+  for (std::size_t b = 0; b < blocks.size(); ++b) {  // columns in order: each row's columns ascend
+    const auto& c = blocks[b];
+    for (std::size_t t = 0; t + 1 < c.start.size(); ++t)
+      for (std::uint64_t k = c.start[t]; k < c.start[t + 1]; ++k) {
+        const std::uint64_t at = cursor[c.row[k]]++;
+        m.column[at] = static_cast<std::uint32_t>(b * B + t);
+        m.exchange[at] = c.value[k];
+      }
+  }
+  if (sym)  // row I after its columns J < I: its own column's entries (J > I), ascending
+    tbb::parallel_for(std::size_t{0}, blocks.size(), [&](std::size_t b) {
+      const auto& c = blocks[b];
+      for (std::size_t t = 0; t + 1 < c.start.size(); ++t) {
+        std::uint64_t at = cursor[b * B + t];
+        for (std::uint64_t k = c.start[t]; k < c.start[t + 1]; ++k, ++at) {
+          m.column[at] = c.row[k];
+          m.exchange[at] = c.value[k];
+        }
+      }
+    });
+  blocks.clear();
+  builder.collect_stats(m.stats);
+  ViewFactorMatrix errors;  // collect_row_errors' target: only its per-row vectors
+  builder.collect_row_errors(errors);
+  m.row_error_sum = std::move(errors.row_error_sum);
+  m.row_error_max = std::move(errors.row_error_max);
+  m.symmetric = sym;
   m.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
 }

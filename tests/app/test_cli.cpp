@@ -482,8 +482,10 @@ BOOST_AUTO_TEST_CASE(viewfactors_runs_the_triage_first) {
   BOOST_TEST(!fs::exists(refused));
 }
 
-// A 14400-face grid asks for 2.07·10^8 entries × 8 bytes = 1.66 GB: refused at once under 1 GiB
-// of address space, with the size, instead of std::bad_alloc. (AddressSanitizer reserves terabytes.)
+// A 14400-face grid asks for 2.07·10^8 entries × 8 bytes = 1.66 GB dense: refused at once under
+// 1 GiB of address space, with the size and the sparse way out, instead of std::bad_alloc.
+// (AddressSanitizer reserves terabytes.) The same grid as .mtx is computed sparse: the faces are
+// coplanar, no pair faces another, 0 entries, and it fits.
 BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_matrix_beyond_the_memory_with_its_size) {
   if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
     BOOST_TEST_MESSAGE("skipped: " << why);
@@ -499,12 +501,25 @@ BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_matrix_beyond_the_memory_with_its_siz
       obj << "f " << a << " " << a + 1 << " " << a + kSide + 2 << " " << a + kSide + 1 << "\n";
     }
   write("grid.obj", obj.str());
-  const auto out = dir() / "grid.mtx";
+  const auto out = dir() / "grid.npy";
   const auto r = ::cellrad::testing::run_cellrad_limited(
       dir(), 1ll << 30, "viewfactors " + (dir() / "grid.obj").string() + " -q -o " + out.string());
   BOOST_TEST(r.code == 2);
   BOOST_TEST(r.err.find("a 14400-row view-factor matrix asks for 1.66 GB (14400² × 8 bytes)") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("a sparse output (-o F.npz or F.mtx) is computed without the N² matrix") != std::string::npos, r.err);
   BOOST_TEST(!fs::exists(out));
+  const auto mtx = dir() / "grid.mtx";
+  const auto s = ::cellrad::testing::run_cellrad_limited(
+      dir(), 1ll << 30, "viewfactors " + (dir() / "grid.obj").string() + " -q -o " + mtx.string());
+  BOOST_TEST(s.code == 0, s.err);
+  BOOST_TEST(slurp(mtx).find("\n14400 14400 0\n") != std::string::npos);
+  // With an option that needs the dense matrix the sparse file is refused as dense, saying why.
+  const auto pr = ::cellrad::testing::run_cellrad_limited(
+      dir(), 1ll << 30, "viewfactors " + (dir() / "grid.obj").string() + " -q -o " + (dir() / "grid2.mtx").string() +
+                            " --pair-report " + (dir() / "grid_pairs.csv").string());
+  BOOST_TEST(pr.code == 2);
+  BOOST_TEST(pr.err.find("--enforce-closure, --pair-report and the grey-body options need the dense matrix") !=
+                 std::string::npos, pr.err);
 }
 
 /// Two L × L plates (L = 1 m) a gap `gap` apart, each split k × k: `hot` at z = 0 facing +z,
@@ -525,6 +540,47 @@ std::string parallel_plates(double gap, int k) {
     base += (k + 1) * (k + 1);
   }
   return o.str();
+}
+
+// Two facing plates split 80 × 80 (12 800 rows, every plate-to-plate pair facing: 8.2·10^7
+// entries × 18 bytes = 1.47 GB sparse, by the estimate from 256 sampled rows): refused under 1 GiB
+// with the estimate, before any pair is computed.
+BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_sparse_matrix_beyond_the_memory_with_its_estimate) {
+  if (const auto why = ::cellrad::testing::why_memory_cannot_be_limited(); !why.empty()) {
+    BOOST_TEST_MESSAGE("skipped: " << why);
+    return;
+  }
+  write("plates80.obj", parallel_plates(0.5, 80));
+  const auto out = dir() / "plates80.npz";
+  const auto r = ::cellrad::testing::run_cellrad_limited(
+      dir(), 1ll << 30, "viewfactors " + (dir() / "plates80.obj").string() + " -q -o " + out.string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find("a 12800-row sparse view-factor matrix needs about 1.5 GB (about 8.192e+07 facing pairs, "
+                        "counted for 256 sampled rows, × 18 bytes)") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(out));
+}
+
+// Sparse outputs (.npz, .mtx, .csv: computed sparse) are byte for byte those of the dense build
+// (--pair-report keeps the dense path), on one thread and two, adaptive and at a fixed order.
+BOOST_AUTO_TEST_CASE(viewfactors_sparse_outputs_equal_the_dense_ones) {
+  write("plates6.obj", parallel_plates(0.3, 6));
+  const std::string scene = (dir() / "plates6.obj").string();
+  for (const std::string mode : {"", " --ff-order 2"})
+    for (const char* ext : {".npz", ".mtx", ".csv"}) {
+      const auto dense = dir() / (std::string("p6_dense") + ext);
+      BOOST_REQUIRE(run_cli("viewfactors " + scene + mode + " -q -o " + dense.string() + " --pair-report " +
+                            (dir() / "p6_pairs.csv").string()).code == 0);
+      BOOST_TEST(nlohmann::json::parse(slurp(dir() / "p6_dense.json"))["storage"]["kind"] == "dense");
+      for (int t : {1, 2}) {
+        const auto sp = dir() / ("p6_sparse" + std::to_string(t) + ext);
+        BOOST_REQUIRE(run_cli("viewfactors " + scene + mode + " -q --threads " + std::to_string(t) + " -o " +
+                              sp.string()).code == 0);
+        const auto rep = nlohmann::json::parse(slurp(fs::path(sp).replace_extension(".json")));
+        BOOST_TEST(rep["storage"]["kind"] == "sparse");
+        BOOST_TEST(rep["storage"]["entries_stored"] == 2 * 36 * 36);
+        BOOST_TEST(slurp(sp) == slurp(dense), ext << mode << ", " << t << " thread(s)");
+      }
+    }
 }
 
 /// A UV sphere of radius r (n bands, 2n sectors), fronts outward (`inner`) or inward (`outer`).

@@ -9,10 +9,13 @@
 #include <cellrad/solver/form_factor.h>
 #include <cellrad/solver/visibility.h>
 #include <cellrad/solver/tolerances.h>
+#include <cellrad/solver/view_factor_stats.h>
 
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstring>
+#include <sstream>
 #include <numbers>
 #include <random>
 
@@ -538,6 +541,112 @@ BOOST_AUTO_TEST_CASE(matrices_do_not_depend_on_thread_count) {
       BOOST_TEST((row_maxima[0] == row_maxima[1]));
     }
   }
+}
+
+
+/// The unit cube with inward normals, each face split n × n (bench/run_view3d.sh's cube).
+std::string split_cube(int n) {
+  const int faces[6][3][3] = {{{0, 0, 0}, {0, 1, 0}, {1, 0, 0}}, {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}},
+                              {{0, 0, 0}, {1, 0, 0}, {0, 0, 1}}, {{0, 1, 0}, {0, 0, 1}, {1, 0, 0}},
+                              {{0, 0, 0}, {0, 0, 1}, {0, 1, 0}}, {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
+  std::ostringstream o;
+  o.precision(17);
+  int v = 0;
+  for (const auto& f : faces)
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b) {
+        for (const auto& [da, db] : {std::pair{0, 0}, {1, 0}, {1, 1}, {0, 1}}) {
+          const double s = double(a + da) / n, t = double(b + db) / n;
+          o << "v";
+          for (int k = 0; k < 3; ++k) o << " " << f[0][k] + s * f[2][k] + t * f[1][k];
+          o << "\n";
+        }
+        o << "f " << v + 1 << " " << v + 2 << " " << v + 3 << " " << v + 4 << "\n";
+        v += 4;
+      }
+  return o.str();
+}
+
+/// Every entry of the sparse build bit for bit the dense build's (absent ones exactly 0), its
+/// per-row estimates and counters the same.
+void check_sparse_equals_dense(const partition::FrozenScene& s, std::span<const std::uint32_t> rows_of,
+                               std::size_t rows, const ViewFactorOptions& o, const std::string& what) {
+  auto d = view_factor_matrix(s, rows_of, rows, o);
+  BOOST_REQUIRE(d.ok());
+  for (int t : {1, 2}) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, t);
+    auto m = sparse_view_factor_matrix(s, rows_of, rows, o);
+    BOOST_REQUIRE_MESSAGE(m.ok(), (m.ok() ? std::string() : m.error().to_string()));
+    BOOST_TEST_CONTEXT(what << ", " << t << " thread(s)") {
+      BOOST_TEST(m->symmetric == d->symmetric);
+      BOOST_REQUIRE(m->row_start.size() == rows + 1);
+      std::size_t mismatches = 0, nonzero = 0;
+      for (std::size_t I = 0; I < rows; ++I) {
+        std::size_t k = m->row_start[I];
+        for (std::size_t J = 0; J < rows; ++J) {
+          const double want = d->exchange[J * rows + I];
+          nonzero += want != 0;
+          const bool here = k < m->row_start[I + 1] && m->column[k] == J;
+          const double got = here ? m->exchange[k++] : 0.0;
+          mismatches += std::memcmp(&want, &got, sizeof got) != 0 && !(want == 0 && got == 0);
+        }
+        mismatches += k != m->row_start[I + 1];  // entries left over: unsorted or duplicated
+      }
+      BOOST_TEST(mismatches == 0u);
+      BOOST_TEST(m->entries() == nonzero);
+      BOOST_TEST(nonzero > 0u);
+      BOOST_TEST((m->row_error_sum == d->row_error_sum));
+      BOOST_TEST((m->row_error_max == d->row_error_max));
+      BOOST_TEST(m->stats.evaluations == d->stats.evaluations);
+      BOOST_TEST(m->stats.facing_pairs == d->stats.facing_pairs);
+      const auto rs = row_stats(*m), rd = row_stats(*d);
+      BOOST_TEST((rs.row_sum.size() == rd.row_sum.size()));
+      for (std::size_t I = 0; I < rows; ++I) {
+        BOOST_TEST(std::memcmp(&rs.row_sum[I], &rd.row_sum[I], sizeof(double)) == 0);
+        BOOST_TEST(std::memcmp(&rs.reciprocity[I], &rd.reciprocity[I], sizeof(double)) == 0);
+      }
+      BOOST_TEST(rs.pairs_nonzero == rd.pairs_nonzero);
+    }
+  }
+  // The estimate counts facing pairs: at least the entries, at most every pair.
+  auto e = estimate_sparse_view_factors(s, rows_of, rows, o);
+  BOOST_REQUIRE(e.ok());
+  BOOST_TEST(e->entries <= double(rows) * double(rows));
+  BOOST_TEST_MESSAGE(what << ": estimate " << e->entries << " entries, " << e->bytes << " bytes; stored "
+                          << row_stats(*d).pairs_nonzero);
+}
+
+BOOST_AUTO_TEST_CASE(sparse_matrix_equals_the_dense_one_entry_by_entry) {
+  const auto cube = prepare_obj("vf_sparse_cube.obj", split_cube(10));
+  const auto self = by_face(cube.scene);
+  ViewFactorOptions o;  // adaptive 1e-6: symmetric, 600 rows in several blocks
+  check_sparse_equals_dense(cube.scene, self, self.size(), o, "cube 10 x 10 adaptive");
+  o.pair.tolerance = 0;  // fixed order: not symmetric (columns transposed)
+  o.pair.order = 2;
+  check_sparse_equals_dense(cube.scene, self, self.size(), o, "cube 10 x 10 fixed order 2");
+  // The obstructed plates: patches grouped into their faces' rows (not symmetric), and one row a
+  // patch (symmetric); sampled and exact shadows.
+  const auto plates = prepare_obj("vf_sparse_plates.obj", kObstructed, 0.25);
+  std::vector<std::uint32_t> patch_rows(plates.scene.size());
+  for (std::size_t k = 0; k < patch_rows.size(); ++k) patch_rows[k] = static_cast<std::uint32_t>(k);
+  for (const bool exact : {false, true}) {
+    ViewFactorOptions po;
+    po.pair.vis_samples = 9;
+    po.pair.exact_shadows = exact;
+    const std::string how = exact ? "exact" : "sampled";
+    check_sparse_equals_dense(plates.scene, by_face(plates.scene), 3, po, "plates by face, " + how);
+    check_sparse_equals_dense(plates.scene, patch_rows, patch_rows.size(), po, "plates by patch, " + how);
+  }
+  // The estimate bounds the entries from above when every row is sampled (36 rows < 256).
+  auto e = estimate_sparse_view_factors(plates.scene, patch_rows, patch_rows.size(), {});
+  BOOST_REQUIRE(e.ok());
+  BOOST_TEST(e->sampled == patch_rows.size());
+  auto m = sparse_view_factor_matrix(plates.scene, patch_rows, patch_rows.size(), {});
+  BOOST_REQUIRE(m.ok());
+  BOOST_TEST(e->entries >= double(m->entries()));
+  ViewFactorOptions bad;
+  bad.pair_methods = true;
+  BOOST_TEST(!sparse_view_factor_matrix(plates.scene, patch_rows, patch_rows.size(), bad).ok());
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -50,6 +50,12 @@ enum class MatrixFormat { Csv, Npy, Mtx, Npz };
 [[nodiscard]] Status write_view_factor_matrix(const std::filesystem::path& path, const solver::ViewFactorMatrix& m,
                                               std::span<const MatrixRowLabel> labels);
 
+/// The same for a sparse matrix (.csv, .mtx or .npz; .npy refused): the same bytes as the dense
+/// matrix it equals.
+[[nodiscard]] Status write_view_factor_matrix(const std::filesystem::path& path,
+                                              const solver::SparseViewFactorMatrix& m,
+                                              std::span<const MatrixRowLabel> labels);
+
 /// CSV `i,j,F_ij,name_i,name_j,area_i_m2` (header line first) for every F_ij > 0, rows in
 /// order, then columns; each number in its shortest form that reads back to the same double;
 /// names quoted when they hold a comma or a quote. Without labels: `i,j,F_ij` only.
@@ -67,7 +73,7 @@ enum class MatrixFormat { Csv, Npy, Mtx, Npz };
 
 /// SciPy's save_npz layout (scipy.sparse.load_npz reads it): an uncompressed zip of data.npy
 /// (<f8), indices.npy and indptr.npy (<i4, or <i8 past 2^31 entries), shape.npy (<i8, 2) and
-/// format.npy (|S3 "csr"). Refused past the 4 GiB a zip entry without Zip64 can hold.
+/// format.npy (|S3 "csr"), streamed from the matrix (no member held in memory). Refused past the 4 GiB a zip entry without Zip64 can hold.
 [[nodiscard]] Status write_view_factor_npz(const std::filesystem::path& path, const solver::ViewFactorMatrix& m);
 
 /// CSV `i,j,F_ij,error_estimate,order,depth,rays` per row pair with F_ij > 0: how it was computed.

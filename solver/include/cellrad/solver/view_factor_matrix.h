@@ -131,6 +131,49 @@ struct ViewFactorMatrix {
                                                             std::size_t rows, const ViewFactorOptions& options,
                                                             ViewFactorMatrix* reuse = nullptr);
 
+/// The same matrix without an N² buffer: the non-zero exchange areas A_I·F_IJ in compressed rows
+/// (CSR, columns ascending), each bit for bit the dense matrix's exchange[J·rows + I]. Computed
+/// in blocks of columns (kSparseBlockColumns columns of scratch, each column one task as in the
+/// dense build); a symmetric matrix keeps only the entries below the diagonal (the ones it
+/// integrates) until the rows are assembled, so the peak is about 18 bytes a stored entry (12 of
+/// the rows, 6 of the lower half), 24 when not symmetric (the columns, then their transpose).
+struct SparseViewFactorMatrix {
+  std::size_t rows = 0;
+  std::vector<double> area;               // per row, m²
+  std::vector<std::uint64_t> row_start;   // rows + 1: row I's entries are [row_start[I], row_start[I + 1])
+  std::vector<std::uint32_t> column;      // J of each entry, ascending within a row
+  std::vector<double> exchange;           // A_I·F_IJ of each entry (m²), never 0
+  std::vector<double> row_error_sum, row_error_max;  // as ViewFactorMatrix's (adaptive), else empty
+  bool symmetric = false;
+  ViewFactorStats stats;
+
+  [[nodiscard]] std::size_t entries() const { return column.size(); }
+  /// F_IJ of entry k of row I, as ViewFactorMatrix::F computes it.
+  [[nodiscard]] double F(std::size_t I, std::size_t k) const { return area[I] > 0 ? exchange[k] / area[I] : 0.0; }
+  [[nodiscard]] bool estimated() const { return !row_error_sum.empty(); }
+};
+
+/// The sparse build's memory before it runs: the facing patch pairs (an upper bound of the
+/// entries: a pair that does not face has F = 0) counted for up to `sampled` shooters spread over
+/// the patches, scaled to all of them, and the bytes that many entries take (18 or 24 an entry,
+/// SparseViewFactorMatrix) plus the block scratch.
+struct SparseEstimate {
+  double entries = 0;
+  double bytes = 0;
+  std::size_t sampled = 0;  // shooters classified
+  double bytes_per_entry = 0;
+};
+[[nodiscard]] Expected<SparseEstimate> estimate_sparse_view_factors(const partition::FrozenScene& scene,
+                                                                     std::span<const std::uint32_t> row_of_patch,
+                                                                     std::size_t rows, const ViewFactorOptions& options);
+
+/// view_factor_matrix's entries, sparse (SparseViewFactorMatrix); options.pair_methods is refused
+/// (the pair report needs the dense matrix's per-entry arrays).
+[[nodiscard]] Expected<SparseViewFactorMatrix> sparse_view_factor_matrix(const partition::FrozenScene& scene,
+                                                                         std::span<const std::uint32_t> row_of_patch,
+                                                                         std::size_t rows,
+                                                                         const ViewFactorOptions& options);
+
 /// True when the patches form closed surfaces facing inwards: every edge (split at T-junctions)
 /// is matched by the reverse edge of another patch, and the signed volume is negative. Then the
 /// view factors of every row sum to 1.

@@ -3,6 +3,7 @@
 // and reciprocity (A_I F_IJ = A_J F_JI), with the summed error estimates, per row and overall.
 // Reported, never used to correct the matrix (enforce_closure does that, on request).
 #include <cellrad/solver/area_form_factor.h>
+#include <cellrad/solver/view_factor_matrix.h>
 
 #include <cstddef>
 #include <vector>
@@ -23,5 +24,8 @@ struct ViewFactorRowStats {
 
 /// The statistics of `m`, one pass over the matrix plus one cache-tiled pass for reciprocity.
 [[nodiscard]] ViewFactorRowStats row_stats(const ViewFactorMatrix& m);
+/// The same statistics of a sparse matrix, bit for bit those of the dense one it equals (row sums
+/// in column order; reciprocity finds each entry's mirror by bisection in its row).
+[[nodiscard]] ViewFactorRowStats row_stats(const SparseViewFactorMatrix& m);
 
 }  // namespace cellrad::solver
