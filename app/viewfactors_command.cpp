@@ -588,7 +588,8 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("-o,--output", a->output,
                   "the matrix, format by extension: .csv (i,j,F_ij,name_i,name_j,area_i_m2 for F_ij > 0), .npy "
                   "(dense NumPy float64), .mtx (sparse Matrix Market, 1-based), .npz (sparse SciPy CSR); beside it "
-                  "<file>.json names every row (area, group, material, face, file:line) "
+                  "<file>.json names every row (area, group, material, face, file:line); the sparse formats are computed "
+                  "sparse (no N² buffer; not with --enforce-closure, --pair-report or the grey-body options) "
                   "(default: out/<scene>_viewfactors.csv, or .npy with --dense)");
   sub->add_flag("--dense", a->dense, "default output .npy (the full matrix); refused with a sparse -o extension");
   sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate (obstruction-only faces: "

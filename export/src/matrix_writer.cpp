@@ -132,19 +132,31 @@ std::string npy_vector(const std::string& descr, const std::vector<T>& v) {
   return s;
 }
 
-/// CRC-32 (zip's) of bytes appended to a running value c (start: 0).
+/// CRC-32 (zip's) of bytes appended to a running value c (start: 0); eight bytes a step through
+/// eight tables (slice-by-8: the CRC pass over a large .npz at several bytes a cycle, not one).
 std::uint32_t crc32(std::uint32_t c, const char* bytes, std::size_t n) {
-  static const auto table = [] {
-    std::array<std::uint32_t, 256> t{};
+  static const auto t = [] {
+    std::array<std::array<std::uint32_t, 256>, 8> tab{};
     for (std::uint32_t k = 0; k < 256; ++k) {
       std::uint32_t v = k;
       for (int b = 0; b < 8; ++b) v = (v & 1) ? 0xEDB88320u ^ (v >> 1) : v >> 1;
-      t[k] = v;
+      tab[0][k] = v;
     }
-    return t;
+    for (std::size_t s = 1; s < 8; ++s)
+      for (std::uint32_t k = 0; k < 256; ++k) tab[s][k] = (tab[s - 1][k] >> 8) ^ tab[0][tab[s - 1][k] & 0xff];
+    return tab;
   }();
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes);
+  const auto le32 = [](const unsigned char* q) {
+    return std::uint32_t{q[0]} | std::uint32_t{q[1]} << 8 | std::uint32_t{q[2]} << 16 | std::uint32_t{q[3]} << 24;
+  };
   c ^= 0xFFFFFFFFu;
-  for (std::size_t k = 0; k < n; ++k) c = table[(c ^ static_cast<unsigned char>(bytes[k])) & 0xff] ^ (c >> 8);
+  for (; n >= 8; n -= 8, p += 8) {
+    const std::uint32_t lo = c ^ le32(p), hi = le32(p + 4);
+    c = t[7][lo & 0xff] ^ t[6][(lo >> 8) & 0xff] ^ t[5][(lo >> 16) & 0xff] ^ t[4][lo >> 24] ^ t[3][hi & 0xff] ^
+        t[2][(hi >> 8) & 0xff] ^ t[1][(hi >> 16) & 0xff] ^ t[0][hi >> 24];
+  }
+  for (; n > 0; --n, ++p) c = t[0][(c ^ *p) & 0xff] ^ (c >> 8);
   return c ^ 0xFFFFFFFFu;
 }
 

@@ -1035,8 +1035,8 @@ class ColumnProgress {
 /// One block of columns, compressed: column J0 + t's entries are [start[t], start[t + 1]).
 struct SparseColumns {
   std::vector<std::uint64_t> start;
-  std::vector<std::uint32_t> row;
-  std::vector<double> value;
+  std::vector<std::uint32_t, UninitializedAllocator<std::uint32_t>> row;  // calloc'd: no zero-fill pass
+  MatrixBuffer value;
 };
 
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error

@@ -141,8 +141,9 @@ struct SparseViewFactorMatrix {
   std::size_t rows = 0;
   std::vector<double> area;               // per row, m²
   std::vector<std::uint64_t> row_start;   // rows + 1: row I's entries are [row_start[I], row_start[I + 1])
-  std::vector<std::uint32_t> column;      // J of each entry, ascending within a row
-  std::vector<double> exchange;           // A_I·F_IJ of each entry (m²), never 0
+  // calloc'd (UninitializedAllocator): sized without a zero-fill pass, each entry written once.
+  std::vector<std::uint32_t, UninitializedAllocator<std::uint32_t>> column;  // J of each entry, ascending within a row
+  MatrixBuffer exchange;                  // A_I·F_IJ of each entry (m²), never 0
   std::vector<double> row_error_sum, row_error_max;  // as ViewFactorMatrix's (adaptive), else empty
   bool symmetric = false;
   ViewFactorStats stats;
