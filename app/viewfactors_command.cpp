@@ -34,7 +34,7 @@ namespace cellrad::app {
 namespace {
 
 struct ViewFactorArgs {
-  std::string scene, output, vtk, report, pair_report, by = "face";
+  std::string scene, output, vtk, report, pair_report, by = "face", storage = "auto";
   bool dense = false, enforce_closure = false, quiet = false;
   UnitArgs units;
   ProgressArgs progress;
@@ -317,13 +317,33 @@ int run(const ViewFactorArgs& a) {
   // A sparse format is computed sparse (no N² buffer) unless an option needs the dense matrix
   // (--enforce-closure, --pair-report, grey body). Either way, refuse a matrix the process cannot
   // hold before computing it.
-  const bool sparse_run = exporting::is_sparse(*format) && !a.enforce_closure && !thermal && a.pair_report.empty();
+  // --storage auto computes sparse when the sparse rows' estimated memory is below the dense
+  // matrix's, or the dense one does not fit: a nearly full matrix (the 30 x 30 cube, 83 % of its
+  // entries nonzero) is faster and smaller dense (1.8-2.6 s, 257 MiB against 3.4-4.2 s, 447 MiB).
+  // Both builds give the same entries bit for bit, so the files do not depend on the choice.
+  const bool sparse_possible = exporting::is_sparse(*format) && !a.enforce_closure && !thermal && a.pair_report.empty();
+  if (a.storage == "sparse" && !sparse_possible)
+    return fail(bad_input(scene_path.string(), 0,
+                          "--storage sparse needs a sparse output (-o F.npz, F.mtx or F.csv) and none of "
+                          "--enforce-closure, --pair-report or the grey-body options"));
   const double have = solver::memory_limit_bytes();
+  const double dense_need = dense_bytes(rows.count, opt);
   std::optional<solver::SparseEstimate> estimate;
-  if (sparse_run) {
+  bool sparse_run = false;
+  std::string storage_reason = sparse_possible ? "--storage dense" : "the output or an option needs the dense matrix";
+  if (sparse_possible && a.storage != "dense") {
     auto e = solver::estimate_sparse_view_factors(p.scene, rows.of_patch, rows.count, opt);
     if (!e) return fail(e.error());
     estimate = *e;
+    const bool dense_fits = dense_need <= kDenseMemoryShare * have;
+    sparse_run = a.storage == "sparse" || e->bytes < dense_need || !dense_fits;
+    storage_reason = a.storage == "sparse"   ? "--storage sparse"
+                     : e->bytes < dense_need ? "the sparse rows' estimate is below the dense matrix's bytes"
+                     : !dense_fits           ? "the dense matrix does not fit"
+                                             : "the dense matrix takes fewer bytes than the sparse rows' estimate";
+  }
+  if (sparse_run) {
+    const auto* e = &*estimate;
     if (e->bytes > kDenseMemoryShare * have)
       return fail(bad_input(scene_path.string(), 0,
                             "a " + std::to_string(rows.count) + "-row sparse view-factor matrix needs about " +
@@ -331,7 +351,7 @@ int run(const ViewFactorArgs& a) {
                                 std::to_string(e->sampled) + " sampled rows, × " + shortest(e->bytes_per_entry) +
                                 " bytes), more than 80 % of the " + gigabytes(have) +
                                 " this process may use; fewer rows (--by group) or a coarser mesh would fit"));
-  } else if (const double need = dense_bytes(rows.count, opt); need > kDenseMemoryShare * have) {
+  } else if (const double need = dense_need; need > kDenseMemoryShare * have) {
     const std::string sparse_hint =
         exporting::is_sparse(*format)
             ? "; --enforce-closure, --pair-report and the grey-body options need the dense matrix"
@@ -455,12 +475,14 @@ int run(const ViewFactorArgs& a) {
   j["pairs_nonzero"] = st.pairs_nonzero;
   if (sparse)
     j["storage"] = {{"kind", "sparse"},
+                    {"reason", storage_reason},
                     {"entries_stored", sparse->entries()},
                     {"estimated_entries", estimate->entries},
                     {"estimated_bytes", estimate->bytes},
                     {"estimate_sampled_rows", estimate->sampled}};
   else
-    j["storage"] = {{"kind", "dense"}, {"bytes", dense_bytes(rows.count, opt)}};
+    j["storage"] = {{"kind", "dense"}, {"reason", storage_reason}, {"bytes", dense_need}};
+  if (!sparse && estimate) j["storage"]["estimated_sparse_bytes"] = estimate->bytes;
   j["row_sum_min"] = finite_or_null(st.row_sum_min);
   j["row_sum_max"] = finite_or_null(st.row_sum_max);
   j["reciprocity_max_rel"] = st.reciprocity_max;
@@ -588,10 +610,16 @@ Command add_viewfactors(CLI::App& app) {
   sub->add_option("-o,--output", a->output,
                   "the matrix, format by extension: .csv (i,j,F_ij,name_i,name_j,area_i_m2 for F_ij > 0), .npy "
                   "(dense NumPy float64), .mtx (sparse Matrix Market, 1-based), .npz (sparse SciPy CSR); beside it "
-                  "<file>.json names every row (area, group, material, face, file:line); the sparse formats are computed "
-                  "sparse (no N² buffer; not with --enforce-closure, --pair-report or the grey-body options) "
+                  "<file>.json names every row (area, group, material, face, file:line); the sparse formats may be "
+                  "computed sparse (no N² buffer: --storage) "
                   "(default: out/<scene>_viewfactors.csv, or .npy with --dense)");
   sub->add_flag("--dense", a->dense, "default output .npy (the full matrix); refused with a sparse -o extension");
+  sub->add_option("--storage", a->storage,
+                  "how a sparse output (.csv, .mtx, .npz) is computed: sparse (rows compressed as they are built, no "
+                  "N² buffer), dense (the full matrix, then written sparse), or auto: sparse when the estimated "
+                  "sparse rows take fewer bytes than the dense matrix or the dense one does not fit (same entries "
+                  "either way); --enforce-closure, --pair-report and the grey-body options need dense")
+      ->default_val("auto")->check(CLI::IsMember({"auto", "dense", "sparse"}));
   sub->add_option("--vtk", a->vtk, "VTK PolyData of the faces with row_sum, reciprocity_error, error_estimate (obstruction-only faces: "
                   "obstruction = 1, zero values, row -1)");
   sub->add_option("--report", a->report, "JSON report (default: the output path with .json)");

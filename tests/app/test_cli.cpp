@@ -553,7 +553,7 @@ BOOST_AUTO_TEST_CASE(viewfactors_refuses_a_sparse_matrix_beyond_the_memory_with_
   write("plates80.obj", parallel_plates(0.5, 80));
   const auto out = dir() / "plates80.npz";
   const auto r = ::cellrad::testing::run_cellrad_limited(
-      dir(), 1ll << 30, "viewfactors " + (dir() / "plates80.obj").string() + " -q -o " + out.string());
+      dir(), 1ll << 30, "viewfactors " + (dir() / "plates80.obj").string() + " -q --storage sparse -o " + out.string());
   BOOST_TEST(r.code == 2);
   BOOST_TEST(r.err.find("a 12800-row sparse view-factor matrix needs about 1.5 GB (about 8.192e+07 facing pairs, "
                         "counted for 256 sampled rows, × 18 bytes)") != std::string::npos, r.err);
@@ -573,14 +573,33 @@ BOOST_AUTO_TEST_CASE(viewfactors_sparse_outputs_equal_the_dense_ones) {
       BOOST_TEST(nlohmann::json::parse(slurp(dir() / "p6_dense.json"))["storage"]["kind"] == "dense");
       for (int t : {1, 2}) {
         const auto sp = dir() / ("p6_sparse" + std::to_string(t) + ext);
-        BOOST_REQUIRE(run_cli("viewfactors " + scene + mode + " -q --threads " + std::to_string(t) + " -o " +
-                              sp.string()).code == 0);
+        BOOST_REQUIRE(run_cli("viewfactors " + scene + mode + " -q --storage sparse --threads " + std::to_string(t) +
+                              " -o " + sp.string()).code == 0);
         const auto rep = nlohmann::json::parse(slurp(fs::path(sp).replace_extension(".json")));
         BOOST_TEST(rep["storage"]["kind"] == "sparse");
         BOOST_TEST(rep["storage"]["entries_stored"] == 2 * 36 * 36);
         BOOST_TEST(slurp(sp) == slurp(dense), ext << mode << ", " << t << " thread(s)");
       }
     }
+}
+
+// --storage auto: the plates' matrix is half full (every plate-to-plate pair faces), so its sparse
+// rows (18 bytes an entry) would take more than the dense matrix (8 bytes an entry): dense, and the
+// same file; --storage sparse with an option that needs the dense matrix is refused.
+BOOST_AUTO_TEST_CASE(viewfactors_storage_auto_takes_the_smaller_build) {
+  write("plates6.obj", parallel_plates(0.3, 6));
+  const std::string scene = (dir() / "plates6.obj").string();
+  const auto sp = dir() / "p6_auto_sparse.npz", au = dir() / "p6_auto.npz";
+  BOOST_REQUIRE(run_cli("viewfactors " + scene + " -q --storage sparse -o " + sp.string()).code == 0);
+  BOOST_REQUIRE(run_cli("viewfactors " + scene + " -q -o " + au.string()).code == 0);
+  const auto rep = nlohmann::json::parse(slurp(fs::path(au).replace_extension(".json")));
+  BOOST_TEST(rep["storage"]["kind"] == "dense");
+  BOOST_TEST(rep["storage"]["estimated_sparse_bytes"].get<double>() > rep["storage"]["bytes"].get<double>());
+  BOOST_TEST(slurp(sp) == slurp(au));
+  const auto r = run_cli("viewfactors " + scene + " -q --storage sparse -o " + (dir() / "p6_x.npz").string() +
+                         " --pair-report " + (dir() / "p6_x_pairs.csv").string());
+  BOOST_TEST(r.code == 2);
+  BOOST_TEST(r.err.find("--storage sparse needs a sparse output") != std::string::npos, r.err);
 }
 
 /// A UV sphere of radius r (n bands, 2n sectors), fronts outward (`inner`) or inward (`outer`).
