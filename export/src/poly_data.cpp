@@ -6,6 +6,7 @@
 #include <vtkCellData.h>
 #include <vtkDoubleArray.h>
 #include <vtkFieldData.h>
+#include <vtkIdTypeArray.h>
 #include <vtkIntArray.h>
 #include <vtkNew.h>
 #include <vtkPointData.h>
@@ -18,30 +19,48 @@
 #include <vtkXMLPolyDataWriter.h>
 
 #include <ostream>
+#include <type_traits>
 
 namespace cellrad::exporting {
 namespace {
 
+/// A VTK array over `values` without a copy: `save` = 1, so VTK never frees or resizes the
+/// buffer; the XML writer only reads it (the const_cast is for VTK's non-const signature). At 10^6
+/// patches the copies were ~300 MB of the export's peak.
 template <class VtkArray, class T>
-vtkSmartPointer<vtkAbstractArray> make_array(const DataArray& a, const std::vector<T>& values) {
+vtkSmartPointer<VtkArray> view_array(const std::string& name, int components, const std::vector<T>& values) {
+  static_assert(std::is_same_v<typename VtkArray::ValueType, T>, "the VTK array must hold the values' own type");
   auto v = vtkSmartPointer<VtkArray>::New();
-  v->SetName(a.name.c_str());
-  v->SetNumberOfComponents(a.components);
-  v->SetNumberOfTuples(static_cast<vtkIdType>(values.size() / static_cast<std::size_t>(a.components)));
-  for (std::size_t k = 0; k < values.size(); ++k) v->SetValue(static_cast<vtkIdType>(k), values[k]);
+  v->SetName(name.c_str());
+  v->SetNumberOfComponents(components);
+  if (!values.empty()) v->SetArray(const_cast<T*>(values.data()), static_cast<vtkIdType>(values.size()), 1);
   return v;
 }
 
 vtkSmartPointer<vtkAbstractArray> make_array(const DataArray& a) {
-  if (const auto* d = std::get_if<std::vector<double>>(&a.values)) return make_array<vtkDoubleArray>(a, *d);
-  if (const auto* c = std::get_if<std::vector<std::uint8_t>>(&a.values)) return make_array<vtkUnsignedCharArray>(a, *c);
-  return make_array<vtkIntArray>(a, std::get<std::vector<std::int32_t>>(a.values));
+  if (const auto* d = std::get_if<std::vector<double>>(&a.values)) return view_array<vtkDoubleArray>(a.name, a.components, *d);
+  if (const auto* c = std::get_if<std::vector<std::uint8_t>>(&a.values))
+    return view_array<vtkUnsignedCharArray>(a.name, a.components, *c);
+  return view_array<vtkIntArray>(a.name, a.components, std::get<std::vector<std::int32_t>>(a.values));
 }
 
 vtkSmartPointer<vtkAbstractArray> make_array(const StringArray& s) {
   auto v = vtkSmartPointer<vtkStringArray>::New();
   v->SetName(s.name.c_str());
-  for (const auto& x : s.values) v->InsertNextValue(x);
+  v->SetNumberOfValues(static_cast<vtkIdType>(s.size()));
+  for (std::size_t k = 0; k < s.size(); ++k) v->SetValue(static_cast<vtkIdType>(k), s[k]);
+  return v;
+}
+
+/// Offsets and corners as VTK id arrays over the mesh's own buffers. vtkIdType is `long long` and
+/// std::int64_t `long` here, the same 64 bits; vtkIdTypeArray is the type vtkCellArray::SetData
+/// uses as it is (any other is copied).
+vtkSmartPointer<vtkIdTypeArray> view_ids(const std::vector<std::int64_t>& ids) {
+  static_assert(sizeof(vtkIdType) == sizeof(std::int64_t), "VTK must be built with 64-bit ids");
+  auto v = vtkSmartPointer<vtkIdTypeArray>::New();
+  if (!ids.empty())
+    v->SetArray(reinterpret_cast<vtkIdType*>(const_cast<std::int64_t*>(ids.data())),
+                static_cast<vtkIdType>(ids.size()), 1);
   return v;
 }
 
@@ -69,8 +88,12 @@ Status check_mesh(const PolyMesh& m, const std::filesystem::path& path) {
   for (const auto& a : m.field_arrays)
     if (a.components < 1 || a.size() % static_cast<std::size_t>(a.components) != 0)
       return bad("field array '" + a.name + "' is not whole tuples");
+  for (const auto* list : {&m.cell_strings, &m.field_strings})
+    for (const auto& c : *list)
+      for (auto k : c.index)
+        if (k >= c.values.size()) return bad("string array '" + c.name + "' has an index past its table");
   for (const auto& c : m.cell_strings)
-    if (c.values.size() != m.polygon_count()) return bad("cell string array '" + c.name + "' is not one per cell");
+    if (c.size() != m.polygon_count()) return bad("cell string array '" + c.name + "' is not one per cell");
   return check_arrays(m.point_arrays, m.point_count(), "point", path);
 }
 
@@ -93,16 +116,9 @@ Status write_polydata(const std::filesystem::path& path, const PolyMesh& m) {
   if (auto st = check_mesh(m, path); !st) return st;
 
   vtkNew<vtkPoints> points;
-  points->SetDataTypeToDouble();
-  points->SetNumberOfPoints(static_cast<vtkIdType>(m.point_count()));
-  for (std::size_t k = 0; k < m.point_count(); ++k)
-    points->SetPoint(static_cast<vtkIdType>(k), m.points[3 * k], m.points[3 * k + 1], m.points[3 * k + 2]);
+  points->SetData(view_array<vtkDoubleArray>("Points", 3, m.points));
   vtkNew<vtkCellArray> polys;
-  for (std::size_t k = 0; k < m.polygon_count(); ++k) {
-    polys->InsertNextCell(static_cast<vtkIdType>(m.offsets[k + 1] - m.offsets[k]));
-    for (auto c = m.offsets[k]; c < m.offsets[k + 1]; ++c)
-      polys->InsertCellPoint(static_cast<vtkIdType>(m.corners[static_cast<std::size_t>(c)]));
-  }
+  polys->SetData(view_ids(m.offsets), view_ids(m.corners));
   vtkNew<vtkPolyData> pd;
   pd->SetPoints(points);
   pd->SetPolys(polys);

@@ -113,12 +113,12 @@ Status write_vtp(const std::filesystem::path& path, const meshing::InputScene& i
     group[i] = in.face_group[f];
   }
 
-  // Per cell.
-  Bands absorbed;
-  for (int b = 0; b < 3; ++b) {
-    absorbed[b].resize(n);
-    for (std::size_t i = 0; i < n; ++i) absorbed[b][i] = (1.0 - s.reflectance[b][i]) * sol.irradiance[b][i];
-  }
+  // Per cell. Arrays are built interleaved (x0 y0 z0 x1 ...) where nothing else needs them, and
+  // write_polydata hands them to VTK as they are: at 10^6 patches every full copy is 24 MB an array.
+  std::vector<double> absorbed(3 * n);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int b = 0; b < 3; ++b)
+      absorbed[3 * i + static_cast<std::size_t>(b)] = (1.0 - s.reflectance[b][i]) * sol.irradiance[b][i];
   std::vector<double> lum(n), area(s.area.begin(), s.area.begin() + static_cast<std::ptrdiff_t>(n));
   std::vector<std::uint8_t> emits(n), color(3 * n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -132,56 +132,55 @@ Status write_vtp(const std::filesystem::path& path, const meshing::InputScene& i
   };
   for (std::size_t i = 0; i < n; ++i) put_color(i, {sol.radiosity[0][i], sol.radiosity[1][i], sol.radiosity[2][i]});
   std::vector<std::int32_t> face(n), cell(n), mat_id(n), group_id(n);
-  StringArray mat_name{"material", {}}, group_name{"group", {}};
   for (std::size_t i = 0; i < n; ++i) {
     face[i] = static_cast<std::int32_t>(s.source_face[i]);
     mat_id[i] = static_cast<std::int32_t>(material[i]);
     group_id[i] = static_cast<std::int32_t>(group[i]);
-    mat_name.values.push_back(in.materials[material[i]].name);
-    group_name.values.push_back(in.groups[group[i]]);
   }
+  // The per-patch names: the scene's tables and one index per patch (checked above).
+  StringArray mat_name{"material", {}, {}}, group_name{"group", in.groups, std::move(group)};
+  for (const auto& m : in.materials) mat_name.values.push_back(m.name);
   for (std::size_t l = 0; l < s.cells.size(); ++l)
     for (auto i = s.cells[l].begin; i < s.cells[l].end; ++i) cell[i] = static_cast<std::int32_t>(l);
 
   // Points, and the point data: area-weighted means over the cells sharing each point.
-  const auto shared = share_points(s, material, opt.crease_angle_deg);
+  auto shared = share_points(s, material, opt.crease_angle_deg);
+  mat_name.index = std::move(material);
   const std::size_t np = shared.source.size();
   PolyMesh mesh;
   mesh.points.reserve(3 * np);
   for (const auto p : shared.source)
     mesh.points.insert(mesh.points.end(), {s.px[p] + s.origin.x, s.py[p] + s.origin.y, s.pz[p] + s.origin.z});
-  mesh.corners = shared.corner_id;
+  mesh.corners = std::move(shared.corner_id);
   mesh.offsets.assign(s.corner_offset.begin(), s.corner_offset.begin() + static_cast<std::ptrdiff_t>(n + 1));
-  Bands pr, ph;
-  std::vector<double> w(np, 0.0), plum(np);
-  for (int b = 0; b < 3; ++b) {
-    pr[b].assign(np, 0.0);
-    ph[b].assign(np, 0.0);
-  }
-  for (std::size_t i = 0; i < n; ++i)
-    for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
-      const auto p = static_cast<std::size_t>(shared.corner_id[c]);
-      w[p] += s.area[i];
-      for (int b = 0; b < 3; ++b) {
-        pr[b][p] += s.area[i] * sol.radiosity[b][i];
-        ph[b][p] += s.area[i] * sol.irradiance[b][i];
-      }
-    }
+  std::vector<double> pr(3 * np, 0.0), ph(3 * np, 0.0), plum(np);  // interleaved R G B per point
   std::vector<std::uint8_t> pcolor(3 * np);
-  for (std::size_t p = 0; p < np; ++p) {
-    for (int b = 0; b < 3; ++b) {
-      pr[b][p] = w[p] > 0 ? pr[b][p] / w[p] : 0.0;
-      ph[b][p] = w[p] > 0 ? ph[b][p] / w[p] : 0.0;
+  {
+    std::vector<double> w(np, 0.0);
+    for (std::size_t i = 0; i < n; ++i)
+      for (auto c = s.corner_offset[i]; c < s.corner_offset[i + 1]; ++c) {
+        const auto p = static_cast<std::size_t>(mesh.corners[c]);
+        w[p] += s.area[i];
+        for (std::size_t b = 0; b < 3; ++b) {
+          pr[3 * p + b] += s.area[i] * sol.radiosity[b][i];
+          ph[3 * p + b] += s.area[i] * sol.irradiance[b][i];
+        }
+      }
+    for (std::size_t p = 0; p < np; ++p) {
+      for (std::size_t b = 0; b < 3; ++b) {
+        pr[3 * p + b] = w[p] > 0 ? pr[3 * p + b] / w[p] : 0.0;
+        ph[3 * p + b] = w[p] > 0 ? ph[3 * p + b] / w[p] : 0.0;
+      }
+      plum[p] = luminance(pr[3 * p], pr[3 * p + 1], pr[3 * p + 2]);
+      const auto c = tone({pr[3 * p], pr[3 * p + 1], pr[3 * p + 2]});
+      for (std::size_t b = 0; b < 3; ++b) pcolor[3 * p + b] = c[b];
     }
-    plum[p] = luminance(pr[0][p], pr[1][p], pr[2][p]);
-    const auto c = tone({pr[0][p], pr[1][p], pr[2][p]});
-    for (int b = 0; b < 3; ++b) pcolor[3 * p + static_cast<std::size_t>(b)] = c[static_cast<std::size_t>(b)];
   }
 
   mesh.cell_arrays = {{"luminance", 1, std::move(lum)},
                       rgb_array("radiosity", sol.radiosity, n),
                       rgb_array("irradiance", sol.irradiance, n),
-                      rgb_array("absorbed", absorbed, n),
+                      {"absorbed", 3, std::move(absorbed)},
                       rgb_array("unshot", sol.unshot, n),
                       rgb_array("emission", s.emission, n),
                       rgb_array("reflectance", s.reflectance, n),
@@ -192,8 +191,8 @@ Status write_vtp(const std::filesystem::path& path, const meshing::InputScene& i
                       {"source_face", 1, std::move(face)},
                       {"subscene", 1, std::move(cell)}};
   mesh.cell_strings = {std::move(mat_name), std::move(group_name)};
-  mesh.point_arrays = {{"luminance", 1, std::move(plum)}, rgb_array("radiosity", pr, np),
-                       rgb_array("irradiance", ph, np), {"color", 3, std::move(pcolor)}};
+  mesh.point_arrays = {{"luminance", 1, std::move(plum)}, {"radiosity", 3, std::move(pr)},
+                       {"irradiance", 3, std::move(ph)}, {"color", 3, std::move(pcolor)}};
 
   // Field data: what the numbers mean and how they were made.
   StringArray materials{"material_names", {}}, groups{"group_names", {}}, settings{"settings", {}};

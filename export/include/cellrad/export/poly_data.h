@@ -25,9 +25,18 @@ struct DataArray {
 };
 
 /// A named list of strings: field data (values for the whole file) or one string per cell.
+/// With `index` empty the strings are `values`; else string k is `values[index[k]]`, so a
+/// per-patch name (a material's, a group's) is a small table and one index per patch instead of
+/// a string per patch. The .vtp holds the same strings either way.
 struct StringArray {
   std::string name;
   std::vector<std::string> values;
+  std::vector<std::uint32_t> index;
+
+  [[nodiscard]] std::size_t size() const { return index.empty() ? values.size() : index.size(); }
+  [[nodiscard]] const std::string& operator[](std::size_t k) const {
+    return index.empty() ? values[k] : values[index[k]];
+  }
 };
 
 /// Polygon k has the corners `corners[offsets[k] .. offsets[k+1])`, each an index into the
@@ -53,7 +62,9 @@ struct PolyMesh {
 
 /// Writes `mesh` as binary, zlib-compressed VTK XML PolyData through a temporary file renamed
 /// into place (write_atomically). An inconsistent mesh (an array whose length is not components
-/// times the cell or point count, a corner naming no point) is an Error and writes nothing.
+/// times the cell or point count, a corner naming no point, a string index past its table) is an
+/// Error and writes nothing. The numeric arrays, points, offsets and corners are handed to VTK
+/// without a copy (VTK reads the mesh's own buffers); only the strings are copied.
 [[nodiscard]] Status write_polydata(const std::filesystem::path& path, const PolyMesh& mesh);
 
 }  // namespace cellrad::exporting
