@@ -174,6 +174,9 @@ BOOST_AUTO_TEST_CASE(polydata_round_trips_points_polygons_and_arrays) {
   m.cell_arrays = {{"rgb", 3, rgb}, {"id", 1, std::vector<std::int32_t>{-1, std::numeric_limits<std::int32_t>::max()}}};
   m.point_arrays = {{"w", 1, kExtreme}};
   m.field_strings = {{"names", {"first", "", "third one"}}};
+  // Per-cell strings both ways: plain, and a table with one index per cell (a name longer than
+  // std::string's in-place buffer, so a shared pointer would show).
+  m.cell_strings = {{"plain", {"b", "a"}}, {"indexed", {"unused", "a name longer than sixteen", "x"}, {2, 1}}};
   const auto path = scratch() / "mesh.vtp";
   BOOST_REQUIRE(exporting::write_polydata(path, m).ok());
   BOOST_TEST(no_temporaries_left());
@@ -206,6 +209,17 @@ BOOST_AUTO_TEST_CASE(polydata_round_trips_points_polygons_and_arrays) {
   BOOST_TEST(names->GetValue(0) == "first");
   BOOST_TEST(names->GetValue(1) == "");
   BOOST_TEST(names->GetValue(2) == "third one");
+  for (const auto* name : {"plain", "indexed"}) {
+    auto* cs = vtkStringArray::SafeDownCast(pd->GetCellData()->GetAbstractArray(name));
+    BOOST_REQUIRE(cs != nullptr);
+    BOOST_REQUIRE(cs->GetNumberOfValues() == 2);
+  }
+  auto* plain = vtkStringArray::SafeDownCast(pd->GetCellData()->GetAbstractArray("plain"));
+  auto* indexed = vtkStringArray::SafeDownCast(pd->GetCellData()->GetAbstractArray("indexed"));
+  BOOST_TEST(plain->GetValue(0) == "b");
+  BOOST_TEST(plain->GetValue(1) == "a");
+  BOOST_TEST(indexed->GetValue(0) == "x");
+  BOOST_TEST(indexed->GetValue(1) == "a name longer than sixteen");
 }
 
 BOOST_AUTO_TEST_CASE(inconsistent_polydata_writes_nothing) {
@@ -216,6 +230,16 @@ BOOST_AUTO_TEST_CASE(inconsistent_polydata_writes_nothing) {
   m.cell_arrays = {{"two_values_for_one_cell", 1, std::vector<double>{1, 2}}};
   BOOST_TEST(!exporting::write_polydata(path, m).ok());
   m.cell_arrays.clear();
+  m.cell_strings = {{"index_past_table", {"only"}, {1}}};
+  BOOST_TEST(!exporting::write_polydata(path, m).ok());
+  m.cell_strings = {{"two_names_for_one_cell", {"a", "b"}}};
+  BOOST_TEST(!exporting::write_polydata(path, m).ok());
+  m.cell_strings = {{"two_indices_for_one_cell", {"a"}, {0, 0}}};
+  BOOST_TEST(!exporting::write_polydata(path, m).ok());
+  m.cell_strings = {{"one_index", {"a", "b"}, {1}}};
+  BOOST_TEST(exporting::write_polydata(path, m).ok());  // a table longer than the cells is fine
+  std::filesystem::remove(path);
+  m.cell_strings.clear();
   m.add_polygon(std::vector<int>{0, 1, 3});  // no point 3
   BOOST_TEST(!exporting::write_polydata(path, m).ok());
   BOOST_TEST(!std::filesystem::exists(path));
