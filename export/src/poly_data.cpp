@@ -12,6 +12,7 @@
 #include <vtkPointData.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
+#include <vtkSOADataArrayTemplate.h>
 #include <vtkSmartPointer.h>
 #include <vtkStringArray.h>
 #include <vtkUnsignedCharArray.h>
@@ -37,7 +38,20 @@ vtkSmartPointer<VtkArray> view_array(const std::string& name, int components, co
   return v;
 }
 
+/// The three bands as one vtkSOADataArrayTemplate (one buffer per component), without a copy.
+vtkSmartPointer<vtkAbstractArray> view_bands(const std::string& name, const BandSpans& b) {
+  auto v = vtkSmartPointer<vtkSOADataArrayTemplate<double>>::New();
+  v->SetName(name.c_str());
+  v->SetNumberOfComponents(3);
+  if (!b.band[0].empty())
+    for (int c = 0; c < 3; ++c)
+      v->SetArray(c, const_cast<double*>(b.band[static_cast<std::size_t>(c)].data()),
+                  static_cast<vtkIdType>(b.band[0].size()), /*updateMaxId=*/true, /*save=*/true);
+  return v;
+}
+
 vtkSmartPointer<vtkAbstractArray> make_array(const DataArray& a) {
+  if (const auto* b = std::get_if<BandSpans>(&a.values)) return view_bands(a.name, *b);
   if (const auto* d = std::get_if<std::vector<double>>(&a.values)) return view_array<vtkDoubleArray>(a.name, a.components, *d);
   if (const auto* c = std::get_if<std::vector<std::uint8_t>>(&a.values))
     return view_array<vtkUnsignedCharArray>(a.name, a.components, *c);
@@ -66,11 +80,17 @@ vtkSmartPointer<vtkIdTypeArray> view_ids(const std::vector<std::int64_t>& ids) {
 
 Status check_arrays(const std::vector<DataArray>& arrays, std::size_t tuples, const char* what,
                     const std::filesystem::path& path) {
-  for (const auto& a : arrays)
+  for (const auto& a : arrays) {
+    if (const auto* b = std::get_if<BandSpans>(&a.values))
+      if (a.components != 3 || b->band[1].size() != b->band[0].size() || b->band[2].size() != b->band[0].size())
+        return Error{ErrorKind::SolverFailure,
+                     std::string(what) + " array '" + a.name + "' has bands of unequal length or not 3 components",
+                     path.string(), 0};
     if (a.components < 1 || a.size() != tuples * static_cast<std::size_t>(a.components))
       return Error{ErrorKind::SolverFailure,
                    std::string(what) + " array '" + a.name + "' does not have components x " + what + " values",
                    path.string(), 0};
+  }
   return {};
 }
 

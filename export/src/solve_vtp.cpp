@@ -16,11 +16,9 @@ namespace {
 
 using Bands = std::array<std::vector<double>, 3>;
 
+/// The first n values of each band, handed to the writer as they are (no interleaved copy).
 DataArray rgb_array(const char* name, const Bands& v, std::size_t n) {
-  std::vector<double> x(3 * n);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int b = 0; b < 3; ++b) x[3 * i + static_cast<std::size_t>(b)] = v[b][i];
-  return {name, 3, std::move(x)};
+  return {name, 3, BandSpans{{std::span(v[0]).first(n), std::span(v[1]).first(n), std::span(v[2]).first(n)}}};
 }
 
 DataArray scalar(const char* name, double v) { return {name, 1, std::vector<double>{v}}; }

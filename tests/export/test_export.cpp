@@ -172,6 +172,9 @@ BOOST_AUTO_TEST_CASE(polydata_round_trips_points_polygons_and_arrays) {
   m.add_polygon(std::vector<int>{1, 4, 2});
   const std::vector<double>& rgb = kAwkward;
   m.cell_arrays = {{"rgb", 3, rgb}, {"id", 1, std::vector<std::int32_t>{-1, std::numeric_limits<std::int32_t>::max()}}};
+  // Bands held elsewhere (BandSpans): written as the interleaved tuples (R0 G0 B0, R1 G1 B1).
+  const std::vector<double> red{1, kAwkward[1]}, green{-0.0, 4}, blue{5, kAwkward[5]};
+  m.cell_arrays.push_back({"bands", 3, exporting::BandSpans{{red, green, blue}}});
   m.point_arrays = {{"w", 1, kExtreme}};
   m.field_strings = {{"names", {"first", "", "third one"}}};
   // Per-cell strings both ways: plain, and a table with one index per cell (a name longer than
@@ -197,6 +200,9 @@ BOOST_AUTO_TEST_CASE(polydata_round_trips_points_polygons_and_arrays) {
   }
   check_array(pd->GetCellData(), "rgb", 3, rgb);
   check_array(pd->GetCellData(), "id", 1, {-1, std::numeric_limits<std::int32_t>::max()});
+  check_array(pd->GetCellData(), "bands", 3, {1, -0.0, 5, kAwkward[1], 4, kAwkward[5]});
+  BOOST_TEST(pd->GetCellData()->GetArray("bands")->GetDataType() == VTK_DOUBLE);
+  BOOST_TEST(std::signbit(pd->GetCellData()->GetArray("bands")->GetComponent(0, 1)));  // -0.0 kept
   BOOST_TEST(pd->GetCellData()->GetArray("id")->GetDataType() == VTK_INT);
   BOOST_TEST(pd->GetCellData()->GetArray("rgb")->GetDataType() == VTK_DOUBLE);
   BOOST_TEST(std::signbit(pd->GetCellData()->GetArray("rgb")->GetComponent(0, 2)));  // -0.0 kept
@@ -228,6 +234,12 @@ BOOST_AUTO_TEST_CASE(inconsistent_polydata_writes_nothing) {
   m.points = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   m.add_polygon(std::vector<int>{0, 1, 2});
   m.cell_arrays = {{"two_values_for_one_cell", 1, std::vector<double>{1, 2}}};
+  BOOST_TEST(!exporting::write_polydata(path, m).ok());
+  m.cell_arrays.clear();
+  const std::vector<double> one{1}, two{1, 2};
+  m.cell_arrays = {{"unequal_bands", 3, exporting::BandSpans{{one, two, one}}}};
+  BOOST_TEST(!exporting::write_polydata(path, m).ok());
+  m.cell_arrays = {{"bands_as_one_component", 1, exporting::BandSpans{{one, one, one}}}};
   BOOST_TEST(!exporting::write_polydata(path, m).ok());
   m.cell_arrays.clear();
   m.cell_strings = {{"index_past_table", {"only"}, {1}}};

@@ -4,20 +4,31 @@
 #include <cellrad/core/expected.h>
 
 #include <cstdint>
+#include <array>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <variant>
 #include <vector>
 
 namespace cellrad::exporting {
 
+/// Three per-band arrays held elsewhere (a solution's R, G, B), written as one 3-component
+/// array without interleaving them into a copy first. Non-owning: the bands must outlive
+/// write_polydata. The .vtp holds the same Float64 tuples as the interleaved array would.
+struct BandSpans {
+  std::array<std::span<const double>, 3> band;
+
+  [[nodiscard]] std::size_t size() const { return band[0].size() + band[1].size() + band[2].size(); }
+};
+
 /// One named array: `components` values per tuple, tuples one after the other
-/// (x0 y0 z0 x1 y1 z1 ... for a 3-component array). Written as Float64, Int32 or UInt8 (colours
-/// for direct display).
+/// (x0 y0 z0 x1 y1 z1 ... for a 3-component array), or three bands (BandSpans, `components` 3).
+/// Written as Float64, Int32 or UInt8 (colours for direct display).
 struct DataArray {
   std::string name;
   int components = 1;
-  std::variant<std::vector<double>, std::vector<std::int32_t>, std::vector<std::uint8_t>> values;
+  std::variant<std::vector<double>, std::vector<std::int32_t>, std::vector<std::uint8_t>, BandSpans> values;
 
   [[nodiscard]] std::size_t size() const {
     return std::visit([](const auto& v) { return v.size(); }, values);
