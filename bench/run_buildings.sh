@@ -10,8 +10,8 @@
 # Sizes (patch size 0.25 m; rooms 4 x 3 x 4 m, 0.2 m slabs, a door per interior wall, a lamp and
 # furniture at 0.1 per m² per room; the closed building of scripts/make_building.py):
 #   1e4  data/building_3x3.obj             9 rooms, converged to TOL (default 1e-3), with --residual
-#   1e5  data/building_2x6x6.obj          72 rooms, the first SHOTS_1E5 shots (default 20000)
-#   1e6  generated: 5 floors x 12 x 12   720 rooms, the first SHOTS_1E6 shots (default 3000)
+#   1e5  data/building_2x6x6.obj          72 rooms, the first SHOTS_1E5 shots (default 20000; 0: converged)
+#   1e6  generated: 5 floors x 12 x 12   720 rooms, the first SHOTS_1E6 shots (default 3000; 0: converged)
 # Converging 10^5 patches takes ~8 shots per patch (the 10^4 building: 94 547 shots for 11 718
 # patches), far beyond minutes for the standard solver, so the larger ones compare the same number
 # of shots; the residual (O(N²)) is computed only where it fits (RESIDUAL_MAX_PATCHES, 2e4).
