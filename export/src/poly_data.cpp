@@ -66,15 +66,12 @@ vtkSmartPointer<vtkAbstractArray> make_array(const StringArray& s) {
   return v;
 }
 
-/// Offsets and corners as VTK id arrays over the mesh's own buffers. vtkIdType is `long long` and
-/// std::int64_t `long` here, the same 64 bits; vtkIdTypeArray is the type vtkCellArray::SetData
-/// uses as it is (any other is copied).
-vtkSmartPointer<vtkIdTypeArray> view_ids(const std::vector<std::int64_t>& ids) {
-  static_assert(sizeof(vtkIdType) == sizeof(std::int64_t), "VTK must be built with 64-bit ids");
+/// Offsets and corners as VTK id arrays over the mesh's own buffers (PointId is vtkIdType);
+/// vtkIdTypeArray is the type vtkCellArray::SetData uses as it is (any other is copied).
+vtkSmartPointer<vtkIdTypeArray> view_ids(const std::vector<PointId>& ids) {
+  static_assert(std::is_same_v<vtkIdType, PointId>, "VTK must be built with 64-bit ids (vtkIdType = long long)");
   auto v = vtkSmartPointer<vtkIdTypeArray>::New();
-  if (!ids.empty())
-    v->SetArray(reinterpret_cast<vtkIdType*>(const_cast<std::int64_t*>(ids.data())),
-                static_cast<vtkIdType>(ids.size()), 1);
+  if (!ids.empty()) v->SetArray(const_cast<PointId*>(ids.data()), static_cast<vtkIdType>(ids.size()), 1);
   return v;
 }
 
@@ -97,11 +94,11 @@ Status check_arrays(const std::vector<DataArray>& arrays, std::size_t tuples, co
 Status check_mesh(const PolyMesh& m, const std::filesystem::path& path) {
   auto bad = [&](const std::string& why) { return Error{ErrorKind::SolverFailure, why, path.string(), 0}; };
   if (m.points.size() % 3 != 0) return bad("point coordinates are not x, y, z triples");
-  if (m.offsets.empty() || m.offsets.front() != 0 || m.offsets.back() != static_cast<std::int64_t>(m.corners.size()))
+  if (m.offsets.empty() || m.offsets.front() != 0 || m.offsets.back() != static_cast<PointId>(m.corners.size()))
     return bad("polygon offsets do not span the corners");
   for (std::size_t k = 1; k < m.offsets.size(); ++k)
     if (m.offsets[k] < m.offsets[k - 1]) return bad("polygon offsets decrease");
-  const auto points = static_cast<std::int64_t>(m.point_count());
+  const auto points = static_cast<PointId>(m.point_count());
   for (auto c : m.corners)
     if (c < 0 || c >= points) return bad("a polygon corner names no point");
   if (auto st = check_arrays(m.cell_arrays, m.polygon_count(), "cell", path); !st) return st;

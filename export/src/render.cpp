@@ -34,7 +34,7 @@ constexpr long long kSupersampleMaxPixels = 4LL << 20;
 constexpr std::array<double, 3> kBackground{0.12, 0.12, 0.14};  // display values in [0, 1], as written
 constexpr std::array<double, 3> kBackFace{0.22, 0.22, 0.25};    // the unlit back of a polygon
 
-Vec3 point(const PolyMesh& m, std::int64_t k) {
+Vec3 point(const PolyMesh& m, PointId k) {
   const auto i = static_cast<std::size_t>(k);
   return {m.points[3 * i], m.points[3 * i + 1], m.points[3 * i + 2]};
 }

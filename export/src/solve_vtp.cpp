@@ -28,7 +28,7 @@ DataArray scalar(const char* name, double v) { return {name, 1, std::vector<doub
 /// of its own (complete linkage, so no two cells of a group differ by the angle or more, however
 /// finely a curve is tessellated), else starts a group. Each group is one output point.
 struct SharedPoints {
-  std::vector<std::int64_t> corner_id;  // per frozen corner: its output point
+  std::vector<PointId> corner_id;  // per frozen corner: its output point
   std::vector<std::uint32_t> source;    // per output point: the frozen point it sits on
 };
 
@@ -53,7 +53,7 @@ SharedPoints share_points(const partition::FrozenScene& s, const std::vector<std
   std::vector<std::vector<std::uint32_t>> groups;  // patches of each group around one point
   for (std::size_t p = 0; p < np; ++p) {
     groups.clear();
-    const auto first_id = static_cast<std::int64_t>(out.source.size());
+    const auto first_id = static_cast<PointId>(out.source.size());
     for (auto k = start[p]; k < start[p + 1]; ++k) {
       const auto c = corners[k];
       const auto i = patch_of[c];
@@ -70,7 +70,7 @@ SharedPoints share_points(const partition::FrozenScene& s, const std::vector<std
         out.source.push_back(static_cast<std::uint32_t>(p));
       }
       groups[g].push_back(i);
-      out.corner_id[c] = first_id + static_cast<std::int64_t>(g);
+      out.corner_id[c] = first_id + static_cast<PointId>(g);
     }
   }
   return out;

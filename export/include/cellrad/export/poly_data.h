@@ -53,10 +53,15 @@ struct StringArray {
 /// Polygon k has the corners `corners[offsets[k] .. offsets[k+1])`, each an index into the
 /// points (x, y, z per point). The first cell array and the first point array are the active
 /// scalars ParaView colours by. Field arrays hold any number of tuples.
+/// A point or corner index: VTK's vtkIdType when VTK is built with 64-bit ids (`long long`;
+/// poly_data.cpp asserts it), so VTK reads the offsets and corners in place, without a copy or a
+/// cast between distinct types.
+using PointId = long long;
+
 struct PolyMesh {
   std::vector<double> points;
-  std::vector<std::int64_t> offsets{0};
-  std::vector<std::int64_t> corners;
+  std::vector<PointId> offsets{0};
+  std::vector<PointId> corners;
   std::vector<DataArray> cell_arrays, point_arrays, field_arrays;
   std::vector<StringArray> cell_strings;  // one value per polygon (ParaView colours them as categories)
   std::vector<StringArray> field_strings;
@@ -66,8 +71,8 @@ struct PolyMesh {
   /// Appends a polygon through the points `ids`.
   template <class Ids>
   void add_polygon(const Ids& ids) {
-    for (auto id : ids) corners.push_back(static_cast<std::int64_t>(id));
-    offsets.push_back(static_cast<std::int64_t>(corners.size()));
+    for (auto id : ids) corners.push_back(static_cast<PointId>(id));
+    offsets.push_back(static_cast<PointId>(corners.size()));
   }
 };
 
