@@ -39,6 +39,7 @@ struct SolveArgs {
   std::string shadows = "ray";   // "ray" or "exact"
   BlockedArgs blocked;
   bool residual = false;
+  std::size_t residual_sample = 0;  // --residual-sample K: the residual over K sampled patches
   bool force_effects = false;  // --force-effects: simulate every effect whatever the scene
   double target_error = 0;     // --target-error E (0: not given): patch size, tolerance and
                                // shadows from the sweeps' rules (pipeline/accuracy.h)
@@ -432,8 +433,8 @@ int run(const SolveArgs& given) {
   const auto estimate = pipeline::estimate_error(p.input, scene, *sol, variation);
   lap();  // the estimate is timed on its own (timings_s.error_estimate), outside `total`
   std::optional<solver::ResidualResult> residual;
-  if (a.residual) {
-    auto r = solver::mean_residual(scene, *sol);
+  if (a.residual || a.residual_sample > 0) {
+    auto r = solver::mean_residual(scene, *sol, {.sample = a.residual_sample});
     if (!r) return fail(r.error());
     residual = *r;
   }
@@ -512,6 +513,8 @@ int run(const SolveArgs& given) {
     j["timings_s"]["residual"] = residual->seconds;
     j["mean_residual"] = residual->mean_residual;
     j["residual_pairs"] = residual->pairs;
+    j["residual_sampled_patches"] = residual->sampled;
+    j["residual_standard_error"] = residual->standard_error;
   }
   j["energy_W"] = {{"emitted", sol->energy.emitted}, {"absorbed", sol->energy.absorbed},
                    {"escaped", sol->energy.escaped}, {"unshot", sol->energy.unshot},
@@ -608,7 +611,11 @@ int run(const SolveArgs& given) {
     if (a.shadows == "exact")
       std::printf("  shadow time [s]  group shafts %.3f, per pair: empty %.3f, unoccluded %.3f, covered %.3f, partial %.3f\n",
                   ss.shadow_group_s, ss.shadow_empty_s, ss.shadow_unoccluded_s, ss.shadow_covered_s, ss.shadow_partial_s);
-    if (residual) std::printf("  mean residual    %.6g  (%.3f s)\n", residual->mean_residual, residual->seconds);
+    if (residual && residual->sampled < scene.size())
+      std::printf("  mean residual    %.6g +- %.2g (standard error; %zu of %zu patches sampled, %.3f s)\n",
+                  residual->mean_residual, residual->standard_error, residual->sampled, scene.size(), residual->seconds);
+    else if (residual)
+      std::printf("  mean residual    %.6g  (%.3f s)\n", residual->mean_residual, residual->seconds);
     std::printf("  row cache        %llu hits, %llu misses, %.1f MiB; peak RSS %.1f MiB\n",
                 static_cast<unsigned long long>(ss.cache_hits), static_cast<unsigned long long>(ss.cache_misses),
                 double(ss.cache_bytes) / (1024.0 * 1024.0), peak_rss_mib());
@@ -662,6 +669,10 @@ Command add_solve(CLI::App& app) {
       ->default_val("ray")->check(CLI::IsMember({"ray", "exact"}));
   add_blocked_options(*sub, args->blocked);
   sub->add_flag("--residual", args->residual, "also compute the mean residual error (O(N^2); reported outside total)");
+  sub->add_option("--residual-sample", args->residual_sample,
+                  "the mean residual over K patches drawn at random (fixed seed: the same patches for any solver "
+                  "on the same scene and grid), O(K N), with its standard error; K >= the patch count = --residual")
+      ->check(CLI::PositiveNumber);
   auto* target = sub->add_option("--target-error", args->target_error,
                                  "pick patch size, tolerance and shadows: the cheapest setting whose worst group power "
                                  "error stayed within E in the sweeps (docs/accuracy.md); prints which, why and the "

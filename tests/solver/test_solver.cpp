@@ -630,6 +630,41 @@ BOOST_AUTO_TEST_CASE(mean_residual_is_small_and_shrinks_with_tolerance) {
   BOOST_TEST(rf->mean_residual < 1e-12);
 }
 
+// The sampled residual (--residual-sample): K rows of N, the ratio estimate with its standard
+// error. All rows = the exact mean bit for bit; a sample lands within a few standard errors of it.
+BOOST_AUTO_TEST_CASE(sampled_mean_residual_estimates_the_full_one) {
+  const auto p = prepared(data("cornell_box.obj"), 0.04, 1);
+  const auto sol = solve(p.scene, 1e-3);
+  const std::size_t n = p.scene.size();
+  BOOST_TEST_REQUIRE(n > 1000u);
+  const auto full = mean_residual(p.scene, sol);
+  const auto every = mean_residual(p.scene, sol, {.sample = n});
+  BOOST_REQUIRE((full.ok() && every.ok()));
+  BOOST_TEST(every->mean_residual == full->mean_residual);
+  BOOST_TEST(full->sampled == n);
+  BOOST_TEST(full->standard_error == 0.0);
+  const auto pick = residual_sample(n, 400, 1);
+  BOOST_TEST(pick.size() == 400u);
+  BOOST_TEST(std::is_sorted(pick.begin(), pick.end()));
+  BOOST_TEST((std::adjacent_find(pick.begin(), pick.end()) == pick.end()));
+  BOOST_TEST(pick.back() < n);
+  BOOST_TEST((residual_sample(n, 400, 1) == pick));
+  BOOST_TEST((residual_sample(n, 400, 2) != pick));
+  int within = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    const auto est = mean_residual(p.scene, sol, {.sample = 400, .seed = seed});
+    BOOST_REQUIRE(est.ok());
+    BOOST_TEST(est->sampled == 400u);
+    BOOST_TEST(est->standard_error > 0.0);
+    BOOST_TEST(est->standard_error < 0.5 * full->mean_residual);
+    BOOST_TEST(std::fabs(est->mean_residual - full->mean_residual) <= 4 * est->standard_error,
+               "seed " << seed << ": " << est->mean_residual << " +- " << est->standard_error << " vs " << full->mean_residual);
+    within += std::fabs(est->mean_residual - full->mean_residual) <= 2 * est->standard_error;
+    BOOST_TEST(est->pairs < full->pairs);
+  }
+  BOOST_TEST(within >= 3);  // ~95 % of samples fall within two standard errors
+}
+
 BOOST_AUTO_TEST_SUITE_END()
 
 BOOST_AUTO_TEST_SUITE(row_cache)
