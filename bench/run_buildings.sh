@@ -6,6 +6,8 @@
 #   SIZES=1e4,1e5 bash bench/run_buildings.sh      # a subset
 #   CELLRAD=build/app/cellrad THREADS=2 ...        # the binary and threads (default: build/app/cellrad, 2)
 #   MASK_KINDS=portal,polygon ...                  # the blocked runs' --mask-kind, one run each (default: both)
+#   RESIDUAL_SAMPLE=20000 ...                      # 1e5 and 1e6 too get --residual-sample K (the same K
+#                                                  # patches for every solver of a size; default 0: none)
 #
 # Sizes (patch size 0.25 m; rooms 4 x 3 x 4 m, 0.2 m slabs, a door per interior wall, a lamp and
 # furniture at 0.1 per m² per room; the closed building of scripts/make_building.py):
@@ -23,6 +25,7 @@ THREADS=${THREADS:-2}
 TOL=${TOL:-1e-3}
 SIZES=${SIZES:-1e4,1e5,1e6}
 MASK_KINDS=${MASK_KINDS:-portal,polygon}
+RESIDUAL_SAMPLE=${RESIDUAL_SAMPLE:-0}
 SHOTS_1E5=${SHOTS_1E5:-20000}
 SHOTS_1E6=${SHOTS_1E6:-3000}
 OUT=${OUT:-$ROOT/bench/results/buildings.txt}
@@ -39,6 +42,7 @@ run() {  # size scene grid max_shots residual(0/1)
     [[ $solver == blocked-* ]] && args+=(--mask-kind "${solver#blocked-}")
     [[ $shots != 0 ]] && args+=(--max-shots "$shots")
     [[ $residual == 1 ]] && args+=(--residual)
+    [[ $residual == 0 && $RESIDUAL_SAMPLE != 0 ]] && args+=(--residual-sample "$RESIDUAL_SAMPLE")
     echo "cellrad ${args[*]}" >&2
     /usr/bin/time -f "%M %U" -o "$WORK/rss" "$CELLRAD" "${args[@]}" || true
     read -r rss user < "$WORK/rss"
@@ -51,10 +55,11 @@ b = j.get("blocked_stats", {})
 stopped = b.get("copies_stopped_by_empty_mask", 0)
 processed = b.get("copies_processed", 0)
 res = j.get("mean_residual")
+se = j.get("residual_standard_error", 0)
 print(f"{sys.argv[3]:>4} {sys.argv[4]:>15} {sys.argv[5]:>7} {j['patches']:>8} {j['shots']:>7} "
       f"{'yes' if j['converged'] else 'no':>4} {j['unshot_fraction']:>9.3e} {j['timings_s']['solve']:>8.1f} {user_s:>7.1f} "
       f"{j['solver_stats']['rays'] / 1e6:>8.1f} {stopped:>9}/{processed:<9} {rss_mib:>8.0f} "
-      f"{(f'{res:.3e}' if isinstance(res, (int, float)) else '-'):>10} "
+      f"{(f'{res:.3e}' + (f'+-{se:.1e}' if se else '') if isinstance(res, (int, float)) else '-'):>10} "
       f"{b.get('mask_region_vertices_max', '-') if b.get('mask_regions') else '-':>8}")
 EOF
   done
@@ -76,7 +81,7 @@ mkdir -p "$(dirname "$OUT")"
   echo "# bench/run_buildings.sh (SIZES=$SIZES TOL=$TOL THREADS=$THREADS), $(date -u +%FT%TZ), $(git -C "$ROOT" rev-parse --short HEAD)"
   echo "# solve s: the solve phase (wall); user s: the whole process's user CPU (/usr/bin/time; with --residual"
   echo "# it includes the residual's O(N²)), the better measure on a shared machine; rays: M pair rays cast (mask rays not included); stopped: copies stopped by"
-  echo "# empty masks / copies processed; RSS: peak resident MiB of the whole process; residual: --residual's mean;"
+  echo "# empty masks / copies processed; RSS: peak resident MiB of the whole process; residual: --residual's mean (+- a standard error: --residual-sample);"
   echo "# max vtx: polygon masks, the most vertices in one face region"
   printf "%4s %15s %7s %8s %7s %4s %9s %8s %7s %8s %19s %8s %10s %8s\n" size solver grid patches shots conv unshot "solve s" "user s" "rays M" "stopped/copies" "RSS MiB" residual "max vtx"
   cat "$WORK/rows"
