@@ -145,7 +145,11 @@ class MatrixBuilder {
   /// The facing receivers of shooter i over all patches (an upper bound of its non-zero
   /// entries); needs only patch_bounds (bounds_only).
   [[nodiscard]] std::uint64_t facing_receivers(std::size_t i);
-  void bounds_only() { patch_bounds(); }
+  /// What estimate_sparse_view_factors reads: the rows' patches (symmetric()) and patch_bounds.
+  void bounds_only() {
+    group_rows();
+    patch_bounds();
+  }
   /// symmetric_: the entries above the diagonal from those below.
   void mirror_upper(ViewFactorMatrix& m) const;
   /// The per-thread statistics into the matrix's.
@@ -158,6 +162,8 @@ class MatrixBuilder {
 
  private:
   void patch_bounds();
+  /// patches_of_row_, inv_area_of_row_, identity_rows_ and symmetric_ from row_of_patch_.
+  void group_rows();
   void fixed_order_rules();
   void first_level_rules();
   void find_occluders();
@@ -327,7 +333,7 @@ void MatrixBuilder::first_level_rules() {
 // between two points on or in front of a patch's plane cannot cross the patch.
 void MatrixBuilder::find_occluders() { occluders_ = possible_occluders(scene_, eps_); }
 
-Status MatrixBuilder::prepare(ViewFactorStats& stats) {
+void MatrixBuilder::group_rows() {
   patches_of_row_.assign(rows_, {});
   for (std::size_t p = 0; p < N_; ++p)
     if (row_of_patch_[p] != kObstructionOnly) patches_of_row_[row_of_patch_[p]].push_back(static_cast<std::uint32_t>(p));
@@ -338,6 +344,10 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
   identity_rows_ = rows_ == N_;
   for (std::size_t p = 0; p < N_ && identity_rows_; ++p) identity_rows_ = row_of_patch_[p] == p;
   symmetric_ = adaptive_ && std::all_of(patches_of_row_.begin(), patches_of_row_.end(), [](const auto& p) { return p.size() == 1; });
+}
+
+Status MatrixBuilder::prepare(ViewFactorStats& stats) {
+  group_rows();
   patch_bounds();
   if (adaptive_) {
     for (int q = 1; q <= kMaxFormFactorOrder; ++q) detail::gauss01(q, gauss_t_[q], gauss_w_[q]);
@@ -1127,8 +1137,7 @@ Expected<SparseEstimate> estimate_sparse_view_factors(const partition::FrozenSce
   e.entries = n > 0 ? std::min(r * r, sum / static_cast<double>(n) * static_cast<double>(shooters.size())) : 0.0;
   // Symmetric (adaptive, one patch a row): the rows (12 bytes an entry) and the lower half (6);
   // otherwise the columns and their transpose (12 + 12).
-  const bool symmetric = o.tolerance > 0 && rows == shooters.size();
-  e.bytes_per_entry = symmetric ? 18.0 : 24.0;
+  e.bytes_per_entry = builder.symmetric() ? 18.0 : 24.0;
   e.bytes = e.entries * e.bytes_per_entry + 8.0 * r * static_cast<double>(sparse_block_columns(rows)) + 40.0 * r;
   return e;
 }
