@@ -15,3 +15,7 @@ endif()
 # The nested graded ladder for the Cornell box reference (docs/accuracy.md); run it by hand.
 add_executable(nested_ladder nested_ladder.cpp)
 target_link_libraries(nested_ladder PRIVATE cellrad::pipeline cellrad::flags)
+
+# The receiver's centroid rule against the area-averaged rule, dense, per mesh (docs/accuracy.md).
+add_executable(receiver_rule receiver_rule.cpp)
+target_link_libraries(receiver_rule PRIVATE cellrad::pipeline cellrad::flags)

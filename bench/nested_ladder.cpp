@@ -9,6 +9,8 @@
 #include <cellrad/pipeline/refine.h>
 #include <cellrad/solver/solve.h>
 
+#include "group_csv.h"
+
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -53,19 +55,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", sol.error().to_string().c_str());
       return 1;
     }
-    std::vector<double> w(p->input.groups.size(), 0.0);
-    for (std::size_t i = 0; i < scene.size(); ++i)
-      for (int b = 0; b < 3; ++b)
-        w[p->input.face_group[scene.source_face[i]]] += (1 - scene.reflectance[b][i]) * sol->irradiance[b][i] * scene.area[i] / 3;
-    const std::string path = out + "_" + std::to_string(k) + ".csv";
-    std::ofstream f(path);
-    f << "kind,name,absorbed_W\n";
-    char buf[64];
-    for (std::size_t g = 0; g < w.size(); ++g)
-      if (w[g] > 0) {
-        std::snprintf(buf, sizeof buf, "%.17g", w[g]);
-        f << "group," << p->input.groups[g] << "," << buf << "\n";
-      }
+    cellrad::bench::write_group_csv(out + "_" + std::to_string(k) + ".csv", p->input, scene, sol->irradiance);
     std::printf("level %d: %zu patches, %lld shots, unshot %.3g, %.1f s\n", k, scene.size(), static_cast<long long>(sol->shots),
                 sol->unshot_fraction, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     std::fflush(stdout);

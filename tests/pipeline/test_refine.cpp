@@ -3,6 +3,7 @@
 // fine exact reference than the coarse one; the result does not depend on the thread count.
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/pipeline/refine.h>
+#include <cellrad/pipeline/refine_reference.h>
 #include <cellrad/pipeline/tolerances.h>
 #include <cellrad/solver/solve.h>
 #include <cellrad/testing/files.h>
@@ -49,6 +50,17 @@ struct ObjWriter {
   }
 };
 
+/// The 1 m box's four walls (faces inward, one red) and a floating plate, both sides, 0.3 m square
+/// at 0.4 m height.
+void walls_and_plate(ObjWriter& w) {
+  w.face("walls", "red", {{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}});
+  w.face("walls", "white", {{0, 1, 0}, {1, 1, 0}, {1, 1, 1}, {0, 1, 1}});
+  w.face("walls", "white", {{0, 0, 0}, {0, 1, 0}, {0, 1, 1}, {0, 0, 1}});
+  w.face("walls", "white", {{1, 0, 0}, {1, 0, 1}, {1, 1, 1}, {1, 1, 0}});
+  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.65, 0.35, 0.4}, {0.65, 0.65, 0.4}, {0.35, 0.65, 0.4}});
+  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.35, 0.65, 0.4}, {0.65, 0.65, 0.4}, {0.65, 0.35, 0.4}});
+}
+
 /// A closed 1 m box (faces inward) with a ceiling lamp and a floating plate casting a shadow on
 /// the floor: shadow boundaries and corners.
 fs::path shadow_box() {
@@ -56,13 +68,7 @@ fs::path shadow_box() {
   w.face("floor", "white", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
   w.face("ceiling", "white", {{0, 0, 1}, {0, 1, 1}, {1, 1, 1}, {1, 0, 1}});
   w.face("lamp", "lamp", {{0.4, 0.4, 0.999}, {0.4, 0.6, 0.999}, {0.6, 0.6, 0.999}, {0.6, 0.4, 0.999}});
-  w.face("walls", "red", {{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}});
-  w.face("walls", "white", {{0, 1, 0}, {1, 1, 0}, {1, 1, 1}, {0, 1, 1}});
-  w.face("walls", "white", {{0, 0, 0}, {0, 1, 0}, {0, 1, 1}, {0, 0, 1}});
-  w.face("walls", "white", {{1, 0, 0}, {1, 0, 1}, {1, 1, 1}, {1, 1, 0}});
-  // The plate: both sides, 0.3 m square at 0.4 m height.
-  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.65, 0.35, 0.4}, {0.65, 0.65, 0.4}, {0.35, 0.65, 0.4}});
-  w.face("plate", "white", {{0.35, 0.35, 0.4}, {0.35, 0.65, 0.4}, {0.65, 0.65, 0.4}, {0.65, 0.35, 0.4}});
+  walls_and_plate(w);
   return w.write("shadow_box.obj");
 }
 
@@ -73,6 +79,22 @@ fs::path far_plate() {
   w.face("lamp", "lamp", {{0, 0, 10}, {0, 0.1, 10}, {0.1, 0.1, 10}, {0.1, 0, 10}});
   w.face("plate", "white", {{0, 0, 0}, {0.1, 0, 0}, {0.1, 0.1, 0}, {0, 0.1, 0}});
   return w.write("far_plate.obj");
+}
+
+/// A closed 1 m box whose ceiling holds the lamp (coplanar, so nothing sees its back), a
+/// two-sided plate and a triangular wedge plate (triangles and quads): every shot lands.
+fs::path closed_box() {
+  ObjWriter w;
+  w.face("floor", "white", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
+  w.face("lamp", "lamp", {{0.4, 0.4, 1}, {0.4, 0.6, 1}, {0.6, 0.6, 1}, {0.6, 0.4, 1}});
+  w.face("ceiling", "white", {{0, 0, 1}, {0, 1, 1}, {0.4, 0.6, 1}, {0.4, 0.4, 1}});
+  w.face("ceiling", "white", {{0, 1, 1}, {1, 1, 1}, {0.6, 0.6, 1}, {0.4, 0.6, 1}});
+  w.face("ceiling", "white", {{1, 1, 1}, {1, 0, 1}, {0.6, 0.4, 1}, {0.6, 0.6, 1}});
+  w.face("ceiling", "white", {{1, 0, 1}, {0, 0, 1}, {0.4, 0.4, 1}, {0.6, 0.4, 1}});
+  walls_and_plate(w);
+  w.face("wedge", "white", {{0.1, 0.1, 0.2}, {0.3, 0.1, 0.2}, {0.1, 0.3, 0.2}});
+  w.face("wedge", "white", {{0.1, 0.1, 0.2}, {0.1, 0.3, 0.2}, {0.3, 0.1, 0.2}});
+  return w.write("closed_box.obj");
 }
 
 pipeline::PreparedScene prepared(const fs::path& path, double divisions) {
@@ -498,6 +520,105 @@ BOOST_AUTO_TEST_CASE(the_convergence_term_bounds_the_unshot_light_per_group) {
     BOOST_TEST(moved > sol.unshot_fraction);  // the old one-number term would not bound it
     BOOST_TEST(est.convergence >= moved);
   }
+}
+
+// The area-averaged receiver rule (refine_reference.h): its points integrate a linear function
+// exactly (so where the irradiance across a receiver is linear it is the centroid rule), a shot's
+// power lands whole in a closed box (Σ_j A_j M_ji = A_i, to the cubature), and the dense solution
+// of the centroid rule's coupling is the shooting solver's.
+BOOST_AUTO_TEST_CASE(receiver_points_integrate_linear_functions_exactly) {
+  const auto p = prepared(closed_box(), 6);
+  for (const auto& s : {p.scene, pipeline::split_patches(p.scene, std::vector<std::uint8_t>(p.scene.size(), 1))}) {
+    const auto r = pipeline::receiver_points(s);
+    BOOST_REQUIRE_EQUAL(r.offset.size(), s.size() + 1);
+    std::map<std::size_t, std::size_t> shapes;
+    double worst = 0, worst_w = 0;
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      ++shapes[s.corners(j)];
+      Vec3 m;
+      double w = 0;
+      for (std::size_t k = r.offset[j]; k < r.offset[j + 1]; ++k) {
+        m += r.point[k] * r.weight[k];
+        w += r.weight[k];
+        BOOST_TEST(r.weight[k] > 0);
+        // On the patch's plane.
+        BOOST_TEST(std::abs(dot(r.point[k] - s.centroid(j), s.normal(j))) <= 1e-12 * s.diagonal);
+      }
+      worst = std::max(worst, length(m - s.centroid(j)));
+      worst_w = std::max(worst_w, std::abs(w - 1));
+    }
+    BOOST_TEST(shapes[3] > 0u);  // both rules met
+    BOOST_TEST(shapes[4] > 0u);
+    BOOST_TEST(worst <= 1e-12 * s.diagonal);
+    BOOST_TEST(worst_w <= 1e-14);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(the_averaged_rule_conserves_a_shots_power_in_a_closed_box) {
+  const auto p = prepared(closed_box(), 8);
+  const std::size_t N = p.scene.size();
+  auto centroid = solver::exact_shadow_coupling(p.scene);
+  auto averaged = pipeline::area_averaged_coupling(p.scene);
+  BOOST_REQUIRE(centroid.ok());
+  BOOST_REQUIRE(averaged.ok());
+  // Per shooter i: received / shot = Σ_j A_j M_ji / A_i (nothing escapes a closed box).
+  auto closure = [&](const std::vector<double>& M) {
+    double worst = 0, mean = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+      double got = 0;
+      for (std::size_t j = 0; j < N; ++j) got += p.scene.area[j] * M[j * N + i];
+      worst = std::max(worst, std::abs(got / p.scene.area[i] - 1));
+      mean += std::abs(got / p.scene.area[i] - 1) / double(N);
+    }
+    return std::pair{worst, mean};
+  };
+  const auto [cw, cm] = closure(*centroid);
+  const auto [aw, am] = closure(*averaged);
+  BOOST_TEST_MESSAGE(N << " patches: closure error, centroid rule worst " << cw << " mean " << cm
+                       << "; averaged rule worst " << aw << " mean " << am);
+  BOOST_TEST(aw < 0.5 * cw);
+  BOOST_TEST(am < 0.5 * cm);
+  BOOST_TEST(aw <= 0.05);
+}
+
+BOOST_AUTO_TEST_CASE(the_averaged_rule_is_the_centroid_rule_to_second_order) {
+  // The far plate: the lamp's irradiance across the plate is linear up to ~1e-4 of it, so the
+  // two rules differ by the curvature term only, which falls as h² when the patches halve.
+  double last = 0;
+  for (const double h : {0.05, 0.025}) {
+    auto prep = pipeline::prepare(far_plate(), {.patch_size = h, .partitions = 1});
+    BOOST_REQUIRE(prep.ok());
+    const auto& p = *prep;
+    auto c = solver::exact_shadow_coupling(p.scene);
+    auto a = pipeline::area_averaged_coupling(p.scene);
+    BOOST_REQUIRE(c.ok() && a.ok());
+    double worst = 0;
+    for (std::size_t k = 0; k < c->size(); ++k)
+      if ((*c)[k] > 0) worst = std::max(worst, std::abs((*a)[k] - (*c)[k]) / (*c)[k]);
+    BOOST_TEST_MESSAGE("far plate, patches of " << h << " m: " << p.scene.size() << " patches, max relative difference " << worst);
+    BOOST_TEST(worst <= 1e-5);
+    if (last > 0) BOOST_TEST(worst <= 0.35 * last);  // second order: a quarter, with room for rounding
+    last = worst;
+  }
+}
+
+BOOST_AUTO_TEST_CASE(the_dense_solution_of_the_centroid_coupling_is_the_solvers) {
+  auto p = prepared(shadow_box(), 8);
+  auto M = solver::exact_shadow_coupling(p.scene);
+  BOOST_REQUIRE(M.ok());
+  const auto dense = pipeline::solve_dense(p.scene, *M);
+  BOOST_REQUIRE(dense.converged);
+  auto sol = solver_with(1e-12, solver::Shadows::Exact)(p.scene, 0);
+  BOOST_REQUIRE(sol.ok());
+  double worst = 0, top = 0;
+  for (int b = 0; b < 3; ++b)
+    for (std::size_t j = 0; j < p.scene.size(); ++j) {
+      worst = std::max(worst, std::abs(dense.radiosity[b][j] - sol->radiosity[b][j]));
+      top = std::max(top, dense.radiosity[b][j]);
+    }
+  BOOST_TEST_MESSAGE("dense vs shooting: " << dense.iterations << " iterations, max |dB| " << worst << " of " << top);
+  BOOST_TEST(top >= 10.0);
+  BOOST_TEST(worst <= 1e-9 * top);
 }
 
 BOOST_AUTO_TEST_SUITE_END()
