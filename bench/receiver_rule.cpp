@@ -6,7 +6,8 @@
 // each solved densely to 1e-13 (no convergence error). Writes OUT_centroid.csv and OUT_averaged.csv
 // (kind,name,absorbed_W per group, band mean) for bench/group_error.py and bench/richardson.py, and
 // prints per rule the closure Σ_j A_j M_ji / A_i over the shooters (1 in a closed scene).
-//   receiver_rule SCENE DIVISIONS uniform|apriori|split TARGET LEVELS CORNER OUT [centroid|averaged|both]
+// ORDER (default 2) is the averaged rule's n × n Gauss cubature per receiver.
+//   receiver_rule SCENE DIVISIONS uniform|apriori|split TARGET LEVELS CORNER OUT [centroid|averaged|both [ORDER]]
 #include <cellrad/pipeline/prepare.h>
 #include <cellrad/pipeline/refine.h>
 #include <cellrad/pipeline/refine_reference.h>
@@ -25,12 +26,13 @@
 using namespace cellrad;
 
 int main(int argc, char** argv) {
-  if (argc != 8 && argc != 9) {
-    std::fprintf(stderr, "usage: %s SCENE DIVISIONS uniform|apriori|split TARGET LEVELS CORNER OUT [centroid|averaged|both]\n", argv[0]);
+  if (argc < 8 || argc > 10) {
+    std::fprintf(stderr, "usage: %s SCENE DIVISIONS uniform|apriori|split TARGET LEVELS CORNER OUT [centroid|averaged|both [ORDER]]\n", argv[0]);
     return 2;
   }
   const double divisions = std::stod(argv[2]), target = std::stod(argv[4]);
-  const std::string mode = argv[3], out = argv[7], which = argc == 9 ? argv[8] : "both";
+  const std::string mode = argv[3], out = argv[7], which = argc >= 9 ? argv[8] : "both";
+  const int order = argc == 10 ? std::stoi(argv[9]) : 2;
   const int levels = std::stoi(argv[5]), corner = std::stoi(argv[6]);
   auto p = pipeline::prepare(argv[1], {.patch_size = -1, .patch_divisions = divisions, .partitions = 1});
   if (!p) {
@@ -58,11 +60,11 @@ int main(int argc, char** argv) {
   }
   const std::size_t N = scene.size();
   std::printf("%s %s diag/%g: %zu patches, %zu receiver points at most\n", argv[1], mode.c_str(), divisions, N,
-              pipeline::receiver_points(scene).max_points());
+              pipeline::receiver_points(scene, order).max_points());
   for (const std::string rule : {"centroid", "averaged"}) {
     if (which != "both" && which != rule) continue;
     const auto t0 = std::chrono::steady_clock::now();
-    auto M = rule == "centroid" ? solver::exact_shadow_coupling(scene) : pipeline::area_averaged_coupling(scene);
+    auto M = rule == "centroid" ? solver::exact_shadow_coupling(scene) : pipeline::area_averaged_coupling(scene, order);
     if (!M) {
       std::fprintf(stderr, "%s\n", M.error().to_string().c_str());
       return 1;

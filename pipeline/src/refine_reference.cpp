@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace cellrad::pipeline {
 
@@ -17,38 +18,68 @@ std::size_t ReceiverPoints::max_points() const {
   return m;
 }
 
-ReceiverPoints receiver_points(const partition::FrozenScene& s) {
+namespace {
+
+/// The n-point Gauss-Legendre rule on [0, 1] (Newton on P_n from the Chebyshev guesses).
+void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w) {
+  x.assign(static_cast<std::size_t>(n), 0.0);
+  w.assign(static_cast<std::size_t>(n), 0.0);
+  for (int k = 0; k < n; ++k) {
+    double t = std::cos(std::numbers::pi * (k + 0.75) / (n + 0.5)), dp = 1;
+    for (int it = 0; it < 100; ++it) {
+      double p0 = 1, p1 = t;
+      for (int m = 2; m <= n; ++m) {
+        const double p2 = ((2 * m - 1) * t * p1 - (m - 1) * p0) / m;
+        p0 = p1, p1 = p2;
+      }
+      if (n == 1) p1 = t, p0 = 1;
+      dp = n * (t * p1 - p0) / (t * t - 1);
+      const double dt = p1 / dp;
+      t -= dt;
+      if (std::fabs(dt) < 1e-16) break;
+    }
+    x[static_cast<std::size_t>(k)] = (1 - t) / 2;
+    w[static_cast<std::size_t>(k)] = 1 / ((1 - t * t) * dp * dp);  // 2 / ((1 − t²) P'²) on [−1, 1], halved
+  }
+}
+
+}  // namespace
+
+ReceiverPoints receiver_points(const partition::FrozenScene& s, int order) {
+  std::vector<double> gx, gw;
+  gauss_legendre(std::max(1, order), gx, gw);
   ReceiverPoints r;
   r.offset.reserve(s.size() + 1);
   r.offset.push_back(0);
+  // The collapsed (Duffy) rule on triangle (a, b, c): x = a + u (b − a) + u v (c − b), dA ∝ u.
+  auto triangle = [&](const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double area2 = length(cross(b - a, c - a));
+    for (std::size_t p = 0; p < gx.size(); ++p)
+      for (std::size_t q = 0; q < gx.size(); ++q) {
+        r.point.push_back(a + (b - a) * gx[p] + (c - b) * (gx[p] * gx[q]));
+        r.weight.push_back(area2 * gw[p] * gw[q] * gx[p]);
+      }
+  };
   for (std::size_t j = 0; j < s.size(); ++j) {
     const std::size_t c0 = s.corner_offset[j], n = s.corners(j);
     const auto v = [&](std::size_t k) { return s.corner(c0 + k); };
     const std::size_t first = r.point.size();
     if (n == 4) {
-      // x(u, v) = Σ N_a v_a on [−1, 1]²; the area element |∂x/∂u × ∂x/∂v| at the Gauss points.
-      const double g = 1.0 / std::sqrt(3.0);
-      for (const double a : {-g, g})
-        for (const double b : {-g, g}) {
-          const double n0 = (1 - a) * (1 - b) / 4, n1 = (1 + a) * (1 - b) / 4, n2 = (1 + a) * (1 + b) / 4,
-                       n3 = (1 - a) * (1 + b) / 4;
-          const Vec3 x = v(0) * n0 + v(1) * n1 + v(2) * n2 + v(3) * n3;
-          const Vec3 du = ((v(1) - v(0)) * (1 - b) + (v(2) - v(3)) * (1 + b)) * 0.25;
-          const Vec3 dv = ((v(3) - v(0)) * (1 - a) + (v(2) - v(1)) * (1 + a)) * 0.25;
+      // x(u, v) bilinear on [0, 1]²; the area element |∂x/∂u × ∂x/∂v| at the Gauss points.
+      for (std::size_t p = 0; p < gx.size(); ++p)
+        for (std::size_t q = 0; q < gx.size(); ++q) {
+          const double a = gx[p], b = gx[q];
+          const Vec3 x = v(0) * ((1 - a) * (1 - b)) + v(1) * (a * (1 - b)) + v(2) * (a * b) + v(3) * ((1 - a) * b);
+          const Vec3 du = (v(1) - v(0)) * (1 - b) + (v(2) - v(3)) * b;
+          const Vec3 dv = (v(3) - v(0)) * (1 - a) + (v(2) - v(1)) * a;
           r.point.push_back(x);
-          r.weight.push_back(length(cross(du, dv)));
+          r.weight.push_back(length(cross(du, dv)) * gw[p] * gw[q]);
         }
     } else if (n == 3) {
-      for (std::size_t k = 0; k < 3; ++k) {
-        r.point.push_back(v(k) * (2.0 / 3) + v((k + 1) % 3) * (1.0 / 6) + v((k + 2) % 3) * (1.0 / 6));
-        r.weight.push_back(1.0);
-      }
+      triangle(v(0), v(1), v(2));
     } else {
       const Vec3 c = s.centroid(j);
-      for (std::size_t k = 0; k < n; ++k) {
-        r.point.push_back((c + v(k) + v((k + 1) % n)) * (1.0 / 3));
-        r.weight.push_back(length(cross(v(k) - c, v((k + 1) % n) - c)));
-      }
+      for (std::size_t k = 0; k < n; ++k) triangle(c, v(k), v((k + 1) % n));
     }
     double sum = 0;
     for (std::size_t k = first; k < r.point.size(); ++k) sum += r.weight[k];
@@ -58,8 +89,8 @@ ReceiverPoints receiver_points(const partition::FrozenScene& s) {
   return r;
 }
 
-Expected<std::vector<double>> area_averaged_coupling(const partition::FrozenScene& s) {
-  const auto pts = receiver_points(s);
+Expected<std::vector<double>> area_averaged_coupling(const partition::FrozenScene& s, int order) {
+  const auto pts = receiver_points(s, order);
   const std::size_t N = s.size();
   std::vector<double> M(N * N, 0.0);
   // Pass k moves every patch's centroid to its k-th point (those with fewer keep the centroid, at

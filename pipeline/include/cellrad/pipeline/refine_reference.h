@@ -14,24 +14,24 @@
 
 namespace cellrad::pipeline {
 
-/// Per patch, the receiver cubature: points on the patch and weights summing to 1.
-/// Quadrilateral: the 2 × 2 Gauss points of its bilinear map, weighted by the area element there
-/// (exact for the area and the centroid of a planar quadrilateral); triangle: the three points at
-/// barycentric (2/3, 1/6, 1/6) and its permutations, weight 1/3 (degree 2); n-gon (n > 4): the
-/// centroids of the n triangles of the fan from the centroid, weighted by their areas (degree 1).
-/// Every rule integrates a linear function exactly: Σ w_k x_k = the patch's area centroid.
+/// Per patch, the receiver cubature of `order` (n): points on the patch and weights summing to 1.
+/// Quadrilateral: the n × n Gauss-Legendre points of its bilinear map, weighted by the area element
+/// there; triangle: the collapsed (Duffy) n × n rule; n-gon (> 4 corners): that rule on each
+/// triangle of the fan from its centroid. For n ≥ 2 every rule integrates a linear function over a
+/// planar patch exactly (Σ w_k x_k = the area centroid); n = 1 is not the centroid rule.
 struct ReceiverPoints {
   std::vector<std::uint32_t> offset;  // size N + 1, into point and weight
   std::vector<Vec3> point;            // recentred, m
   std::vector<double> weight;         // 1, sums to 1 per patch
   [[nodiscard]] std::size_t max_points() const;
 };
-[[nodiscard]] ReceiverPoints receiver_points(const partition::FrozenScene& scene);
+[[nodiscard]] ReceiverPoints receiver_points(const partition::FrozenScene& scene, int order = 2);
 
 /// The exact-shadow coupling of solver::exact_shadow_coupling with each receiver's entry the
 /// weighted mean of the exact occluded point factor at its receiver_points (entry [j·N + i]: the
-/// mean over patch j of F(x → i)·V(x, i)). Errors: as exact_shadow_coupling's.
-[[nodiscard]] Expected<std::vector<double>> area_averaged_coupling(const partition::FrozenScene& scene);
+/// mean over patch j of F(x → i)·V(x, i)), at receiver_points(scene, order): order² passes of
+/// exact_shadow_coupling (n-gons n times more). Errors: as exact_shadow_coupling's.
+[[nodiscard]] Expected<std::vector<double>> area_averaged_coupling(const partition::FrozenScene& scene, int order = 2);
 
 /// B = E + diag(ρ) M B per band, by Jacobi iteration from B = E until no patch's B changes by
 /// more than `tolerance` × the largest B (the iteration contracts by the largest ρ·Σ_i M_ji < 1).
