@@ -108,6 +108,11 @@ AffineCell affine_cell(const Vec3* c, std::size_t n) {
       R.coef[k] = 2 * R.jac / (kPi * h * h) * (1 + 8 * kUnitRoundoff);
     }
   R.radius = std::max(length(R.e1 + R.e2), length(R.e1 - R.e2)) * (1 + tol::kBoundRoundUpRel) + R.skew;
+  // |C_k − (c ± e1 ± e2)| = skew/4 in exact arithmetic; c, e1, e2 and skew are each a few rounded
+  // sums of the corners, so γ(8) of the corners' lengths covers the rounding (generously).
+  double size = 0;
+  for (std::size_t k = 0; k < 4; ++k) size += length(c[k]);
+  R.corner_shift = R.skew / 4 * (1 + tol::kBoundRoundUpRel) + gamma_n(8) * size;
   return R;
 }
 
@@ -211,6 +216,39 @@ BoundedOrder bounded_order(const AffineCell& R, const PairSeparation& sep, doubl
   return b;
 }
 
+namespace {
+
+/// five_point_bound from the tensor part (inlined into choose_bounded_many).
+inline double five_point_from(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                              double tensor) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  if (!R.ok || !(area_R > 0) || !(tensor < inf)) return inf;
+  const double D = sep.dist, P = std::min(sep.plane[0], sep.plane[1]);
+  const double Dc = D - R.corner_shift;
+  if (!(Dc > 0)) return inf;
+  // min(11664 / D⁶, 2916 / P⁶) × (2/9) = 1 / max(D⁶ / 2592, P⁶ / 648) (P ≤ 0 leaves the D form).
+  const double D3 = D * D * D, P3 = std::max(P, 0.0) * std::max(P, 0.0) * std::max(P, 0.0);
+  const double inv6 = 1 / std::max(D3 * D3 * (1.0 / 2592), P3 * P3 * (1.0 / 648)) * (1 + 8 * kUnitRoundoff);
+  const double scale = R.jac / area_R * area_S / kPi;
+  const double mixed = scale * (R.h1 * R.h1 * R.h2 * R.h2) * inv6;
+  const double shift = scale * 8.0 / (Dc * Dc * Dc) * R.corner_shift;  // (4/3)·6
+  return (tensor + mixed + shift) * (1 + 16 * kUnitRoundoff);
+}
+
+}  // namespace
+
+double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
+                        double tensor) {
+  return five_point_from(R, sep, area_S, area_R, tensor);
+}
+
+double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R) {
+  if (!R.ok || !(area_R > 0)) return std::numeric_limits<double>::infinity();
+  const double tensor = direction_bound(R, sep, area_S, area_R, 0, 2) + direction_bound(R, sep, area_S, area_R, 1, 2) +
+                        skew_error(R, sep, area_S, area_R);
+  return five_point_bound(R, sep, area_S, area_R, tensor);
+}
+
 void affine_rule(const AffineCell& R, int q1, int q2, std::vector<Vec3>& pts, std::vector<double>& w) {
   const double* t1 = nullptr; const double* w1 = nullptr;
   const double* t2 = nullptr; const double* w2 = nullptr;
@@ -245,11 +283,23 @@ BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, doub
 void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
                          const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
                          const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
-                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest) {
+                         bool five_point, std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest) {
+  const double floor = absolute_floor(o);
   for (const auto& c : cand) {
     const AffineCell& A = affine[c.j];
     const auto sep = pair_separation(A, nS, cS, rS, c.smin, c.rmin, margin);
-    const auto b = choose_bounded(A, sep, area_S, area_R[c.j], Vec3{nx[c.j], ny[c.j], nz[c.j]}, cS, nS, o);
+    // choose_bounded's, with the target kept for the five-point rule's check.
+    const bool relative_matters = sep.dist > 0 && o.tolerance * area_S / (kPi * sep.dist * sep.dist) > floor;
+    const double F_est = relative_matters ? centroid_estimate(A, Vec3{nx[c.j], ny[c.j], nz[c.j]}, cS, nS, area_S) : 0.0;
+    const double target = std::max(o.tolerance * F_est, floor);
+    auto b = bounded_order(A, sep, area_S, area_R[c.j], target, tol::kAreaFFBoundMaxOrder);
+    if (five_point && b.q1 == 2 && b.q2 == 2) {  // b.bound: the 2 × 2 tensor bound with the skew's share
+      const double b5 = five_point_from(A, sep, area_S, area_R[c.j], b.bound);
+      if (b5 <= target) {
+        b.five = true;
+        b.bound = b5;
+      }
+    }
     if (b.q1 > 0) bounded.push_back({c.j, b});
     else rest.push_back(c.j);
   }

@@ -42,6 +42,7 @@ struct AffineCell {
   double inv_h[2] = {0, 0};  // 1/|e_k|, rounded down (a δ = D/h from it is never above the true one)
   double coef[2] = {0, 0};   // 2·jac / (π |e_k|²): × A_S / A_R, the table value's factor (m⁻² · m²)
   double radius = 0;         // max |±e1 ± e2| + skew, rounded up: every point of the quad is within it of c
+  double corner_shift = 0;   // a bound of |quad corner k − (c ± e1 ± e2)| (skew/4 and rounding), m
   bool ok = false;
 };
 AffineCell affine_cell(const Vec3* corners, std::size_t n);
@@ -74,6 +75,7 @@ double direction_bound(const AffineCell& R, const PairSeparation& sep, double ar
 /// bound ≤ target/2 (≤ q_max), and their total with the skew's share; q1 = 0: none.
 struct BoundedOrder {
   int q1 = 0, q2 = 0;
+  bool five = false;  // q1 = q2 = 2 on the five-point rule (five_point_bound) instead of 2 × 2 Gauss
   double bound = std::numeric_limits<double>::infinity();  // |F_q − F| ≤ this (before rounding)
 };
 BoundedOrder bounded_order(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R,
@@ -89,6 +91,36 @@ inline Vec3 affine_point(const AffineCell& R, double t1, double t2) {
 /// The point-to-point estimate of F_{R→S} from R's centre and S's corner mean (for the relative
 /// tolerance's target before anything is evaluated; the result is checked against the F found).
 double centroid_estimate(const AffineCell& R, const Vec3& nR, const Vec3& cS, const Vec3& nS, double area_S);
+
+/// The five-point rule (centre weight 8/3, corners 1/3 on [−1, 1]², times jac; exact to degree 3)
+/// with the points at R's CENTRE c and at the QUAD's own corners (so that the cells of a grid
+/// share them): its bound as a form-factor error, +inf when none holds. Proof:
+//
+// Let M, T be the 1-D midpoint and trapezoid rules on [−1, 1] (M g = 2g(0), T g = g(−1) + g(1))
+// and S = (2/3)M + (1/3)T Simpson's. The five-point rule is Q = (2/3) M⊗M + (1/3) T⊗T, and
+//   Q = S⊗S + (2/9)(M − T)⊗(M − T)
+// (expand: S⊗S = (4/9)MM + (2/9)(MT + TM) + (1/9)TT). So for f(u, v) = F(c + u e1 + v e2),
+//   |I f − Q f| ≤ |I f − (S⊗S) f| + (2/9) |(M − T)⊗(M − T) f|.
+// 1. S has positive weights summing to 2, is exact to degree 3 and symmetric (odd T_k give 0 both
+//    ways), which is all the tensor Gauss bound above uses of the 2-point rule: the same bound,
+//    direction_bound(k = 0, q = 2) + direction_bound(k = 1, q = 2), holds for S⊗S.
+// 2. (M − T) g = 2g(0) − g(1) − g(−1) = −∫(1 − |t|) g''(t) dt with ∫(1 − |t|) dt = 1, so
+//    |(M − T)⊗(M − T) f| ≤ max over [−1, 1]² of |f_uuvv|. Cauchy's estimate on the polydisc
+//    |z1 − u0| ≤ r1, |z2 − v0| ≤ r2 gives |f_uuvv| ≤ 2!·2!·M / (r1² r2²), M a bound of |f| there.
+//    With r_k = s/h_k, a point x0 + z1 e1 + z2 e2 has real part a within |Re z1| h1 + |Re z2| h2 of
+//    x0 and imaginary part b of length ≤ |Im z1| h1 + |Im z2| h2, so |y − a| − |b| ≥ D − 2√2 s (D the
+//    pair's distance, the Lipschitz form) and, as a stays in R's plane, ≥ P − 2s (P S's height
+//    above that plane: min of sep.plane, which is R's height above S's plane only when both e_k
+//    lie in S's plane, i.e. R's plane is parallel to it). With |F| ≤ A_S/(π gap²) there (header):
+//    s = D/(3√2) gives max|f_uuvv| ≤ 4·2916 h1²h2² A_S/(π D⁶), s = P/3 gives 4·729 h1²h2² A_S/(π P⁶).
+//    Times (2/9) and jac/A_R (the integral is jac ∫∫ f du dv): the mixed term below.
+// 3. The points are the quad's corners C_k, not the parallelogram's c ± e1 ± e2: |F(C_k) − F(P_k)|
+//    ≤ |∇F| corner_shift with |∇_x k| ≤ 6/(π|y − x|³) (the kernel's gradient: 2 terms from the
+//    numerator, 4 from |d|⁻⁴), so (jac/A_R)(4/3)·6 A_S/(π (D − corner_shift)³)·corner_shift.
+// 4. The parallelogram is not the quad: skew_error, as for the Gauss rules.
+double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R);
+/// The same from `tensor`, parts 1 and 4 already summed (bounded_order's bound at q1 = q2 = 2).
+double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, double tensor);
 
 /// The orders for the pair's tolerance, max(EPS·F_est, the absolute floor), up to
 /// tol::kAreaFFBoundMaxOrder.
@@ -113,11 +145,12 @@ struct BoundedReceiver {
 /// candidate, in one loop of this file, inlined): receiver c.j is affine[c.j] with area
 /// area_R[c.j] and normal (nx, ny, nz)[c.j]; the shooter has corner mean cS, corner radius rS,
 /// normal nS and area area_S. Candidates an order meets go to `bounded` (in order), the others'
-/// indices to `rest`.
+/// indices to `rest`. `five_point`: a 2 × 2 pair whose five_point_bound also meets the target takes
+/// the five-point rule instead (b.five, b.bound its bound).
 void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
                          const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
                          const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
-                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest);
+                         bool five_point, std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest);
 
 /// Whether the bound meets the tolerance for the F found, I / area_R (I = Σ w K, m²).
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o);

@@ -28,6 +28,9 @@
 #include <cmath>
 #include <optional>
 #include <string>
+#include <unordered_map>
+#include <bit>
+#include <array>
 
 namespace cellrad::solver {
 namespace {
@@ -82,6 +85,11 @@ struct ShooterScratch {
   std::vector<std::uint32_t> unbounded;      // those no order meets
   std::vector<BoundedReceiver> bounded;      // the others, on the bounded rule
   std::vector<BoundedReceiver> bounded22;    // those of them at 2 × 2 (rule22_)
+  std::vector<BoundedReceiver> bounded5;     // those of them on the five-point rule (vertex_)
+  std::vector<std::uint32_t> vstamp;         // per shared vertex: the shooter call that evaluated it
+  std::uint32_t stamp = 0;
+  std::vector<std::uint32_t> vlist;          // this shooter's vertices, in first-use order
+  std::vector<double> vK, vKabs;             // per shared vertex: K and Σ|terms|/(2π)
   PointBatch bpts;                       // their rules' points, a chunk at a time
   std::vector<double> bw;
 
@@ -186,6 +194,8 @@ class MatrixBuilder {
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_five(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void shared_vertices();
   bool settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round, const Column& col,
                       ShooterScratch& ss, LocalStats& st) const;
   void bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col, ShooterScratch& ss,
@@ -218,6 +228,11 @@ class MatrixBuilder {
   // for other patches), the order most far pairs take (28 doubles a patch).
   PointBatch rule22_;
   std::vector<double> rule22_w_;
+  // Adaptive: the five-point rule's points. Every parallelogram's corners as shared vertices (a
+  // corner position with a normal, bitwise: the cells of a grid with one normal share them, so a
+  // shooter evaluates each once), vertex_of_[4p + k] its corner k's; centre_ its centre c.
+  PointBatch vertex_, centre_;
+  std::vector<std::uint32_t> vertex_of_;
   std::array<const double*, kMaxFormFactorOrder + 1> gauss_t_{}, gauss_w_{};  // detail::gauss01's
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
@@ -329,6 +344,39 @@ void MatrixBuilder::first_level_rules() {
     build(rungs_[q], 2, [&](const Cell& root) { return std::array<std::pair<Cell, int>, 2>{{{root, q}, {root, q + 1}}}; });
 }
 
+// The five-point rule's tables: each parallelogram's centre, and its corners as vertices shared
+// by every parallelogram with the same corner position and normal (bit for bit).
+void MatrixBuilder::shared_vertices() {
+  struct Key {
+    std::array<std::uint64_t, 6> bits;
+    bool operator==(const Key&) const = default;
+  };
+  struct Hash {
+    std::size_t operator()(const Key& k) const {
+      std::uint64_t h = 0;
+      for (auto b : k.bits) h = mix64(h ^ b);
+      return static_cast<std::size_t>(h);
+    }
+  };
+  std::unordered_map<Key, std::uint32_t, Hash> index;
+  vertex_.clear();
+  centre_.clear();
+  vertex_of_.assign(4 * N_, 0);
+  for (std::size_t p = 0; p < N_; ++p) {
+    const Vec3 n = scene_.normal(p);
+    centre_.push(affine_[p].ok ? affine_[p].c : Vec3{}, n);
+    if (!affine_[p].ok) continue;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Vec3 x = scene_.corner(scene_.corner_offset[p] + k);
+      const Key key{{std::bit_cast<std::uint64_t>(x.x), std::bit_cast<std::uint64_t>(x.y), std::bit_cast<std::uint64_t>(x.z),
+                     std::bit_cast<std::uint64_t>(n.x), std::bit_cast<std::uint64_t>(n.y), std::bit_cast<std::uint64_t>(n.z)}};
+      const auto [it, fresh] = index.try_emplace(key, static_cast<std::uint32_t>(vertex_.size()));
+      if (fresh) vertex_.push(x, n);
+      vertex_of_[4 * p + k] = it->second;
+    }
+  }
+}
+
 // Possible occluders: patches with some scene point strictly behind their plane. A segment
 // between two points on or in front of a patch's plane cannot cross the patch.
 void MatrixBuilder::find_occluders() { occluders_ = possible_occluders(scene_, eps_); }
@@ -369,6 +417,7 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
           rule22_w_[4 * p + 2 * a + b] = A.ok ? 4 * gauss_w_[2][a] * gauss_w_[2][b] * A.jac : 0.0;
         }
     }
+    shared_vertices();
     first_level_rules();  // after affine_: parallelograms keep none
     ball_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
@@ -631,11 +680,14 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 void MatrixBuilder::bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
   // 2 × 2 receivers from their stored rules; the others' points built here, a chunk at a time.
   ss.bounded22.clear();
+  ss.bounded5.clear();
   std::size_t kept = 0;
   for (const auto& br : ss.bounded)
-    if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
+    if (br.b.five) ss.bounded5.push_back(br);
+    else if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
     else ss.bounded[kept++] = br;
   ss.bounded.resize(kept);
+  if (!ss.bounded5.empty()) bounded_five(i, col, ss, st);
   if (!ss.bounded22.empty()) bounded_stored(i, col, ss, st);
   std::size_t first = 0, points = 0;
   for (std::size_t r = 0; r < ss.bounded.size(); ++r) {
@@ -722,6 +774,71 @@ void MatrixBuilder::bounded_stored(std::size_t i, const Column& col, ShooterScra
     accepted += settle_bounded(i, br, I, round, col, ss, st);
   }
   st.evals += 4 * list.size();
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// The five-point receivers (ss.bounded5, ascending): the kernel at their centres (runs of
+// consecutive receivers straight from centre_) and once at each of their shared corners (gathered
+// in first-use order, a fixed order of the geometry), then per receiver
+// I = w_c K(c) + w_v (K(C_0) + K(C_1) + K(C_2) + K(C_3)), w_c = (8/3) jac, w_v = jac/3.
+void MatrixBuilder::bounded_five(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const auto& list = ss.bounded5;
+  if (ss.vstamp.size() != vertex_.size()) {
+    ss.vstamp.assign(vertex_.size(), 0);
+    ss.vK.resize(vertex_.size());
+    ss.vKabs.resize(vertex_.size());
+    ss.stamp = 0;
+  }
+  if (++ss.stamp == 0) {  // wrapped: no vertex carries the new stamp
+    std::fill(ss.vstamp.begin(), ss.vstamp.end(), 0);
+    ss.stamp = 1;
+  }
+  ss.vlist.clear();
+  for (const auto& br : list)
+    for (std::size_t k = 0; k < 4; ++k) {
+      const auto v = vertex_of_[4 * static_cast<std::size_t>(br.j) + k];
+      if (ss.vstamp[v] != ss.stamp) {
+        ss.vstamp[v] = ss.stamp;
+        ss.vlist.push_back(v);
+      }
+    }
+  auto& P = ss.bpts;
+  const std::size_t nv = ss.vlist.size();
+  for (auto* v : {&P.x, &P.y, &P.z, &P.nx, &P.ny, &P.nz}) v->resize(nv);
+  for (std::size_t t = 0; t < nv; ++t) {
+    const auto v = ss.vlist[t];
+    P.x[t] = vertex_.x[v]; P.y[t] = vertex_.y[v]; P.z[t] = vertex_.z[v];
+    P.nx[t] = vertex_.nx[v]; P.ny[t] = vertex_.ny[v]; P.nz[t] = vertex_.nz[v];
+  }
+  ss.K.resize(std::max(nv, list.size()));
+  ss.Kabs.resize(ss.K.size());
+  kernel::active().form_factors_bounded(ss.geom.view(), P.view(), ss.K.data(), ss.Kabs.data());
+  for (std::size_t t = 0; t < nv; ++t) {
+    ss.vK[ss.vlist[t]] = ss.K[t];
+    ss.vKabs[ss.vlist[t]] = ss.Kabs[t];
+  }
+  std::size_t q = 0;
+  for (std::size_t a = 0; a < list.size();) {  // the centres, run by run (after the vertices' K)
+    std::size_t b = a + 1;
+    while (b < list.size() && list[b].j == list[b - 1].j + 1) ++b;
+    kernel::active().form_factors_bounded(ss.geom.view(), centre_.view(list[a].j, b - a), ss.K.data() + q,
+                                          ss.Kabs.data() + q);
+    q += b - a;
+    a = b;
+  }
+  // kernel_rounding(kabs, m) = γ(16 + 2m)·kabs: the factor once, on the weighted sums of kabs.
+  const double rf = detail::kernel_rounding(1.0, static_cast<std::size_t>(scene_.corners(i)));
+  std::uint64_t accepted = 0;
+  for (std::size_t r = 0; r < list.size(); ++r) {
+    const auto& br = list[r];
+    const double jac = affine_[br.j].jac, wc = 8.0 / 3.0 * jac, wv = jac / 3.0;
+    const std::uint32_t* v = &vertex_of_[4 * static_cast<std::size_t>(br.j)];
+    const double I = wc * ss.K[r] + wv * ((ss.vK[v[0]] + ss.vK[v[1]]) + (ss.vK[v[2]] + ss.vK[v[3]]));
+    const double round =
+        rf * (wc * ss.Kabs[r] + wv * ((ss.vKabs[v[0]] + ss.vKabs[v[1]]) + (ss.vKabs[v[2]] + ss.vKabs[v[3]])));
+    accepted += settle_bounded(i, br, I, round * (1 + 8 * detail::kUnitRoundoff), col, ss, st);
+  }
+  st.evals += nv + list.size();
   st.depth(0, (symmetric_ ? 2 : 1) * accepted);
 }
 
@@ -821,7 +938,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   // entry, so deferring the bounded pairs changed the last bits against the order before it.)
   if (!ss.candidates.empty()) {
     detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
-                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,
+                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, true, ss.bounded,
                                 ss.unbounded);
     for (auto j : ss.unbounded) unbounded_clean(i, j, shooter.area, col, ss, st);
   }

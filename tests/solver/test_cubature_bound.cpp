@@ -210,6 +210,76 @@ BOOST_AUTO_TEST_CASE(far_pairs_take_a_low_order) {
                                     0.0, o).q1 <= 2);
 }
 
+/// The five-point rule on R (centre c, the quad's own corners), through the public point kernel.
+double five_point_value(const Poly& R, const Poly& S, const solver::detail::AffineCell& A) {
+  const auto rc = corners(R);
+  double I = 8.0 / 3.0 * A.jac * point_to_polygon_unclipped(A.c, R.n, S.view());
+  for (const auto& x : rc) I += A.jac / 3.0 * point_to_polygon_unclipped(x, R.n, S.view());
+  return I / R.area;
+}
+
+BOOST_AUTO_TEST_CASE(five_point_rule_integrates_cubics_exactly) {
+  // Centre 8/3, corners 1/3 (× jac) on random parallelograms: every monomial of degree <= 3 in
+  // (x, y, z) integrates exactly (the 2 × 2 Gauss rule as the reference, exact to degree 3 in each
+  // of u, v), and u²v² does not (error 8/9 × jac of the exact 4/9 × jac: the mixed term is real).
+  std::mt19937_64 g(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int n = 0; n < 50; ++n) {
+    const Vec3 c{u(g), u(g), u(g)}, e1{u(g), u(g), u(g)}, e2{u(g), u(g), u(g)};
+    const Vec3 C[4] = {c - e1 - e2, c + e1 - e2, c + e1 + e2, c - e1 + e2};
+    const auto A = solver::detail::affine_cell(C, 4);
+    BOOST_REQUIRE(A.ok);
+    std::vector<Vec3> gp;
+    std::vector<double> gw;
+    solver::detail::affine_rule(A, 2, 2, gp, gw);
+    for (int a = 0; a <= 3; ++a)
+      for (int b = 0; a + b <= 3; ++b)
+        for (int d = 0; a + b + d <= 3; ++d) {
+          auto f = [&](const Vec3& x) { return std::pow(x.x, a) * std::pow(x.y, b) * std::pow(x.z, d); };
+          double exact = 0, five = 8.0 / 3.0 * A.jac * f(A.c), scale = 0;
+          for (std::size_t k = 0; k < gp.size(); ++k) { exact += gw[k] * f(gp[k]); scale += gw[k] * std::fabs(f(gp[k])); }
+          for (const auto& x : C) five += A.jac / 3.0 * f(x);
+          BOOST_TEST_INFO_SCOPE("n " << n << " monomial " << a << b << d);
+          BOOST_TEST(std::fabs(five - exact) <= 1e-13 * (scale + 4 * A.jac));
+        }
+    // u²v² at x = c + u e1 + v e2: (u v)² from the affine coordinates.
+    auto uv2 = [&](double uu, double vv) { return uu * uu * vv * vv; };
+    const double five = 8.0 / 3.0 * A.jac * uv2(0, 0) + A.jac / 3.0 * 4 * uv2(1, 1);
+    BOOST_TEST(std::fabs(five - 4.0 / 9.0 * A.jac - 8.0 / 9.0 * A.jac) <= 1e-14 * A.jac);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
+  // 1500 random pairs (parallelogram receiver, parallelogram or triangle shooter, touching to
+  // far): |F_5 − F_ref| <= five_point_bound wherever it is finite; it is the 2 × 2 bound plus the
+  // mixed term, so never below it; and it is not vacuous.
+  std::mt19937_64 g(20261218);
+  int finite = 0, tight = 0, pairs = 0;
+  double worst_ratio = 0;
+  for (int n = 0; n < 1500; ++n) {
+    const auto [R, S] = random_pair(g);
+    const auto in = bound_inputs(R, S);
+    BOOST_REQUIRE(in.A.ok);
+    ++pairs;
+    const double bound = solver::detail::five_point_bound(in.A, in.sep, S.area, R.area);
+    if (!std::isfinite(bound)) continue;
+    ++finite;
+    const double b22 = solver::detail::direction_bound(in.A, in.sep, S.area, R.area, 0, 2) +
+                       solver::detail::direction_bound(in.A, in.sep, S.area, R.area, 1, 2);
+    BOOST_TEST(bound >= b22);
+    const double Fref = reference(R, S);
+    const double err = std::fabs(five_point_value(R, S, in.A) - Fref);
+    BOOST_TEST_INFO_SCOPE("pair " << n << " F " << Fref << " dist " << in.sep.dist << " err " << err << " bound " << bound);
+    BOOST_TEST(err <= bound + 1e-14 * Fref + 1e-16);
+    if (err > 1e-12 * Fref) worst_ratio = std::max(worst_ratio, err / bound);
+    tight += err > 1e-12 * Fref && err > 1e-3 * bound;
+  }
+  BOOST_TEST_MESSAGE("five-point bound finite on " << finite << " of " << pairs << " pairs; largest error/bound "
+                                                   << worst_ratio << "; " << tight << " within 1000x of it");
+  BOOST_TEST(finite >= 1000);
+  BOOST_TEST(tight > 0);
+}
+
 BOOST_AUTO_TEST_CASE(row_error_sums_never_clamp_down) {
   // The fixed-point row sums of estimates: a term above 2^13 or NaN makes the total +inf (it was
   // clamped to 8192 before, which under-reported); ordinary terms round up; negatives add 0.

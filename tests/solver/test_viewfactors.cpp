@@ -701,4 +701,47 @@ BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
   }
 }
 
+BOOST_AUTO_TEST_CASE(far_grid_pairs_take_the_five_point_rule_within_their_estimates) {
+  // Two 0.5 m squares 1 m apart, 8 × 8 patches each, at an absolute 3e-7: the far pairs take the
+  // five-point rule (the cells of a plate share their corners: fewer than 3 kernel evaluations a
+  // pair, 2 × 2 Gauss takes 4), and every entry is within its estimate of an order-16 reference.
+  const auto p = prepare_obj("vf_five.obj",
+                             "v 0 0 0\nv 0.5 0 0\nv 0.5 0.5 0\nv 0 0.5 0\n"
+                             "v 0 0 1\nv 0 0.5 1\nv 0.5 0.5 1\nv 0.5 0 1\nf 1 2 3 4\nf 5 6 7 8\n",
+                             0.0625);
+  const auto& s = p.scene;
+  BOOST_REQUIRE(s.size() == 128u);
+  std::vector<std::uint32_t> self(s.size());
+  for (std::size_t k = 0; k < self.size(); ++k) self[k] = static_cast<std::uint32_t>(k);
+  ViewFactorOptions o;
+  o.pair.order = 3;
+  o.pair.tolerance = 1e-6;
+  o.pair.absolute_tolerance = 3e-7;
+  o.pair_methods = true;
+  auto m = view_factor_matrix(s, self, self.size(), o);
+  BOOST_REQUIRE(m.ok());
+  const std::uint64_t pairs = 64u * 64u;  // integrated once each (symmetric)
+  BOOST_TEST(m->stats.facing_pairs == 2 * pairs);
+  BOOST_TEST(m->stats.evaluations < 3 * pairs);
+  FormFactorOptions ref;
+  ref.order = kMaxFormFactorOrder;
+  auto patch = [&](std::size_t k) {
+    const auto b = s.corner_offset[k];
+    return PatchRef{{s.vx.data() + b, s.vy.data() + b, s.vz.data() + b, s.corners(k)}, s.normal(k), s.area[k],
+                    static_cast<std::uint32_t>(k)};
+  };
+  double worst = 0;
+  for (std::size_t I = 0; I < s.size(); ++I)
+    for (std::size_t J = 0; J < s.size(); ++J) {
+      if ((I < 64) == (J < 64)) continue;
+      const double F = area_form_factor(patch(I), patch(J), ref).F;
+      BOOST_TEST_INFO_SCOPE("I " << I << " J " << J << " F " << F);
+      BOOST_TEST(std::fabs(m->F(I, J) - F) <= m->F_error(I, J));
+      BOOST_TEST(m->F_error(I, J) <= 3e-7 * (1 + 1e-12));
+      worst = std::max(worst, std::fabs(m->F(I, J) - F) / m->F_error(I, J));
+    }
+  BOOST_TEST_MESSAGE("five-point plates: " << m->stats.evaluations << " evaluations for " << pairs
+                                          << " pairs; largest error/estimate " << worst);
+}
+
 BOOST_AUTO_TEST_SUITE_END()
