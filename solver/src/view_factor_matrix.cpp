@@ -1100,13 +1100,20 @@ void MatrixBuilder::collect_stats(ViewFactorStats& S) {
 
 /// Asks for transparent huge pages over a large buffer not yet touched (Linux, THP in madvise
 /// mode): a 222 MiB matrix then faults in 2 MiB pages, not 57 k pages of 4 KiB (the faults were
-/// ~17 % of a 20 × 20 cube's run, perf). Advice only: nothing changes if it is refused.
+/// ~17 % of a 20 × 20 cube's run, perf); then prefaults it in one call (MADV_POPULATE_WRITE,
+/// Linux 5.14) rather than a fault at a time as the columns first touch it. Measured on the
+/// 30 × 30 cube (`--ff-abs-tol 3e-7`, one thread, alternating, load 4-7, noisy): sys 0.53 / 0.62 /
+/// 0.58 / 0.53 s without, 0.36 / 0.56 / 0.50 / 0.33 s with; the kernel still zeroes every page.
+/// Advice only: nothing changes if either is refused (the pages read as zeros either way).
 void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
   const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
   const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
   if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#if defined(MADV_POPULATE_WRITE)
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
+#endif
 #endif
 }
 
