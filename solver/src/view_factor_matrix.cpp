@@ -79,6 +79,18 @@ struct LocalStats {
 using detail::BoundedCandidate;
 using detail::BoundedReceiver;
 
+/// Buffers every element of which is written before it is read: growing them (the bounded, five-point
+/// and ladder batches take turns at different sizes) zero-filled the new part each shooter, ~4.5 %
+/// of the instructions (callgrind, cube 20 x 20).
+using RawDoubles = std::vector<double, UninitializedAllocator<double>>;
+/// Receiver points as the kernel reads them (PointBatch's layout) in such buffers.
+struct RawPoints {
+  RawDoubles x, y, z, nx, ny, nz;
+  void clear() { for (auto* v : {&x, &y, &z, &nx, &ny, &nz}) v->clear(); }
+  [[nodiscard]] std::size_t size() const { return x.size(); }
+  [[nodiscard]] PointsView view() const { return {x.data(), y.data(), z.data(), nx.data(), ny.data(), nz.data(), size()}; }
+};
+
 /// Per-thread working memory of the matrix.
 struct ShooterScratch {
   std::vector<BoundedCandidate> candidates;  // this shooter's receivers that may take the bounded rule
@@ -90,14 +102,14 @@ struct ShooterScratch {
   std::uint32_t stamp = 0;
   std::vector<std::uint32_t> vlist;          // this shooter's vertices, in first-use order
   std::vector<double> vK, vKabs;             // per shared vertex: K and Σ|terms|/(2π)
-  PointBatch bpts;                       // their rules' points, a chunk at a time
-  std::vector<double> bw;
+  RawPoints bpts;                        // their rules' points, a chunk at a time
+  RawDoubles bw;
 
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
   std::vector<std::vector<std::uint32_t>> clean_at;  // adaptive: those receivers by ladder order
-  std::vector<double> K, Kabs;
+  RawDoubles K, Kabs;  // the kernel's outputs
   std::vector<Vec3> corners;
   ShooterGeom geom;
   // Exact shadows: the shooter's penumbra planes of occluder occluders_[k] are
@@ -262,7 +274,9 @@ class MatrixBuilder {
   };
   void add_row_error(RowErrors& r, std::size_t I, double exchange_error) const;
   /// Column J's estimates (errors[I], exchange units) into the per-thread row sums and maxima.
-  void add_column_errors(std::size_t J, const std::vector<double>& errors);
+  void add_column_errors(std::size_t J, double* errors);
+  double* column_errors(std::size_t J, std::vector<double>& own);
+  tbb::enumerable_thread_specific<std::vector<double>> column_errors_;
   tbb::enumerable_thread_specific<RowErrors> row_errors_;
   tbb::enumerable_thread_specific<ShooterScratch> scratch_;
   tbb::combinable<LocalStats> stats_;
@@ -970,30 +984,64 @@ void MatrixBuilder::add_row_error(RowErrors& r, std::size_t I, double exchange_e
 // (and into m.error when every entry's estimate is kept).
 void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods) {
   const std::size_t rows = rows_;
-  std::vector<double> errors(adaptive_ ? rows : 0, 0.0);
-  Column col{&m.exchange[J * rows], adaptive_ ? errors.data() : nullptr,
+  std::vector<double> own;
+  double* errors = adaptive_ ? column_errors(J, own) : nullptr;
+  Column col{&m.exchange[J * rows], errors,
              pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
              pair_methods ? &m.rays[J * rows] : nullptr};
   fill_column_values(J, col);
   if (!adaptive_) return;
   // Symmetric: column J holds rows > J; each such entry also stands for its mirror (J, I).
   const std::size_t first = symmetric_ ? J + 1 : 0;
-  if (!m.error.empty()) std::copy(errors.begin() + first, errors.end(), m.error.begin() + J * rows + first);
+  if (!m.error.empty()) std::copy(errors + first, errors + rows, m.error.begin() + J * rows + first);
   add_column_errors(J, errors);
   if (symmetric_ && !m.error.empty()) m.error[J * rows + J] = 0.0;
 }
 
-void MatrixBuilder::add_column_errors(std::size_t J, const std::vector<double>& errors) {
-  auto& re = row_errors_.local();
-  for (std::size_t I = symmetric_ ? J + 1 : 0; I < rows_; ++I) {
-    add_row_error(re, I, errors[I]);
-    if (symmetric_) add_row_error(re, J, errors[I]);
+// Column J's scratch of estimates, all zeros: the thread's own buffer when one shooter fills the
+// column (kept zero between columns: add_column_errors clears what it reads; a 43 kB allocation
+// and zero-fill a column before), else `own` (a row's shooters run as nested tasks, and a thread
+// waiting for them may run another column meanwhile).
+double* MatrixBuilder::column_errors(std::size_t J, std::vector<double>& own) {
+  if (patches_of_row_[J].size() != 1) {
+    own.assign(rows_, 0.0);
+    return own.data();
   }
+  auto& b = column_errors_.local();
+  if (b.size() != rows_) b.assign(rows_, 0.0);
+  return b.data();
+}
+
+// Reads column J's estimates into the rows' sums and maxima and clears them. Symmetric: each also
+// stands for its mirror (J, I), whose row J is summed here and added once (integer sums: the
+// same total in any order).
+void MatrixBuilder::add_column_errors(std::size_t J, double* errors) {
+  auto& re = row_errors_.local();
+  if (re.sum.empty()) {
+    re.sum.assign(rows_, 0);
+    re.max.assign(rows_, 0.0);
+  }
+  detail::U128 sum_J = 0;
+  double max_J = 0;
+  const double inv_J = inv_area_of_row_[J];
+  for (std::size_t I = symmetric_ ? J + 1 : 0; I < rows_; ++I) {
+    const double e = errors[I];
+    errors[I] = 0;
+    add_row_error(re, I, e);
+    if (symmetric_ && e > 0 && inv_J > 0) {
+      const double f = e * inv_J * (1 + 2 * detail::kUnitRoundoff);  // add_row_error's term for row J
+      max_J = std::max(max_J, f);
+      sum_J += detail::fixed_point_up(f);
+    }
+  }
+  re.max[J] = std::max(re.max[J], max_J);
+  re.sum[J] += sum_J;
 }
 
 void MatrixBuilder::fill_sparse_column(std::size_t J, double* acc) {
-  std::vector<double> errors(adaptive_ ? rows_ : 0, 0.0);
-  fill_column_values(J, Column{acc, adaptive_ ? errors.data() : nullptr});
+  std::vector<double> own;
+  double* errors = adaptive_ ? column_errors(J, own) : nullptr;
+  fill_column_values(J, Column{acc, errors});
   if (adaptive_) add_column_errors(J, errors);
 }
 
