@@ -118,6 +118,9 @@ double centroid_estimate(const AffineCell& R, const Vec3& nR, const Vec3& cS, co
 //    ≤ |∇F| corner_shift with |∇_x k| ≤ 6/(π|y − x|³) (the kernel's gradient: 2 terms from the
 //    numerator, 4 from |d|⁻⁴), so (jac/A_R)(4/3)·6 A_S/(π (D − corner_shift)³)·corner_shift.
 // 4. The parallelogram is not the quad: skew_error, as for the Gauss rules.
+/// The five-point rule's weights in m² for a parallelogram of |e1 × e2| = jac: centre, each corner.
+inline double five_centre_weight(double jac) { return 8.0 / 3.0 * jac; }
+inline double five_corner_weight(double jac) { return jac / 3.0; }
 double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R);
 /// The same from `tensor`, parts 1 and 4 already summed (bounded_order's bound at q1 = q2 = 2).
 double five_point_bound(const AffineCell& R, const PairSeparation& sep, double area_S, double area_R, double tensor);

@@ -845,7 +845,7 @@ void MatrixBuilder::bounded_five(std::size_t i, const Column& col, ShooterScratc
   std::uint64_t accepted = 0;
   for (std::size_t r = 0; r < list.size(); ++r) {
     const auto& br = list[r];
-    const double jac = affine_[br.j].jac, wc = 8.0 / 3.0 * jac, wv = jac / 3.0;
+    const double jac = affine_[br.j].jac, wc = detail::five_centre_weight(jac), wv = detail::five_corner_weight(jac);
     const std::uint32_t* v = &vertex_of_[4 * static_cast<std::size_t>(br.j)];
     const double I = wc * ss.K[r] + wv * ((ss.vK[v[0]] + ss.vK[v[1]]) + (ss.vK[v[2]] + ss.vK[v[3]]));
     const double round =

@@ -101,6 +101,18 @@ std::pair<Poly, Poly> random_pair(std::mt19937_64& g) {
   }
 }
 
+/// How close a bound comes to the errors above rounding (1e-12 of F): the largest error/bound and
+/// how many are within 1000× of their bound.
+struct Tightness {
+  int tight = 0;
+  double worst = 0;
+  void add(double err, double bound, double F) {
+    if (!(err > 1e-12 * F)) return;
+    worst = std::max(worst, err / bound);
+    tight += err > 1e-3 * bound;
+  }
+};
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(cubature_bound)
@@ -109,8 +121,8 @@ BOOST_AUTO_TEST_CASE(bound_holds_on_random_pairs_at_every_order) {
   // 400 random pairs, every q1 × q2 up to 8 × 8 with a finite bound: |F_q − F_ref| <= bound
   // (rounding of a few ulps of F allowed on top: the bound covers the quadrature, not the sums).
   std::mt19937_64 g(20261217);
-  int finite = 0, compared = 0, tight = 0;
-  double worst_ratio = 0;
+  int finite = 0, compared = 0;
+  Tightness t;
   for (int n = 0; n < 400; ++n) {
     const auto [R, S] = random_pair(g);
     const auto in = bound_inputs(R, S);
@@ -126,14 +138,13 @@ BOOST_AUTO_TEST_CASE(bound_holds_on_random_pairs_at_every_order) {
         const double err = std::fabs(rule_value(R, S, in.A, q1, q2) - Fref);
         BOOST_TEST_INFO_SCOPE("pair " << n << " q " << q1 << "x" << q2 << " F " << Fref << " dist " << in.sep.dist);
         BOOST_TEST(err <= bound + 1e-14 * Fref + 1e-16);
-        if (err > 1e-12 * Fref) worst_ratio = std::max(worst_ratio, err / bound);  // above rounding
-        tight += err > 1e-12 * Fref && err > 1e-3 * bound;
+        t.add(err, bound, Fref);
       }
   }
   BOOST_TEST_MESSAGE(finite << " of " << compared << " rules with a finite bound; largest error/bound "
-                            << worst_ratio << " (errors above rounding); " << tight << " within 1000x of it");
+                            << t.worst << " (errors above rounding); " << t.tight << " within 1000x of it");
   BOOST_TEST(finite > compared / 3);  // the bound is not vacuous: most pairs have one
-  BOOST_TEST(tight > 0);               // and is not absurdly loose everywhere
+  BOOST_TEST(t.tight > 0);             // and is not absurdly loose everywhere
 }
 
 BOOST_AUTO_TEST_CASE(closed_forms_through_the_bounded_rule) {
@@ -213,15 +224,20 @@ BOOST_AUTO_TEST_CASE(far_pairs_take_a_low_order) {
 /// The five-point rule on R (centre c, the quad's own corners), through the public point kernel.
 double five_point_value(const Poly& R, const Poly& S, const solver::detail::AffineCell& A) {
   const auto rc = corners(R);
-  double I = 8.0 / 3.0 * A.jac * point_to_polygon_unclipped(A.c, R.n, S.view());
-  for (const auto& x : rc) I += A.jac / 3.0 * point_to_polygon_unclipped(x, R.n, S.view());
+  using solver::detail::five_centre_weight;
+  using solver::detail::five_corner_weight;
+  double I = five_centre_weight(A.jac) * point_to_polygon_unclipped(A.c, R.n, S.view());
+  for (const auto& x : rc) I += five_corner_weight(A.jac) * point_to_polygon_unclipped(x, R.n, S.view());
   return I / R.area;
 }
 
 BOOST_AUTO_TEST_CASE(five_point_rule_integrates_cubics_exactly) {
-  // Centre 8/3, corners 1/3 (× jac) on random parallelograms: every monomial of degree <= 3 in
-  // (x, y, z) integrates exactly (the 2 × 2 Gauss rule as the reference, exact to degree 3 in each
-  // of u, v), and u²v² does not (error 8/9 × jac of the exact 4/9 × jac: the mixed term is real).
+  // The matrix's weights (five_centre_weight, five_corner_weight) on random parallelograms:
+  // every monomial of degree <= 3 in (x, y, z) integrates exactly (the 2 × 2 Gauss rule as the
+  // reference, exact to degree 3 in each of u, v), and x²y² on an axis-aligned square does not
+  // (the rule gives 4/3 h⁴·jac for the exact 4/9 h⁴·jac: the mixed term of the bound is real).
+  using solver::detail::five_centre_weight;
+  using solver::detail::five_corner_weight;
   std::mt19937_64 g(5);
   std::uniform_real_distribution<double> u(-1, 1);
   for (int n = 0; n < 50; ++n) {
@@ -236,17 +252,20 @@ BOOST_AUTO_TEST_CASE(five_point_rule_integrates_cubics_exactly) {
       for (int b = 0; a + b <= 3; ++b)
         for (int d = 0; a + b + d <= 3; ++d) {
           auto f = [&](const Vec3& x) { return std::pow(x.x, a) * std::pow(x.y, b) * std::pow(x.z, d); };
-          double exact = 0, five = 8.0 / 3.0 * A.jac * f(A.c), scale = 0;
+          double exact = 0, five = five_centre_weight(A.jac) * f(A.c), scale = 0;
           for (std::size_t k = 0; k < gp.size(); ++k) { exact += gw[k] * f(gp[k]); scale += gw[k] * std::fabs(f(gp[k])); }
-          for (const auto& x : C) five += A.jac / 3.0 * f(x);
+          for (const auto& x : C) five += five_corner_weight(A.jac) * f(x);
           BOOST_TEST_INFO_SCOPE("n " << n << " monomial " << a << b << d);
           BOOST_TEST(std::fabs(five - exact) <= 1e-13 * (scale + 4 * A.jac));
         }
-    // u²v² at x = c + u e1 + v e2: (u v)² from the affine coordinates.
-    auto uv2 = [&](double uu, double vv) { return uu * uu * vv * vv; };
-    const double five = 8.0 / 3.0 * A.jac * uv2(0, 0) + A.jac / 3.0 * 4 * uv2(1, 1);
-    BOOST_TEST(std::fabs(five - 4.0 / 9.0 * A.jac - 8.0 / 9.0 * A.jac) <= 1e-14 * A.jac);
   }
+  const double h = 0.25;
+  const Vec3 C[4] = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
+  const auto A = solver::detail::affine_cell(C, 4);
+  double five = 0;
+  for (const auto& x : C) five += five_corner_weight(A.jac) * x.x * x.x * x.y * x.y;  // the centre gives 0
+  BOOST_TEST(std::fabs(five - 4.0 / 3.0 * std::pow(h, 4) * A.jac) <= 1e-15);
+  BOOST_TEST(std::fabs(five - 4.0 / 9.0 * std::pow(h, 4) * A.jac) > 1e-4);
 }
 
 BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
@@ -254,8 +273,8 @@ BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
   // far): |F_5 − F_ref| <= five_point_bound wherever it is finite; it is the 2 × 2 bound plus the
   // mixed term, so never below it; and it is not vacuous.
   std::mt19937_64 g(20261218);
-  int finite = 0, tight = 0, pairs = 0;
-  double worst_ratio = 0;
+  int finite = 0, pairs = 0;
+  Tightness t;
   for (int n = 0; n < 1500; ++n) {
     const auto [R, S] = random_pair(g);
     const auto in = bound_inputs(R, S);
@@ -271,13 +290,12 @@ BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
     const double err = std::fabs(five_point_value(R, S, in.A) - Fref);
     BOOST_TEST_INFO_SCOPE("pair " << n << " F " << Fref << " dist " << in.sep.dist << " err " << err << " bound " << bound);
     BOOST_TEST(err <= bound + 1e-14 * Fref + 1e-16);
-    if (err > 1e-12 * Fref) worst_ratio = std::max(worst_ratio, err / bound);
-    tight += err > 1e-12 * Fref && err > 1e-3 * bound;
+    t.add(err, bound, Fref);
   }
   BOOST_TEST_MESSAGE("five-point bound finite on " << finite << " of " << pairs << " pairs; largest error/bound "
-                                                   << worst_ratio << "; " << tight << " within 1000x of it");
+                                                   << t.worst << "; " << t.tight << " within 1000x of it");
   BOOST_TEST(finite >= 1000);
-  BOOST_TEST(tight > 0);
+  BOOST_TEST(t.tight > 0);
 }
 
 BOOST_AUTO_TEST_CASE(row_error_sums_never_clamp_down) {
