@@ -655,7 +655,9 @@ BOOST_AUTO_TEST_SUITE(viewfactors)
 
 BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
   // The matrix batches far pairs through precomputed rules; every entry must still be exactly
-  // what area_form_factor gives for that pair (fixed and adaptive, occluded or not). Adaptive
+  // what area_form_factor gives for that pair (fixed and adaptive, occluded or not), except on the
+  // matrix's own five-point rule (far_grid_pairs_take_the_five_point_rule_within_their_estimates),
+  // which no pair of these 0.3 m patches meets the tolerances with. Adaptive
   // with rows of one patch: each pair integrated once with the higher row as receiver, the other
   // entry its mirror (bit for bit), so the matrix is exactly symmetric.
   const auto p = prepare_obj("vf_same.obj", kObstructed, 0.3);
