@@ -28,6 +28,9 @@
 #include <cmath>
 #include <optional>
 #include <string>
+#include <unordered_map>
+#include <bit>
+#include <array>
 
 namespace cellrad::solver {
 namespace {
@@ -76,20 +79,37 @@ struct LocalStats {
 using detail::BoundedCandidate;
 using detail::BoundedReceiver;
 
+/// Buffers every element of which is written before it is read: growing them (the bounded, five-point
+/// and ladder batches take turns at different sizes) zero-filled the new part each shooter, ~4.5 %
+/// of the instructions (callgrind, cube 20 x 20).
+using RawDoubles = std::vector<double, UninitializedAllocator<double>>;
+/// Receiver points as the kernel reads them (PointBatch's layout) in such buffers.
+struct RawPoints {
+  RawDoubles x, y, z, nx, ny, nz;
+  void clear() { for (auto* v : {&x, &y, &z, &nx, &ny, &nz}) v->clear(); }
+  [[nodiscard]] std::size_t size() const { return x.size(); }
+  [[nodiscard]] PointsView view() const { return {x.data(), y.data(), z.data(), nx.data(), ny.data(), nz.data(), size()}; }
+};
+
 /// Per-thread working memory of the matrix.
 struct ShooterScratch {
   std::vector<BoundedCandidate> candidates;  // this shooter's receivers that may take the bounded rule
   std::vector<std::uint32_t> unbounded;      // those no order meets
   std::vector<BoundedReceiver> bounded;      // the others, on the bounded rule
   std::vector<BoundedReceiver> bounded22;    // those of them at 2 × 2 (rule22_)
-  PointBatch bpts;                       // their rules' points, a chunk at a time
-  std::vector<double> bw;
+  std::vector<BoundedReceiver> bounded5;     // those of them on the five-point rule (vertex_)
+  std::vector<std::uint32_t> vstamp;         // per shared vertex: the shooter call that evaluated it
+  std::uint32_t stamp = 0;
+  std::vector<std::uint32_t> vlist;          // this shooter's vertices, in first-use order
+  std::vector<double> vK, vKabs;             // per shared vertex: K and Σ|terms|/(2π)
+  RawPoints bpts;                        // their rules' points, a chunk at a time
+  RawDoubles bw;
 
   Scratch pair;
   std::vector<std::uint8_t> cls;
   std::vector<std::uint32_t> clean;  // receivers taking the batched path
   std::vector<std::vector<std::uint32_t>> clean_at;  // adaptive: those receivers by ladder order
-  std::vector<double> K, Kabs;
+  RawDoubles K, Kabs;  // the kernel's outputs
   std::vector<Vec3> corners;
   ShooterGeom geom;
   // Exact shadows: the shooter's penumbra planes of occluder occluders_[k] are
@@ -186,6 +206,8 @@ class MatrixBuilder {
   void fixed_order_batch(const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
   void bounded_stored(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void bounded_five(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const;
+  void shared_vertices();
   bool settle_bounded(std::size_t i, const BoundedReceiver& br, double I, double round, const Column& col,
                       ShooterScratch& ss, LocalStats& st) const;
   void bounded_chunk(std::size_t i, std::size_t first, std::size_t last, const Column& col, ShooterScratch& ss,
@@ -218,6 +240,11 @@ class MatrixBuilder {
   // for other patches), the order most far pairs take (28 doubles a patch).
   PointBatch rule22_;
   std::vector<double> rule22_w_;
+  // Adaptive: the five-point rule's points. Every parallelogram's corners as shared vertices (a
+  // corner position with a normal, bitwise: the cells of a grid with one normal share them, so a
+  // shooter evaluates each once), vertex_of_[4p + k] its corner k's; centre_ its centre c.
+  PointBatch vertex_, centre_;
+  std::vector<std::uint32_t> vertex_of_;
   std::array<const double*, kMaxFormFactorOrder + 1> gauss_t_{}, gauss_w_{};  // detail::gauss01's
   std::vector<Box> box_;
   // Fixed order: every receiver's rule once (weights in m²), reused for all its unclipped pairs.
@@ -247,7 +274,9 @@ class MatrixBuilder {
   };
   void add_row_error(RowErrors& r, std::size_t I, double exchange_error) const;
   /// Column J's estimates (errors[I], exchange units) into the per-thread row sums and maxima.
-  void add_column_errors(std::size_t J, const std::vector<double>& errors);
+  void add_column_errors(std::size_t J, double* errors);
+  double* column_errors(std::size_t J, std::vector<double>& own);
+  tbb::enumerable_thread_specific<std::vector<double>> column_errors_;
   tbb::enumerable_thread_specific<RowErrors> row_errors_;
   tbb::enumerable_thread_specific<ShooterScratch> scratch_;
   tbb::combinable<LocalStats> stats_;
@@ -329,6 +358,39 @@ void MatrixBuilder::first_level_rules() {
     build(rungs_[q], 2, [&](const Cell& root) { return std::array<std::pair<Cell, int>, 2>{{{root, q}, {root, q + 1}}}; });
 }
 
+// The five-point rule's tables: each parallelogram's centre, and its corners as vertices shared
+// by every parallelogram with the same corner position and normal (bit for bit).
+void MatrixBuilder::shared_vertices() {
+  struct Key {
+    std::array<std::uint64_t, 6> bits;
+    bool operator==(const Key&) const = default;
+  };
+  struct Hash {
+    std::size_t operator()(const Key& k) const {
+      std::uint64_t h = 0;
+      for (auto b : k.bits) h = mix64(h ^ b);
+      return static_cast<std::size_t>(h);
+    }
+  };
+  std::unordered_map<Key, std::uint32_t, Hash> index;
+  vertex_.clear();
+  centre_.clear();
+  vertex_of_.assign(4 * N_, 0);
+  for (std::size_t p = 0; p < N_; ++p) {
+    const Vec3 n = scene_.normal(p);
+    centre_.push(affine_[p].ok ? affine_[p].c : Vec3{}, n);
+    if (!affine_[p].ok) continue;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Vec3 x = scene_.corner(scene_.corner_offset[p] + k);
+      const Key key{{std::bit_cast<std::uint64_t>(x.x), std::bit_cast<std::uint64_t>(x.y), std::bit_cast<std::uint64_t>(x.z),
+                     std::bit_cast<std::uint64_t>(n.x), std::bit_cast<std::uint64_t>(n.y), std::bit_cast<std::uint64_t>(n.z)}};
+      const auto [it, fresh] = index.try_emplace(key, static_cast<std::uint32_t>(vertex_.size()));
+      if (fresh) vertex_.push(x, n);
+      vertex_of_[4 * p + k] = it->second;
+    }
+  }
+}
+
 // Possible occluders: patches with some scene point strictly behind their plane. A segment
 // between two points on or in front of a patch's plane cannot cross the patch.
 void MatrixBuilder::find_occluders() { occluders_ = possible_occluders(scene_, eps_); }
@@ -369,6 +431,7 @@ Status MatrixBuilder::prepare(ViewFactorStats& stats) {
           rule22_w_[4 * p + 2 * a + b] = A.ok ? 4 * gauss_w_[2][a] * gauss_w_[2][b] * A.jac : 0.0;
         }
     }
+    shared_vertices();
     first_level_rules();  // after affine_: parallelograms keep none
     ball_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) ball_[p] = detail::corner_ball(patch_ref(p).polygon);
@@ -631,11 +694,14 @@ void MatrixBuilder::fixed_order_batch(const Column& col, ShooterScratch& ss, Loc
 void MatrixBuilder::bounded_batch(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
   // 2 × 2 receivers from their stored rules; the others' points built here, a chunk at a time.
   ss.bounded22.clear();
+  ss.bounded5.clear();
   std::size_t kept = 0;
   for (const auto& br : ss.bounded)
-    if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
+    if (br.b.five) ss.bounded5.push_back(br);
+    else if (br.b.q1 == 2 && br.b.q2 == 2) ss.bounded22.push_back(br);
     else ss.bounded[kept++] = br;
   ss.bounded.resize(kept);
+  if (!ss.bounded5.empty()) bounded_five(i, col, ss, st);
   if (!ss.bounded22.empty()) bounded_stored(i, col, ss, st);
   std::size_t first = 0, points = 0;
   for (std::size_t r = 0; r < ss.bounded.size(); ++r) {
@@ -722,6 +788,71 @@ void MatrixBuilder::bounded_stored(std::size_t i, const Column& col, ShooterScra
     accepted += settle_bounded(i, br, I, round, col, ss, st);
   }
   st.evals += 4 * list.size();
+  st.depth(0, (symmetric_ ? 2 : 1) * accepted);
+}
+
+// The five-point receivers (ss.bounded5, ascending): the kernel at their centres (runs of
+// consecutive receivers straight from centre_) and once at each of their shared corners (gathered
+// in first-use order, a fixed order of the geometry), then per receiver
+// I = w_c K(c) + w_v (K(C_0) + K(C_1) + K(C_2) + K(C_3)), w_c = (8/3) jac, w_v = jac/3.
+void MatrixBuilder::bounded_five(std::size_t i, const Column& col, ShooterScratch& ss, LocalStats& st) const {
+  const auto& list = ss.bounded5;
+  if (ss.vstamp.size() != vertex_.size()) {
+    ss.vstamp.assign(vertex_.size(), 0);
+    ss.vK.resize(vertex_.size());
+    ss.vKabs.resize(vertex_.size());
+    ss.stamp = 0;
+  }
+  if (++ss.stamp == 0) {  // wrapped: no vertex carries the new stamp
+    std::fill(ss.vstamp.begin(), ss.vstamp.end(), 0);
+    ss.stamp = 1;
+  }
+  ss.vlist.clear();
+  for (const auto& br : list)
+    for (std::size_t k = 0; k < 4; ++k) {
+      const auto v = vertex_of_[4 * static_cast<std::size_t>(br.j) + k];
+      if (ss.vstamp[v] != ss.stamp) {
+        ss.vstamp[v] = ss.stamp;
+        ss.vlist.push_back(v);
+      }
+    }
+  auto& P = ss.bpts;
+  const std::size_t nv = ss.vlist.size();
+  for (auto* v : {&P.x, &P.y, &P.z, &P.nx, &P.ny, &P.nz}) v->resize(nv);
+  for (std::size_t t = 0; t < nv; ++t) {
+    const auto v = ss.vlist[t];
+    P.x[t] = vertex_.x[v]; P.y[t] = vertex_.y[v]; P.z[t] = vertex_.z[v];
+    P.nx[t] = vertex_.nx[v]; P.ny[t] = vertex_.ny[v]; P.nz[t] = vertex_.nz[v];
+  }
+  ss.K.resize(std::max(nv, list.size()));
+  ss.Kabs.resize(ss.K.size());
+  kernel::active().form_factors_bounded(ss.geom.view(), P.view(), ss.K.data(), ss.Kabs.data());
+  for (std::size_t t = 0; t < nv; ++t) {
+    ss.vK[ss.vlist[t]] = ss.K[t];
+    ss.vKabs[ss.vlist[t]] = ss.Kabs[t];
+  }
+  std::size_t q = 0;
+  for (std::size_t a = 0; a < list.size();) {  // the centres, run by run (after the vertices' K)
+    std::size_t b = a + 1;
+    while (b < list.size() && list[b].j == list[b - 1].j + 1) ++b;
+    kernel::active().form_factors_bounded(ss.geom.view(), centre_.view(list[a].j, b - a), ss.K.data() + q,
+                                          ss.Kabs.data() + q);
+    q += b - a;
+    a = b;
+  }
+  // kernel_rounding(kabs, m) = γ(16 + 2m)·kabs: the factor once, on the weighted sums of kabs.
+  const double rf = detail::kernel_rounding(1.0, static_cast<std::size_t>(scene_.corners(i)));
+  std::uint64_t accepted = 0;
+  for (std::size_t r = 0; r < list.size(); ++r) {
+    const auto& br = list[r];
+    const double jac = affine_[br.j].jac, wc = detail::five_centre_weight(jac), wv = detail::five_corner_weight(jac);
+    const std::uint32_t* v = &vertex_of_[4 * static_cast<std::size_t>(br.j)];
+    const double I = wc * ss.K[r] + wv * ((ss.vK[v[0]] + ss.vK[v[1]]) + (ss.vK[v[2]] + ss.vK[v[3]]));
+    const double round =
+        rf * (wc * ss.Kabs[r] + wv * ((ss.vKabs[v[0]] + ss.vKabs[v[1]]) + (ss.vKabs[v[2]] + ss.vKabs[v[3]])));
+    accepted += settle_bounded(i, br, I, round * (1 + 8 * detail::kUnitRoundoff), col, ss, st);
+  }
+  st.evals += nv + list.size();
   st.depth(0, (symmetric_ ? 2 : 1) * accepted);
 }
 
@@ -821,7 +952,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   // entry, so deferring the bounded pairs changed the last bits against the order before it.)
   if (!ss.candidates.empty()) {
     detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
-                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,
+                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, true, ss.bounded,
                                 ss.unbounded);
     for (auto j : ss.unbounded) unbounded_clean(i, j, shooter.area, col, ss, st);
   }
@@ -853,30 +984,64 @@ void MatrixBuilder::add_row_error(RowErrors& r, std::size_t I, double exchange_e
 // (and into m.error when every entry's estimate is kept).
 void MatrixBuilder::fill_column(std::size_t J, ViewFactorMatrix& m, bool pair_methods) {
   const std::size_t rows = rows_;
-  std::vector<double> errors(adaptive_ ? rows : 0, 0.0);
-  Column col{&m.exchange[J * rows], adaptive_ ? errors.data() : nullptr,
+  std::vector<double> own;
+  double* errors = adaptive_ ? column_errors(J, own) : nullptr;
+  Column col{&m.exchange[J * rows], errors,
              pair_methods ? &m.order[J * rows] : nullptr, pair_methods ? &m.depth[J * rows] : nullptr,
              pair_methods ? &m.rays[J * rows] : nullptr};
   fill_column_values(J, col);
   if (!adaptive_) return;
   // Symmetric: column J holds rows > J; each such entry also stands for its mirror (J, I).
   const std::size_t first = symmetric_ ? J + 1 : 0;
-  if (!m.error.empty()) std::copy(errors.begin() + first, errors.end(), m.error.begin() + J * rows + first);
+  if (!m.error.empty()) std::copy(errors + first, errors + rows, m.error.begin() + J * rows + first);
   add_column_errors(J, errors);
   if (symmetric_ && !m.error.empty()) m.error[J * rows + J] = 0.0;
 }
 
-void MatrixBuilder::add_column_errors(std::size_t J, const std::vector<double>& errors) {
-  auto& re = row_errors_.local();
-  for (std::size_t I = symmetric_ ? J + 1 : 0; I < rows_; ++I) {
-    add_row_error(re, I, errors[I]);
-    if (symmetric_) add_row_error(re, J, errors[I]);
+// Column J's scratch of estimates, all zeros: the thread's own buffer when one shooter fills the
+// column (kept zero between columns: add_column_errors clears what it reads; a 43 kB allocation
+// and zero-fill a column before), else `own` (a row's shooters run as nested tasks, and a thread
+// waiting for them may run another column meanwhile).
+double* MatrixBuilder::column_errors(std::size_t J, std::vector<double>& own) {
+  if (patches_of_row_[J].size() != 1) {
+    own.assign(rows_, 0.0);
+    return own.data();
   }
+  auto& b = column_errors_.local();
+  if (b.size() != rows_) b.assign(rows_, 0.0);
+  return b.data();
+}
+
+// Reads column J's estimates into the rows' sums and maxima and clears them. Symmetric: each also
+// stands for its mirror (J, I), whose row J is summed here and added once (integer sums: the
+// same total in any order).
+void MatrixBuilder::add_column_errors(std::size_t J, double* errors) {
+  auto& re = row_errors_.local();
+  if (re.sum.empty()) {
+    re.sum.assign(rows_, 0);
+    re.max.assign(rows_, 0.0);
+  }
+  detail::U128 sum_J = 0;
+  double max_J = 0;
+  const double inv_J = inv_area_of_row_[J];
+  for (std::size_t I = symmetric_ ? J + 1 : 0; I < rows_; ++I) {
+    const double e = errors[I];
+    errors[I] = 0;
+    add_row_error(re, I, e);
+    if (symmetric_ && e > 0 && inv_J > 0) {
+      const double f = e * inv_J * (1 + 2 * detail::kUnitRoundoff);  // add_row_error's term for row J
+      max_J = std::max(max_J, f);
+      sum_J += detail::fixed_point_up(f);
+    }
+  }
+  re.max[J] = std::max(re.max[J], max_J);
+  re.sum[J] += sum_J;
 }
 
 void MatrixBuilder::fill_sparse_column(std::size_t J, double* acc) {
-  std::vector<double> errors(adaptive_ ? rows_ : 0, 0.0);
-  fill_column_values(J, Column{acc, adaptive_ ? errors.data() : nullptr});
+  std::vector<double> own;
+  double* errors = adaptive_ ? column_errors(J, own) : nullptr;
+  fill_column_values(J, Column{acc, errors});
   if (adaptive_) add_column_errors(J, errors);
 }
 
@@ -983,13 +1148,20 @@ void MatrixBuilder::collect_stats(ViewFactorStats& S) {
 
 /// Asks for transparent huge pages over a large buffer not yet touched (Linux, THP in madvise
 /// mode): a 222 MiB matrix then faults in 2 MiB pages, not 57 k pages of 4 KiB (the faults were
-/// ~17 % of a 20 × 20 cube's run, perf). Advice only: nothing changes if it is refused.
+/// ~17 % of a 20 × 20 cube's run, perf); then prefaults it in one call (MADV_POPULATE_WRITE,
+/// Linux 5.14) rather than a fault at a time as the columns first touch it. Measured on the
+/// 30 × 30 cube (`--ff-abs-tol 3e-7`, one thread, alternating, load 4-7, noisy): sys 0.53 / 0.62 /
+/// 0.58 / 0.53 s without, 0.36 / 0.56 / 0.50 / 0.33 s with; the kernel still zeroes every page.
+/// Advice only: nothing changes if either is refused (the pages read as zeros either way).
 void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
   const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
   const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
   if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#if defined(MADV_POPULATE_WRITE)
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
+#endif
 #endif
 }
 
