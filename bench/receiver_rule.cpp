@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -30,10 +31,28 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s SCENE DIVISIONS uniform|apriori|split TARGET LEVELS CORNER OUT [centroid|averaged|both [ORDER]]\n", argv[0]);
     return 2;
   }
-  const double divisions = std::stod(argv[2]), target = std::stod(argv[4]);
+  // Checked number arguments: a bad one is named and exits 2 (std::stod would throw and abort).
+  auto number = [&](int k, double lo, double hi) {
+    char* end = nullptr;
+    const double v = std::strtod(argv[k], &end);
+    if (end == argv[k] || *end != '\0' || !std::isfinite(v) || v < lo || v > hi) {
+      std::fprintf(stderr, "%s: argument %d '%s' is not a number in [%g, %g]\n", argv[0], k, argv[k], lo, hi);
+      std::exit(2);
+    }
+    return v;
+  };
+  const double divisions = number(2, 1, 1e4), target = number(4, 0, 1);
   const std::string mode = argv[3], out = argv[7], which = argc >= 9 ? argv[8] : "both";
-  const int order = argc == 10 ? std::stoi(argv[9]) : 2;
-  const int levels = std::stoi(argv[5]), corner = std::stoi(argv[6]);
+  const int order = argc == 10 ? static_cast<int>(number(9, 1, 16)) : 2;
+  const int levels = static_cast<int>(number(5, 0, 12)), corner = static_cast<int>(number(6, 0, 12));
+  if (mode != "uniform" && mode != "apriori" && mode != "split") {
+    std::fprintf(stderr, "%s: mode '%s' is not uniform, apriori or split\n", argv[0], mode.c_str());
+    return 2;
+  }
+  if (which != "both" && which != "centroid" && which != "averaged") {
+    std::fprintf(stderr, "%s: rule '%s' is not centroid, averaged or both\n", argv[0], which.c_str());
+    return 2;
+  }
   auto p = pipeline::prepare(argv[1], {.patch_size = -1, .patch_divisions = divisions, .partitions = 1});
   if (!p) {
     std::fprintf(stderr, "%s\n", p.error().to_string().c_str());
@@ -78,6 +97,11 @@ int main(int argc, char** argv) {
       lo = std::min(lo, c), hi = std::max(hi, c), mean += c / double(N);
     }
     const auto sol = pipeline::solve_dense(scene, *M);
+    if (!sol.converged) {  // its group powers would carry a convergence error: no CSV
+      std::fprintf(stderr, "%s: the %s rule's dense solve did not converge in %d iterations\n", argv[0], rule.c_str(),
+                   sol.iterations);
+      return 1;
+    }
     const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     cellrad::bench::write_group_csv(out + "_" + rule + ".csv", p->input, scene, sol.irradiance);
     std::printf("%s: coupling %.1f s, solve %d iterations (converged %d), total %.1f s; closure min %.6f mean %.6f max %.6f\n",

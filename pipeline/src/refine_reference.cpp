@@ -32,7 +32,6 @@ void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w) {
         const double p2 = ((2 * m - 1) * t * p1 - (m - 1) * p0) / m;
         p0 = p1, p1 = p2;
       }
-      if (n == 1) p1 = t, p0 = 1;
       dp = n * (t * p1 - p0) / (t * t - 1);
       const double dt = p1 / dp;
       t -= dt;
@@ -77,7 +76,8 @@ ReceiverPoints receiver_points(const partition::FrozenScene& s, int order) {
         }
     } else if (n == 3) {
       triangle(v(0), v(1), v(2));
-    } else {
+    } else {  // a fan from the centroid: exact for the partition's convex patches (a non-star-shaped
+              // polygon would count its folded triangles twice; none reaches here)
       const Vec3 c = s.centroid(j);
       for (std::size_t k = 0; k < n; ++k) triangle(c, v(k), v((k + 1) % n));
     }

@@ -283,7 +283,7 @@ BoundedOrder choose_bounded(const AffineCell& R, const PairSeparation& sep, doub
 void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
                          const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
                          const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
-                         bool five_point, std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest) {
+                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest) {
   const double floor = absolute_floor(o);
   for (const auto& c : cand) {
     const AffineCell& A = affine[c.j];
@@ -293,7 +293,7 @@ void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCel
     const double F_est = relative_matters ? centroid_estimate(A, Vec3{nx[c.j], ny[c.j], nz[c.j]}, cS, nS, area_S) : 0.0;
     const double target = std::max(o.tolerance * F_est, floor);
     auto b = bounded_order(A, sep, area_S, area_R[c.j], target, tol::kAreaFFBoundMaxOrder);
-    if (five_point && b.q1 == 2 && b.q2 == 2) {  // b.bound: the 2 × 2 tensor bound with the skew's share
+    if (b.q1 == 2 && b.q2 == 2) {  // b.bound: the 2 × 2 tensor bound with the skew's share
       const double b5 = five_point_from(A, sep, area_S, area_R[c.j], b.bound);
       if (b5 <= target) {
         b.five = true;

@@ -148,12 +148,12 @@ struct BoundedReceiver {
 /// candidate, in one loop of this file, inlined): receiver c.j is affine[c.j] with area
 /// area_R[c.j] and normal (nx, ny, nz)[c.j]; the shooter has corner mean cS, corner radius rS,
 /// normal nS and area area_S. Candidates an order meets go to `bounded` (in order), the others'
-/// indices to `rest`. `five_point`: a 2 × 2 pair whose five_point_bound also meets the target takes
-/// the five-point rule instead (b.five, b.bound its bound).
+/// indices to `rest`. A 2 × 2 pair whose five_point_bound also meets the target takes the five-point
+/// rule instead (b.five, b.bound its bound).
 void choose_bounded_many(std::span<const BoundedCandidate> cand, const AffineCell* affine, const double* area_R,
                          const double* nx, const double* ny, const double* nz, const Vec3& cS, double rS,
                          const Vec3& nS, double area_S, double margin, const FormFactorOptions& o,
-                         bool five_point, std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest);
+                         std::vector<BoundedReceiver>& bounded, std::vector<std::uint32_t>& rest);
 
 /// Whether the bound meets the tolerance for the F found, I / area_R (I = Σ w K, m²).
 bool bounded_accepts(const BoundedOrder& b, double I, double area_R, const FormFactorOptions& o);

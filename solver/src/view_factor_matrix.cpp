@@ -952,7 +952,7 @@ void MatrixBuilder::shoot(std::size_t i, const Column& col, std::uint32_t first_
   // entry, so deferring the bounded pairs changed the last bits against the order before it.)
   if (!ss.candidates.empty()) {
     detail::choose_bounded_many(ss.candidates, affine_.data(), scene_.area.data(), scene_.nx.data(), scene_.ny.data(),
-                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, true, ss.bounded,
+                                scene_.nz.data(), cS, rS, scene_.normal(i), shooter.area, eps_, o_, ss.bounded,
                                 ss.unbounded);
     for (auto j : ss.unbounded) unbounded_clean(i, j, shooter.area, col, ss, st);
   }
@@ -1159,7 +1159,7 @@ void advise_huge_pages([[maybe_unused]] void* data, [[maybe_unused]] std::size_t
   const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
   const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
   if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#if defined(MADV_POPULATE_WRITE)
+#if defined(MADV_POPULATE_WRITE)  // Linux >= 5.14 headers; compiled out (pages fault lazily) without
   if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
 #endif
 #endif
@@ -1222,9 +1222,10 @@ struct SparseColumns {
 };
 
 /// The matrix's buffers sized for `rows` (a reused matrix's taken over); the exchange and error
-/// buffers not initialised here: a fresh exchange buffer reads as zeros (calloc, `zeroed`: its
-/// pages are first touched by the columns' tasks, in parallel), a reused one is zeroed by each
-/// column's task.
+/// buffers not initialised here: a fresh exchange buffer reads as zeros (calloc, `zeroed`; on
+/// Linux advise_huge_pages prefaults it in one call, on the calling thread, before the columns'
+/// tasks: one node's memory on a NUMA machine, measured on one socket only), a reused one is
+/// zeroed by each column's task.
 ViewFactorMatrix allocate(const partition::FrozenScene& scene, std::span<const std::uint32_t> row_of_patch,
                           std::size_t rows, bool adaptive, bool pair_methods, ViewFactorMatrix* reuse,
                           bool& zeroed) {

@@ -532,12 +532,26 @@ BOOST_AUTO_TEST_CASE(receiver_points_integrate_linear_functions_exactly) {
     const auto r = pipeline::receiver_points(s);
     BOOST_REQUIRE_EQUAL(r.offset.size(), s.size() + 1);
     std::map<std::size_t, std::size_t> shapes;
-    double worst = 0, worst_w = 0;
+    double worst = 0, worst_w = 0, worst_moment = 0;
     for (std::size_t j = 0; j < s.size(); ++j) {
       ++shapes[s.corners(j)];
+      // The polar moment about the centroid, exact from the fan: per triangle (c, a, b) with
+      // p = a − c, q = b − c, ∫|x − c|² = area/6 (|p|² + |q|² + p·q). A rule that put its points at
+      // the centroid (the first moment alone would not see it) gives 0 here.
+      const Vec3 c = s.centroid(j);
+      const std::size_t n = s.corners(j);
+      double moment = 0, area = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        const Vec3 a = s.corner(s.corner_offset[j] + k) - c, b = s.corner(s.corner_offset[j] + (k + 1) % n) - c;
+        const double t = length(cross(a, b)) / 2;
+        moment += t / 6 * (dot(a, a) + dot(b, b) + dot(a, b));
+        area += t;
+      }
+      double second = 0;
       Vec3 m;
       double w = 0;
       for (std::size_t k = r.offset[j]; k < r.offset[j + 1]; ++k) {
+        second += r.weight[k] * dot(r.point[k] - c, r.point[k] - c);
         m += r.point[k] * r.weight[k];
         w += r.weight[k];
         BOOST_TEST(r.weight[k] > 0);
@@ -546,7 +560,9 @@ BOOST_AUTO_TEST_CASE(receiver_points_integrate_linear_functions_exactly) {
       }
       worst = std::max(worst, length(m - s.centroid(j)));
       worst_w = std::max(worst_w, std::abs(w - 1));
+      worst_moment = std::max(worst_moment, std::abs(second - moment / area) / (moment / area));
     }
+    BOOST_TEST(worst_moment <= 1e-12);  // 2 × 2 (and the collapsed triangle rule) is exact for quadratics
     BOOST_TEST(shapes[3] > 0u);  // both rules met
     BOOST_TEST(shapes[4] > 0u);
     BOOST_TEST(worst <= 1e-12 * s.diagonal);

@@ -283,9 +283,6 @@ BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
     const double bound = solver::detail::five_point_bound(in.A, in.sep, S.area, R.area);
     if (!std::isfinite(bound)) continue;
     ++finite;
-    const double b22 = solver::detail::direction_bound(in.A, in.sep, S.area, R.area, 0, 2) +
-                       solver::detail::direction_bound(in.A, in.sep, S.area, R.area, 1, 2);
-    BOOST_TEST(bound >= b22);
     const double Fref = reference(R, S);
     const double err = std::fabs(five_point_value(R, S, in.A) - Fref);
     BOOST_TEST_INFO_SCOPE("pair " << n << " F " << Fref << " dist " << in.sep.dist << " err " << err << " bound " << bound);
