@@ -372,6 +372,18 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
       }
       return d == 1;
     };
+    // Whether occluder o can block the shooter and its penumbra may reach the box [blo, bhi]: a
+    // blocker's polygon by the blocker's planes first (the node test of the occluder hierarchy:
+    // it drops nothing their own planes would keep, penumbra.cpp; a polygon of a blocker has the
+    // blocker's planes, so the blocker's answer is its own), then its own bounds (got once per
+    // shooter).
+    auto reaches = [&](std::uint32_t o, const Vec3& blo, const Vec3& bhi) {
+      auto& vol = sc.pair.vol;
+      if (const std::int32_t b = vol.share ? occ.blocker_of(o) : -1; b >= 0)
+        return !blocker_outside(b, blo, bhi) && vol.get(o, poly, ni, ci, plane_eps);
+      const auto* in = vol.get(o, poly, ni, ci, plane_eps);
+      return in && !box_outside_penumbra(vol.planes_of(*in), blo, bhi, slack);
+    };
     auto reset_blockers = [&] {
       for (const std::int32_t b : sc.blockers_seen) sc.blocker_out[static_cast<std::size_t>(b)] = 0;
       sc.blockers_seen.clear();
@@ -403,17 +415,9 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
         hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
       }
-      // A blocker's polygons are first tested together, by the blocker's planes (the node test
-      // of the occluder hierarchy: it drops nothing their own planes would keep, penumbra.cpp).
       reset_blockers();
-      // (A polygon of a blocker has the blocker's planes, so the blocker's answer is its own.)
       for (const std::uint32_t o : sc.candidates)
-        if (const std::int32_t b = sc.pair.vol.share ? occ.blocker_of(o) : -1; b >= 0) {
-          if (!blocker_outside(b, lo, hi) && sc.pair.vol.get(o, poly, ni, ci, plane_eps)) sc.kept.push_back(o);
-        } else if (const auto* in = sc.pair.vol.get(o, poly, ni, ci, plane_eps);
-                   in && !box_outside_penumbra(sc.pair.vol.planes_of(*in), lo, hi, slack)) {
-          sc.kept.push_back(o);
-        }
+        if (reaches(o, lo, hi)) sc.kept.push_back(o);
       if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
         st.shadow_empty_shaft += count;
         for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
@@ -452,11 +456,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         sc.sub.clear();
         reset_blockers();
         for (const std::uint32_t o : sc.kept)
-          if (const std::int32_t bk = sc.pair.vol.share ? occ.blocker_of(o) : -1; bk >= 0) {
-            if (!blocker_outside(bk, slo, shi)) sc.sub.push_back(o);
-          } else if (!box_outside_penumbra(sc.pair.vol.planes_of(sc.pair.vol.info[static_cast<std::size_t>(sc.pair.vol.slot[o])]),
-                                    slo, shi, slack))
-            sc.sub.push_back(o);
+          if (reaches(o, slo, shi)) sc.sub.push_back(o);
         st.shadow_group_s += since(t_sub);
         for (std::size_t q = std::max<std::size_t>(a, 1); q < b; ++q) {
           const std::size_t k = g[q];

@@ -13,6 +13,7 @@
 #include <array>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 namespace cellrad::solver {
@@ -194,6 +195,10 @@ class OccluderSet {
     double d = 0, tau = 0;
   };
   void find_blockers();
+  /// Records the group g (a convex blocker: its facets fs, the missing ones' edge planes es, all
+  /// its polygons' points pts and its rim edges) as the next blocker.
+  void add_blocker(std::span<const std::uint32_t> g, std::span<const BlockerFacet> fs, std::span<const EdgePlane> es,
+                   std::span<const Vec3> pts, std::span<const std::pair<Vec3, Vec3>> rims);
   [[nodiscard]] bool blocker_usable(std::int32_t b, const Vec3& x, const PolygonView& S) const;
   std::vector<std::int32_t> blocker_of_;      // per polygon
   std::vector<std::uint32_t> facet_of_;       // per polygon in a blocker: its facet
