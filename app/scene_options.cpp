@@ -196,7 +196,7 @@ void add_blocked_options(CLI::App& sub, BlockedArgs& a) {
   sub.add_option("--cache-mb", a.cache_mb, "row cache budget in MiB (default: a quarter of the memory this process may use: the least of RAM, ulimit -v and its cgroup's limit)")
       ->check(finite_in(0, 1e9));
   sub.add_flag("--no-ray-reuse", a.no_ray_reuse,
-               "cast a ray for both directions of every pair (default: the reverse pair re-uses it; with --shadows exact: no reverse-pair records of pairs covered or clear both ways)");
+               "cast a ray for both directions of every pair (default: the reverse pair re-uses it)");
 }
 
 solver::BlockedOptions blocked_options(const BlockedArgs& a, double tolerance, std::int64_t max_shots) {

@@ -481,9 +481,6 @@ int run(const SolveArgs& given) {
   if (a.shadows == "exact")
     j["shadow_stats"] = {{"pairs_empty_shaft", ss.shadow_empty_shaft}, {"pairs_unoccluded", ss.shadow_unoccluded},
                          {"pairs_covered", ss.shadow_covered}, {"pairs_partial", ss.shadow_partial},
-                         // of the covered: answered by the reverse pair's build (covered both ways)
-                         {"pairs_covered_by_reverse_pair", ss.shadow_reverse_covered},
-                         {"pairs_empty_by_reverse_pair", ss.shadow_reverse_empty},
                          {"candidate_occluders", ss.shadow_occluders},
                          // thread-seconds by stage: group shafts, then each pair's test and clip by outcome
                          {"time_s", {{"group_shafts", ss.shadow_group_s}, {"empty_shaft", ss.shadow_empty_s},

@@ -41,8 +41,7 @@ t = ss["time_s"]
 print(f"solve {scene}: {exact['patches']} patches; ray {tr:.3f} s, exact {te:.3f} s, ratio {te / tr:.1f}; "
       f"process user time ray {ur:.2f} s, exact {ue:.2f} s, ratio {ue / ur:.1f}")
 print(f"  pairs   empty shaft {ss['pairs_empty_shaft']}, unoccluded {ss['pairs_unoccluded']}, "
-      f"covered {ss['pairs_covered']} (of them {ss['pairs_covered_by_reverse_pair']} by the reverse pair's record), "
-      f"partial {ss['pairs_partial']}; candidate occluders {ss['candidate_occluders']}")
+      f"covered {ss['pairs_covered']}, partial {ss['pairs_partial']}; candidate occluders {ss['candidate_occluders']}")
 print(f"  time    group shafts {t['group_shafts']:.3f} s; per pair: empty {t['empty_shaft']:.3f}, unoccluded "
       f"{t['unoccluded']:.3f}, covered {t['covered']:.3f}, partial {t['partial']:.3f} s")
 rs = ray["solver_stats"]

@@ -117,7 +117,6 @@ struct BlockShadowScratch {
   std::vector<std::uint32_t> kept;          // those whose penumbra may hold some of the group
   std::vector<std::uint32_t> sub;           // of those, the ones that may reach a sub-group
   std::vector<Vec3> x, n;                   // the receivers' centroids and normals
-  std::vector<Vec3> cx, cn;                 // their patches' corners, with the normals
   std::vector<std::int8_t> blocker_out;     // per blocker, for the current box: 0 not tested, 1 outside, 2 not
   std::vector<std::int32_t> blockers_seen;  // those set
 };
@@ -130,8 +129,7 @@ struct BlockShadowScratch {
 /// pair the kernel's F with no per-pair work (counted as empty shafts).
 void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t i,
                         const PolygonView& poly, const std::uint32_t* idx, const double* F, std::size_t m,
-                        double plane_eps, BlockShadowScratch& sc, SolveStats& st, double* fv,
-                        std::uint32_t* hid = nullptr);
+                        double plane_eps, BlockShadowScratch& sc, SolveStats& st, double* fv);
 
 /// Adds the exact-shadow outcome counters of `from` into `into`.
 inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
@@ -139,8 +137,6 @@ inline void add_shadow_counts(SolveStats& into, const SolveStats& from) {
   into.shadow_unoccluded += from.shadow_unoccluded;
   into.shadow_covered += from.shadow_covered;
   into.shadow_partial += from.shadow_partial;
-  into.shadow_reverse_covered += from.shadow_reverse_covered;
-  into.shadow_reverse_empty += from.shadow_reverse_empty;
   into.shadow_occluders += from.shadow_occluders;
   into.shadow_group_s += from.shadow_group_s;
   into.shadow_empty_s += from.shadow_empty_s;
@@ -381,13 +377,6 @@ class RowBuilder {
   /// task buffers, gathered in receiver order into the arena (within the budget) or its scratch.
   void store_rows(Row* const* rows, std::size_t count, std::size_t blocks,
                   const std::vector<std::uint32_t>& task_count, SolveStats& stats);
-  /// Exact shadows: records in pv the pairs (row si, receiver idx[k]) of one block that the
-  /// occluder hid[k] covered (fv[k] = 0 from its umbra test) and covers both ways: the occluder
-  /// hides the whole shooter from every point of the receiver's patch (occluder_hides_points on
-  /// its corners, the umbra test's margin), so the reverse pair is Covered too, and its row,
-  /// built later, takes 0 with no shadow work.
-  void record_covered(std::uint32_t si, const PolygonView& poly, const std::uint32_t* idx, const double* F,
-                      const double* fv, const std::uint32_t* hid, std::size_t m, PairVisibility& pv) const;
   /// Takes `bytes` from the budget if they fit (reserve also counts them as a row or list).
   bool claim(std::uint64_t bytes);
 
@@ -407,7 +396,6 @@ class RowBuilder {
   double plane_eps_, ray_offset_;
   std::uint64_t budget_bytes_, used_bytes_ = 0, pair_bytes_ = 0;  // pair tables count against the budget
   bool reuse_rays_;
-  bool reuse_covered_;  // exact shadows: the pair table holds the pairs covered both ways
   bool arena_rows_ = true;  // rows within the budget go to the arena (false: leave_rows_to_caller)
   const OccluderSet* shadows_;
   bool occlusion_ = true, occlusion_exact_ = false;

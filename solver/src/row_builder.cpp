@@ -108,7 +108,7 @@ constexpr std::size_t kDirectOccluders = 32;
 RowBuilder::RowBuilder(const partition::FrozenScene& s, double cache_mb, bool reuse_rays, const OccluderSet* shadows)
     : s_(s), plane_eps_(tol::kPlaneSideRel * s.diagonal), ray_offset_(tol::kRayOffsetRel * s.diagonal),
       budget_bytes_(static_cast<std::uint64_t>((cache_mb < 0 ? default_cache_mb() : cache_mb) * 1024.0 * 1024.0)),
-      reuse_rays_(reuse_rays && !shadows), reuse_covered_(reuse_rays && shadows), shadows_(shadows) {}
+      reuse_rays_(reuse_rays && !shadows), shadows_(shadows) {}
 
 void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
   if (set_id == s.id() && shooter == i) return;
@@ -234,8 +234,6 @@ void timed_in_ticks(SolveStats& st, Body&& body) {
   add_shadow_counts(st, loc);
 }
 constexpr std::uint32_t kNoOccluder = 0xffffffffu;
-/// exact_shadow_block's hid[k] for a pair whose receiver's whole patch is clear of occluders.
-constexpr std::uint32_t kClearBothWays = 0xfffffffeu;
 /// Receivers per sub-group of a group of 64 (its own box test of the group's occluders).
 constexpr std::size_t kShadowSubgroup = 8;
 /// How far (m) a point must lie on the shooter's side of a penumbra plane to drop the occluder.
@@ -247,19 +245,17 @@ double penumbra_slack(const partition::FrozenScene& s) { return shadow_tol::kPen
 /// to the clip, unless one of them hides the shooter from x with a margin (Covered, no clip).
 double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> ids, const Vec3& x, const Vec3& n,
                        const PolygonView& poly, double F, double plane_eps, double slack, PairShadowScratch& sc,
-                       SolveStats& st, Tick t0, std::uint32_t* hider = nullptr, std::uint32_t* hid_by = nullptr) {
+                       SolveStats& st, Tick t0, std::uint32_t* hider = nullptr) {
   const Vec3 p0{poly.x[0], poly.y[0], poly.z[0]};
   auto& occluders = sc.pair.occluders;
   auto& ids_kept = sc.pair.occluder_ids;
   occluders.clear();
   ids_kept.clear();
-  if (hid_by) *hid_by = kNoOccluder;
   // The occluder that hid the previous receiver first (neighbours are mostly hidden by the same
   // one): any occluder hiding the shooter settles the pair as Covered, whichever is found.
   if (hider && *hider != kNoOccluder) {
     const auto& in = sc.vol.info[static_cast<std::size_t>(sc.vol.slot[*hider])];
     if (in.hide != -1 && occ.pretest(*hider).may_hide(x, p0) && sc.vol.umbra_hides(*hider, poly, x, n, 2 * plane_eps)) {
-      if (hid_by) *hid_by = *hider;
       st.shadow_occluders += 1;
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);
@@ -287,7 +283,6 @@ double fv_of_occluders(const OccluderSet& occ, std::span<const std::uint32_t> id
     // Covered (0) once O is subtracted (occluder_hides_point).
     if (in.hide != -1 && occ.pretest(o).may_hide(x, p0) && sc.vol.umbra_hides(o, poly, x, n, 2 * plane_eps)) {
       if (hider) *hider = o;
-      if (hid_by) *hid_by = o;
       st.shadow_occluders += occluders.size() + 1;
       ++st.shadow_covered;
       st.shadow_covered_s += since(t0);
@@ -348,9 +343,7 @@ double exact_shadow_fv(const partition::FrozenScene& s, const OccluderSet& occ, 
 
 void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ, std::uint32_t i,
                         const PolygonView& poly, const std::uint32_t* idx, const double* F, std::size_t m,
-                        double plane_eps, BlockShadowScratch& sc, SolveStats& st_total, double* fv,
-                        std::uint32_t* hid) {
-  if (hid) std::fill(hid, hid + m, kNoOccluder);
+                        double plane_eps, BlockShadowScratch& sc, SolveStats& st_total, double* fv) {
   timed_in_ticks(st_total, [&](SolveStats& st) {
     // Groups of kShadowGroup consecutive receivers (neighbours in the patch order, so their box
     // and shaft stay thin): one shaft query per group.
@@ -395,45 +388,6 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
       for (const std::int32_t b : sc.blockers_seen) sc.blocker_out[static_cast<std::size_t>(b)] = 0;
       sc.blockers_seen.clear();
     };
-    // The candidate occluders of the shaft from the points x (normals n) to the shooter, ascending.
-    auto candidates_of = [&](std::span<const Vec3> x, std::span<const Vec3> n) {
-      if (direct) {
-        sc.candidates.resize(occ.size());
-        std::iota(sc.candidates.begin(), sc.candidates.end(), 0u);
-      } else {
-        points_shaft(x, n, poly, sc.shaft);
-        occ.candidates(sc.shaft, sc.candidates, sc.units);
-      }
-    };
-    auto box_of = [](std::span<const Vec3> pts, Vec3& lo, Vec3& hi) {
-      lo = hi = pts[0];
-      for (const Vec3& p : pts) {
-        lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-        hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-      }
-    };
-    // Whether no candidate occluder's penumbra reaches the box of the group's patches (their
-    // corners, not only their centroids): then no segment between a receiver's patch and the
-    // shooter meets an occluder, so the reverse pairs are unoccluded too.
-    auto group_patches_clear = [&](const std::size_t* gq, std::size_t count) {
-      sc.cx.clear();
-      sc.cn.clear();
-      for (std::size_t q = 0; q < count; ++q) {
-        const PolygonView R = polygon_of(s, idx[gq[q]]);
-        const Vec3 nr = s.normal(idx[gq[q]]);
-        for (std::size_t c = 0; c < R.count; ++c) {
-          sc.cx.push_back({R.x[c], R.y[c], R.z[c]});
-          sc.cn.push_back(nr);
-        }
-      }
-      Vec3 clo, chi;
-      box_of(sc.cx, clo, chi);
-      candidates_of(sc.cx, sc.cn);
-      reset_blockers();
-      for (const std::uint32_t o : sc.candidates)
-        if (reaches(o, clo, chi)) return false;
-      return true;
-    };
     for (std::size_t k0 = 0; k0 < m;) {
       sc.x.clear();
       sc.n.clear();
@@ -446,29 +400,34 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         }
       if (count == 0) break;
       const auto t_group = now_ticks();
-      candidates_of(sc.x, sc.n);
+      if (direct) {
+        sc.candidates.resize(occ.size());
+        std::iota(sc.candidates.begin(), sc.candidates.end(), 0u);
+      } else {
+        points_shaft(sc.x, sc.n, poly, sc.shaft);
+        occ.candidates(sc.shaft, sc.candidates, sc.units);
+      }
       // Of those, the occluders that can block the shooter and whose penumbra may reach the
       // group's box (a box wholly on the shooter's side of one separating plane is outside it).
       sc.kept.clear();
-      Vec3 lo, hi;
-      box_of(sc.x, lo, hi);
+      Vec3 lo = sc.x[0], hi = sc.x[0];
+      for (const Vec3& p : sc.x) {
+        lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+        hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+      }
       reset_blockers();
       for (const std::uint32_t o : sc.candidates)
         if (reaches(o, lo, hi)) sc.kept.push_back(o);
       if (sc.kept.empty()) {  // no pair of the group has a candidate: the kernel's F each
         st.shadow_empty_shaft += count;
         for (std::size_t q = 0; q < count; ++q) fv[g[q]] = F[g[q]];
-        if (hid && group_patches_clear(g, count)) {
-          for (std::size_t q = 0; q < count; ++q) hid[g[q]] = kClearBothWays;
-        }
         st.shadow_group_s += since(t_group);
         continue;
       }
       st.shadow_group_s += since(t_group);
       std::uint32_t hider = kNoOccluder;
       const auto t0 = now_ticks();
-      fv[g[0]] = fv_of_occluders(occ, sc.kept, sc.x[0], sc.n[0], poly, F[g[0]], plane_eps, slack, sc.pair, st, t0, &hider,
-                                 hid ? hid + g[0] : nullptr);
+      fv[g[0]] = fv_of_occluders(occ, sc.kept, sc.x[0], sc.n[0], poly, F[g[0]], plane_eps, slack, sc.pair, st, t0, &hider);
       if (hider != kNoOccluder && count > 1 && std::all_of(sc.n.begin(), sc.n.end(), [&](const Vec3& v) {
             return v.x == sc.n[0].x && v.y == sc.n[0].y && v.z == sc.n[0].z;
           })) {
@@ -477,10 +436,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         const Vec3 box[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {lo.x, hi.y, lo.z}, {hi.x, hi.y, lo.z},
                              {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z}, {lo.x, hi.y, hi.z}, {hi.x, hi.y, hi.z}};
         if (occluder_hides_points(box, sc.n[0], poly, occ.polygon(hider), 2 * plane_eps)) {
-          for (std::size_t q = 1; q < count; ++q) {
-            fv[g[q]] = 0.0;
-            if (hid) hid[g[q]] = hider;
-          }
+          for (std::size_t q = 1; q < count; ++q) fv[g[q]] = 0.0;
           st.shadow_covered += count - 1;
           st.shadow_occluders += count - 1;
           st.shadow_covered_s += since(t0);
@@ -505,7 +461,7 @@ void exact_shadow_block(const partition::FrozenScene& s, const OccluderSet& occ,
         for (std::size_t q = std::max<std::size_t>(a, 1); q < b; ++q) {
           const std::size_t k = g[q];
           fv[k] = fv_of_occluders(occ, sc.sub, sc.x[q], sc.n[q], poly, F[k], plane_eps, slack, sc.pair, st,
-                                  now_ticks(), &hider, hid ? hid + k : nullptr);
+                                  now_ticks(), &hider);
         }
       }
     }
@@ -543,35 +499,13 @@ Expected<std::vector<double>> exact_shadow_coupling(const partition::FrozenScene
 
 namespace detail {
 
-void RowBuilder::record_covered(std::uint32_t si, const PolygonView& poly, const std::uint32_t* idx, const double* F,
-                                const double* fv, const std::uint32_t* hid, std::size_t m, PairVisibility& pv) const {
-  Vec3 corners[16];
-  for (std::size_t k = 0; k < m; ++k) {
-    const std::uint32_t j = idx[k];
-    if (!(F[k] > 0) || hid[k] == kNoOccluder || recorded_[j]) continue;
-    if (hid[k] == kClearBothWays) {  // the reverse pair's shaft is empty too: its F
-      pv.record(si, j, true);
-      continue;
-    }
-    if (fv[k] != 0) continue;
-    const PolygonView R = polygon_of(s_, j);
-    if (R.count > 16) continue;
-    for (std::size_t c = 0; c < R.count; ++c) corners[c] = {R.x[c], R.y[c], R.z[c]};
-    // One occluder hides all of the shooter from every point of the receiver's patch, with the
-    // umbra test's margin: every segment between the two patches meets it, so it hides all of
-    // the receiver's patch from the shooter's centroid too, and row j's receiver i is Covered.
-    if (occluder_hides_points({corners, R.count}, s_.normal(j), poly, shadows_->polygon(hid[k]), 2 * plane_eps_))
-      pv.record(si, j, false);
-  }
-}
-
 std::uint64_t RowBuilder::pair_table_bytes(std::uint32_t begin, std::uint32_t end) const {
   const auto it = pairs_.find(begin);
   return it == pairs_.end() || !it->second ? 0 : PairVisibility::bytes_for(end - begin);
 }
 
 PairVisibility* RowBuilder::pairs_for(std::uint32_t begin, std::uint32_t end, SolveStats& stats) {
-  if (!reuse_rays_ && !reuse_covered_) return nullptr;
+  if (!reuse_rays_) return nullptr;
   auto it = pairs_.find(begin);
   if (it == pairs_.end()) {
     const std::uint64_t bytes = PairVisibility::bytes_for(end - begin);
@@ -732,35 +666,10 @@ void RowBuilder::build_many(const std::size_t* shooters, Row* const* rows, std::
       visibility_skipped_per_task[task] = skipped;
     } else if (shadows_) {
       static thread_local BlockShadowScratch shadow_scratch;
-      double fv[256], Fs[256];
-      std::uint32_t hid[256];
-      // A pair whose reverse pair's build found it covered both ways (below) is 0: no entry, no
-      // shadow work (it leaves its group, as a receiver that does not face the shooter does).
-      std::uint64_t reversed = 0;
-      std::uint64_t reversed_open = 0;
-      for (std::size_t k = 0; k < m; ++k) {
-        Fs[k] = F[k];
-        if (pv && F[k] > 0 && recorded_[idx[k]]) {
-          if (const int known = pv->found(idx[k], si); known >= 0) {
-            Fs[k] = 0;
-            if (known) {
-              row_fv[idx[k] - b0] = F[k];
-              ++reversed_open;
-            } else {
-              ++reversed;
-            }
-          }
-        }
-      }
-      exact_shadow_block(s_, *shadows_, si, poly, idx, Fs, m, plane_eps_, shadow_scratch, shadow_per_task[task], fv,
-                         pv ? hid : nullptr);
+      double fv[256];
+      exact_shadow_block(s_, *shadows_, si, poly, idx, F, m, plane_eps_, shadow_scratch, shadow_per_task[task], fv);
       for (std::size_t k = 0; k < m; ++k)
-        if (Fs[k] > 0) row_fv[idx[k] - b0] = fv[k];
-      if (pv) record_covered(si, poly, idx, Fs, fv, hid, m, *pv);
-      shadow_per_task[task].shadow_covered += reversed;
-      shadow_per_task[task].shadow_reverse_covered += reversed;
-      shadow_per_task[task].shadow_empty_shaft += reversed_open;
-      shadow_per_task[task].shadow_reverse_empty += reversed_open;
+        if (F[k] > 0) row_fv[idx[k] - b0] = fv[k];
     }
     for (std::size_t k = 0; k < (shadows_ || !occlusion_ ? 0 : m); ++k) {
       if (!(F[k] > 0)) continue;

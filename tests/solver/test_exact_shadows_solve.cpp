@@ -13,7 +13,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -163,68 +162,7 @@ std::string floor_with_cubes(int below) {
   return o.str();
 }
 
-/// A floor (2.4 × 2.4, receiver) under a light (0.6 × 0.6 at z = 2.5) with a 3 × 3 grid of
-/// axis-aligned closed boxes of random sizes, some standing on the floor, some floating (fixed seed).
-std::string floor_with_random_boxes(unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0, 1);
-  std::ostringstream o;
-  o.precision(17);
-  o << "mtllib plates.mtl\n"
-    << "v -1.2 -1.2 0\nv 1.2 -1.2 0\nv 1.2 1.2 0\nv -1.2 1.2 0\nv -0.3 -0.3 2.5\nv 0.3 -0.3 2.5\nv 0.3 0.3 2.5\nv -0.3 0.3 2.5\n"
-    << "usemtl receiver\nf 1 2 3 4\nusemtl light\nf 8 7 6 5\nusemtl receiver\n";
-  int v = 8;
-  for (int gx = 0; gx < 3; ++gx)
-    for (int gy = 0; gy < 3; ++gy) {
-      const double wx = 0.1 + 0.25 * u(rng), wy = 0.1 + 0.25 * u(rng), h = 0.1 + 0.8 * u(rng);
-      const double x = -0.8 + 0.8 * gx + 0.1 * (u(rng) - 0.5), y = -0.8 + 0.8 * gy + 0.1 * (u(rng) - 0.5);
-      const double z0 = u(rng) < 0.5 ? 0.0 : 0.3 * u(rng) + 0.05;
-      for (int k = 0; k < 8; ++k)
-        o << "v " << x + ((k & 1) ? wx : -wx) << " " << y + ((k & 2) ? wy : -wy) << " " << z0 + ((k & 4) ? h : 0.0) << "\n";
-      const int f[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-      for (const auto& q : f) o << "f " << v + q[0] << " " << v + q[1] << " " << v + q[2] << " " << v + q[3] << "\n";
-      v += 8;
-    }
-  return o.str();
-}
-
 }  // namespace
-
-// Reverse-pair reuse with exact shadows (row_builder's record_covered): a pair one occluder covers
-// both ways, or whose receiver's whole patch is clear of occluders, is recorded by the first row
-// built and taken as 0, or as the kernel's F, by the reverse pair's row. The
-// solution must be bitwise the one without reuse, on a scene with blocks and on random boxes (more
-// than 32 occluder polygons, so the BVH and the blockers' planes), on one thread and on two; and
-// the reuse must have happened.
-BOOST_AUTO_TEST_CASE(reverse_pair_reuse_changes_no_bit) {
-  auto cornell = pipeline::prepare(testing::data("cornell_box.obj"), {.patch_size = 0.08, .partitions = 1});
-  BOOST_REQUIRE(cornell.ok());
-  testing::write_file("plates.mtl", kPlatesMtl);
-  auto boxes = pipeline::prepare(testing::write_file("random_boxes.obj", floor_with_random_boxes(7)),
-                                 {.patch_size = 0.1, .partitions = 1});
-  BOOST_REQUIRE_MESSAGE(boxes.ok(), (boxes.ok() ? std::string() : boxes.error().to_string()));
-  for (const partition::FrozenScene* s : {&cornell->scene, &boxes->scene}) {
-    auto run = [&](bool reuse, int threads) {
-      tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
-      auto sol = solver::solve(*s, {.method = solver::Method::Standard,
-                                    .shooting = {.tolerance = 1e-4, .reuse_rays = reuse, .shadows = solver::Shadows::Exact}});
-      BOOST_REQUIRE(sol.ok());
-      return std::move(*sol);
-    };
-    const auto without = run(false, 1), with = run(true, 1), with2 = run(true, 2);
-    BOOST_TEST(without.stats.shadow_reverse_covered == 0u);
-    BOOST_TEST(with.stats.shadow_reverse_covered > 0u);
-    BOOST_TEST(without.stats.shadow_reverse_empty == 0u);
-    BOOST_TEST(with.stats.shadow_reverse_empty > 0u);
-    BOOST_TEST(with.stats.shadow_partial > 0u);
-    BOOST_TEST(with.shots == without.shots);
-    for (int b = 0; b < 3; ++b) {
-      BOOST_TEST((with.radiosity[b] == without.radiosity[b]));  // every entry, bitwise
-      BOOST_TEST((with2.radiosity[b] == without.radiosity[b]));
-      BOOST_TEST((with.irradiance[b] == without.irradiance[b]));
-    }
-  }
-}
 
 // Occluder sets of more than kDirectOccluders (32) polygons take the blockers' shared planes
 // (row_builder's ShooterOccluders), smaller ones each polygon's own: the same radiosity above the

@@ -95,8 +95,6 @@ struct SolveStats {
   std::uint64_t shadow_unoccluded = 0;  // candidates, none of which hides any of the shooter
   std::uint64_t shadow_covered = 0;     // the shooter wholly hidden: exactly 0
   std::uint64_t shadow_partial = 0;     // part hidden: the visible pieces through the kernel
-  std::uint64_t shadow_reverse_covered = 0;  // of the covered pairs: answered by the reverse pair's record
-  std::uint64_t shadow_reverse_empty = 0;    // of the empty shafts: answered by the reverse pair's record
   std::uint64_t shadow_occluders = 0;   // candidate occluders clipped, summed over pairs
   // Exact shadows, time by stage (thread-seconds, summed over threads): the group shafts (one
   // query per 64 receivers; all of an empty group's pairs), then each pair's own test and clipping
