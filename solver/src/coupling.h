@@ -72,7 +72,13 @@ struct ShooterOccluders {
   void use(const OccluderSet& s, std::uint32_t i);
   /// The bounds of occluder o for the shooter (polygon S, normal nS, centroid cS), or null when
   /// o has no corner more than plane_eps in front of S's plane (it cannot block).
-  const Info* get(std::uint32_t o, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps);
+  const Info* get(std::uint32_t o, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps) {
+    const std::int32_t k = slot[o];
+    if (k >= 0) return &info[static_cast<std::size_t>(k)];
+    return k == -2 ? nullptr : compute(o, S, nS, cS, plane_eps);
+  }
+  /// get's first call for o: its bounds computed and kept.
+  const Info* compute(std::uint32_t o, const PolygonView& S, const Vec3& nS, const Vec3& cS, double plane_eps);
   /// Whether occluder o (bounds already got) hides the shooter from x: its HideTest, built on
   /// first use (occluder_hides_point's answer).
   bool umbra_hides(std::uint32_t o, const PolygonView& S, const Vec3& x, const Vec3& n, double margin_m);

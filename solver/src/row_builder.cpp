@@ -132,10 +132,10 @@ void ShooterOccluders::use(const OccluderSet& s, std::uint32_t i) {
   shooter = i;
 }
 
-const ShooterOccluders::Info* ShooterOccluders::get(std::uint32_t o, const PolygonView& S, const Vec3& nS,
-                                                    const Vec3& cS, double plane_eps) {
+const ShooterOccluders::Info* ShooterOccluders::compute(std::uint32_t o, const PolygonView& S, const Vec3& nS,
+                                                        const Vec3& cS, double plane_eps) {
   std::int32_t& k = slot[o];
-  if (k == -1) {
+  {
     touched.push_back(o);
     auto b = static_cast<std::uint32_t>(planes.size());
     auto e = b;
