@@ -21,9 +21,15 @@ namespace detail {
 
 namespace {
 
-/// Σ_q w_q K(x_q) over each cell's rule: values[c] and rounding bounds round[c].
+struct PairContext;
+/// Exact shadows: the occluded point factor at the rule point q of s.batch (kernel value s.K[q]).
+double exact_point(PairContext& c, std::size_t q);
+
+/// Σ_q w_q K(x_q) over each cell's rule: values[c] and rounding bounds round[c]. With `shadowed`
+/// (exact shadows), the occluded point factor exact_point instead of K (the rounding bound stays
+/// the kernel's).
 void eval_cells(Scratch& s, const std::vector<Cell>& cells, int Q, const Vec3& n, std::vector<double>& values,
-                std::vector<double>& round, std::uint64_t& evals) {
+                std::vector<double>& round, std::uint64_t& evals, PairContext* shadowed = nullptr) {
   s.batch.clear();
   s.w.clear();
   s.pts.clear();
@@ -42,7 +48,7 @@ void eval_cells(Scratch& s, const std::vector<Cell>& cells, int Q, const Vec3& n
   values.assign(cells.size(), 0.0);
   round.assign(cells.size(), 0.0);
   for (std::size_t q = 0; q < M; ++q) {
-    values[s.owner[q]] += s.w[q] * s.K[q];
+    values[s.owner[q]] += s.w[q] * (shadowed ? exact_point(*shadowed, q) : s.K[q]);
     round[s.owner[q]] += s.w[q] * kernel_rounding(s.Kabs[q], s.shooter.m);
   }
 }
@@ -211,6 +217,23 @@ bool pair_occluders(const PatchRef& R, const PatchRef& S, const solver::PairVisi
   return hidden;
 }
 
+/// A plane n·y = d (unit n) at which the combinatorics of a receiver point's visible part of the
+/// shooter may change (a visibility event).
+struct EventPlane {
+  Vec3 n;
+  double d = 0;
+};
+
+/// Exact shadows, adaptive (shadow_pair): what the receiver's pieces and the leaf bound need.
+struct ShadowGeom {
+  std::vector<std::vector<Vec3>> pieces;  // the receiver cut at the split events
+  Vec3 cS;                                // the clipped shooter's corner ball, area, perimeter, plane
+  double rS = 0, area_S = 0, perimeter_S = 0, dS = 0;
+  std::vector<CornerBall> occ_ball;       // per occluder: its corner ball and its highest corner
+  std::vector<double> occ_height;         //   above S's plane (>= 0)
+  double slack = 0;                       // the penumbra test's slack, m
+};
+
 /// One pair's state between the steps of integrate_pair.
 struct PairContext {
   PairContext(const PatchRef& R_, const PatchRef& S_, const FormFactorOptions& o_, double eps_,
@@ -230,8 +253,8 @@ struct PairContext {
   bool shadow = false;       // visibility is sampled
   std::uint64_t pair_seed = 0;
   double vis_var = 0;        // variance of the shadowed integral from visibility sampling
-  double shadow_err = 0;     // exact shadows: Σ |fine − coarse| of the shadowed leaves
   bool hidden = false;       // exact shadows: one occluder hides the shooter from all of R
+  const ShadowGeom* sg = nullptr;  // exact shadows, adaptive: the shadowed cubature (shadow_pair)
 };
 
 /// Step 1: each patch clipped to the other's closed front half-space (the receiver's points behind
@@ -270,6 +293,22 @@ bool clip_pair(PairContext& c) {
   return true;
 }
 
+double exact_point(PairContext& c, std::size_t q) {
+  Scratch& s = c.s;
+  if (!(s.K[q] > 0)) return 0.0;
+  const double slack = shadow_tol::kPenumbraSlackRel * c.vis.scene->diagonal;
+  const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
+  s.point_occluders.clear();
+  for (std::size_t k = 0; k < s.occluders.size(); ++k) {
+    const std::span<const SidePlane> planes(s.pen_planes.data() + s.pen_offs[k], s.pen_offs[k + 1] - s.pen_offs[k]);
+    if (outside_penumbra(planes, x, slack)) continue;
+    if (s.hiders[k].hides(x, c.nr, 0.0)) return 0.0;
+    s.point_occluders.push_back(s.occluders[k]);
+  }
+  return s.point_occluders.empty() ? point_to_polygon(x, c.nr, c.S.polygon)
+                                   : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.point_occluders, s.shadow);
+}
+
 /// Shadowed value of the rule points in s.batch (weights s.w, kernel values s.K); their jitter
 /// streams are numbered from first_point_index.
 double shadowed_sum(PairContext& c, std::size_t first_point_index) {
@@ -283,23 +322,7 @@ double shadowed_sum(PairContext& c, std::size_t first_point_index) {
     // S meets the others, so their clips cut nothing), as the solver's row builder filters them;
     // a point one of those hides from all of S by the pair test's margin (HideTest:
     // occluder_hides_point) adds exactly 0, as its clip would end Covered.
-    const double slack = shadow_tol::kPenumbraSlackRel * c.vis.scene->diagonal;
-    for (std::size_t q = 0; q < s.batch.size(); ++q) {
-      if (!(s.K[q] > 0)) continue;
-      const Vec3 x{s.batch.x[q], s.batch.y[q], s.batch.z[q]};
-      s.point_occluders.clear();
-      bool hidden = false;
-      for (std::size_t k = 0; k < s.occluders.size() && !hidden; ++k) {
-        const std::span<const SidePlane> planes(s.pen_planes.data() + s.pen_offs[k], s.pen_offs[k + 1] - s.pen_offs[k]);
-        if (outside_penumbra(planes, x, slack)) continue;
-        hidden = s.hiders[k].hides(x, c.nr, 0.0);
-        s.point_occluders.push_back(s.occluders[k]);
-      }
-      if (hidden) continue;
-      sum += s.w[q] * (s.point_occluders.empty()
-                           ? point_to_polygon(x, c.nr, c.S.polygon)
-                           : occluded_point_to_polygon(x, c.nr, c.S.polygon, s.point_occluders, s.shadow));
-    }
+    for (std::size_t q = 0; q < s.batch.size(); ++q) sum += s.w[q] * exact_point(c, q);
     return sum;
   }
   for (std::size_t q = 0; q < s.batch.size(); ++q) {
@@ -338,6 +361,282 @@ void fixed_order_pair(PairContext& c) {
   c.out.F = std::min(1.0, sum / c.R.area);
 }
 
+// ---------------------------------------------------------------------------------------------
+// Exact shadows, adaptive (adaptive_pair with ShadowGeom): the occluded point factor f(y)
+// integrated over the receiver cut at its visibility events, with a proven bound on the leaves
+// whose disagreement is not trusted.
+//
+// f(y) = ∫_{V(y)} k(y, z) dA_z, k = cos θ_y cos θ_z / (π r²), r = |z − y|, over the part V(y) of the
+// clipped shooter S' (= s.S, the same for every y of R: R's plane is every receiver point's
+// horizon) that no occluder hides from y: V(y) = S' \ ∪_k P_y(O_k), P_y(O) the central projection
+// of occluder O from y onto S's plane. Where the combinatorics of V(y) (which corners, edges and
+// edge crossings bound it) stay fixed, f is smooth in y. They change only where y crosses
+//  * a plane through an edge of an occluder and a corner of S' (a projected edge sweeps over a
+//    corner of S'), or through an edge of S' and a corner of an occluder (a projected corner
+//    crosses an edge of S'): occluder-shooter events;
+//  * an occluder's own plane where that occluder reaches R's plane (a contact: f jumps there);
+//  * a plane through an edge of one occluder and a corner of another, which then also meets S'
+//    (projected corner over projected edge): occluder-occluder events;
+//  * a quadric through three edges (two occluders' and one of S', or three occluders'): the
+//    crossing of two projected edges passes over a third.
+// The first two kinds are split (shadow_events, split_pieces: each event plane that cuts R where
+// its event happens, up to tol::kShadowMaxPieces pieces), so the cubature's cells do not straddle
+// them and their level disagreement measures a smooth integrand's error, as on unobstructed
+// pairs. NOT bounded: the occluder-occluder and quadric events, and the planes past the piece cap.
+// Across them the visible region's moving boundary changes length continuously unless edges are
+// parallel, so f stays C¹ there (a jump of its second derivative) and those leaves keep the level
+// disagreement. (Splitting at occluder-occluder planes, and the bound below on leaves crossed by
+// unsplit planes, were measured: with 12 box faces as occluders, pairs then hit the evaluation
+// cap; docs/viewfactors.md, "Round 5".) A leaf within kAreaFFAdmissibleRadii cell radii of a
+// shooter edge counts the proven bound shadow_bound instead of its whole area:
+//
+// Lipschitz bound (proof). For y, y' on R write V, V' for their visible parts. Then
+//   |f(y) − f(y')| ≤ ∫_{V ∩ V'} |k(y, z) − k(y', z)| + ∫_{V Δ V'} k,
+// and along the segment from y to y' (f is continuous when no occluder meets the cell: the
+// projections move continuously) the derivative in a direction δ (|δ| = 1, in R's plane) is
+//   (a) ∫_V ∂_δ k dA plus (b) ∮ k v_n ds over the moving part of ∂V (Reynolds transport), where
+// only projected occluder boundaries move (S''s edges are fixed).
+// (a) ∇_y k = [−(n_y c₂ + m c₁) + 4 c₁ c₂ d̂] / (π r³) with c₁ = cos θ_y, c₂ = cos θ_z ∈ [0, 1], so
+//     |∇_y k| ≤ 6 / (π r³) and (a) ≤ A_S' · 6 / (π ρ³), ρ a lower bound of r over the cell.
+// (b) A point z = o + (o − y)·h_o / (h_y − h_o) of ∂P_y(O) (o on O, heights h above S's plane; put
+//     s = h_o / h_y ∈ [0, 1), the fraction of the way from S's plane to y at which the segment
+//     meets O) moves, for a fixed o, by dz = −λ·Pδ with λ = s / (1 − s) and P the oblique
+//     projection onto S's plane along the line z − y, |P| = 1 / cos φ = r / h_y. At z, k ≤ c₁
+//     (h_y / r) / (π r²). So k |v_n| ≤ k |dz| ≤ λ / (π r²) ≤ κ / (π ρ²), κ = s_max / (1 − s_max): the
+//     h_y of the grazing projection cancels against cos θ_z. The moving boundary ∂P_y(O) ∩ S' is
+//     part of the boundary of the convex P_y(O) ∩ S', no longer than S''s perimeter p_S; only
+//     occluders whose penumbra holds part of the cell count (outside it no segment to S' meets O).
+//     s_max per occluder: s ≤ h_O / h_y,min (h_O its highest corner over S's plane), and
+//     1 − s = |o − y| / |z − y| ≥ dist(O, cell) / r_max.
+// So L = 6 A_S' / (π ρ³) + p_S Σ_k κ_k / (π ρ²), and for a rule with positive weights summing to
+// the cell's area A_C and the corner mean m_C (every point of the convex cell within its corner
+// radius r_C of m_C): |∫_C f − Q_C f| ≤ ∫_C |f − f(m_C)| + Σ_q w_q |f(y_q) − f(m_C)| ≤ 2 L r_C A_C.
+// Always, 0 ≤ f ≤ f_max = min(1, A_S' / (π ρ²)), so also |∫_C f − Q_C f| ≤ f_max A_C (both lie in
+// [0, f_max A_C]); that is the bound when κ is unbounded (an occluder touching the cell, s → 1)
+// or ρ = 0. The leaf's value is its four children's rules: the bound is their sum.
+
+/// Where an event happens inside its plane: the points y = o + α e1 + β e2 with α, β >= 0 and
+/// α + β >= t_min (the cone from o spanned by e1, e2, beyond t_min), or, `two_sided`, also with
+/// α, β <= 0 (the opposite cone).
+struct EventWedge {
+  Vec3 o, e1, e2;
+  double t_min = 0;
+  bool two_sided = false;
+};
+
+/// Whether the segment [p, q] of the wedge's plane meets the wedge (grown by a relative margin,
+/// so a rounding never drops an event).
+bool segment_meets_wedge(const Vec3& p, const Vec3& q, const EventWedge& w) {
+  // α, β of a point of the plane: the Gram system of e1, e2.
+  const double g11 = dot(w.e1, w.e1), g12 = dot(w.e1, w.e2), g22 = dot(w.e2, w.e2);
+  const double det = g11 * g22 - g12 * g12;
+  if (!(det > 1e-24 * g11 * g22)) return true;  // degenerate: keep the event
+  auto ab = [&](const Vec3& y, double& a, double& b) {
+    const double r1 = dot(y - w.o, w.e1), r2 = dot(y - w.o, w.e2);
+    a = (g22 * r1 - g12 * r2) / det;
+    b = (g11 * r2 - g12 * r1) / det;
+  };
+  double a0, b0, a1, b1;
+  ab(p, a0, b0);
+  ab(q, a1, b1);
+  const double margin = 1e-9 * (1 + std::max({std::fabs(a0), std::fabs(b0), std::fabs(a1), std::fabs(b1)}));
+  // The segment (a, b)(t), t in [0, 1], against the half-planes f(t) = c0 + c1 t >= 0.
+  auto meets = [&](double sgn) {
+    double lo = 0, hi = 1;
+    auto clip = [&](double f0, double f1) {
+      f0 += margin;
+      f1 += margin;
+      if (f0 < 0 && f1 < 0) hi = -1;
+      else if (f0 < 0) lo = std::max(lo, f0 / (f0 - f1));
+      else if (f1 < 0) hi = std::min(hi, f0 / (f0 - f1));
+    };
+    clip(sgn * a0, sgn * a1);
+    clip(sgn * b0, sgn * b1);
+    if (sgn > 0) clip(a0 + b0 - w.t_min, a1 + b1 - w.t_min);
+    return lo <= hi;
+  };
+  return meets(1) || (w.two_sided && meets(-1));
+}
+
+/// The plane through p with normal m, if it cuts the receiver piece polygon R (corners more than
+/// eps on both sides) where the event happens (the wedge), appended to out (unit normal).
+/// `need_S`: only if it also meets S'.
+void event_plane(Vec3 m, const Vec3& p, double eps, const std::vector<Vec3>& R, const std::vector<Vec3>* need_S,
+                 const EventWedge& wedge, std::vector<EventPlane>& out) {
+  const double l = length(m);
+  if (!(l > 0)) return;
+  m = m / l;
+  const double d = dot(m, p);
+  auto cuts = [&](const std::vector<Vec3>& P, bool strict) {
+    bool above = false, below = false;
+    for (const Vec3& q : P) {
+      const double f = dot(m, q) - d;
+      above = above || (strict ? f > eps : f >= -eps);
+      below = below || (strict ? f < -eps : f <= eps);
+    }
+    return above && below;
+  };
+  if (!cuts(R, true)) return;
+  if (need_S && !cuts(*need_S, false)) return;
+  // The segment where the plane crosses R (convex: two crossings of its edges).
+  Vec3 ends[2];
+  int found = 0;
+  for (std::size_t k = 0; k < R.size() && found < 2; ++k) {
+    const Vec3& a = R[k];
+    const Vec3& b = R[k + 1 == R.size() ? 0 : k + 1];
+    const double fa = dot(m, a) - d, fb = dot(m, b) - d;
+    if ((fa > 0) != (fb > 0)) ends[found++] = a + (b - a) * (fa / (fa - fb));
+  }
+  if (found == 2 && !segment_meets_wedge(ends[0], ends[1], wedge)) return;
+  out.push_back({m, d});
+}
+
+Vec3 corner(const PolygonView& P, std::size_t k) { return {P.x[k], P.y[k], P.z[k]}; }
+
+/// The pair's planar visibility events that cut the clipped receiver s.R (see above).
+void shadow_events(const PairContext& c, std::vector<EventPlane>& out) {
+  const Scratch& s = c.s;
+  out.clear();
+  const std::vector<Vec3>& R = s.R;
+  const std::vector<Vec3>& S = s.S;
+  for (std::size_t k = 0; k < s.occluders.size(); ++k) {
+    const PolygonView& O = s.occluders[k];
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t a = 0; a < O.count; ++a) {
+      const Vec3 oa = corner(O, a), ob = corner(O, a + 1 == O.count ? 0 : a + 1);
+      // y = v + t (w − v), w on [oa, ob], t >= 1.
+      for (const Vec3& v : S) event_plane(cross(ob - oa, v - oa), oa, c.eps, R, nullptr, {v, oa - v, ob - v, 1.0, false}, out);
+      const double h = dot(c.nr, oa) - c.dR;
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+    }
+    for (std::size_t e = 0; e < S.size(); ++e) {
+      const Vec3& pa = S[e];
+      const Vec3& pb = S[e + 1 == S.size() ? 0 : e + 1];
+      for (std::size_t a = 0; a < O.count; ++a) {  // y = o + t (o − z), z on [pa, pb], t >= 0
+        const Vec3 o = corner(O, a);
+        event_plane(cross(pb - pa, o - pa), pa, c.eps, R, nullptr, {o, o - pa, o - pb, 0.0, false}, out);
+      }
+    }
+    if (lo <= c.eps && hi > c.eps && O.count >= 3) {  // reaches R's plane: its own plane (a contact)
+      Vec3 N;
+      for (std::size_t a = 1; a + 1 < O.count; ++a) N += cross(corner(O, a) - corner(O, 0), corner(O, a + 1) - corner(O, 0));
+      event_plane(N, corner(O, 0), c.eps, R, nullptr, {corner(O, 0), {}, {}, 0.0, false}, out);  // degenerate: kept
+    }
+  }
+}
+
+/// s.R cut at the events into g.pieces (at most tol::kShadowMaxPieces: the planes after the cap
+/// is reached are not applied).
+void split_pieces(const PairContext& c, const std::vector<EventPlane>& events, ShadowGeom& g) {
+  g.pieces.assign(1, c.s.R);
+  std::vector<double> sd;
+  std::vector<Vec3> front, back;
+  for (const EventPlane& e : events) {
+    const std::size_t n = g.pieces.size();
+    for (std::size_t p = 0; p < n; ++p) {
+      const std::vector<Vec3>& P = g.pieces[p];
+      sd.resize(P.size());
+      for (std::size_t k = 0; k < P.size(); ++k) sd[k] = dot(e.n, P[k]) - e.d;
+      if (clip_case(sd.data(), sd.size(), c.eps) != Clip::clipped) continue;  // corners on both sides
+      if (g.pieces.size() >= static_cast<std::size_t>(tol::kShadowMaxPieces)) break;  // the rest unsplit
+      front.resize(2 * P.size());
+      back.resize(2 * P.size());
+      const std::size_t mf = clip_crossing(P.data(), sd.data(), P.size(), c.eps, front.data());
+      for (double& v : sd) v = -v;
+      const std::size_t mb = clip_crossing(P.data(), sd.data(), P.size(), c.eps, back.data());
+      front.resize(mf);
+      back.resize(mb);
+      g.pieces[p] = front;
+      g.pieces.push_back(back);
+    }
+  }
+  std::erase_if(g.pieces, [](const std::vector<Vec3>& P) { return P.size() < 3 || !(polygon_area(P) > 0); });
+}
+
+/// The proven bound of a leaf's error (the proof above): min(Σ_children 2 L r_C A_C, f_max A).
+double shadow_bound(const PairContext& c, const Cell& cell) {
+  const ShadowGeom& g = *c.sg;
+  const Scratch& s = c.s;
+  const int n = cell.quad ? 4 : 3;
+  Vec3 m;
+  for (int k = 0; k < n; ++k) m += cell.c[k];
+  m = m / n;
+  double r = 0, hy = 1e300;
+  for (int k = 0; k < n; ++k) {
+    r = std::max(r, length(cell.c[k] - m));
+    hy = std::min(hy, dot(c.ns, cell.c[k]) - g.dS);
+  }
+  r *= 1 + tol::kBoundRoundUpRel;
+  const double A = cell_area(cell);
+  const double dist = length(m - g.cS);
+  const double rho = std::max({dist - r - g.rS, hy, c.smin, 0.0});
+  if (!(rho > 0)) return A;
+  const double rmax = dist + r + g.rS;
+  const double f_max = std::min(1.0, g.area_S / (kPi * rho * rho));
+  double kappa = 0;
+  for (std::size_t k = 0; k < s.occluders.size(); ++k) {
+    const std::span<const SidePlane> planes(s.pen_planes.data() + s.pen_offs[k], s.pen_offs[k + 1] - s.pen_offs[k]);
+    bool outside = false;  // the whole (convex) cell beyond one of its penumbra planes
+    for (const SidePlane& p : planes) {
+      bool all = true;
+      for (int q = 0; q < n && all; ++q) all = dot(p.m, cell.c[q]) - p.d > g.slack;
+      outside = outside || all;
+    }
+    if (outside) continue;
+    const double s1 = hy > 0 ? g.occ_height[k] / hy : 1.0;
+    const double gap = length(m - g.occ_ball[k].c) - r - g.occ_ball[k].r;
+    const double s2 = gap > 0 ? 1 - gap / rmax : 1.0;
+    const double smax = std::min(s1, s2);
+    if (!(smax < 1)) return f_max * A;
+    kappa += smax / (1 - smax);
+  }
+  const double L = 6 * g.area_S / (kPi * rho * rho * rho) + g.perimeter_S * kappa / (kPi * rho * rho);
+  double sum = 0;
+  for (const Cell& ch : children(cell)) {
+    const int nc = ch.quad ? 4 : 3;
+    Vec3 mc;
+    for (int k = 0; k < nc; ++k) mc += ch.c[k];
+    mc = mc / nc;
+    double rc = 0;
+    for (int k = 0; k < nc; ++k) rc = std::max(rc, length(ch.c[k] - mc));
+    sum += 2 * L * rc * cell_area(ch);
+  }
+  return std::min(sum, f_max * A) * (1 + tol::kBoundRoundUpRel);
+}
+
+/// A leaf's error: leaf_error, or for exact shadows its disagreement where it is admissible, else
+/// also shadow_bound (which replaces the area there: a proven bound).
+double pair_leaf_error(const PairContext& c, const Scratch::Leaf& L) {
+  if (!c.sg) return leaf_error(L, c.s.near_edges);
+  const double d = std::fabs(L.fine - L.coarse);
+  return admissible(L.cell, c.s.near_edges) ? d : std::max(d, shadow_bound(c, L.cell));
+}
+
+/// The pieces, the shooter's and the occluders' measures for shadow_bound.
+void shadow_geom(const PairContext& c, ShadowGeom& g) {
+  const Scratch& s = c.s;
+  std::vector<EventPlane> events;
+  shadow_events(c, events);
+  split_pieces(c, events, g);
+  g.cS = corner_mean(s.S.data(), s.S.size());
+  g.rS = corner_radius(s.S.data(), s.S.size(), g.cS) * (1 + tol::kBoundRoundUpRel);
+  g.area_S = polygon_area(s.S);
+  g.perimeter_S = 0;
+  for (std::size_t k = 0; k < s.S.size(); ++k) g.perimeter_S += length(s.S[k + 1 == s.S.size() ? 0 : k + 1] - s.S[k]);
+  g.perimeter_S *= 1 + tol::kBoundRoundUpRel;
+  g.dS = dot(c.ns, s.tmpS[0]);
+  g.occ_ball.clear();
+  g.occ_height.clear();
+  for (const PolygonView& O : s.occluders) {
+    g.occ_ball.push_back(corner_ball(O));
+    double h = 0;
+    for (std::size_t k = 0; k < O.count; ++k) h = std::max(h, dot(c.ns, corner(O, k)) - g.dS);
+    g.occ_height.push_back(h);
+  }
+  g.slack = shadow_tol::kPenumbraSlackRel * c.vis.scene->diagonal;
+}
+
 bool by_err(const Scratch::Leaf& a, const Scratch::Leaf& b) { return a.err < b.err; }
 
 /// The exact compensated totals of the leaves' values I and error bounds E.
@@ -354,7 +653,15 @@ void leaf_totals(const Scratch& s, double& I, double& E) {
 void first_leaves(PairContext& c, std::uint64_t& evals) {
   Scratch& s = c.s;
   const int Q = c.o.order;
-  root_cells(s.R, s.roots);
+  if (c.sg) {  // exact shadows: the pieces' roots
+    s.roots.clear();
+    for (const auto& piece : c.sg->pieces) {
+      root_cells(piece, s.cells);
+      s.roots.insert(s.roots.end(), s.cells.begin(), s.cells.end());
+    }
+  } else {
+    root_cells(s.R, s.roots);
+  }
   if (c.touching) {
     s.cells = s.roots;
     s.roots.clear();
@@ -369,13 +676,13 @@ void first_leaves(PairContext& c, std::uint64_t& evals) {
     s.cells.push_back(r);
     for (const auto& ch : children(r)) s.cells.push_back(ch);
   }
-  eval_cells(s, s.cells, Q, c.nr, vals, rnds, evals);
+  eval_cells(s, s.cells, Q, c.nr, vals, rnds, evals, c.sg ? &c : nullptr);
   for (std::size_t r = 0; r < s.roots.size(); ++r) {
     Scratch::Leaf L;
     L.cell = s.roots[r];
     L.coarse = vals[5 * r];
     for (int k = 0; k < 4; ++k) { L.child[k] = vals[5 * r + 1 + k]; L.fine += L.child[k]; L.round += rnds[5 * r + 1 + k]; }
-    L.err = leaf_error(L, s.near_edges);
+    L.err = pair_leaf_error(c, L);
     s.heap.push_back(L);
   }
   std::make_heap(s.heap.begin(), s.heap.end(), by_err);
@@ -391,7 +698,7 @@ void split_leaf(PairContext& c, const Scratch::Leaf& L, std::uint64_t& evals, de
   s.cells.clear();
   for (const auto& k : ch)
     for (const auto& g : children(k)) s.cells.push_back(g);
-  eval_cells(s, s.cells, c.o.order, c.nr, vals, rnds, evals);
+  eval_cells(s, s.cells, c.o.order, c.nr, vals, rnds, evals, c.sg ? &c : nullptr);
   runI.add(-L.fine);
   runE.add(-L.err);
   for (int k = 0; k < 4; ++k) {
@@ -399,7 +706,7 @@ void split_leaf(PairContext& c, const Scratch::Leaf& L, std::uint64_t& evals, de
     N.cell = ch[k];
     N.coarse = L.child[k];
     for (int g = 0; g < 4; ++g) { N.child[g] = vals[4 * k + g]; N.fine += N.child[g]; N.round += rnds[4 * k + g]; }
-    N.err = leaf_error(N, s.near_edges);
+    N.err = pair_leaf_error(c, N);
     runI.add(N.fine);
     runE.add(N.err);
     s.heap.push_back(N);
@@ -450,7 +757,7 @@ void refine(PairContext& c, std::uint64_t& evals, double& I, double& E) {
   c.out.method.evaluations += evals;  // after the ladder's try, if any
 }
 
-/// Adaptive step 3 (shadowed pairs): visibility at every leaf's fine points (the leaves the
+/// Adaptive step 3 (sampled shadows): visibility at every leaf's fine points (the leaves the
 /// unshadowed kernel chose); returns the shadowed integral.
 double shadowed_leaves(PairContext& c) {
   Scratch& s = c.s;
@@ -472,20 +779,6 @@ double shadowed_leaves(PairContext& c) {
       const double fine = shadowed_sum(c, index);
       value += fine;
       index += s.batch.size();
-      if (c.vis.shadows) {
-        // Exact shadows: the leaf's own rule shadowed too; their disagreement estimates the error
-        // the shadow's kinks add (the kernel-only refinement did not see them).
-        s.batch.clear();
-        s.w.clear();
-        s.pts.clear();
-        cell_rule(L.cell, c.o.order, s.pts, s.w);
-        for (const auto& p : s.pts) s.batch.push(p, c.nr);
-        s.K.resize(s.batch.size());
-        s.Kabs.resize(s.batch.size());
-        eval_kernel(s.shooter, s.batch, s.K.data(), s.Kabs.data());
-        c.out.method.evaluations += s.batch.size();
-        c.shadow_err += std::fabs(fine - shadowed_sum(c, 0));
-      }
     }
   return value;
 }
@@ -566,6 +859,17 @@ bool bounded_pair(PairContext& c) {
 /// Adaptive: refine, then shadow, then F and its error bound.
 void adaptive_pair(PairContext& c) {
   Scratch& s = c.s;
+  ShadowGeom g;
+  if (c.shadow && c.vis.shadows) {
+    // Exact shadows: the shadowed integrand refined itself, on the receiver cut at its events.
+    if (c.hidden) {  // every point's factor is exactly 0
+      c.out.F = 0;
+      c.out.error_estimate = 0;
+      return;
+    }
+    shadow_geom(c, g);
+    c.sg = &g;
+  }
   std::uint64_t evals = 0;
   first_leaves(c, evals);
   double I = 0, E = 0;
@@ -574,11 +878,11 @@ void adaptive_pair(PairContext& c) {
   for (const auto& L : s.heap) round += L.round;
   for (const auto& L : s.done) round += L.round;
   // Hidden (exact shadows): every leaf's shadowed sums are exactly 0, so are their differences.
-  const double value = c.hidden ? 0.0 : c.shadow ? shadowed_leaves(c) : I;
+  const double value = c.sg ? I : c.shadow ? shadowed_leaves(c) : I;
   // Rounding: each kernel value's (`round`), each leaf's sum of 4 rules (compensated across
   // leaves), and the visibility sampling's twice standard error.
   const double sum_rounding = gamma_n(4.0 * static_cast<double>(rule_size(s.roots[0], c.o.order)) + 8) * std::fabs(value);
-  const double err = E + round + sum_rounding + (c.shadow ? 2 * std::sqrt(c.vis_var) + c.shadow_err : 0.0);
+  const double err = E + round + sum_rounding + (c.shadow && !c.sg ? 2 * std::sqrt(c.vis_var) : 0.0);
   c.out.F = std::min(1.0, value / c.R.area);
   c.out.error_estimate = err / c.R.area;
 }

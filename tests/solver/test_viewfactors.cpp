@@ -702,3 +702,78 @@ BOOST_AUTO_TEST_CASE(matrix_entries_are_the_pair_form_factors) {
 }
 
 BOOST_AUTO_TEST_SUITE_END()
+
+namespace {
+
+/// Two unit squares 1 apart, each split n × n (lower facing up, upper facing down), and a
+/// double-sided 0.5 × 0.5 occluder at z = 0.43 turned 0.35 rad about z and off-centre: its shadow
+/// edges (the visibility events) run obliquely through the receivers, not along their edges.
+std::string turned_occluder_plates(int n) {
+  std::ostringstream o;
+  o.precision(17);
+  int v = 0;
+  auto quad = [&](const std::array<Vec3, 4>& q) {
+    for (const Vec3& p : q) o << "v " << p.x << " " << p.y << " " << p.z << "\n";
+    o << "f " << v + 1 << " " << v + 2 << " " << v + 3 << " " << v + 4 << "\n";
+    v += 4;
+  };
+  for (const double z : {0.0, 1.0})
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) {
+        const double x0 = double(i) / n, y0 = double(j) / n, x1 = double(i + 1) / n, y1 = double(j + 1) / n;
+        if (z == 0.0) quad({Vec3{x0, y0, z}, Vec3{x1, y0, z}, Vec3{x1, y1, z}, Vec3{x0, y1, z}});
+        else quad({Vec3{x0, y1, z}, Vec3{x1, y1, z}, Vec3{x1, y0, z}, Vec3{x0, y0, z}});
+      }
+  const double a = 0.25, c = std::cos(0.35), s = std::sin(0.35);
+  std::array<Vec3, 4> q;
+  const double xy[4][2] = {{-a, -a}, {a, -a}, {a, a}, {-a, a}};
+  for (int k = 0; k < 4; ++k) q[k] = {0.47 + c * xy[k][0] - s * xy[k][1], 0.52 + s * xy[k][0] + c * xy[k][1], 0.43};
+  quad(q);
+  quad({q[3], q[2], q[1], q[0]});
+  return o.str();
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(viewfactors)
+
+BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_where_shadow_edges_cross_receivers) {
+  // The penumbra pairs' receivers are cut at the planes of their visibility events (an occluder
+  // edge and a shooter corner, a shooter edge and an occluder corner), so no cubature cell
+  // straddles a shadow kink and its level disagreement measures a smooth integrand's error. Every
+  // entry at 1e-6 must lie within its estimate (plus the reference's) of the same at 1e-10. Before
+  // (refinement on the unshadowed kernel, the shadow evaluated at the leaves it chose), 32 of the
+  // 526 entries missed it, some pairs reported 0 ± 0 where a 1.5e-8 sliver of the shooter was
+  // visible.
+  const auto p = prepare_obj("vf_turned_occluder.obj", turned_occluder_plates(4));
+  const auto& s = p.scene;
+  const std::size_t N = s.size();
+  BOOST_REQUIRE(N == 34u);
+  auto run = [&](double tol) {
+    ViewFactorOptions o;
+    o.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = true};
+    o.pair_methods = true;
+    return matrix(s, N, o);
+  };
+  const auto m = run(1e-6), ref = run(1e-10);
+  std::size_t entries = 0, shadowed = 0, missed = 0;
+  double worst = 0;  // the largest error / estimate
+  for (std::size_t J = 0; J < N; ++J)
+    for (std::size_t I = 0; I < N; ++I) {
+      const std::size_t e = J * N + I;
+      const double err = std::fabs(m.exchange[e] - ref.exchange[e]);
+      const double bound = m.error[e] + ref.error[e];
+      ++entries;
+      missed += err > bound;
+      if (I < 16 && J >= 16 && J < 32 && m.exchange[e] > 0) {
+        ++shadowed;
+        worst = std::max(worst, err / m.error[e]);
+      }
+    }
+  BOOST_TEST_MESSAGE("largest error / estimate over the plate pairs: " << worst);
+  BOOST_TEST(missed == 0u);
+  BOOST_TEST(shadowed > 200u);
+  BOOST_TEST(worst > 0.0);  // errors exist: the comparison can fail
+}
+
+BOOST_AUTO_TEST_SUITE_END()

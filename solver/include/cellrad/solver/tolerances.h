@@ -58,6 +58,14 @@ inline constexpr int kAreaFFMaxDepth = 30;
 /// bounds one pair's cost while shared-edge pairs reach 1e-10 in 1e5-1e6 (order 2-4).
 inline constexpr long long kAreaFFMaxEvaluations = 1LL << 22;
 
+/// Exact shadows, adaptive: a penumbra pair's receiver is cut at the planes of its visibility
+/// events (pair_form_factor.cpp, split_pieces) into at most this many convex pieces; the events
+/// past the cap are not split (their leaves keep the level disagreement, not a bound). Unit:
+/// pieces. Reason: a performance limit (each piece costs at least one root cell's 5 Q² occluded
+/// evaluations): the plates stay far below it; on a room with two boxes (12 occluder faces) a
+/// few pairs reach it.
+inline constexpr int kShadowMaxPieces = 64;
+
 /// Adaptive form factors trust a receiver cell's disagreement between two levels as its error
 /// only if every shooter edge that is not in the receiver's plane is at least this many cell
 /// radii from the cell's centre; closer cells also count their whole area as possible error
