@@ -69,15 +69,18 @@ Vec3 unit_vector(std::mt19937_64& g) {
 }
 
 /// A random parallelogram receiver and a random convex shooter (parallelogram or triangle), each
-/// wholly in front of the other's plane, at distances from touching to far.
-std::pair<Poly, Poly> random_pair(std::mt19937_64& g) {
+/// wholly in front of the other's plane, at distances from touching to far. `elongated`: the
+/// receiver's aspect ratio drawn from 10 to 200 instead of at most 10.
+std::pair<Poly, Poly> random_pair(std::mt19937_64& g, bool elongated = false) {
   std::uniform_real_distribution<double> u(0, 1);
   for (;;) {
     const Vec3 nR = unit_vector(g);
     Vec3 t1 = cross(nR, unit_vector(g));
     t1 = t1 / length(t1);
     const Vec3 t2 = cross(nR, t1);
-    const double a = 0.05 + 0.45 * u(g), b = 0.05 + 0.45 * u(g), shear = u(g) - 0.5;
+    const double a = 0.05 + 0.45 * u(g), shear = u(g) - 0.5;
+    double b = 0.05 + 0.45 * u(g);
+    if (elongated) b = a / (10 + 190 * u(g));
     const Vec3 e1 = t1 * a, e2 = (t2 + t1 * shear) * b;
     const Vec3 c{u(g), u(g), u(g)};
     const Poly R({c - e1 - e2, c + e1 - e2, c + e1 + e2, c - e1 + e2}, 0);  // normal nR
@@ -270,13 +273,13 @@ BOOST_AUTO_TEST_CASE(five_point_rule_integrates_cubics_exactly) {
 
 BOOST_AUTO_TEST_CASE(five_point_bound_holds_on_random_pairs) {
   // 1500 random pairs (parallelogram receiver, parallelogram or triangle shooter, touching to
-  // far): |F_5 − F_ref| <= five_point_bound wherever it is finite; it is the 2 × 2 bound plus the
-  // mixed term, so never below it; and it is not vacuous.
+  // far; every third receiver elongated to aspect 10-200, where a review found the bound
+  // tightest): |F_5 − F_ref| <= five_point_bound wherever it is finite, and it is not vacuous.
   std::mt19937_64 g(20261218);
   int finite = 0, pairs = 0;
   Tightness t;
   for (int n = 0; n < 1500; ++n) {
-    const auto [R, S] = random_pair(g);
+    const auto [R, S] = random_pair(g, n % 3 == 0);
     const auto in = bound_inputs(R, S);
     BOOST_REQUIRE(in.A.ok);
     ++pairs;
