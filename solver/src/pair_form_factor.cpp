@@ -374,7 +374,8 @@ void fixed_order_pair(PairContext& c) {
 //  * a plane through an edge of an occluder and a corner of S' (a projected edge sweeps over a
 //    corner of S'), or through an edge of S' and a corner of an occluder (a projected corner
 //    crosses an edge of S'): occluder-shooter events;
-//  * an occluder's own plane where that occluder reaches R's plane (a contact: f jumps there);
+//  * an occluder's own plane: where that occluder reaches R's plane (a contact: f jumps there),
+//    and where it does not (y sees the occluder edge-on: the hidden part grows like |t|, a kink);
 //  * a plane through an edge of one occluder and a corner of another, which then also meets S'
 //    (projected corner over projected edge): occluder-occluder events;
 //  * a quadric through three edges (two occluders' and one of S', or three occluders'): the
@@ -383,9 +384,10 @@ void fixed_order_pair(PairContext& c) {
 // its event happens, up to tol::kShadowMaxPieces pieces), so the cubature's cells do not straddle
 // them and their level disagreement measures a smooth integrand's error, as on unobstructed
 // pairs. NOT bounded: the occluder-occluder and quadric events, and the planes past the piece cap.
-// Across them the visible region's moving boundary changes length continuously unless edges are
-// parallel, so f stays C¹ there (a jump of its second derivative) and those leaves keep the level
-// disagreement. (Splitting at occluder-occluder planes, and the bound below on leaves crossed by
+// Generically f is C¹ across any of these events (the visible area changes like t² with the
+// distance t from the event; the split ones alike); it has kinks where edges are parallel (box
+// faces have many) and at edge-on planes (split above). The leaves the unsplit events cross keep
+// the level disagreement, which is then an estimate, not a bound. (Splitting at occluder-occluder planes, and the bound below on leaves crossed by
 // unsplit planes, were measured: with 12 box faces as occluders, pairs then hit the evaluation
 // cap; docs/viewfactors.md, "Round 5".) A leaf within kAreaFFAdmissibleRadii cell radii of a
 // shooter edge counts the proven bound shadow_bound instead of its whole area:
@@ -501,14 +503,10 @@ void shadow_events(const PairContext& c, std::vector<EventPlane>& out) {
   const std::vector<Vec3>& S = s.S;
   for (std::size_t k = 0; k < s.occluders.size(); ++k) {
     const PolygonView& O = s.occluders[k];
-    double lo = 1e300, hi = -1e300;
     for (std::size_t a = 0; a < O.count; ++a) {
       const Vec3 oa = corner(O, a), ob = corner(O, a + 1 == O.count ? 0 : a + 1);
       // y = v + t (w − v), w on [oa, ob], t >= 1.
       for (const Vec3& v : S) event_plane(cross(ob - oa, v - oa), oa, c.eps, R, nullptr, {v, oa - v, ob - v, 1.0, false}, out);
-      const double h = dot(c.nr, oa) - c.dR;
-      lo = std::min(lo, h);
-      hi = std::max(hi, h);
     }
     for (std::size_t e = 0; e < S.size(); ++e) {
       const Vec3& pa = S[e];
@@ -518,7 +516,11 @@ void shadow_events(const PairContext& c, std::vector<EventPlane>& out) {
         event_plane(cross(pb - pa, o - pa), pa, c.eps, R, nullptr, {o, o - pa, o - pb, 0.0, false}, out);
       }
     }
-    if (lo <= c.eps && hi > c.eps && O.count >= 3) {  // reaches R's plane: its own plane (a contact)
+    // Its own plane, wherever it cuts R: a contact where O reaches R's plane (f jumps), and
+    // otherwise the points that see O edge-on (the part of S that O hides grows like |t| with the
+    // distance t from that plane: a kink; a review measured errors 1.6-2.1x the estimate with a
+    // vertical occluder 0.02-0.15 above the receiver before this plane was cut there).
+    if (O.count >= 3) {
       Vec3 N;
       for (std::size_t a = 1; a + 1 < O.count; ++a) N += cross(corner(O, a) - corner(O, 0), corner(O, a + 1) - corner(O, 0));
       event_plane(N, corner(O, 0), c.eps, R, nullptr, {corner(O, 0), {}, {}, 0.0, false}, out);  // degenerate: kept
@@ -552,6 +554,7 @@ void split_pieces(const PairContext& c, const std::vector<EventPlane>& events, S
     }
   }
   std::erase_if(g.pieces, [](const std::vector<Vec3>& P) { return P.size() < 3 || !(polygon_area(P) > 0); });
+  if (g.pieces.empty()) g.pieces.assign(1, c.s.R);  // every piece degenerate: the uncut receiver
 }
 
 /// The proven bound of a leaf's error (the proof above): min(Σ_children 2 L r_C A_C, f_max A).

@@ -787,9 +787,9 @@ BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_where_shadow_edges_c
   // edge and a shooter corner, a shooter edge and an occluder corner), so no cubature cell
   // straddles a shadow kink and its level disagreement measures a smooth integrand's error. Every
   // entry at 1e-6 must lie within its estimate (plus the reference's) of the same at 1e-10. Before
-  // (refinement on the unshadowed kernel, the shadow evaluated at the leaves it chose), 32 of the
-  // 526 entries missed it, some pairs reported 0 ± 0 where a 1.5e-8 sliver of the shooter was
-  // visible.
+  // (refinement on the unshadowed kernel, the shadow evaluated at the leaves it chose), 24 entries
+  // failed this check (32 of 526 in the CLI comparison of bench/results/shadow_bound.txt), some
+  // pairs reported 0 ± 0 where a 1.5e-8 sliver of the shooter was visible.
   const auto p = prepare_obj("vf_turned_occluder.obj", turned_occluder_plates(4));
   const auto& s = p.scene;
   const std::size_t N = s.size();
@@ -819,6 +819,50 @@ BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_where_shadow_edges_c
   BOOST_TEST(missed == 0u);
   BOOST_TEST(shadowed > 200u);
   BOOST_TEST(worst > 0.0);  // errors exist: the comparison can fail
+}
+
+BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_of_an_occluder_seen_edge_on) {
+  // A unit floor and ceiling 1 apart (one patch each) and a vertical, double-sided 0.6 × 0.4
+  // occluder turned 0.4 rad, its lower edge `gap` above the floor: the floor's points on the
+  // occluder's plane see it edge-on, and the part of the ceiling it hides grows like |t| with the
+  // distance t from that plane (a kink across the floor). Without that plane among the cut events
+  // (it was cut only where the occluder reaches the floor), the error was 1.6-2.1 × the estimate
+  // (a review's runs); cut, both entries lie within their estimates of the same at 1e-10.
+  for (const double gap : {0.02, 0.15}) {
+    std::ostringstream o;
+    o.precision(17);
+    o << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 1 1\nv 1 1 1\nv 1 0 1\nv 0 0 1\n";
+    const double c = std::cos(0.4), s = std::sin(0.4);
+    const double x0 = 0.5 - 0.3 * c, y0 = 0.5 - 0.3 * s, x1 = 0.5 + 0.3 * c, y1 = 0.5 + 0.3 * s;
+    const double z[4] = {gap, gap, 0.4, 0.4};
+    const double xs[4] = {x0, x1, x1, x0}, ys[4] = {y0, y1, y1, y0};
+    for (int k = 0; k < 4; ++k) o << "v " << xs[k] << " " << ys[k] << " " << z[k] << "\n";
+    o << "f 1 2 3 4\nf 5 6 7 8\nf 9 10 11 12\nf 12 11 10 9\n";
+    const auto p = prepare_obj("vf_edge_on.obj", o.str());
+    const auto& sc = p.scene;
+    const std::size_t N = sc.size();
+    BOOST_REQUIRE(N == 4u);
+    auto run = [&](double tol) {
+      ViewFactorOptions opt;
+      opt.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = true};
+      opt.pair_methods = true;
+      return matrix(sc, N, opt);
+    };
+    const auto m = run(1e-6), ref = run(1e-10);
+    std::size_t floor = N, ceiling = N;  // the two unit patches, by their (recentred) heights
+    for (std::size_t i = 0; i < N; ++i)
+      if (sc.area[i] > 0.9) (floor == N ? floor : ceiling) = i;
+    BOOST_REQUIRE(floor < N && ceiling < N);
+    if (sc.cz[floor] > sc.cz[ceiling]) std::swap(floor, ceiling);
+    for (const auto& [I, J] : {std::pair{floor, ceiling}, std::pair{ceiling, floor}}) {
+      const std::size_t e = J * N + I;
+      const double err = std::fabs(m.exchange[e] - ref.exchange[e]);
+      BOOST_TEST_INFO_SCOPE("gap " << gap << " entry " << I << "," << J << ": " << m.exchange[e] << " +- " << m.error[e]
+                                   << " against " << ref.exchange[e]);
+      BOOST_TEST(m.exchange[e] > 0.1);  // partly shadowed, not covered
+      BOOST_TEST(err <= m.error[e] + ref.error[e]);
+    }
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()
