@@ -778,6 +778,14 @@ std::string turned_occluder_plates(int n) {
   return o.str();
 }
 
+/// Every patch its own row, exact shadows, adaptive order 3 at `tol`, each entry's estimate kept.
+ViewFactorMatrix exact_shadow_matrix(const partition::FrozenScene& s, double tol) {
+  ViewFactorOptions o;
+  o.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = true};
+  o.pair_methods = true;
+  return matrix(s, s.size(), o);
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(viewfactors)
@@ -794,13 +802,7 @@ BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_where_shadow_edges_c
   const auto& s = p.scene;
   const std::size_t N = s.size();
   BOOST_REQUIRE(N == 34u);
-  auto run = [&](double tol) {
-    ViewFactorOptions o;
-    o.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = true};
-    o.pair_methods = true;
-    return matrix(s, N, o);
-  };
-  const auto m = run(1e-6), ref = run(1e-10);
+  const auto m = exact_shadow_matrix(s, 1e-6), ref = exact_shadow_matrix(s, 1e-10);
   std::size_t entries = 0, shadowed = 0, missed = 0;
   double worst = 0;  // the largest error / estimate
   for (std::size_t J = 0; J < N; ++J)
@@ -842,13 +844,7 @@ BOOST_AUTO_TEST_CASE(exact_shadow_estimates_bound_the_error_of_an_occluder_seen_
     const auto& sc = p.scene;
     const std::size_t N = sc.size();
     BOOST_REQUIRE(N == 4u);
-    auto run = [&](double tol) {
-      ViewFactorOptions opt;
-      opt.pair = {.order = 3, .tolerance = tol, .vis_samples = 0, .exact_shadows = true};
-      opt.pair_methods = true;
-      return matrix(sc, N, opt);
-    };
-    const auto m = run(1e-6), ref = run(1e-10);
+    const auto m = exact_shadow_matrix(sc, 1e-6), ref = exact_shadow_matrix(sc, 1e-10);
     std::size_t floor = N, ceiling = N;  // the two unit patches, by their (recentred) heights
     for (std::size_t i = 0; i < N; ++i)
       if (sc.area[i] > 0.9) (floor == N ? floor : ceiling) = i;
