@@ -1,5 +1,6 @@
 #include <cellrad/pipeline/refine_reference.h>
 
+#include <cellrad/solver/occluded_form_factor.h>
 #include <cellrad/solver/progressive.h>
 
 #include <tbb/blocked_range.h>
@@ -8,7 +9,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 
 namespace cellrad::pipeline {
 
@@ -18,35 +18,15 @@ std::size_t ReceiverPoints::max_points() const {
   return m;
 }
 
-namespace {
-
-/// The n-point Gauss-Legendre rule on [0, 1] (Newton on P_n from the Chebyshev guesses).
-void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w) {
-  x.assign(static_cast<std::size_t>(n), 0.0);
-  w.assign(static_cast<std::size_t>(n), 0.0);
-  for (int k = 0; k < n; ++k) {
-    double t = std::cos(std::numbers::pi * (k + 0.75) / (n + 0.5)), dp = 1;
-    for (int it = 0; it < 100; ++it) {
-      double p0 = 1, p1 = t;
-      for (int m = 2; m <= n; ++m) {
-        const double p2 = ((2 * m - 1) * t * p1 - (m - 1) * p0) / m;
-        p0 = p1, p1 = p2;
-      }
-      dp = n * (t * p1 - p0) / (t * t - 1);
-      const double dt = p1 / dp;
-      t -= dt;
-      if (std::fabs(dt) < 1e-16) break;
-    }
-    x[static_cast<std::size_t>(k)] = (1 - t) / 2;
-    w[static_cast<std::size_t>(k)] = 1 / ((1 - t * t) * dp * dp);  // 2 / ((1 − t²) P'²) on [−1, 1], halved
-  }
-}
-
-}  // namespace
 
 ReceiverPoints receiver_points(const partition::FrozenScene& s, int order) {
+  // The solver's Gauss-Legendre rule (1..64 points on [-1, 1], ascending) mapped to [0, 1].
+  const auto rule = solver::gauss_legendre(std::clamp(order, 1, 64));
   std::vector<double> gx, gw;
-  gauss_legendre(std::max(1, order), gx, gw);
+  for (std::size_t k = 0; rule && k < rule->node.size(); ++k) {
+    gx.push_back((1 + rule->node[k]) / 2);
+    gw.push_back(rule->weight[k] / 2);
+  }
   ReceiverPoints r;
   r.offset.reserve(s.size() + 1);
   r.offset.push_back(0);

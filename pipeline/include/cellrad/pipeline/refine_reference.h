@@ -14,7 +14,7 @@
 
 namespace cellrad::pipeline {
 
-/// Per patch, the receiver cubature of `order` (n): points on the patch and weights summing to 1.
+/// Per patch, the receiver cubature of `order` (n, clamped to 1..64): points on the patch and weights summing to 1.
 /// Quadrilateral: the n × n Gauss-Legendre points of its bilinear map, weighted by the area element
 /// there; triangle: the collapsed (Duffy) n × n rule; n-gon (> 4 corners): that rule on each
 /// triangle of the fan from its centroid. For n ≥ 2 every rule integrates a linear function over a
